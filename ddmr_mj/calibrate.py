@@ -1,0 +1,205 @@
+"""Identify the skid-steer effective track width of the nominal MuJoCo robot.
+
+``python -m ddmr_mj.calibrate [--out PATH] [--check]`` drives the nominal robot through steady
+arcs and turns in place, each held by a simple PI loop on the encoder side speeds (not the
+LQR, which is designed from this file's result), and fits
+
+    omega_true = (V_R - V_L) / (2 chi L)
+
+by least squares through the origin over all manoeuvres. ``chi`` is the effective-track
+ratio and ``L_eff = chi L`` the half track that the odometry, the EKF, the high-level
+controller's eq. (23) and the low-level design model use. The file records its provenance:
+the MJCF's SHA-256, MuJoCo version, date, every manoeuvre and the fit residuals.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime as _dt
+import json
+import math
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from ddmr_mj.io import atomic_write_text, fail
+from ddmr_mj.robot import (
+    LEFT,
+    RIGHT,
+    NominalParameters,
+    RobotIndex,
+    calibration_path,
+    load_model,
+    model_sha256,
+)
+from ddmr_mj.sensors import Encoders
+
+#: Forward speeds (m/s) and commanded turn radii (m) of the arc grid: 6 x 2 = 12 arcs.
+ARC_SPEEDS = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30)
+ARC_RADII = (0.5, 1.0)
+#: Wheel rim speeds (m/s) of the turns in place.
+SPIN_SPEEDS = (0.08, 0.15)
+#: Guess of chi used only to turn (v, R) into wheel commands; the fit does not depend on it.
+CHI_GUESS = 1.6
+SETTLE_S = 3.0
+MEASURE_S = 3.0
+CONTROL_PERIOD_S = 0.01
+
+
+@dataclasses.dataclass(frozen=True)
+class SteadyState:
+    v_right_cmd: float
+    v_left_cmd: float
+    v_right: float  # side-mean rim speed r * wheel joint velocity, m/s
+    v_left: float
+    omega: float  # true chassis yaw rate, rad/s
+    forward_speed: float  # true chassis speed along its heading, m/s
+
+    def ratio(self, half_track: float) -> float:
+        """Effective-track ratio (V_R - V_L) / (2 L omega)."""
+        return (self.v_right - self.v_left) / (2.0 * half_track * self.omega)
+
+
+def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
+                 settle: float = SETTLE_S, measure: float = MEASURE_S) -> SteadyState:
+    """Hold side rim speeds with a PI loop on encoder speeds; average the steady state."""
+    params = NominalParameters.from_model(model)
+    idx = RobotIndex.from_model(model)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    enc = Encoders(params.encoder_counts_per_wheel_rev)
+    nsub = round(CONTROL_PERIOD_S / model.opt.timestep)
+    target = np.array([v_right, v_left])
+    # Feedforward: the no-load voltage for the target speed; PI on the side speed error.
+    k_ff = params.emf_constant * params.gear / params.wheel_radius
+    kp, ki = 20.0, 200.0
+    integ = np.zeros(2)
+    last = enc.counts(data.qpos[idx.wheel_qposadr])
+    n_settle = round(settle / CONTROL_PERIOD_S)
+    n_total = n_settle + round(measure / CONTROL_PERIOD_S)
+    acc = np.zeros(6)
+    for k in range(n_total):
+        counts = enc.counts(data.qpos[idx.wheel_qposadr])
+        rim = enc.angle(counts - last) * params.wheel_radius / CONTROL_PERIOD_S
+        last = counts
+        meas = np.array([rim[list(RIGHT)].mean(), rim[list(LEFT)].mean()])
+        err = target - meas
+        integ += err * CONTROL_PERIOD_S
+        side_u = np.clip(k_ff * target + kp * err + ki * integ, -12, 12)
+        data.ctrl[idx.actuator] = side_u[[1, 0, 1, 0]]
+        for _ in range(nsub):
+            mujoco.mj_step(model, data)
+            if k >= n_settle:
+                wv = data.qvel[idx.wheel_dofadr] * params.wheel_radius
+                yaw = _yaw(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7])
+                vx, vy = data.qvel[idx.root_dofadr: idx.root_dofadr + 2]
+                acc += (wv[list(RIGHT)].mean(), wv[list(LEFT)].mean(),
+                        data.qvel[idx.root_dofadr + 5],
+                        vx * math.cos(yaw) + vy * math.sin(yaw), 0.0, 1.0)
+    mean = acc[:4] / acc[5]
+    return SteadyState(v_right, v_left, *map(float, mean))
+
+
+def _yaw(quat: np.ndarray) -> float:
+    w, x, y, z = quat
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def manoeuvres(half_track: float) -> list[tuple[str, float, float]]:
+    """(label, V_R, V_L) commands: 12 arcs, then the turns in place."""
+    out = []
+    for v in ARC_SPEEDS:
+        for radius in ARC_RADII:
+            dv = v / radius * half_track * CHI_GUESS
+            out.append((f"arc v={v} R={radius}", v + dv, v - dv))
+    for s in SPIN_SPEEDS:
+        out.append((f"spin {s}", s, -s))
+    return out
+
+
+def identify(model: mujoco.MjModel | None = None) -> dict:
+    """Run every manoeuvre and fit chi; returns the calibration document."""
+    model = model or load_model()
+    params = NominalParameters.from_model(model)
+    rows, x, y = [], [], []
+    for label, vr, vl in manoeuvres(params.half_track):
+        ss = drive_steady(model, vr, vl)
+        ratio = ss.ratio(params.half_track)
+        rows.append({"manoeuvre": label, **{k: round(v, 12) for k, v in
+                                             dataclasses.asdict(ss).items()},
+                     "effective_track_ratio": round(ratio, 12)})
+        x.append((ss.v_right - ss.v_left) / (2.0 * params.half_track))
+        y.append(ss.omega)
+    x, y = np.array(x), np.array(y)
+    inv_chi = float(x @ y / (x @ x))
+    chi = 1.0 / inv_chi
+    resid = y - inv_chi * x
+    ratios = np.array([r["effective_track_ratio"] for r in rows])
+    arcs = ratios[: len(ARC_SPEEDS) * len(ARC_RADII)]
+    return {
+        "identified": {
+            "effective_track_ratio": round(chi, 12),
+            "effective_half_track_m": round(chi * params.half_track, 12),
+            "track_ratio_rel_std": round(float(np.std(ratios) / np.median(ratios)), 12),
+        },
+        "provenance": {
+            "command": "python -m ddmr_mj.calibrate",
+            "model_file": "models/hbe_robocar.xml",
+            "model_sha256": model_sha256(),
+            "mujoco_version": mujoco.__version__,
+            "date": _dt.date.today().isoformat(),
+            "method": ("least squares through the origin of omega_true on "
+                       "(V_R - V_L)/(2L) over all manoeuvres; V from the true wheel joint "
+                       "speeds times the nominal radius; each manoeuvre held by a PI loop "
+                       f"on encoder side speeds for {SETTLE_S} s, then averaged over "
+                       f"{MEASURE_S} s"),
+            "fit": {
+                "residual_rms_rad_s": round(float(np.sqrt(np.mean(resid**2))), 12),
+                "residual_max_rad_s": round(float(np.max(np.abs(resid))), 12),
+                "arc_ratio_min": round(float(arcs.min()), 12),
+                "arc_ratio_median": round(float(np.median(arcs)), 12),
+                "arc_ratio_max": round(float(arcs.max()), 12),
+            },
+            "geometric_half_track_m": params.half_track,
+        },
+        "manoeuvres": rows,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m ddmr_mj.calibrate",
+        description="Identify the effective track width of the nominal MuJoCo robot and "
+                    "write the calibration file.",
+    )
+    parser.add_argument("--out", type=Path, default=None,
+                        help="where to write the JSON (default: the committed file "
+                             "next to the MJCF)")
+    parser.add_argument("--check", action="store_true",
+                        help="compare against the committed file instead of writing")
+    args = parser.parse_args(argv)
+    doc = identify()
+    ident = doc["identified"]
+    print(f"effective track ratio chi = {ident['effective_track_ratio']:.4f}, "
+          f"L_eff = {ident['effective_half_track_m']:.4f} m, "
+          f"spread {100 * ident['track_ratio_rel_std']:.1f}% "
+          f"(fit residual {doc['provenance']['fit']['residual_rms_rad_s']:.2e} rad/s)")
+    if args.check:
+        committed = json.loads(calibration_path().read_text())["identified"]
+        worst = max(abs(committed[k] - ident[k]) / abs(committed[k]) for k in ident)
+        print(f"largest relative difference to the committed file: {worst:.2e}")
+        return 0 if worst < 1e-6 else 1
+    out = args.out or calibration_path()
+    try:
+        atomic_write_text(out, json.dumps(doc, indent=2) + "\n")
+    except OSError as exc:
+        fail(f"cannot write {out}: {exc.strerror or exc}")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

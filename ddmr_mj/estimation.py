@@ -1,0 +1,365 @@
+"""Estimators: odometry, EKF (filterpy), UKF (filterpy), truth, and the degree of belief.
+
+State (one robot): ``X = [x, y, theta, omega, b_g, s]``: the pose of point A, the yaw rate
+over the last period, the gyro bias, and the wheel-radius scale (true radius / nominal).
+
+Motion model (prediction, paper eqs. 24 and 27): with the encoder rim displacements
+``dR, dL`` over the period Ts (nominal radius), the true displacements are ``s dR, s dL``
+and :func:`ddmr_mj.kinematics.navigation_step` moves the pose with the calibrated
+effective half track ``L_eff``. ``omega = s (dR - dL) / (2 L_eff Ts)``; ``b_g`` and ``s`` are
+random walks. Covariance (eq. 28): ``P = J_x P J_x' + J_u Q_u J_u' + Q_w``, where the inputs
+are ``(dR, dL, w)``: encoder quantisation noise on dR, dL and a yaw slip ``w`` that skid-
+steering adds to the heading increment.
+
+Measurement model (eqs. 29-30): ``z = [gyro_z, accel_y]``,
+``h(X) = [omega + b_g, s v_enc omega]``: the gyro measures the yaw rate plus its bias, the
+lateral accelerometer the centripetal acceleration ``v omega`` at the IMU (at point A, so
+d = 0 adds no tangential term). The centripetal term makes the wheel-radius scale
+observable whenever the robot turns.
+
+Every noise level is derived, not tuned per trajectory:
+
+* encoder displacement: each count difference has two uniform quantisation errors, so a
+  side mean of two wheels has variance ``(r q)^2 / 12`` for resolution q rad;
+* yaw slip: standard deviation ``rel_std |dtheta| + residual_rms Ts``, from the
+  calibration's spread of chi and its fit residual;
+* gyro: white ``density / sqrt(Ts)``, bias walk ``walk sqrt(Ts)``, prior ``init_std``;
+* accelerometer: white ``density / sqrt(Ts)``;
+* wheel-radius scale: prior std from the perturbation range (uniform +-5% has std
+  0.05 / sqrt 3), no walk.
+
+``odometry`` runs the same prediction with no update (the paper's "no correction
+technique"), so with its updates switched off the EKF is odometry, exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+from ddmr_mj.kinematics import navigation_jacobians, navigation_step, wrap_angle
+from ddmr_mj.robot import Calibration, NominalParameters, PerturbationRanges
+from ddmr_mj.sensors import SensorConfig, counts_per_wheel_rev
+
+NX = 6
+NZ = 2
+ESTIMATORS = ("ekf", "ukf", "odometry", "truth")
+
+
+def belief(p_pose: np.ndarray) -> np.ndarray:
+    """Degree of belief, eq. (31): ``bel = 1 - sqrt(det P)`` of the 3x3 pose covariance."""
+    return 1.0 - np.sqrt(np.maximum(np.linalg.det(p_pose), 0.0))
+
+
+@dataclasses.dataclass(frozen=True)
+class NavModel:
+    """The motion and measurement models with their noise, shared by every estimator."""
+
+    ts: float
+    half_track: float  # L_eff
+    enc_var: float  # variance of a side-mean rim displacement (m^2)
+    slip_rel: float
+    slip_floor: float  # rad per period
+    bias_walk_var: float  # per period
+    gyro_var: float
+    accel_var: float
+    p0_diag: tuple[float, ...]
+
+    @classmethod
+    def build(cls, params: NominalParameters, calib: Calibration, sensors: SensorConfig,
+              ts: float, ranges: PerturbationRanges = PerturbationRanges()) -> NavModel:
+        q = 2 * math.pi / counts_per_wheel_rev(sensors, params.gear)
+        return cls(
+            ts=ts,
+            half_track=calib.effective_half_track,
+            enc_var=(params.wheel_radius * q) ** 2 / 12.0,
+            slip_rel=calib.track_ratio_rel_std,
+            slip_floor=calib.yaw_rate_residual_rms * ts,
+            bias_walk_var=(sensors.gyro_bias_walk**2) * ts,
+            gyro_var=max(sensors.gyro_std(ts) ** 2, 1e-12),
+            accel_var=max(sensors.accel_std(ts) ** 2, 1e-10),
+            p0_diag=(1e-6, 1e-6, 1e-6, 1e-2,
+                     max(sensors.gyro_bias_init_std**2, 1e-10),
+                     max((ranges.wheel_radius / math.sqrt(3.0)) ** 2, 1e-8)),
+        )
+
+    @property
+    def r(self) -> np.ndarray:
+        return np.diag([self.gyro_var, self.accel_var])
+
+    def p0(self) -> np.ndarray:
+        return np.diag(self.p0_diag)
+
+    # -- prediction --------------------------------------------------------------------
+    def motion(self, x, dr, dl):
+        """Eq. (24)/(27) on a batch ``x (..., 6)``; dr, dl ``(...)``."""
+        x = np.asarray(x, dtype=float)
+        s = x[..., 5]
+        out = x.copy()
+        out[..., :3] = navigation_step(x[..., :3], s * dr, s * dl, self.half_track)
+        out[..., 3] = s * (dr - dl) / (2.0 * self.half_track * self.ts)
+        return out
+
+    def jacobians(self, x, dr, dl):
+        """``F = df/dX (..., 6, 6)`` and ``G = df/d(dR, dL, w) (..., 6, 3)``."""
+        x = np.asarray(x, dtype=float)
+        s = x[..., 5]
+        jx, ju = navigation_jacobians(x[..., :3], s * dr, s * dl, self.half_track)
+        shape = x.shape[:-1]
+        f = np.zeros(shape + (NX, NX))
+        f[..., :3, :3] = jx
+        f[..., 4, 4] = f[..., 5, 5] = 1.0
+        # d pose / d s: the displacements are s dR, s dL.
+        f[..., :3, 5] = ju[..., :, 0] * dr + ju[..., :, 1] * dl
+        f[..., 3, 5] = (dr - dl) / (2.0 * self.half_track * self.ts)
+        g = np.zeros(shape + (NX, 3))
+        g[..., :3, :2] = ju * s[..., None, None]
+        g[..., 3, 0] = s / (2.0 * self.half_track * self.ts)
+        g[..., 3, 1] = -g[..., 3, 0]
+        # Yaw slip w enters the heading increment (and the mid-step heading, and omega).
+        dd = 0.5 * s * (dr + dl)
+        mid = x[..., 2] + 0.5 * s * (dr - dl) / (2.0 * self.half_track)
+        g[..., 0, 2] = -0.5 * dd * np.sin(mid)
+        g[..., 1, 2] = 0.5 * dd * np.cos(mid)
+        g[..., 2, 2] = 1.0
+        g[..., 3, 2] = 1.0 / self.ts
+        return f, g
+
+    def process_noise(self, x, dr, dl, g):
+        """``G diag(enc, enc, slip^2) G' + bias walk`` (eq. 28's ``J_u Q J_u'``)."""
+        s = np.asarray(x)[..., 5]
+        dth = np.abs(s * (dr - dl)) / (2.0 * self.half_track)
+        slip = (self.slip_rel * dth + self.slip_floor) ** 2
+        qu = np.zeros(np.shape(s) + (3, 3))
+        qu[..., 0, 0] = qu[..., 1, 1] = self.enc_var
+        qu[..., 2, 2] = slip
+        q = g @ qu @ np.swapaxes(g, -1, -2)
+        q[..., 4, 4] += self.bias_walk_var
+        return q
+
+    # -- measurement -------------------------------------------------------------------
+    def hx(self, x, v_enc):
+        x = np.asarray(x)
+        return np.stack([x[..., 3] + x[..., 4], x[..., 5] * v_enc * x[..., 3]], axis=-1)
+
+    def h_jacobian(self, x, v_enc):
+        x = np.asarray(x)
+        h = np.zeros(x.shape[:-1] + (NZ, NX))
+        h[..., 0, 3] = h[..., 0, 4] = 1.0
+        h[..., 1, 3] = x[..., 5] * v_enc
+        h[..., 1, 5] = v_enc * x[..., 3]
+        return h
+
+
+def initial_state(pose0: np.ndarray) -> np.ndarray:
+    pose0 = np.atleast_2d(np.asarray(pose0, dtype=float))
+    x = np.zeros((len(pose0), NX))
+    x[:, :3] = pose0
+    x[:, 2] = wrap_angle(x[:, 2])
+    x[:, 5] = 1.0
+    return x
+
+
+class Estimator:
+    """Interface: ``step(dr, dl, gyro, accel_y, true_pose) -> (pose (n,3), P_pose (n,3,3))``.
+
+    ``dr, dl`` are encoder rim displacements over the period (n,), ``gyro`` the measured
+    z-rate (n,), ``accel_y`` the measured lateral specific force (n,), ``true_pose`` (n,3)
+    is used by ``truth`` only.
+    """
+
+    name = "base"
+
+    def __init__(self, model: NavModel, pose0: np.ndarray):
+        self.model = model
+        self.x = initial_state(pose0)
+        self.p = np.broadcast_to(model.p0(), (len(self.x), NX, NX)).copy()
+
+    @property
+    def pose(self) -> np.ndarray:
+        return self.x[:, :3]
+
+    @property
+    def p_pose(self) -> np.ndarray:
+        return self.p[:, :3, :3]
+
+    def step(self, dr, dl, gyro, accel_y, true_pose):
+        raise NotImplementedError
+
+
+class TruthEstimator(Estimator):
+    """The reference case: the true pose, with zero covariance (bel = 1)."""
+
+    name = "truth"
+
+    def __init__(self, model: NavModel, pose0: np.ndarray):
+        super().__init__(model, pose0)
+        self.p[:] = 0.0
+
+    def step(self, dr, dl, gyro, accel_y, true_pose):
+        self.x[:, :3] = true_pose
+        return self.pose, self.p_pose
+
+
+class OdometryEstimator(Estimator):
+    """Dead reckoning: the shared prediction only, with its covariance (eq. 28)."""
+
+    name = "odometry"
+
+    def step(self, dr, dl, gyro, accel_y, true_pose):
+        m = self.model
+        f, g = m.jacobians(self.x, dr, dl)
+        q = m.process_noise(self.x, dr, dl, g)
+        self.x = m.motion(self.x, dr, dl)
+        self.x[:, 2] = wrap_angle(self.x[:, 2])
+        self.p = f @ self.p @ np.swapaxes(f, -1, -2) + q
+        return self.pose, self.p_pose
+
+
+class BatchEKF(Estimator):
+    """Eqs. (27)-(30) in plain numpy, vectorised over robots (used by the batch runner).
+
+    Eq. (30)'s covariance update is written in Joseph form,
+    ``P = (I - KH) P (I - KH)' + K R K'``, algebraically equal to ``(I - KH) P`` for the
+    optimal gain and symmetric positive by construction (filterpy uses the same form).
+    """
+
+    name = "ekf"
+
+    def __init__(self, model: NavModel, pose0: np.ndarray, update: bool = True):
+        super().__init__(model, pose0)
+        self.update_enabled = update
+        self._eye = np.eye(NX)
+        self._r = model.r
+
+    def step(self, dr, dl, gyro, accel_y, true_pose):
+        m = self.model
+        f, g = m.jacobians(self.x, dr, dl)
+        q = m.process_noise(self.x, dr, dl, g)
+        x = m.motion(self.x, dr, dl)
+        p = f @ self.p @ np.swapaxes(f, -1, -2) + q
+        if self.update_enabled:
+            v_enc = 0.5 * (dr + dl) / m.ts
+            h = m.h_jacobian(x, v_enc)
+            ht = np.swapaxes(h, -1, -2)
+            pht = p @ ht
+            s = h @ pht + self._r
+            k = pht @ np.linalg.inv(s)
+            y = np.stack([gyro, accel_y], axis=-1) - m.hx(x, v_enc)
+            x = x + (k @ y[..., None])[..., 0]
+            ikh = self._eye - k @ h
+            p = ikh @ p @ np.swapaxes(ikh, -1, -2) + k @ self._r @ np.swapaxes(k, -1, -2)
+        x[:, 2] = wrap_angle(x[:, 2])
+        self.x, self.p = x, p
+        return self.pose, self.p_pose
+
+
+class _NavEKF(ExtendedKalmanFilter):
+    """filterpy's EKF with the nonlinear prediction of eq. (27)."""
+
+    def __init__(self, model: NavModel):
+        super().__init__(dim_x=NX, dim_z=NZ)
+        self.nav = model
+
+    def predict_x(self, u=0):
+        self.x = self.nav.motion(self.x, u[0], u[1])
+
+
+class FilterpyEKF(Estimator):
+    """filterpy's ``ExtendedKalmanFilter``, wrapped thinly (one robot)."""
+
+    name = "ekf"
+
+    def __init__(self, model: NavModel, pose0: np.ndarray, update: bool = True):
+        super().__init__(model, pose0)
+        if len(self.x) != 1:
+            raise ValueError("FilterpyEKF runs one robot; use BatchEKF for many")
+        self.kf = _NavEKF(model)
+        self.kf.x = self.x[0].copy()
+        self.kf.P = self.p[0].copy()
+        self.kf.R = model.r
+        self.update_enabled = update
+
+    def step(self, dr, dl, gyro, accel_y, true_pose):
+        m, kf = self.model, self.kf
+        dr, dl = float(dr[0]), float(dl[0])
+        f, g = m.jacobians(kf.x, dr, dl)
+        kf.F = f
+        kf.Q = m.process_noise(kf.x, dr, dl, g)
+        kf.predict(u=(dr, dl))
+        if self.update_enabled:
+            v_enc = 0.5 * (dr + dl) / m.ts
+            kf.update(np.array([gyro[0], accel_y[0]]), m.h_jacobian, m.hx,
+                      args=(v_enc,), hx_args=(v_enc,))
+        kf.x[2] = wrap_angle(kf.x[2])
+        self.x[0], self.p[0] = kf.x, kf.P
+        return self.pose, self.p_pose
+
+
+def _ukf_mean(sigmas, weights):
+    x = np.dot(weights, sigmas)
+    x[2] = math.atan2(np.dot(weights, np.sin(sigmas[:, 2])), np.dot(weights, np.cos(sigmas[:, 2])))
+    return x
+
+
+def _ukf_residual(a, b):
+    y = np.subtract(a, b)
+    y[2] = wrap_angle(y[2])
+    return y
+
+
+class FilterpyUKF(Estimator):
+    """filterpy's ``UnscentedKalmanFilter`` on the same models (one robot).
+
+    Merwe scaled sigma points (alpha 0.3, beta 2, kappa 0); the heading is averaged on the
+    circle and its residuals wrapped. The additive process noise is the same linearised
+    ``J_u Q_u J_u'`` as the EKF's, so the two differ only in how they propagate the mean
+    and covariance through the nonlinear models.
+    """
+
+    name = "ukf"
+
+    def __init__(self, model: NavModel, pose0: np.ndarray):
+        super().__init__(model, pose0)
+        if len(self.x) != 1:
+            raise ValueError("FilterpyUKF runs one robot")
+        points = MerweScaledSigmaPoints(NX, alpha=0.3, beta=2.0, kappa=0.0,
+                                        subtract=_ukf_residual)
+        self.kf = UnscentedKalmanFilter(
+            dim_x=NX, dim_z=NZ, dt=model.ts, points=points,
+            fx=lambda x, dt, dr, dl: model.motion(x, dr, dl),
+            hx=lambda x, v_enc: model.hx(x, v_enc),
+            x_mean_fn=_ukf_mean, residual_x=_ukf_residual,
+        )
+        self.kf.x = self.x[0].copy()
+        self.kf.P = self.p[0].copy()
+        self.kf.R = model.r
+
+    def step(self, dr, dl, gyro, accel_y, true_pose):
+        m, kf = self.model, self.kf
+        dr, dl = float(dr[0]), float(dl[0])
+        _, g = m.jacobians(kf.x, dr, dl)
+        kf.Q = m.process_noise(kf.x, dr, dl, g)
+        kf.predict(dr=dr, dl=dl)
+        kf.update(np.array([gyro[0], accel_y[0]]), v_enc=0.5 * (dr + dl) / m.ts)
+        kf.x[2] = wrap_angle(kf.x[2])
+        self.x[0], self.p[0] = kf.x, kf.P
+        return self.pose, self.p_pose
+
+
+def make_estimator(name: str, model: NavModel, pose0: np.ndarray, batch: bool = False):
+    """Build an estimator by name for ``len(pose0)`` robots."""
+    if name not in ESTIMATORS:
+        raise ValueError(f"unknown estimator {name!r}; choose from {', '.join(ESTIMATORS)}")
+    if name == "truth":
+        return TruthEstimator(model, pose0)
+    if name == "odometry":
+        return OdometryEstimator(model, pose0)
+    if name == "ekf":
+        return BatchEKF(model, pose0) if batch else FilterpyEKF(model, pose0)
+    if batch:
+        raise ValueError("the ukf has no batched implementation yet; run it single")
+    return FilterpyUKF(model, pose0)

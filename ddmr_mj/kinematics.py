@@ -1,0 +1,121 @@
+"""Navigation and guidance equations of the paper, with their Jacobians.
+
+Conventions: pose ``(x, y, theta)`` in the world frame, theta measured from +x, counter-
+clockwise positive. ``v`` is forward speed (m/s) and ``omega`` yaw rate (rad/s) of the
+paper's point A. Every function accepts arrays with any number of leading (batch) axes;
+the last axis holds the components.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def wrap_angle(a):
+    """Wrap angles to (-pi, pi]. The one helper used for every heading residual."""
+    return np.pi - np.mod(np.pi - np.asarray(a), 2.0 * np.pi)
+
+
+# ------------------------------------------------------------------ guidance (eqs. 7, 14, 19)
+
+
+def guidance_step(pose, u, ts: float, d: float):
+    """Paper eq. (14): discrete kinematics of the centre of mass C, backward-Euler.
+
+    ``x_k = x_{k-1} + (v_k cos th_{k-1} - d w_k sin th_{k-1}) Ts``,
+    ``y_k = y_{k-1} + (v_k sin th_{k-1} + d w_k cos th_{k-1}) Ts``,
+    ``th_k = th_{k-1} + w_k Ts``.
+
+    ``pose`` is ``(..., 3)`` (x_{k-1}), ``u`` is ``(..., 2)`` = (v_k, w_k).
+    """
+    pose = np.asarray(pose, dtype=float)
+    u = np.asarray(u, dtype=float)
+    th = pose[..., 2]
+    v, w = u[..., 0], u[..., 1]
+    c, s = np.cos(th), np.sin(th)
+    out = np.empty(np.broadcast_shapes(pose.shape, u.shape[:-1] + (3,)))
+    out[..., 0] = pose[..., 0] + (v * c - d * w * s) * ts
+    out[..., 1] = pose[..., 1] + (v * s + d * w * c) * ts
+    out[..., 2] = th + w * ts
+    return out
+
+
+def guidance_jacobians(theta, v, w, ts: float, d: float):
+    """Paper eq. (19): F_x = df/dx_{k-1} and F_u = df/du_k of eq. (14).
+
+    Evaluated at heading ``theta`` (the previous desired heading) and inputs ``(v, w)``.
+    Returns ``F_x`` with shape ``(..., 3, 3)`` and ``F_u`` with shape ``(..., 3, 2)``.
+    """
+    theta, v, w = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (theta, v, w)))
+    c, s = np.cos(theta), np.sin(theta)
+    fx = np.zeros(theta.shape + (3, 3))
+    fx[..., 0, 0] = fx[..., 1, 1] = fx[..., 2, 2] = 1.0
+    fx[..., 0, 2] = (-v * s - d * w * c) * ts
+    fx[..., 1, 2] = (v * c - d * w * s) * ts
+    fu = np.zeros(theta.shape + (3, 2))
+    fu[..., 0, 0] = ts * c
+    fu[..., 0, 1] = -d * ts * s
+    fu[..., 1, 0] = ts * s
+    fu[..., 1, 1] = d * ts * c
+    fu[..., 2, 1] = ts
+    return fx, fu
+
+
+# ----------------------------------------------------------- navigation (eqs. 5, 24, 26)
+
+
+def navigation_step(pose, dr, dl, half_track: float):
+    """Paper eqs. (5)/(24): dead-reckoning update from wheel displacements.
+
+    ``dr``, ``dl`` are the right and left wheel-rim displacements over one period
+    (``V_R Ts``, ``V_L Ts``), ``half_track`` the (effective) L. With
+    ``dD = (dr + dl)/2`` and ``dth = (dr - dl)/(2L)`` the pose moves along the chord at the
+    mid-step heading, as in eq. (5):
+    ``x += dD cos(th + dth/2)``, ``y += dD sin(th + dth/2)``, ``th += dth``.
+
+    (Eq. (24) prints the heading as ``theta``; its Jacobian eq. (26) carries the
+    ``v/(2L) sin(theta)`` terms that only the mid-step form produces, so this is the form
+    the paper's EKF linearises. Eq. (5) also prints ``th_{-1} + dth/2`` for the new heading,
+    where the geometry of its Fig. 3 gives ``th_{-1} + dth``.)
+    """
+    pose = np.asarray(pose, dtype=float)
+    dD = 0.5 * (dr + dl)
+    dth = (dr - dl) / (2.0 * half_track)
+    mid = pose[..., 2] + 0.5 * dth
+    out = np.empty(np.broadcast_shapes(pose.shape, np.shape(dD) + (3,)))
+    out[..., 0] = pose[..., 0] + dD * np.cos(mid)
+    out[..., 1] = pose[..., 1] + dD * np.sin(mid)
+    out[..., 2] = pose[..., 2] + dth
+    return out
+
+
+def navigation_jacobians(pose, dr, dl, half_track: float):
+    """Paper eq. (26): ``J_x = d f / d pose`` and ``J_u = d f / d(dr, dl)`` of eq. (24).
+
+    ``J_u`` here is with respect to wheel displacements; the paper's ``J_u`` (with respect
+    to wheel speeds) is this times ``Ts``. Shapes ``(..., 3, 3)`` and ``(..., 3, 2)``.
+    """
+    pose = np.asarray(pose, dtype=float)
+    dD = 0.5 * (np.asarray(dr, dtype=float) + dl)
+    dth = (np.asarray(dr, dtype=float) - dl) / (2.0 * half_track)
+    mid = pose[..., 2] + 0.5 * dth
+    c, s = np.cos(mid), np.sin(mid)
+    shape = np.broadcast_shapes(pose.shape[:-1], np.shape(dD))
+    jx = np.zeros(shape + (3, 3))
+    jx[..., 0, 0] = jx[..., 1, 1] = jx[..., 2, 2] = 1.0
+    jx[..., 0, 2] = -dD * s
+    jx[..., 1, 2] = dD * c
+    k = 1.0 / (4.0 * half_track)  # d(mid)/d(dr) = +k, d(mid)/d(dl) = -k
+    ju = np.zeros(shape + (3, 2))
+    ju[..., 0, 0] = 0.5 * c - dD * s * k
+    ju[..., 0, 1] = 0.5 * c + dD * s * k
+    ju[..., 1, 0] = 0.5 * s + dD * c * k
+    ju[..., 1, 1] = 0.5 * s - dD * c * k
+    ju[..., 2, 0] = 2.0 * k
+    ju[..., 2, 1] = -2.0 * k
+    return jx, ju
+
+
+def wheel_speeds(v, w, half_track: float):
+    """Paper eq. (23) without corrections: ``V_R = v + L w``, ``V_L = v - L w``."""
+    return v + half_track * w, v - half_track * w

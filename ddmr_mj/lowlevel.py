@@ -1,0 +1,187 @@
+"""Low-level controller: integral LQR of the side wheel velocities (paper section III-A).
+
+Design model (paper eqs. 8-10 plus the DC motor)
+------------------------------------------------
+State ``V = [V_R, V_L]``, the rim speeds of the right and left wheels (both wheels of a
+side get the same voltage ``u_R`` or ``u_L``). For one wheel, with the rotor inertia
+reflected through the gear,
+
+    J_w' dV/dt / r = tau - r F,    tau = (N Kt / R) u - (N^2 Kt Ke / R + b_w) V / r,
+
+where ``J_w' = J_w + N^2 J_rotor``, ``F`` the traction force and ``b_w`` the bearing
+damping. Eq. (8) with d = 0 and the kinematics ``v = (V_R + V_L)/2``,
+``omega = (V_R - V_L)/(2 L_eff)`` give the traction forces per wheel
+
+    F_R + F_L = M (dV_R + dV_L) / 4,    F_R - F_L = J (dV_R - dV_L) / (4 L L_eff),
+
+(L is the geometric half track, the lever arm of the wheel forces; L_eff the calibrated
+kinematic half track.) Eliminating F gives the paper's eq. (10),
+
+    dV_R/dt = 2A tau_R + 2B tau_L - eta_1 + eta_2,
+    dV_L/dt = 2B tau_R + 2A tau_L + eta_1 + eta_2,
+
+with ``M_eq = (J_w'/r^2) I + [[a+b, a-b], [a-b, a+b]]``, ``a = M/8``, ``b = J/(8 L L_eff)``,
+``[[2A, 2B], [2B, 2A]] = M_eq^{-1} / r``, and ``eta_1 = eta_2 = 0`` because d = 0 (they are
+the ``M d omega^2`` and ``M d v omega`` couplings of eq. 8). Substituting the motor torque
+gives the linear model ``dV/dt = A_c V + B_c u``.
+
+Integral augmentation: ``xi = integral of (V - V*)``, state ``x = [V_R, V_L, xi_R, xi_L]``
+(the paper's x(4x1), u(2x1)). The LQR ``u = -K x`` (eqs. 11-13) is computed with
+``control.lqr`` on this continuous model. Because the set-point V* enters only through the
+integrator, the closed loop from V* to V has no zero, so real closed-loop poles mean no
+overshoot.
+
+Choice of Q and R (critical damping)
+------------------------------------
+A_c and B_c are symmetric with equal diagonals, so the common mode ``(V_R + V_L)/sqrt 2``
+and the differential mode ``(V_R - V_L)/sqrt 2`` decouple. Each mode is
+``dy/dt = -alpha y + beta u``, augmented with its integrator. Its LQR closed-loop
+polynomial is ``s^2 + c1 s + c0`` with ``c0 = beta sqrt(q_xi / rho)`` and
+``c1^2 = 2 c0 + alpha^2 + beta^2 q_v / rho`` (return-difference identity). A double pole at
+``-p`` (zeta = 1) therefore needs ``q_xi = rho p^4 / beta^2`` and
+``q_v = rho (2 p^2 - alpha^2) / beta^2``. Q is built from these mode weights with the mode
+transform, and R = rho I (rho only scales Q). The default p = 15 rad/s gives a 2% settling
+time of 5.83 / p = 0.39 s and a 10-90% rise time of 3.36 / p = 0.22 s.
+
+Discrete implementation
+-----------------------
+At the low-level period ``T`` (a whole multiple of the physics timestep): measure V from
+encoder count differences over T, ``u = -K_V V - K_xi xi``, clip to +-12 V, then
+``xi += T (V - V*)``. Anti-windup: when a voltage is clipped, xi is reset to the value that
+reproduces the clipped voltage, ``xi = -K_xi^{-1} (u_sat + K_V V)``, so the integrators
+never store more than the actuators can deliver.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import control
+import numpy as np
+
+from ddmr_mj.robot import Calibration, NominalParameters
+
+
+def check_period(period: float, timestep: float, what: str) -> int:
+    """Number of physics steps per ``period``; reject periods that are not whole multiples.
+
+    Raises ``ValueError`` rather than rounding (dm_control's ``compute_n_steps`` rule).
+    """
+    if not (isinstance(period, (int, float)) and np.isfinite(period) and period > 0):
+        raise ValueError(f"{what} period must be a positive number, got {period!r}")
+    n = round(period / timestep)
+    if n < 1 or abs(n * timestep - period) > 1e-9 * period:
+        raise ValueError(
+            f"{what} period {period} s is not a whole multiple of the physics timestep "
+            f"{timestep} s"
+        )
+    return int(n)
+
+
+@dataclasses.dataclass(frozen=True)
+class LowLevelDesign:
+    """The continuous design model, its LQR gain and the data behind them."""
+
+    a_c: np.ndarray  # (2, 2) dV/dt = a_c V + b_c u
+    b_c: np.ndarray  # (2, 2)
+    a_aug: np.ndarray  # (4, 4)
+    b_aug: np.ndarray  # (4, 2)
+    q: np.ndarray  # (4, 4)
+    r: np.ndarray  # (2, 2)
+    k: np.ndarray  # (2, 4) u = -k x
+    p: np.ndarray  # (4, 4) Riccati solution of eq. (13)
+    eigenvalues: np.ndarray  # (4,) closed loop
+    pole: float
+    voltage_limit: float
+    # Paper eq. (10) constants (torque -> acceleration), for the docstring's A and B.
+    paper_A: float
+    paper_B: float
+
+    @property
+    def k_v(self) -> np.ndarray:
+        return self.k[:, :2]
+
+    @property
+    def k_xi(self) -> np.ndarray:
+        return self.k[:, 2:]
+
+
+def design_model(params: NominalParameters, calib: Calibration) -> tuple[np.ndarray, ...]:
+    """The continuous side-velocity model ``dV/dt = a_c V + b_c u`` and eq. (10)'s A, B."""
+    r, n = params.wheel_radius, params.gear
+    jw = params.reflected_wheel_inertia
+    a = params.mass / 8.0
+    b = params.yaw_inertia / (8.0 * params.half_track * calib.effective_half_track)
+    m_eq = (jw / r**2) * np.eye(2) + np.array([[a + b, a - b], [a - b, a + b]])
+    inv = np.linalg.inv(m_eq) / r  # (d V / d t) per unit wheel torque
+    damping = (n * n * params.torque_constant * params.emf_constant / params.resistance
+               + params.wheel_damping) / r
+    gain = n * params.torque_constant / params.resistance
+    a_c = -inv * damping
+    b_c = inv * gain
+    return a_c, b_c, float(inv[0, 0] / 2), float(inv[0, 1] / 2)
+
+
+def design(params: NominalParameters, calib: Calibration, pole: float = 15.0,
+           rho: float = 1.0) -> LowLevelDesign:
+    """Integral LQR with a double closed-loop pole at ``-pole`` in both modes (zeta = 1)."""
+    if not (np.isfinite(pole) and pole > 0):
+        raise ValueError(f"pole must be positive, got {pole}")
+    a_c, b_c, pa, pb = design_model(params, calib)
+    a_aug = np.zeros((4, 4))
+    a_aug[:2, :2] = a_c
+    a_aug[2:, :2] = np.eye(2)
+    b_aug = np.zeros((4, 2))
+    b_aug[:2] = b_c
+    t = np.array([[1.0, 1.0], [1.0, -1.0]]) / np.sqrt(2.0)
+    q_v, q_xi = np.zeros(2), np.zeros(2)
+    for i in range(2):
+        alpha = -(t @ a_c @ t)[i, i]
+        beta = (t @ b_c @ t)[i, i]
+        if 2 * pole**2 < alpha**2:
+            raise ValueError(
+                f"pole {pole} rad/s is slower than the open-loop mode ({alpha:.2f} rad/s) "
+                "allows with zeta = 1; choose pole >= alpha / sqrt(2)"
+            )
+        q_v[i] = rho * (2 * pole**2 - alpha**2) / beta**2
+        q_xi[i] = rho * pole**4 / beta**2
+    q = np.zeros((4, 4))
+    q[:2, :2] = t @ np.diag(q_v) @ t
+    q[2:, 2:] = t @ np.diag(q_xi) @ t
+    r = rho * np.eye(2)
+    k, p, e = control.lqr(a_aug, b_aug, q, r)
+    return LowLevelDesign(a_c=a_c, b_c=b_c, a_aug=a_aug, b_aug=b_aug, q=q, r=r,
+                          k=np.asarray(k), p=np.asarray(p), eigenvalues=np.asarray(e),
+                          pole=pole, voltage_limit=params.voltage_limit,
+                          paper_A=pa, paper_B=pb)
+
+
+class LowLevelController:
+    """Discrete integral LQR over ``n`` robots at once (arrays of shape (n, 2)).
+
+    ``step(v_meas, v_cmd) -> u`` takes measured and commanded side speeds ``(n, 2)`` in
+    (R, L) order and returns side voltages ``(n, 2)``, clipped to the voltage limit.
+    """
+
+    def __init__(self, design_: LowLevelDesign, period: float, n: int = 1):
+        self.design = design_
+        self.period = float(period)
+        self.k_v = design_.k_v.copy()
+        self.k_xi = design_.k_xi.copy()
+        self.k_xi_inv = np.linalg.inv(self.k_xi)
+        self.limit = design_.voltage_limit
+        self.xi = np.zeros((n, 2))
+
+    def reset(self, xi: np.ndarray | None = None) -> None:
+        self.xi[...] = 0.0 if xi is None else xi
+
+    def step(self, v_meas: np.ndarray, v_cmd: np.ndarray) -> np.ndarray:
+        u = -(v_meas @ self.k_v.T) - self.xi @ self.k_xi.T
+        u_sat = np.clip(u, -self.limit, self.limit)
+        self.xi += self.period * (v_meas - v_cmd)
+        clipped = np.any(u != u_sat, axis=1)
+        if np.any(clipped):
+            # Anti-windup: hold the integrators where they reproduce the clipped voltage.
+            back = -(u_sat[clipped] + v_meas[clipped] @ self.k_v.T) @ self.k_xi_inv.T
+            self.xi[clipped] = back
+        return u_sat

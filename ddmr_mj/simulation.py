@@ -1,0 +1,478 @@
+"""The multi-rate closed loop around ``mj_step``; returns a :class:`Trace` of arrays.
+
+Order at every high-level instant ``t_j = j Ts`` (sense, estimate, control, actuate, step):
+
+1. sense: encoder counts (quantised ``jointpos``), gyro z and accelerometer, plus noise;
+2. estimate: the estimator turns the encoder increments over Ts and the IMU into a pose;
+3. high-level control: ``(v, omega) = u_d + K_j e`` and wheel-speed commands (eq. 23);
+4. at each low-level instant inside ``[t_j, t_j+1)``: encoder side speeds over the low-level
+   period, the integral LQR, the four voltages and the disturbance torques;
+5. ``mj_step`` for the low-level period.
+
+The loop runs ``n`` robots at once on a :class:`Plant`: one ``MjData`` (:class:`SinglePlant`)
+or a ``mujoco.batch.Batch`` (:class:`BatchPlant`, in :mod:`ddmr_mj.batch`). Controllers and
+estimators are arrays of shape (n, ...), so the batch has no Python loop over robots.
+Nothing here plots, prints or logs: :mod:`ddmr_mj.recording` reads the Trace afterwards.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from ddmr_mj import highlevel, lowlevel
+from ddmr_mj.estimation import ESTIMATORS, NavModel, belief, make_estimator
+from ddmr_mj.kinematics import wrap_angle
+from ddmr_mj.robot import (
+    LEFT,
+    RIGHT,
+    Calibration,
+    DisturbanceConfig,
+    NominalParameters,
+    PerturbationFactors,
+    PerturbationRanges,
+    RobotIndex,
+    SeedStreams,
+    load_model,
+    perturb,
+)
+from ddmr_mj.sensors import Encoders, ImuNoise, SensorConfig
+from ddmr_mj.trajectories import Trajectory, max_wheel_speed_needed, sample_schedule
+
+LOW_LEVEL_PERIOD = 0.01
+HIGH_LEVEL_PERIOD = 0.02
+#: Fraction of the 12 V no-load wheel speed a reference may ask for; the rest is left for
+#: friction torque and for the feedback's corrections.
+WHEEL_SPEED_MARGIN = 0.7
+
+# Side selection: rim speeds (n, 4) @ SIDE_MEAN -> (n, 2) in (R, L) order, and side
+# voltages (n, 2) @ SIDE_TO_WHEELS -> (n, 4) in WHEELS order.
+SIDE_MEAN = np.zeros((4, 2))
+SIDE_MEAN[list(RIGHT), 0] = 0.5
+SIDE_MEAN[list(LEFT), 1] = 0.5
+SIDE_TO_WHEELS = (SIDE_MEAN > 0).astype(float).T
+
+
+class SimulationDiverged(RuntimeError):
+    def __init__(self, t: float, reason: str):
+        super().__init__(f"simulation diverged at t = {t:.3f} s: {reason}")
+        self.t = t
+
+
+def yaw_from_quat(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = (q[..., i] for i in range(4))
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def pose_from_qpos(qpos: np.ndarray, adr: int) -> np.ndarray:
+    """(x, y, yaw) of the chassis from a ``(..., nq)`` qpos array."""
+    return np.stack([qpos[..., adr], qpos[..., adr + 1],
+                     yaw_from_quat(qpos[..., adr + 3: adr + 7])], axis=-1)
+
+
+def reference_check(ref, calib: Calibration, params: NominalParameters) -> None:
+    """Reject a reference whose wheel speeds exceed what 12 V can deliver (with margin)."""
+    need, when = max_wheel_speed_needed(ref, calib.effective_half_track)
+    limit = WHEEL_SPEED_MARGIN * params.no_load_wheel_speed * params.wheel_radius
+    if need > limit:
+        raise ValueError(
+            f"reference needs a wheel speed of {need:.3f} m/s at t = {when:.2f} s; 12 V "
+            f"delivers {limit:.3f} m/s with the {WHEEL_SPEED_MARGIN:.0%} margin"
+        )
+
+
+# ------------------------------------------------------------------------------- plants
+
+
+class SinglePlant:
+    """One robot on one ``MjData``; arrays are (1, ...) views."""
+
+    def __init__(self, model: mujoco.MjModel):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.nsim = 1
+
+    @property
+    def qpos(self):
+        return self.data.qpos[None]
+
+    def set_qpos(self, qpos: np.ndarray) -> None:
+        self.data.qpos[:] = qpos[0]
+        self.data.qvel[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def sensordata(self):
+        return self.data.sensordata[None]
+
+    def set_ctrl(self, ctrl: np.ndarray) -> None:
+        self.data.ctrl[:] = ctrl[0]
+
+    def set_wheel_torque(self, dofadr: np.ndarray, tau: np.ndarray) -> None:
+        self.data.qfrc_applied[dofadr] = tau[0]
+
+    def step(self, nstep: int) -> None:
+        mujoco.mj_step(self.model, self.data, nstep=nstep)
+
+    def warnings(self) -> int:
+        return int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+
+
+# ----------------------------------------------------------------------------- settings
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """Everything that defines a closed-loop run, apart from the trajectory object."""
+
+    estimator: str = "ekf"
+    duration: float | None = None  # default: one lap
+    perturb: bool = False
+    factors: PerturbationFactors | None = None  # explicit factors (override the draw)
+    disturbance: bool | None = None  # default: on when perturbed
+    seed: int = 0
+    sensors: SensorConfig = SensorConfig()
+    ranges: PerturbationRanges = PerturbationRanges()
+    disturbance_config: DisturbanceConfig = DisturbanceConfig()
+    highlevel: highlevel.HighLevelConfig = highlevel.HighLevelConfig()
+    low_level_period: float = LOW_LEVEL_PERIOD
+    high_level_period: float = HIGH_LEVEL_PERIOD
+    low_level_pole: float = 15.0
+    initial_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # (dx, dy, dtheta)
+
+    def __post_init__(self) -> None:
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"unknown estimator {self.estimator!r}; "
+                             f"choose from {', '.join(ESTIMATORS)}")
+        if self.duration is not None and not (math.isfinite(self.duration)
+                                              and self.duration > 0):
+            raise ValueError(f"duration must be a positive number of seconds, "
+                             f"got {self.duration}")
+
+    @property
+    def disturbed(self) -> bool:
+        return self.perturb if self.disturbance is None else self.disturbance
+
+    def robot_factors(self) -> PerturbationFactors:
+        """The factors of this run: explicit, else drawn from the seed if perturbed."""
+        if self.factors is not None:
+            return self.factors
+        if self.perturb:
+            return self.ranges.draw(SeedStreams.from_seed(self.seed).perturbation)
+        return PerturbationFactors()
+
+
+@dataclasses.dataclass
+class Setup:
+    """What the loop needs, precomputed before it starts (shared by all robots)."""
+
+    params: NominalParameters
+    calib: Calibration
+    nav: NavModel
+    design: lowlevel.LowLevelDesign
+    ref: object  # trajectories.Reference at the n_hl + 1 high-level instants
+    u_d: np.ndarray  # (n_hl, 2)
+    gains: np.ndarray  # (n_hl, 2, 3)
+    n_hl: int
+    per_hl: int  # low-level ticks per high-level tick
+    per_ll: int  # physics steps per low-level tick
+    ts: float
+    t_ll: float
+
+
+def prepare(traj: Trajectory, config: RunConfig, model: mujoco.MjModel | None = None,
+            calib: Calibration | None = None) -> Setup:
+    """Controller design, reference schedule and gains: everything that precedes the loop."""
+    nominal = model if model is not None else load_model()
+    params = NominalParameters.from_model(nominal)
+    calib = calib or Calibration.load()
+    per_ll = lowlevel.check_period(config.low_level_period, params.timestep, "low-level")
+    per_hl_steps = lowlevel.check_period(config.high_level_period, params.timestep,
+                                         "high-level")
+    if per_hl_steps % per_ll:
+        raise ValueError("the high-level period must be a whole multiple of the low-level "
+                         "period")
+    ts = config.high_level_period
+    duration = traj.duration if config.duration is None else config.duration
+    n_hl = max(1, round(duration / ts))
+    ref, u_d = sample_schedule(traj, ts, n_hl)
+    reference_check(ref, calib, params)
+    gains = highlevel.gain_schedule(ref.theta, u_d, ts, params.d, config.highlevel)
+    return Setup(
+        params=params, calib=calib,
+        nav=NavModel.build(params, calib, config.sensors, ts, config.ranges),
+        design=lowlevel.design(params, calib, pole=config.low_level_pole),
+        ref=ref, u_d=u_d, gains=gains, n_hl=n_hl, per_hl=per_hl_steps // per_ll,
+        per_ll=per_ll, ts=ts, t_ll=config.low_level_period,
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Streams:
+    """Pre-drawn random inputs of ``n`` robots: IMU noise and disturbance torques."""
+
+    gyro_noise: np.ndarray  # (n, n_hl + 1) bias + white
+    accel_noise: np.ndarray  # (n, n_hl + 1)
+    torque: np.ndarray  # (n, n_ll, 4)
+
+    @classmethod
+    def draw(cls, setup: Setup, config: RunConfig, seeds: list[int]) -> Streams:
+        n_ll = setup.n_hl * setup.per_hl
+        g, a, tq = [], [], []
+        for seed in seeds:
+            streams = SeedStreams.from_seed(seed)
+            imu = ImuNoise.draw(config.sensors, streams.sensors, setup.n_hl + 1, setup.ts)
+            g.append(imu.gyro_bias + imu.gyro_white)
+            a.append(imu.accel_white[:, 1])
+            if config.disturbed:
+                tq.append(config.disturbance_config.sample(streams.disturbance, n_ll,
+                                                           setup.t_ll))
+            else:
+                tq.append(np.zeros((n_ll, 4)))
+        return cls(np.array(g), np.array(a), np.array(tq))
+
+
+@dataclasses.dataclass
+class Trace:
+    """Arrays recorded by the loop; the leading axis indexes robots.
+
+    High-level instants (``t_hl``, n_hl + 1 samples): ``ref_pose``, ``true_pose``,
+    ``est_pose``, ``p_pose`` (3x3), ``belief``, ``gyro``, ``accel_y``; ``command`` (v, omega)
+    has n_hl samples. Low-level instants (``t_ll``, n_ll samples): ``v_meas``, ``v_cmd``
+    (R, L), ``voltage`` (4 wheels), ``v_true`` (side-mean true rim speed); ``qpos`` holds the
+    MuJoCo state at each low-level instant and at the end (n_ll + 1).
+    """
+
+    t_hl: np.ndarray
+    ref_pose: np.ndarray
+    true_pose: np.ndarray
+    est_pose: np.ndarray
+    p_pose: np.ndarray
+    belief: np.ndarray
+    gyro: np.ndarray
+    accel_y: np.ndarray
+    command: np.ndarray
+    t_ll: np.ndarray
+    v_meas: np.ndarray
+    v_cmd: np.ndarray
+    voltage: np.ndarray
+    v_true: np.ndarray
+    qpos: np.ndarray | None
+    n_done: int  # high-level steps completed
+    stopped: str | None = None  # why the run ended early, if it did
+
+    def truncated(self) -> Trace:
+        """The trace cut to the completed part."""
+        j = self.n_done
+        per = len(self.t_ll) // max(len(self.t_hl) - 1, 1)
+        k = j * per
+        cut = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, np.ndarray):
+                cut[f.name] = v
+                continue
+            if f.name == "t_hl":
+                cut[f.name] = v[: j + 1]
+            elif f.name == "t_ll":
+                cut[f.name] = v[:k]
+            elif f.name in ("ref_pose",):
+                cut[f.name] = v[: j + 1]
+            elif f.name == "command":
+                cut[f.name] = v[:, :j]
+            elif f.name == "qpos":
+                cut[f.name] = v[:, : k + 1]
+            elif f.name in ("v_meas", "v_cmd", "voltage", "v_true"):
+                cut[f.name] = v[:, :k]
+            else:
+                cut[f.name] = v[:, : j + 1]
+        return Trace(**cut)
+
+    def robot(self, i: int) -> Trace:
+        """Robot ``i`` of a batch trace, still with a leading axis of one."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            shared = f.name in ("t_hl", "t_ll", "ref_pose") or not isinstance(v, np.ndarray)
+            out[f.name] = v if shared else v[i: i + 1]
+        return Trace(**out)
+
+
+def initial_qpos(model: mujoco.MjModel, idx: RobotIndex, poses: np.ndarray) -> np.ndarray:
+    """qpos rows with the chassis at ``poses (n, 3)``, wheels at zero, on the floor."""
+    q = np.tile(model.qpos0, (len(poses), 1))
+    a = idx.root_qposadr
+    q[:, a] = poses[:, 0]
+    q[:, a + 1] = poses[:, 1]
+    half = 0.5 * poses[:, 2]
+    q[:, a + 3] = np.cos(half)
+    q[:, a + 4] = 0.0
+    q[:, a + 5] = 0.0
+    q[:, a + 6] = np.sin(half)
+    return q
+
+
+def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
+                batch: bool = False, record_qpos: bool = True,
+                progress: Callable[[int], None] | None = None,
+                progress_every: int = 50) -> Trace:
+    """Run the loop on ``plant`` (n robots) and return the full-length Trace.
+
+    If the simulation diverges or is interrupted (KeyboardInterrupt) the loop stops and the
+    returned Trace says so in ``stopped``; call ``trace.truncated()`` for the part done.
+    """
+    model = plant.model if hasattr(plant, "model") else plant.models[0]
+    idx = RobotIndex.from_model(model)
+    n = plant.nsim
+    p = setup.params
+    enc = Encoders(p.encoder_counts_per_wheel_rev)
+    r_nom = p.wheel_radius
+    ts, t_ll = setup.ts, setup.t_ll
+    n_hl, per_hl, per_ll = setup.n_hl, setup.per_hl, setup.per_ll
+    n_ll = n_hl * per_hl
+    l_eff = setup.calib.effective_half_track
+
+    ref_pose = setup.ref.pose
+    off = np.asarray(config.initial_offset, dtype=float)
+    pose0 = np.tile(ref_pose[0] + off, (n, 1))
+    plant.set_qpos(initial_qpos(model, idx, pose0))
+    estimator = make_estimator(config.estimator, setup.nav, pose0, batch=batch)
+    ll = lowlevel.LowLevelController(setup.design, t_ll, n)
+
+    nq = model.nq
+    tr = Trace(
+        t_hl=np.arange(n_hl + 1) * ts, ref_pose=ref_pose,
+        true_pose=np.zeros((n, n_hl + 1, 3)), est_pose=np.zeros((n, n_hl + 1, 3)),
+        p_pose=np.zeros((n, n_hl + 1, 3, 3)), belief=np.zeros((n, n_hl + 1)),
+        gyro=np.zeros((n, n_hl + 1)), accel_y=np.zeros((n, n_hl + 1)),
+        command=np.zeros((n, n_hl, 2)), t_ll=np.arange(n_ll) * t_ll,
+        v_meas=np.zeros((n, n_ll, 2)), v_cmd=np.zeros((n, n_ll, 2)),
+        voltage=np.zeros((n, n_ll, 4)), v_true=np.zeros((n, n_ll, 2)),
+        qpos=np.zeros((n, n_ll + 1, nq)) if record_qpos else None, n_done=0,
+    )
+    enc_adr = idx.encoder_adr
+    gyro_z = idx.gyro_adr + 2
+    accel_y = idx.accel_adr + 1
+    qa = idx.root_qposadr
+    wheel_dof = idx.wheel_dofadr
+    wheel_q = idx.wheel_qposadr
+    counts_scale = enc.resolution * r_nom  # metres of rim per count
+    speed_scale = counts_scale / t_ll
+    inv_res = 1.0 / enc.resolution
+
+    sens = plant.sensordata
+    counts = np.floor(sens[:, enc_adr] * inv_res)
+    last_ll = counts.copy()
+    last_hl = counts.copy()
+    prev_wheel = plant.qpos[:, wheel_q].copy()
+    p_pose = estimator.p_pose
+    est = estimator.pose.copy()
+    ll_k = 0
+    warn0 = plant.warnings()
+    try:
+        for j in range(n_hl + 1):
+            qpos = plant.qpos
+            true = pose_from_qpos(qpos, qa)
+            sens = plant.sensordata
+            counts = np.floor(sens[:, enc_adr] * inv_res)
+            gyro = sens[:, gyro_z] + streams.gyro_noise[:, j]
+            acc_y = sens[:, accel_y] + streams.accel_noise[:, j]
+            if j > 0:
+                disp = (counts - last_hl) @ SIDE_MEAN * counts_scale
+                est, p_pose = estimator.step(disp[:, 0], disp[:, 1], gyro, acc_y, true)
+                est = est.copy()
+            last_hl = counts
+            tr.true_pose[:, j] = true
+            tr.est_pose[:, j] = est
+            tr.p_pose[:, j] = p_pose
+            tr.gyro[:, j] = gyro
+            tr.accel_y[:, j] = acc_y
+            tr.n_done = j
+            if not np.all(np.isfinite(true)):
+                tr.stopped = f"non-finite state at t = {j * ts:.3f} s"
+                break
+            if plant.warnings() > warn0:
+                tr.stopped = f"MuJoCo reported unstable accelerations at t = {j * ts:.3f} s"
+                break
+            if j == n_hl:
+                break
+            cmd = highlevel.command(ref_pose[j], setup.u_d[j], setup.gains[j], est)
+            tr.command[:, j] = cmd
+            v_cmd = np.stack([cmd[:, 0] + l_eff * cmd[:, 1],
+                              cmd[:, 0] - l_eff * cmd[:, 1]], axis=-1)
+            for _ in range(per_hl):
+                if ll_k:
+                    counts = np.floor(plant.sensordata[:, enc_adr] * inv_res)
+                v_meas = (counts - last_ll) @ SIDE_MEAN * speed_scale
+                last_ll = counts
+                u = ll.step(v_meas, v_cmd)
+                volts = u @ SIDE_TO_WHEELS
+                plant.set_ctrl(volts)
+                plant.set_wheel_torque(wheel_dof, streams.torque[:, ll_k])
+                if tr.qpos is not None:
+                    tr.qpos[:, ll_k] = plant.qpos
+                plant.step(per_ll)
+                wheel = plant.qpos[:, wheel_q]
+                tr.v_true[:, ll_k] = (wheel - prev_wheel) @ SIDE_MEAN * (r_nom / t_ll)
+                prev_wheel = wheel.copy()
+                tr.v_meas[:, ll_k] = v_meas
+                tr.v_cmd[:, ll_k] = v_cmd
+                tr.voltage[:, ll_k] = volts
+                ll_k += 1
+            if progress is not None and j % progress_every == 0:
+                progress(j)
+    except KeyboardInterrupt:
+        tr.stopped = f"interrupted at t = {tr.n_done * ts:.3f} s"
+    if tr.qpos is not None and tr.stopped is None:
+        tr.qpos[:, ll_k] = plant.qpos
+    tr.belief[:] = belief(tr.p_pose)
+    return tr
+
+
+@dataclasses.dataclass
+class RunResult:
+    trace: Trace  # single robot (leading axis 1), truncated to what was done
+    setup: Setup
+    config: RunConfig
+    factors: PerturbationFactors
+    model: mujoco.MjModel
+
+
+def run(traj: Trajectory, config: RunConfig = RunConfig(),
+        progress: Callable[[int], None] | None = None) -> RunResult:
+    """One closed-loop run of one robot (perturbed as the config says)."""
+    factors = config.robot_factors()
+    robot = perturb(factors)
+    setup = prepare(traj, config)
+    streams = Streams.draw(setup, config, [config.seed])
+    plant = SinglePlant(robot.model)
+    trace = closed_loop(setup, config, plant, streams, progress=progress)
+    if trace.stopped is not None:
+        trace = trace.truncated()
+    return RunResult(trace, setup, config, factors, robot.model)
+
+
+# ------------------------------------------------------------------------------ metrics
+
+
+def tracking_metrics(trace: Trace) -> dict[str, np.ndarray]:
+    """Per-robot figures over the whole run (arrays of shape (n,))."""
+    ref = trace.ref_pose[: trace.true_pose.shape[1]]
+    err = np.hypot(*(trace.true_pose[..., :2] - ref[None, :, :2]).transpose(2, 0, 1))
+    head = wrap_angle(trace.true_pose[..., 2] - ref[None, :, 2])
+    est_err = np.hypot(*(trace.est_pose[..., :2] - trace.true_pose[..., :2]).transpose(2, 0, 1))
+    return {
+        "rms_position_error_m": np.sqrt(np.mean(err**2, axis=1)),
+        "max_position_error_m": np.max(err, axis=1),
+        "final_position_error_m": err[:, -1],
+        "rms_heading_error_rad": np.sqrt(np.mean(head**2, axis=1)),
+        "rms_estimation_error_m": np.sqrt(np.mean(est_err**2, axis=1)),
+        "mean_belief": np.mean(trace.belief, axis=1),
+        "min_belief": np.min(trace.belief, axis=1),
+        "max_abs_voltage_v": (np.max(np.abs(trace.voltage), axis=(1, 2))
+                              if trace.voltage.shape[1] else np.zeros(len(err))),
+    }

@@ -1,0 +1,341 @@
+"""Guidance: desired trajectories (x_d, y_d, theta_d, v_d, omega_d) as functions of time.
+
+Every trajectory implements :class:`Trajectory`: a ``name``, a ``duration`` (one lap) and
+``sample(t) -> Reference``. The five quantities are consistent by construction: theta_d is
+the direction of travel, omega_d = d(theta_d)/dt, and v_d = ds/dt along the path, so
+integrating (v_d, omega_d) through eq. (14) reproduces the path (tests check it).
+
+Built in:
+
+* ``square``: 1 m side, 0.14 m/s top speed (the paper's Figs. 9-11); raised-cosine speed
+  ramps of 2 s (peak acceleration 0.11 m/s^2), a stop and a 90 deg turn in place at each
+  corner (raised-cosine yaw-rate profile, 4 s, peak 0.79 rad/s).
+* ``eight``: a 6 m figure-eight (2.25 m x 0.83 m) whose heading is a cosine of arclength,
+  driven at 0.14 m/s; minimum turning radius 0.40 m, smooth curvature.
+* ``flower``: the four-petal curve ``r = R0 + a cos(4u)``, R0 = 0.5 m, a = 0.12 m, driven at
+  0.10 m/s; minimum turning radius 0.094 m, 4.2 times the eight's peak curvature.
+* ``waypoints``: a natural cubic spline through a user CSV (header ``x,y``), at ``speed``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ddmr_mj.kinematics import wrap_angle
+
+SQUARE_SPEED = 0.14
+RAMP_TIME = 2.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Reference:
+    """A sampled reference; every field has the shape of ``t``."""
+
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+
+    @property
+    def pose(self) -> np.ndarray:
+        return np.stack([self.x, self.y, self.theta], axis=-1)
+
+
+@runtime_checkable
+class Trajectory(Protocol):
+    """What the controller needs from a trajectory (pass your own object with these)."""
+
+    name: str
+    duration: float
+
+    def sample(self, t: np.ndarray) -> Reference: ...
+
+
+def _ramp(tau, t_ramp, vmax):
+    """Raised-cosine ramp from 0 to vmax over t_ramp: (speed, distance) at tau."""
+    tau = np.clip(tau, 0.0, t_ramp)
+    speed = 0.5 * vmax * (1.0 - np.cos(np.pi * tau / t_ramp))
+    dist = 0.5 * vmax * (tau - t_ramp / np.pi * np.sin(np.pi * tau / t_ramp))
+    return speed, dist
+
+
+@dataclasses.dataclass(frozen=True)
+class SpeedProfile:
+    """Arclength s(t): raised-cosine ramp up, cruise at ``vmax``, ramp down, stop."""
+
+    length: float
+    vmax: float
+    t_ramp: float = RAMP_TIME
+
+    def __post_init__(self) -> None:
+        if not (self.vmax > 0 and math.isfinite(self.vmax)):
+            raise ValueError(f"speed must be positive and finite, got {self.vmax}")
+        if self.length < self.vmax * self.t_ramp:
+            raise ValueError(
+                f"path of {self.length:.3f} m is too short for a {self.t_ramp} s ramp at "
+                f"{self.vmax} m/s"
+            )
+
+    @property
+    def cruise_time(self) -> float:
+        return (self.length - self.vmax * self.t_ramp) / self.vmax
+
+    @property
+    def duration(self) -> float:
+        return 2.0 * self.t_ramp + self.cruise_time
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        tr, tc = self.t_ramp, self.cruise_time
+        v_up, s_up = _ramp(t, tr, self.vmax)
+        v_dn, s_dn = _ramp(self.duration - t, tr, self.vmax)
+        ramp_len = 0.5 * self.vmax * tr
+        s = np.where(
+            t < tr, s_up,
+            np.where(t < tr + tc, ramp_len + self.vmax * (t - tr), self.length - s_dn),
+        )
+        v = np.where(t < tr, v_up, np.where(t < tr + tc, self.vmax, v_dn))
+        s = np.where(t >= self.duration, self.length, np.where(t <= 0, 0.0, s))
+        v = np.where((t >= self.duration) | (t <= 0), 0.0, v)
+        return s, v
+
+
+CurveFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+class PathTrajectory:
+    """A planar curve ``p(u)``, u in [0, u_end], driven along its arclength.
+
+    ``curve(u)`` returns ``(p, dp, ddp)``, each ``(len(u), 2)``: the point and its first two
+    derivatives in u. ``dp`` must not vanish. The curve is tabulated on a dense grid to
+    invert arclength; theta_d and omega_d = kappa v_d come from the analytic derivatives.
+    """
+
+    def __init__(self, name: str, curve: CurveFn, u_end: float, speed: float,
+                 t_ramp: float = RAMP_TIME, n_table: int = 40001):
+        self.name = name
+        self._curve = curve
+        u = np.linspace(0.0, u_end, n_table)
+        _, dp, _ = curve(u)
+        speed_u = np.hypot(dp[:, 0], dp[:, 1])
+        if np.min(speed_u) <= 1e-9 * np.max(speed_u):
+            raise ValueError(f"{name}: the curve has a cusp (zero tangent)")
+        s = np.concatenate([[0.0], np.cumsum(0.5 * (speed_u[1:] + speed_u[:-1]) * np.diff(u))])
+        self._u, self._s = u, s
+        self._theta_table = np.unwrap(np.arctan2(dp[:, 1], dp[:, 0]))
+        self.profile = SpeedProfile(float(s[-1]), speed, t_ramp)
+        self.duration = self.profile.duration
+        self.length = float(s[-1])
+        self.speed = speed
+
+    def sample(self, t) -> Reference:
+        t = np.asarray(t, dtype=float)
+        s, v = self.profile(t)
+        u = np.interp(s, self._s, self._u)
+        p, dp, ddp = self._curve(np.atleast_1d(u).ravel())
+        p, dp, ddp = (a.reshape(np.shape(u) + (2,)) for a in (p, dp, ddp))
+        theta_exact = np.arctan2(dp[..., 1], dp[..., 0])
+        theta_near = np.interp(u, self._u, self._theta_table)
+        theta = theta_exact + 2.0 * np.pi * np.round((theta_near - theta_exact) / (2 * np.pi))
+        n2 = dp[..., 0] ** 2 + dp[..., 1] ** 2
+        kappa = (dp[..., 0] * ddp[..., 1] - dp[..., 1] * ddp[..., 0]) / n2**1.5
+        return Reference(t, p[..., 0], p[..., 1], theta, v, kappa * v)
+
+
+def eight(length: float = 6.0, speed: float = SQUARE_SPEED) -> PathTrajectory:
+    """A figure-eight whose heading is a cosine of arclength, one lap.
+
+    ``theta(s) = theta_a cos(2 pi s / S) - pi/2``: with ``theta_a`` the first zero of the
+    Bessel function J0 (2.4048 rad) the curve closes on itself after one period, and
+    curvature ``kappa(s) = -theta_a (2 pi / S) sin(2 pi s / S)`` varies smoothly, so a
+    constant speed needs a smooth yaw rate. With S = 6 m: 2.25 m x 0.83 m, crossing at the
+    origin, minimum turning radius S / (2 pi theta_a) = 0.40 m.
+    """
+    from scipy.integrate import cumulative_simpson
+    from scipy.special import jn_zeros
+
+    theta_a = float(jn_zeros(0, 1)[0])
+    k = 2.0 * np.pi / length
+    grid = np.linspace(0.0, length, 60001)
+    th = theta_a * np.cos(k * grid) - np.pi / 2
+    px = cumulative_simpson(np.cos(th), x=grid, initial=0.0)
+    py = cumulative_simpson(np.sin(th), x=grid, initial=0.0)
+
+    def curve(u):
+        heading = theta_a * np.cos(k * u) - np.pi / 2
+        kappa = -theta_a * k * np.sin(k * u)
+        c, s = np.cos(heading), np.sin(heading)
+        p = np.stack([np.interp(u, grid, px), np.interp(u, grid, py)], -1)
+        return p, np.stack([c, s], -1), np.stack([-kappa * s, kappa * c], -1)
+
+    return PathTrajectory("eight", curve, length, speed)
+
+
+def flower(r0: float = 0.5, amplitude: float = 0.12, petals: int = 4,
+           speed: float = 0.10) -> PathTrajectory:
+    """The petal curve ``r = r0 + a cos(k u)`` in polar form, one lap."""
+    k = petals
+
+    def curve(u):
+        r = r0 + amplitude * np.cos(k * u)
+        dr = -amplitude * k * np.sin(k * u)
+        ddr = -amplitude * k * k * np.cos(k * u)
+        c, s = np.cos(u), np.sin(u)
+        p = np.stack([r * c, r * s], -1)
+        dp = np.stack([dr * c - r * s, dr * s + r * c], -1)
+        ddp = np.stack([ddr * c - 2 * dr * s - r * c, ddr * s + 2 * dr * c - r * s], -1)
+        return p, dp, ddp
+
+    return PathTrajectory("flower", curve, 2 * np.pi, speed)
+
+
+class SquareTrajectory:
+    """Square of side ``side`` (m) starting at the origin heading +x, counter-clockwise.
+
+    Each side: raised-cosine ramp up, cruise at ``speed``, ramp down to rest; then a 90 deg
+    turn in place (v_d = 0) with a raised-cosine yaw-rate profile of ``turn_time`` s.
+    """
+
+    name = "square"
+
+    def __init__(self, side: float = 1.0, speed: float = SQUARE_SPEED,
+                 t_ramp: float = RAMP_TIME, turn_time: float = 4.0):
+        self.side, self.speed, self.turn_time = side, speed, turn_time
+        self.profile = SpeedProfile(side, speed, t_ramp)
+        self.leg_time = self.profile.duration
+        self.omega_max = (np.pi / 2) * 2.0 / turn_time
+        self.duration = 4 * (self.leg_time + turn_time)
+
+    def sample(self, t) -> Reference:
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        period = self.leg_time + self.turn_time
+        leg = np.minimum((t // period).astype(int), 3)
+        tau = t - leg * period
+        corners = np.array([[0.0, 0.0], [self.side, 0.0], [self.side, self.side],
+                            [0.0, self.side], [0.0, 0.0]])
+        heading0 = leg * (np.pi / 2)
+        moving = tau < self.leg_time
+        s, v = self.profile(np.minimum(tau, self.leg_time))
+        tt = np.clip(tau - self.leg_time, 0.0, self.turn_time)
+        w = 0.5 * self.omega_max * (1.0 - np.cos(2 * np.pi * tt / self.turn_time))
+        dth = 0.5 * self.omega_max * (tt - self.turn_time / (2 * np.pi)
+                                      * np.sin(2 * np.pi * tt / self.turn_time))
+        start = corners[leg]
+        x = start[..., 0] + s * np.cos(heading0)
+        y = start[..., 1] + s * np.sin(heading0)
+        theta = heading0 + np.where(moving, 0.0, dth)
+        v = np.where(moving, v, 0.0)
+        omega = np.where(moving, 0.0, w)
+        at_end = t >= self.duration
+        omega = np.where(at_end, 0.0, omega)
+        return Reference(t, x, y, theta, v, omega)
+
+
+class WaypointError(ValueError):
+    """A waypoint file that cannot be used; the message names the problem."""
+
+
+def read_waypoints(path: str | Path) -> np.ndarray:
+    """Read a CSV with a header ``x,y`` (metres) and at least 3 distinct rows."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise WaypointError(f"waypoint file {path} does not exist") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise WaypointError(f"waypoint file {path} cannot be read: {exc}") from None
+    rows = list(csv.reader(text.splitlines()))
+    rows = [r for r in rows if any(c.strip() for c in r)]
+    if not rows:
+        raise WaypointError(f"waypoint file {path} is empty")
+    header = [h.strip().lower() for h in rows[0]]
+    if "x" not in header or "y" not in header:
+        raise WaypointError(f"waypoint file {path}: header must name columns x and y, "
+                            f"got {','.join(rows[0])!r}")
+    ix, iy = header.index("x"), header.index("y")
+    pts = []
+    for lineno, row in enumerate(rows[1:], start=2):
+        try:
+            x, y = float(row[ix]), float(row[iy])
+        except IndexError:
+            raise WaypointError(f"waypoint file {path} line {lineno}: missing a column") from None
+        except ValueError:
+            raise WaypointError(
+                f"waypoint file {path} line {lineno}: non-numeric value in {row!r}"
+            ) from None
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise WaypointError(f"waypoint file {path} line {lineno}: NaN or infinite value")
+        pts.append((x, y))
+    if len(pts) < 3:
+        raise WaypointError(f"waypoint file {path}: needs at least 3 points, got {len(pts)}")
+    pts = np.array(pts)
+    for i in range(len(pts)):
+        same = np.flatnonzero(np.all(pts[i + 1:] == pts[i], axis=1))
+        if same.size:
+            raise WaypointError(
+                f"waypoint file {path}: point {i + 1} ({pts[i, 0]}, {pts[i, 1]}) is repeated "
+                f"at point {i + 2 + same[0]}"
+            )
+    return pts
+
+
+def waypoints(points_or_path, speed: float = 0.1) -> PathTrajectory:
+    """A natural cubic spline through the points, parameterised by chord length."""
+    from scipy.interpolate import CubicSpline
+
+    pts = (read_waypoints(points_or_path) if isinstance(points_or_path, (str, Path))
+           else np.asarray(points_or_path, dtype=float))
+    if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
+        raise ValueError(f"speed must be a positive number, got {speed!r}")
+    chord = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    spline = CubicSpline(chord, pts, bc_type="natural")
+    d1, d2 = spline.derivative(1), spline.derivative(2)
+
+    def curve(u):
+        return spline(u), d1(u), d2(u)
+
+    return PathTrajectory("waypoints", curve, float(chord[-1]), speed)
+
+
+def square() -> SquareTrajectory:
+    return SquareTrajectory()
+
+
+BUILTIN: dict[str, Callable[[], Trajectory]] = {
+    "square": square,
+    "eight": eight,
+    "flower": flower,
+}
+
+
+def sample_schedule(traj: Trajectory, ts: float, n: int) -> tuple[Reference, np.ndarray]:
+    """Reference at the control instants t_j = j Ts, j = 0..n, and the feedforward inputs.
+
+    Returns the reference at ``t_j`` (n+1 samples) and ``u_d`` of shape ``(n, 2)``: the
+    (v_d, omega_d) applied over ``[t_j, t_j+1]``, taken at the interval's midpoint so that
+    eq. (14) advances the reference to second order in Ts.
+    """
+    t = np.arange(n + 1) * ts
+    ref = traj.sample(t)
+    mid = traj.sample(t[:-1] + 0.5 * ts)
+    return ref, np.stack([mid.v, mid.omega], axis=-1)
+
+
+def max_wheel_speed_needed(ref: Reference, half_track_eff: float) -> tuple[float, float]:
+    """Largest |V_R| or |V_L| the reference asks for (m/s), and when."""
+    need = np.abs(ref.v) + half_track_eff * np.abs(ref.omega)
+    k = int(np.argmax(need))
+    return float(need[k]), float(ref.t[k])
+
+
+def heading_residual(ref_theta, theta):
+    return wrap_angle(np.asarray(ref_theta) - np.asarray(theta))
