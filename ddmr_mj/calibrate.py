@@ -47,6 +47,8 @@ CHI_GUESS = 1.6
 SETTLE_S = 3.0
 MEASURE_S = 3.0
 CONTROL_PERIOD_S = 0.01
+#: The accelerometer vibration is measured at this sample period (20 ms, the EKF's).
+IMU_TICKS = 2
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,6 +59,7 @@ class SteadyState:
     v_left: float
     omega: float  # true chassis yaw rate, rad/s
     forward_speed: float  # true chassis speed along its heading, m/s
+    accel_vibration: float  # std of the 20 ms mean lateral specific force, m/s^2
 
     def ratio(self, half_track: float) -> float:
         """Effective-track ratio (V_R - V_L) / (2 L omega)."""
@@ -81,6 +84,8 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
     n_settle = round(settle / CONTROL_PERIOD_S)
     n_total = n_settle + round(measure / CONTROL_PERIOD_S)
     acc = np.zeros(6)
+    lateral = []
+    prev_v = prev_yaw = None
     for k in range(n_total):
         counts = enc.counts(data.qpos[idx.wheel_qposadr])
         rim = enc.angle(counts - last) * params.wheel_radius / CONTROL_PERIOD_S
@@ -99,8 +104,17 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
                 acc += (wv[list(RIGHT)].mean(), wv[list(LEFT)].mean(),
                         data.qvel[idx.root_dofadr + 5],
                         vx * math.cos(yaw) + vy * math.sin(yaw), 0.0, 1.0)
+        if k >= n_settle and k % IMU_TICKS == 0:
+            # The integrating IMU of ddmr_mj.simulation: mean lateral specific force.
+            yaw = _yaw(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7])
+            vel = data.qvel[idx.root_dofadr: idx.root_dofadr + 2].copy()
+            if prev_v is not None:
+                mid = prev_yaw + 0.5 * math.remainder(yaw - prev_yaw, 2 * math.pi)
+                dv = (vel - prev_v) / (IMU_TICKS * CONTROL_PERIOD_S)
+                lateral.append(-math.sin(mid) * dv[0] + math.cos(mid) * dv[1])
+            prev_v, prev_yaw = vel, yaw
     mean = acc[:4] / acc[5]
-    return SteadyState(v_right, v_left, *map(float, mean))
+    return SteadyState(v_right, v_left, *map(float, mean), float(np.std(lateral)))
 
 
 def _yaw(quat: np.ndarray) -> float:
@@ -144,6 +158,10 @@ def identify(model: mujoco.MjModel | None = None) -> dict:
             "effective_track_ratio": round(chi, 12),
             "effective_half_track_m": round(chi * params.half_track, 12),
             "track_ratio_rel_std": round(float(np.std(ratios) / np.median(ratios)), 12),
+            "track_ratio_max_rel_dev": round(float(np.max(np.abs(ratios / chi - 1))), 12),
+            "accel_vibration_std_mps2": round(float(np.sqrt(np.mean(
+                [r["accel_vibration"] ** 2 for r in rows]))), 12),
+            "accel_vibration_period_s": IMU_TICKS * CONTROL_PERIOD_S,
         },
         "provenance": {
             "command": "python -m ddmr_mj.calibrate",

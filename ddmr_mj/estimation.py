@@ -5,9 +5,9 @@ over the last period, the gyro bias, and the wheel-radius scale (true radius / n
 
 Motion model (prediction, paper eqs. 24 and 27): with the encoder rim displacements
 ``dR, dL`` over the period Ts (nominal radius), the true displacements are ``s dR, s dL``
-and :func:`ddmr_mj.kinematics.navigation_step` moves the pose with the calibrated
-effective half track ``L_eff``. ``omega = s (dR - dL) / (2 L_eff Ts)``; ``b_g`` and ``s`` are
-random walks. Covariance (eq. 28): ``P = J_x P J_x' + J_u Q_u J_u' + Q_w``, where the inputs
+and :func:`ddmr_mj.kinematics.chord_step` moves the pose with the calibrated effective
+half track ``L_eff``: ``dD = s (dR + dL)/2``, ``dtheta = (dR - dL)/(2 L_eff)``,
+``omega = dtheta / Ts``; ``b_g`` is a random walk, ``s`` a constant. Covariance (eq. 28): ``P = J_x P J_x' + J_u Q_u J_u' + Q_w``, where the inputs
 are ``(dR, dL, w)``: encoder quantisation noise on dR, dL and a yaw slip ``w`` that skid-
 steering adds to the heading increment.
 
@@ -21,10 +21,11 @@ Every noise level is derived, not tuned per trajectory:
 
 * encoder displacement: each count difference has two uniform quantisation errors, so a
   side mean of two wheels has variance ``(r q)^2 / 12`` for resolution q rad;
-* yaw slip: standard deviation ``rel_std |dtheta| + residual_rms Ts``, from the
-  calibration's spread of chi and its fit residual;
+* yaw slip: standard deviation ``max_rel_dev |dtheta| + residual_rms Ts``, from the
+  calibration's largest relative deviation of chi and its fit residual;
 * gyro: white ``density / sqrt(Ts)``, bias walk ``walk sqrt(Ts)``, prior ``init_std``;
-* accelerometer: white ``density / sqrt(Ts)``;
+* accelerometer: white ``density / sqrt(Ts)`` plus the chassis vibration the calibration
+  measured, scaled to Ts as white noise;
 * wheel-radius scale: prior std from the perturbation range (uniform +-5% has std
   0.05 / sqrt 3), no walk.
 
@@ -40,7 +41,7 @@ import math
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from ddmr_mj.kinematics import navigation_jacobians, navigation_step, wrap_angle
+from ddmr_mj.kinematics import chord_step, wrap_angle
 from ddmr_mj.robot import Calibration, NominalParameters, PerturbationRanges
 from ddmr_mj.sensors import SensorConfig, counts_per_wheel_rev
 
@@ -76,11 +77,13 @@ class NavModel:
             ts=ts,
             half_track=calib.effective_half_track,
             enc_var=(params.wheel_radius * q) ** 2 / 12.0,
-            slip_rel=calib.track_ratio_rel_std,
+            slip_rel=calib.track_ratio_max_rel_dev,
             slip_floor=calib.yaw_rate_residual_rms * ts,
             bias_walk_var=(sensors.gyro_bias_walk**2) * ts,
             gyro_var=max(sensors.gyro_std(ts) ** 2, 1e-12),
-            accel_var=max(sensors.accel_std(ts) ** 2, 1e-10),
+            accel_var=max(sensors.accel_std(ts) ** 2
+                          + calib.accel_vibration_std**2 * calib.accel_vibration_period / ts,
+                          1e-10),
             p0_diag=(1e-6, 1e-6, 1e-6, 1e-2,
                      max(sensors.gyro_bias_init_std**2, 1e-10),
                      max((ranges.wheel_radius / math.sqrt(3.0)) ** 2, 1e-8)),
@@ -95,45 +98,59 @@ class NavModel:
 
     # -- prediction --------------------------------------------------------------------
     def motion(self, x, dr, dl):
-        """Eq. (24)/(27) on a batch ``x (..., 6)``; dr, dl ``(...)``."""
+        """Eq. (24)/(27) on a batch ``x (..., 6)``; dr, dl ``(...)``.
+
+        The distance is scaled by ``s``; the heading increment is not: skid-steer yaw from
+        the wheels is limited by slip (chi varies with the manoeuvre), and a radius error is
+        a small part of that, so it is left to the yaw slip noise and the gyro.
+        """
         x = np.asarray(x, dtype=float)
-        s = x[..., 5]
+        dth = (dr - dl) / (2.0 * self.half_track)
         out = x.copy()
-        out[..., :3] = navigation_step(x[..., :3], s * dr, s * dl, self.half_track)
-        out[..., 3] = s * (dr - dl) / (2.0 * self.half_track * self.ts)
+        out[..., :3] = chord_step(x[..., :3], x[..., 5] * (0.5 * (dr + dl)), dth)
+        out[..., 3] = dth / self.ts
         return out
 
     def jacobians(self, x, dr, dl):
-        """``F = df/dX (..., 6, 6)`` and ``G = df/d(dR, dL, w) (..., 6, 3)``."""
+        """``F = df/dX (..., 6, 6)`` and ``G = df/d(dR, dL, w) (..., 6, 3)``.
+
+        ``w`` is the yaw slip added to the heading increment.
+        """
         x = np.asarray(x, dtype=float)
         s = x[..., 5]
-        jx, ju = navigation_jacobians(x[..., :3], s * dr, s * dl, self.half_track)
+        l2 = 2.0 * self.half_track
+        d_enc = 0.5 * (np.asarray(dr, dtype=float) + dl)
+        dd = s * d_enc
+        mid = x[..., 2] + 0.5 * (dr - dl) / l2
+        c, sn = np.cos(mid), np.sin(mid)
         shape = x.shape[:-1]
         f = np.zeros(shape + (NX, NX))
-        f[..., :3, :3] = jx
-        f[..., 4, 4] = f[..., 5, 5] = 1.0
-        # d pose / d s: the displacements are s dR, s dL.
-        f[..., :3, 5] = ju[..., :, 0] * dr + ju[..., :, 1] * dl
-        f[..., 3, 5] = (dr - dl) / (2.0 * self.half_track * self.ts)
+        f[..., 0, 0] = f[..., 1, 1] = f[..., 2, 2] = f[..., 4, 4] = f[..., 5, 5] = 1.0
+        f[..., 0, 2] = -dd * sn
+        f[..., 1, 2] = dd * c
+        f[..., 0, 5] = d_enc * c
+        f[..., 1, 5] = d_enc * sn
         g = np.zeros(shape + (NX, 3))
-        g[..., :3, :2] = ju * s[..., None, None]
-        g[..., 3, 0] = s / (2.0 * self.half_track * self.ts)
-        g[..., 3, 1] = -g[..., 3, 0]
-        # Yaw slip w enters the heading increment (and the mid-step heading, and omega).
-        dd = 0.5 * s * (dr + dl)
-        mid = x[..., 2] + 0.5 * s * (dr - dl) / (2.0 * self.half_track)
-        g[..., 0, 2] = -0.5 * dd * np.sin(mid)
-        g[..., 1, 2] = 0.5 * dd * np.cos(mid)
+        k = 0.5 / l2  # d(mid)/d(dR)
+        g[..., 0, 0] = 0.5 * s * c - dd * sn * k
+        g[..., 0, 1] = 0.5 * s * c + dd * sn * k
+        g[..., 1, 0] = 0.5 * s * sn + dd * c * k
+        g[..., 1, 1] = 0.5 * s * sn - dd * c * k
+        g[..., 2, 0] = 1.0 / l2
+        g[..., 2, 1] = -1.0 / l2
+        g[..., 3, 0] = 1.0 / (l2 * self.ts)
+        g[..., 3, 1] = -1.0 / (l2 * self.ts)
+        g[..., 0, 2] = -0.5 * dd * sn
+        g[..., 1, 2] = 0.5 * dd * c
         g[..., 2, 2] = 1.0
         g[..., 3, 2] = 1.0 / self.ts
         return f, g
 
     def process_noise(self, x, dr, dl, g):
         """``G diag(enc, enc, slip^2) G' + bias walk`` (eq. 28's ``J_u Q J_u'``)."""
-        s = np.asarray(x)[..., 5]
-        dth = np.abs(s * (dr - dl)) / (2.0 * self.half_track)
+        dth = np.abs(np.asarray(dr, dtype=float) - dl) / (2.0 * self.half_track)
         slip = (self.slip_rel * dth + self.slip_floor) ** 2
-        qu = np.zeros(np.shape(s) + (3, 3))
+        qu = np.zeros(np.shape(dth) + (3, 3))
         qu[..., 0, 0] = qu[..., 1, 1] = self.enc_var
         qu[..., 2, 2] = slip
         q = g @ qu @ np.swapaxes(g, -1, -2)

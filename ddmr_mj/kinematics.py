@@ -64,6 +64,17 @@ def guidance_jacobians(theta, v, w, ts: float, d: float):
 # ----------------------------------------------------------- navigation (eqs. 5, 24, 26)
 
 
+def chord_step(pose, dD, dth):
+    """Move ``pose (..., 3)`` a distance ``dD`` along the chord at the mid-step heading."""
+    pose = np.asarray(pose, dtype=float)
+    mid = pose[..., 2] + 0.5 * dth
+    out = np.empty(np.broadcast_shapes(pose.shape, np.shape(dD) + (3,)))
+    out[..., 0] = pose[..., 0] + dD * np.cos(mid)
+    out[..., 1] = pose[..., 1] + dD * np.sin(mid)
+    out[..., 2] = pose[..., 2] + dth
+    return out
+
+
 def navigation_step(pose, dr, dl, half_track: float):
     """Paper eqs. (5)/(24): dead-reckoning update from wheel displacements.
 
@@ -78,15 +89,7 @@ def navigation_step(pose, dr, dl, half_track: float):
     the paper's EKF linearises. Eq. (5) also prints ``th_{-1} + dth/2`` for the new heading,
     where the geometry of its Fig. 3 gives ``th_{-1} + dth``.)
     """
-    pose = np.asarray(pose, dtype=float)
-    dD = 0.5 * (dr + dl)
-    dth = (dr - dl) / (2.0 * half_track)
-    mid = pose[..., 2] + 0.5 * dth
-    out = np.empty(np.broadcast_shapes(pose.shape, np.shape(dD) + (3,)))
-    out[..., 0] = pose[..., 0] + dD * np.cos(mid)
-    out[..., 1] = pose[..., 1] + dD * np.sin(mid)
-    out[..., 2] = pose[..., 2] + dth
-    return out
+    return chord_step(pose, 0.5 * (dr + dl), (dr - dl) / (2.0 * half_track))
 
 
 def navigation_jacobians(pose, dr, dl, half_track: float):

@@ -47,9 +47,11 @@ Discrete implementation
 -----------------------
 At the low-level period ``T`` (a whole multiple of the physics timestep): measure V from
 encoder count differences over T, ``u = -K_V V - K_xi xi``, clip to +-12 V, then
-``xi += T (V - V*)``. Anti-windup: when a voltage is clipped, xi is reset to the value that
-reproduces the clipped voltage, ``xi = -K_xi^{-1} (u_sat + K_V V)``, so the integrators
-never store more than the actuators can deliver.
+``xi += T (V - V*)``. Anti-windup: if the updated integrators would ask for more than
++-12 V at the present speed, they are set to the value that reproduces the limit,
+``xi = -K_xi^{-1} (clip(u_next) + K_V V)``, so they never store more than the actuators can
+deliver (a test caught the first version, which clamped before integrating and so let one
+period's worth of windup through every other step).
 """
 
 from __future__ import annotations
@@ -179,9 +181,11 @@ class LowLevelController:
         u = -(v_meas @ self.k_v.T) - self.xi @ self.k_xi.T
         u_sat = np.clip(u, -self.limit, self.limit)
         self.xi += self.period * (v_meas - v_cmd)
-        clipped = np.any(u != u_sat, axis=1)
-        if np.any(clipped):
-            # Anti-windup: hold the integrators where they reproduce the clipped voltage.
-            back = -(u_sat[clipped] + v_meas[clipped] @ self.k_v.T) @ self.k_xi_inv.T
-            self.xi[clipped] = back
+        # Anti-windup: if the updated integrators would ask for more than the limit at the
+        # present speed, hold them where they reproduce the limit instead.
+        u_next = -(v_meas @ self.k_v.T) - self.xi @ self.k_xi.T
+        over = np.any(np.abs(u_next) > self.limit, axis=1)
+        if np.any(over):
+            held = np.clip(u_next[over], -self.limit, self.limit)
+            self.xi[over] = -(held + v_meas[over] @ self.k_v.T) @ self.k_xi_inv.T
         return u_sat

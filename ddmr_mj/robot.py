@@ -199,12 +199,20 @@ class Calibration:
     track_ratio_rel_std : relative spread of chi over the identification grid; the EKF uses
         it as the yaw-rate slip noise of the odometry model.
     yaw_rate_residual_rms : RMS residual of the chi fit (rad/s); the EKF's slip floor.
+    track_ratio_max_rel_dev : largest |chi_i / chi - 1| over the manoeuvres; the EKF's
+        relative yaw slip (odometry yaw rate is only this good).
+    accel_vibration_std : std of the integrating accelerometer's lateral reading about its
+        steady value (m/s^2), measured at ``accel_vibration_period``: chassis vibration from
+        the wheel contacts, which the EKF adds to the sensor's own noise.
     """
 
     effective_track_ratio: float
     effective_half_track: float
     track_ratio_rel_std: float
     yaw_rate_residual_rms: float
+    track_ratio_max_rel_dev: float
+    accel_vibration_std: float
+    accel_vibration_period: float
     model_sha256: str
 
     @classmethod
@@ -218,6 +226,9 @@ class Calibration:
                 effective_half_track=float(ident["effective_half_track_m"]),
                 track_ratio_rel_std=float(ident["track_ratio_rel_std"]),
                 yaw_rate_residual_rms=float(raw["provenance"]["fit"]["residual_rms_rad_s"]),
+                track_ratio_max_rel_dev=float(ident["track_ratio_max_rel_dev"]),
+                accel_vibration_std=float(ident["accel_vibration_std_mps2"]),
+                accel_vibration_period=float(ident["accel_vibration_period_s"]),
                 model_sha256=str(raw["provenance"]["model_sha256"]),
             )
         except FileNotFoundError:

@@ -3,6 +3,11 @@
 Order at every high-level instant ``t_j = j Ts`` (sense, estimate, control, actuate, step):
 
 1. sense: encoder counts (quantised ``jointpos``), gyro z and accelerometer, plus noise;
+   the IMU integrates over its sample period Ts, as strapdown IMUs that output delta-theta
+   and delta-v do: gyro = mean yaw rate, accelerometer = mean lateral specific force. (The
+   instantaneous MuJoCo ``accelerometer`` carries the rigid-contact impulses of the wheels,
+   0.75 m/s^2 RMS on the eight against a 0.034 m/s^2 centripetal signal; a real IMU's
+   low-pass filter removes them, and so does this average.)
 2. estimate: the estimator turns the encoder increments over Ts and the IMU into a pose;
 3. high-level control: ``(v, omega) = u_d + K_j e`` and wheel-speed commands (eq. 23);
 4. at each low-level instant inside ``[t_j, t_j+1)``: encoder side speeds over the low-level
@@ -104,6 +109,10 @@ class SinglePlant:
         self.data.qpos[:] = qpos[0]
         self.data.qvel[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def qvel(self):
+        return self.data.qvel[None]
 
     @property
     def sensordata(self):
@@ -355,9 +364,8 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
         qpos=np.zeros((n, n_ll + 1, nq)) if record_qpos else None, n_done=0,
     )
     enc_adr = idx.encoder_adr
-    gyro_z = idx.gyro_adr + 2
-    accel_y = idx.accel_adr + 1
     qa = idx.root_qposadr
+    qv = idx.root_dofadr
     wheel_dof = idx.wheel_dofadr
     wheel_q = idx.wheel_qposadr
     counts_scale = enc.resolution * r_nom  # metres of rim per count
@@ -379,8 +387,20 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
             true = pose_from_qpos(qpos, qa)
             sens = plant.sensordata
             counts = np.floor(sens[:, enc_adr] * inv_res)
-            gyro = sens[:, gyro_z] + streams.gyro_noise[:, j]
-            acc_y = sens[:, accel_y] + streams.accel_noise[:, j]
+            # Integrating IMU: the mean yaw rate and mean lateral specific force over the
+            # last period (delta-theta / delta-v outputs), plus noise; see the module doc.
+            vel = plant.qvel[:, qv: qv + 2]
+            if j > 0:
+                dth = wrap_angle(true[:, 2] - prev_true[:, 2])
+                mid = prev_true[:, 2] + 0.5 * dth
+                dv = vel - prev_vel
+                gyro = dth / ts + streams.gyro_noise[:, j]
+                acc_y = ((-np.sin(mid) * dv[:, 0] + np.cos(mid) * dv[:, 1]) / ts
+                         + streams.accel_noise[:, j])
+            else:
+                gyro = streams.gyro_noise[:, 0].copy()
+                acc_y = streams.accel_noise[:, 0].copy()
+            prev_true, prev_vel = true, vel.copy()
             if j > 0:
                 disp = (counts - last_hl) @ SIDE_MEAN * counts_scale
                 est, p_pose = estimator.step(disp[:, 0], disp[:, 1], gyro, acc_y, true)
@@ -476,3 +496,102 @@ def tracking_metrics(trace: Trace) -> dict[str, np.ndarray]:
         "max_abs_voltage_v": (np.max(np.abs(trace.voltage), axis=(1, 2))
                               if trace.voltage.shape[1] else np.zeros(len(err))),
     }
+
+
+# ------------------------------------------------------------------ wheel-velocity steps
+
+#: The Fig. 8 experiment: both sides to 0.14 m/s, then a turning step (R faster than L).
+STEP_SCHEDULE = ((0.0, (0.14, 0.14)), (2.5, (0.20, 0.08)))
+STEP_DURATION = 5.0
+
+
+@dataclasses.dataclass
+class StepTrace:
+    t: np.ndarray  # (n,) low-level instants
+    v_cmd: np.ndarray  # (n, 2) R, L
+    v_true: np.ndarray  # (n, 2) side-mean true rim speed over each period
+    v_meas: np.ndarray  # (n, 2) encoder side speed
+    voltage: np.ndarray  # (n, 4)
+    schedule: tuple
+    qpos: np.ndarray  # (n + 1, nq)
+
+
+def step_response(factors: PerturbationFactors = PerturbationFactors(),
+                  schedule=STEP_SCHEDULE, duration: float = STEP_DURATION,
+                  period: float = LOW_LEVEL_PERIOD, pole: float = 15.0) -> StepTrace:
+    """Drive the robot on the floor with the low-level LQR alone through a step schedule."""
+    robot = perturb(factors)
+    model = robot.model
+    params = NominalParameters.from_model(load_model())
+    calib = Calibration.load()
+    per = lowlevel.check_period(period, params.timestep, "low-level")
+    design = lowlevel.design(params, calib, pole=pole)
+    ctl = lowlevel.LowLevelController(design, period, 1)
+    plant = SinglePlant(model)
+    idx = RobotIndex.from_model(model)
+    plant.set_qpos(initial_qpos(model, idx, np.zeros((1, 3))))
+    enc = Encoders(params.encoder_counts_per_wheel_rev)
+    n = round(duration / period)
+    t = np.arange(n) * period
+    times = np.array([s[0] for s in schedule])
+    cmds = np.array([s[1] for s in schedule])
+    v_cmd = cmds[np.searchsorted(times, t, side="right") - 1]
+    out = StepTrace(t, v_cmd, np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 4)),
+                    tuple(schedule), np.zeros((n + 1, model.nq)))
+    last = enc.counts(plant.sensordata[:, idx.encoder_adr])
+    prev = plant.qpos[:, idx.wheel_qposadr].copy()
+    scale = enc.resolution * params.wheel_radius / period
+    for k in range(n):
+        counts = enc.counts(plant.sensordata[:, idx.encoder_adr])
+        v_meas = (counts - last) @ SIDE_MEAN * scale
+        last = counts
+        volts = ctl.step(v_meas, v_cmd[k][None]) @ SIDE_TO_WHEELS
+        plant.set_ctrl(volts)
+        out.qpos[k] = plant.qpos[0]
+        plant.step(per)
+        wheel = plant.qpos[:, idx.wheel_qposadr]
+        out.v_true[k] = ((wheel - prev) @ SIDE_MEAN * (params.wheel_radius / period))[0]
+        prev = wheel.copy()
+        out.v_meas[k] = v_meas[0]
+        out.voltage[k] = volts[0]
+    out.qpos[n] = plant.qpos[0]
+    return out
+
+
+def step_metrics(st: StepTrace, settle_band: float = 0.02) -> list[dict]:
+    """Per step and side: overshoot (%), 10-90% rise (s), 2% settling (s), steady-state
+    error (m/s, mean over the last 0.5 s before the next step), largest |voltage| (V).
+
+    The response is the side-mean true rim speed, each sample the mean over one period,
+    stamped at the period's midpoint.
+    """
+    times = [s[0] for s in st.schedule] + [st.t[-1] + (st.t[1] - st.t[0])]
+    prev = np.zeros(2)
+    out = []
+    tm = st.t + 0.5 * (st.t[1] - st.t[0])
+    for i, (t0, cmd) in enumerate(st.schedule):
+        sel = (st.t >= t0) & (st.t < times[i + 1])
+        for side, name in enumerate(("right", "left")):
+            target, start = cmd[side], prev[side]
+            delta = target - start
+            y = st.v_true[sel, side]
+            tt = tm[sel] - t0
+            sgn = np.sign(delta)
+            rel = (y - start) * sgn / abs(delta)
+            overshoot = max(0.0, float(np.max(rel) - 1.0)) * 100.0
+            t10 = float(tt[np.argmax(rel >= 0.1)])
+            t90 = float(tt[np.argmax(rel >= 0.9)])
+            outside = np.flatnonzero(np.abs(rel - 1.0) > settle_band)
+            settling = float(tt[outside[-1] + 1]) if outside.size and outside[-1] + 1 < len(tt) \
+                else (0.0 if not outside.size else float("inf"))
+            tail = tt >= tt[-1] - 0.5
+            sse = float(abs(np.mean(y[tail]) - target))
+            out.append({
+                "step": i, "side": name, "from_mps": float(start), "to_mps": float(target),
+                "overshoot_percent": overshoot, "rise_time_s": t90 - t10,
+                "settling_time_s": settling, "steady_state_error_mps": sse,
+                "steady_state_error_percent": 100.0 * sse / abs(delta),
+                "max_abs_voltage_v": float(np.max(np.abs(st.voltage[sel]))),
+            })
+        prev = np.array(cmd, dtype=float)
+    return out

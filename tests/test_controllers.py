@@ -1,0 +1,138 @@
+"""Low-level and high-level controller designs against analytic results."""
+
+import control
+import numpy as np
+import pytest
+import scipy.linalg
+
+from ddmr_mj import highlevel, lowlevel
+from ddmr_mj.kinematics import guidance_jacobians, guidance_step
+from ddmr_mj.trajectories import BUILTIN, sample_schedule
+
+
+@pytest.fixture(scope="module")
+def design(params, calib):
+    return lowlevel.design(params, calib)
+
+
+def test_riccati_residual_of_eq13(design):
+    a, b, q, r, p = design.a_aug, design.b_aug, design.q, design.r, design.p
+    res = a.T @ p + p @ a - p @ b @ np.linalg.solve(r, b.T) @ p + q
+    assert np.linalg.norm(res) / np.linalg.norm(q) < 1e-9
+    np.testing.assert_allclose(design.k, np.linalg.solve(r, b.T @ p), rtol=1e-10)
+
+
+def test_closed_loop_is_real_stable_and_critically_damped(design):
+    ev = np.linalg.eigvals(design.a_aug - design.b_aug @ design.k)
+    # A double root is split by rounding into +-O(sqrt(eps)) |lambda|: allow 1e-5 relative.
+    assert np.all(np.abs(ev.imag) < 1e-5 * np.abs(ev))
+    assert np.all(ev.real < 0)
+    np.testing.assert_allclose(np.sort(ev.real), -design.pole, rtol=1e-6)
+
+
+def test_design_model_constants(design, params):
+    # eq. (10): dV/dt per unit torque; the common mode sees the mass, the difference the
+    # yaw inertia, and both the reflected rotor inertia.
+    assert design.paper_A > abs(design.paper_B) > 0
+    assert design.b_c[0, 0] == pytest.approx(
+        2 * design.paper_A * params.gear * params.torque_constant / params.resistance)
+
+
+def test_discrete_implementation_matches_the_continuous_design(design):
+    """ZOH plant at the low-level period, sampled speed, forward-Euler integrator."""
+    period = lowlevel.LOW_LEVEL_PERIOD if hasattr(lowlevel, "LOW_LEVEL_PERIOD") else 0.01
+    cl = control.ss(design.a_aug - design.b_aug @ design.k,
+                    np.vstack([np.zeros((2, 2)), -np.eye(2)]), np.eye(4)[:2], 0)
+    t = np.arange(0, 1.5, period)
+    step = np.array([0.14, 0.08])
+    yc = control.forced_response(cl, t, np.tile(step[:, None], (1, len(t)))).outputs.T
+    ad = scipy.linalg.expm(design.a_c * period)
+    bd = np.linalg.solve(design.a_c, (ad - np.eye(2)) @ design.b_c)
+    ctl = lowlevel.LowLevelController(design, period, 1)
+    v = np.zeros(2)
+    yd = []
+    for _ in t:
+        yd.append(v.copy())
+        u = ctl.step(v[None], step[None])[0]
+        v = ad @ v + bd @ u
+    yd = np.array(yd)
+    # Sampling adds a delay of about one period to a loop of bandwidth p = 15 rad/s, so the
+    # responses differ by about p T / e of the step (the peak slope times T): 6%.
+    err = np.max(np.abs(yd - yc), axis=0) / step
+    assert np.all(err < 0.06), err
+    assert np.all(np.abs(yd[-1] - step) < 1e-3 * step)
+
+
+def test_anti_windup_holds_the_integrators(design):
+    ctl = lowlevel.LowLevelController(design, 0.01, 1)
+    for _ in range(500):  # an unreachable command with the wheels held still
+        u = ctl.step(np.zeros((1, 2)), np.array([[5.0, 5.0]]))
+    np.testing.assert_allclose(u, 12.0, rtol=1e-12)
+    # The integrator sits where it reproduces 12 V, not at 500 * 0.01 * 5 = 25 m.
+    np.testing.assert_allclose(-(ctl.xi @ design.k_xi.T), [[12.0, 12.0]], rtol=1e-12)
+
+
+def test_rates_must_be_whole_multiples_of_the_timestep():
+    assert lowlevel.check_period(0.01, 0.001, "low-level") == 10
+    with pytest.raises(ValueError, match="whole multiple"):
+        lowlevel.check_period(0.0105, 0.001, "low-level")
+    with pytest.raises(ValueError, match="positive"):
+        lowlevel.check_period(0.0, 0.001, "low-level")
+
+
+@pytest.mark.parametrize("d", [0.0, 0.05])
+def test_eq19_jacobians_match_finite_differences(d):
+    rng = np.random.default_rng(0)
+    ts = 0.02
+    for _ in range(20):
+        pose = rng.normal(size=3)
+        u = rng.normal(size=2) * [0.2, 1.0]
+        fx, fu = guidance_jacobians(pose[2], u[0], u[1], ts, d)
+        h = 1e-6
+        nfx = np.column_stack([(guidance_step(pose + h * e, u, ts, d)
+                                - guidance_step(pose - h * e, u, ts, d)) / (2 * h)
+                               for e in np.eye(3)])
+        nfu = np.column_stack([(guidance_step(pose, u + h * e, ts, d)
+                                - guidance_step(pose, u - h * e, ts, d)) / (2 * h)
+                               for e in np.eye(2)])
+        np.testing.assert_allclose(fx, nfx, atol=1e-9)
+        np.testing.assert_allclose(fu, nfu, atol=1e-9)
+
+
+def _schedule(name, method="tvlqr"):
+    traj = BUILTIN[name]()
+    ts = 0.02
+    n = round(traj.duration / ts)
+    ref, u_d = sample_schedule(traj, ts, n)
+    cfg = highlevel.HighLevelConfig(method=method)
+    return ref, u_d, highlevel.gain_schedule(ref.theta, u_d, ts, 0.0, cfg)
+
+
+@pytest.mark.parametrize("method", highlevel.METHODS)
+@pytest.mark.parametrize("name", ["square", "eight", "flower"])
+def test_gains_are_finite_and_smooth_everywhere(name, method):
+    ref, u_d, k = _schedule(name, method)
+    assert np.all(np.isfinite(k))
+    # No jump in the command: for a 1 cm / 0.02 rad error the correction changes by less
+    # than 5 mm/s and 0.05 rad/s from one step to the next, corners included.
+    e = np.array([0.01, 0.01, 0.02])
+    du = np.abs(np.diff(k @ e, axis=0))
+    assert np.max(du[:, 0]) < 5e-3 and np.max(du[:, 1]) < 0.05, np.max(du, axis=0)
+
+
+@pytest.mark.parametrize("name", ["square", "eight", "flower"])
+def test_linear_error_model_contracts(name):
+    ref, u_d, k = _schedule(name)
+    fx, fu = highlevel.error_model(ref.theta, u_d, 0.02, 0.0)
+    rng = np.random.default_rng(1)
+    e0 = rng.normal(size=(64, 3)) * [0.1, 0.1, 0.17]
+    e = e0.copy()
+    n = len(u_d)
+    for j in range(n):
+        e = e @ (fx[j] - fu[j] @ k[j]).T
+    assert np.all(np.linalg.norm(e, axis=1) < 1e-3 * np.linalg.norm(e0, axis=1))
+    # Half way through the standstill-and-turn of the square too: no growth anywhere.
+    e = e0.copy()
+    for j in range(n // 2):
+        e = e @ (fx[j] - fu[j] @ k[j]).T
+    assert np.all(np.linalg.norm(e, axis=1) < np.linalg.norm(e0, axis=1))

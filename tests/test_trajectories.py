@@ -1,0 +1,113 @@
+"""Guidance: consistency of (x, y, theta, v, omega), the square, waypoint files."""
+
+import numpy as np
+import pytest
+
+from ddmr_mj.kinematics import guidance_step, wrap_angle
+from ddmr_mj.trajectories import (
+    BUILTIN,
+    Trajectory,
+    WaypointError,
+    sample_schedule,
+    waypoints,
+)
+
+ALL = ["square", "eight", "flower"]
+
+
+def _make(name, tmp_path=None):
+    if name == "waypoints":
+        return waypoints(np.array([[0, 0], [1, 0.3], [1.5, 1.2], [0.6, 1.6], [0.0, 1.0]]), 0.1)
+    return BUILTIN[name]()
+
+
+@pytest.mark.parametrize("name", [*ALL, "waypoints"])
+def test_integrating_eq14_reproduces_the_path(name):
+    traj = _make(name)
+    assert isinstance(traj, Trajectory)
+    ts = 0.02
+    n = round(traj.duration / ts)
+    ref, u_d = sample_schedule(traj, ts, n)
+    pose = ref.pose[0].copy()
+    worst_step = worst = 0.0
+    for j in range(n):
+        one = guidance_step(ref.pose[j], u_d[j], ts, 0.0)
+        worst_step = max(worst_step, np.hypot(*(one[:2] - ref.pose[j + 1, :2])))
+        pose = guidance_step(pose, u_d[j], ts, 0.0)
+        worst = max(worst, np.hypot(*(pose[:2] - ref.pose[j + 1, :2])))
+    # Eq. (14) from the previous heading with midpoint inputs: one-step error
+    # v Ts * (omega Ts / 2) <= 0.14 * 0.02 * 0.8 * 0.01 = 2.2e-5 m; over a lap the drift of
+    # this first-order scheme stays below 3 cm. The heading is the midpoint rule applied to
+    # omega: error (duration Ts^2 / 24) max|d2 omega/dt2|, about 1e-6 rad here (the natural
+    # spline's curvature has kinks at its knots, so allow 1e-5).
+    assert worst_step < 2.5e-5
+    assert worst < 0.03
+    assert abs(wrap_angle(pose[2] - ref.theta[-1])) < 1e-5
+
+
+@pytest.mark.parametrize("name", [*ALL, "waypoints"])
+def test_numerical_derivatives_agree(name):
+    traj = _make(name)
+    t = np.linspace(0.0, traj.duration, 200_001)
+    r = traj.sample(t)
+    dt = t[1] - t[0]
+    vx, vy = np.gradient(r.x, dt), np.gradient(r.y, dt)
+    np.testing.assert_allclose(np.hypot(vx, vy)[1:-1], r.v[1:-1], atol=2e-5)
+    moving = r.v > 0.02
+    heading = np.arctan2(vy, vx)
+    assert np.max(np.abs(wrap_angle(heading - r.theta))[moving][1:-1]) < 1e-3
+    np.testing.assert_allclose(np.gradient(np.unwrap(r.theta), dt)[1:-1], r.omega[1:-1],
+                               atol=2e-3)
+
+
+def test_square_is_the_papers():
+    sq = BUILTIN["square"]()
+    r = sq.sample(np.linspace(0, sq.duration, 100_001))
+    assert r.v.max() == pytest.approx(0.14, abs=1e-9)
+    corners = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    for cx, cy in corners:
+        assert np.min(np.hypot(r.x - cx, r.y - cy)) < 1e-9
+    turning = r.omega > 1e-6
+    assert np.all(r.v[turning] == 0.0)  # turns in place
+    assert r.theta[-1] == pytest.approx(2 * np.pi)
+
+
+def test_flower_is_more_demanding_than_the_eight():
+    def peak_curvature(t):
+        r = t.sample(np.linspace(0, t.duration, 50_001))
+        m = r.v > 0.5 * r.v.max()
+        return np.max(np.abs(r.omega[m] / r.v[m]))
+
+    assert peak_curvature(BUILTIN["flower"]()) > 2 * peak_curvature(BUILTIN["eight"]())
+
+
+def _csv(tmp_path, text):
+    p = tmp_path / "w.csv"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("text, words", [
+    ("a,b\n0,0\n1,0\n1,1\n", "header must name columns x and y"),
+    ("x,y\n0,0\n1,nan\n1,1\n", "NaN"),
+    ("x,y\n0,0\n1,0\n", "at least 3 points"),
+    ("x,y\n0,0\n1,0\n0,0\n", "repeated"),
+    ("x,y\n0,0\n1,zero\n1,1\n", "non-numeric"),
+    ("x,y\n0,0\n1\n1,1\n", "missing a column"),
+    ("", "empty"),
+])
+def test_bad_waypoint_files(tmp_path, text, words):
+    with pytest.raises(WaypointError, match=words):
+        waypoints(_csv(tmp_path, text))
+
+
+def test_missing_waypoint_file(tmp_path):
+    with pytest.raises(WaypointError, match="does not exist"):
+        waypoints(tmp_path / "nope.csv")
+
+
+def test_good_waypoint_file(tmp_path):
+    traj = waypoints(_csv(tmp_path, "x,y\n0,0\n1,0.5\n2,0\n3,0.5\n"), speed=0.12)
+    r = traj.sample(np.linspace(0, traj.duration, 1001))
+    assert r.v.max() == pytest.approx(0.12)
+    assert (r.x[-1], r.y[-1]) == pytest.approx((3.0, 0.5), abs=1e-6)
