@@ -7,7 +7,8 @@ Motion model (prediction, paper eqs. 24 and 27): with the encoder rim displaceme
 ``dR, dL`` over the period Ts (nominal radius), the true displacements are ``s dR, s dL``
 and :func:`ddmr_mj.kinematics.chord_step` moves the pose with the calibrated effective
 half track ``L_eff``: ``dD = s (dR + dL)/2``, ``dtheta = (dR - dL)/(2 L_eff)``,
-``omega = dtheta / Ts``; ``b_g`` is a random walk, ``s`` a constant. Covariance (eq. 28): ``P = J_x P J_x' + J_u Q_u J_u' + Q_w``, where the inputs
+``omega = dtheta / Ts``; ``b_g`` is a random walk, ``s`` a constant. Covariance (eq. 28):
+``P = J_x P J_x' + J_u Q_u J_u' + Q_w``, where the inputs
 are ``(dR, dL, w)``: encoder quantisation noise on dR, dL and a yaw slip ``w`` that skid-
 steering adds to the heading increment.
 

@@ -20,24 +20,28 @@ def fail(message: str) -> NoReturn:
 
 
 def check_writable(path: Path) -> None:
-    """Raise UsageError unless a file can be created at ``path`` (nothing is written)."""
+    """Raise UsageError unless a file can be created at ``path`` (leaves nothing behind).
+
+    The parent directory must exist; writability is probed by creating and removing a
+    temporary file there (``os.access`` says yes to root for read-only mounts).
+    """
     path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
+    parent = path.parent
     if path.is_dir():
         raise UsageError(f"output path {path} is a directory")
-    probe = parent
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        raise UsageError(f"output path {path} is not writable")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise UsageError(f"output path {path} is not writable")
+    if not parent.is_dir():
+        raise UsageError(f"output path {path}: directory {parent} does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=parent)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise UsageError(f"output path {path} is not writable: {exc.strerror}") from None
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to a temporary file beside ``path``, then rename it into place."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:

@@ -380,6 +380,8 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     p_pose = estimator.p_pose
     est = estimator.pose.copy()
     ll_k = 0
+    prev_true = pose_from_qpos(plant.qpos, qa)
+    prev_vel = plant.qvel[:, qv: qv + 2].copy()
     warn0 = plant.warnings()
     try:
         for j in range(n_hl + 1):

@@ -111,7 +111,7 @@ def _schedule(name, method="tvlqr"):
 @pytest.mark.parametrize("method", highlevel.METHODS)
 @pytest.mark.parametrize("name", ["square", "eight", "flower"])
 def test_gains_are_finite_and_smooth_everywhere(name, method):
-    ref, u_d, k = _schedule(name, method)
+    _, _, k = _schedule(name, method)
     assert np.all(np.isfinite(k))
     # No jump in the command: for a 1 cm / 0.02 rad error the correction changes by less
     # than 5 mm/s and 0.05 rad/s from one step to the next, corners included.

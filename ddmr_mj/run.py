@@ -1,0 +1,222 @@
+"""Command line: ``python -m ddmr_mj.run SCENARIO [options]`` (also ``ddmr-mj``).
+
+Runs one closed-loop scenario on the MuJoCo HBE-RoboCar, prints a summary table, and
+optionally writes the figures as JSON. Bad input gives a one-line error and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ddmr_mj.estimation import ESTIMATORS
+from ddmr_mj.io import UsageError, atomic_write_text, check_writable, fail
+from ddmr_mj.robot import PerturbationFactors
+from ddmr_mj.trajectories import BUILTIN, WaypointError, waypoints
+
+SCENARIOS = ("square", "eight", "flower", "waypoints", "step")
+
+EXAMPLES = """examples:
+  python -m ddmr_mj.run eight --perturb
+  python -m ddmr_mj.run flower --estimator odometry --perturb --seed 4 --summary-json s.json
+  python -m ddmr_mj.run waypoints --waypoints path.csv --speed 0.1 --estimator truth
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2 (argparse prints usage otherwise)
+        fail(message)
+
+
+def _positive(name):
+    def parse(text):
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not math.isfinite(value) or value <= 0:
+            raise argparse.ArgumentTypeError(f"{name} must be positive, got {text!r}")
+        return value
+    return parse
+
+
+def _seed(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seed must be a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"seed must be >= 0, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="python -m ddmr_mj.run",
+        description="Run one scenario of the adaptive-LQR + EKF study on the MuJoCo "
+                    "HBE-RoboCar and print its figures.",
+        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("scenario", choices=SCENARIOS, metavar="SCENARIO",
+                   help="one of: " + ", ".join(SCENARIOS))
+    p.add_argument("--perturb", action="store_true",
+                   help="seeded random mass/inertia/wheel-radius factors plus the "
+                        "disturbance torque")
+    p.add_argument("--mass-scale", type=_positive("--mass-scale"), default=None,
+                   help="explicit mass factor (implies a perturbed robot)")
+    p.add_argument("--inertia-scale", type=_positive("--inertia-scale"), default=None,
+                   help="explicit inertia factor")
+    p.add_argument("--wheel-radius-scale", type=_positive("--wheel-radius-scale"),
+                   default=None, help="explicit wheel-radius factor")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of every random draw (0)")
+    p.add_argument("--estimator", choices=ESTIMATORS, default="ekf",
+                   help="pose fed back to the controller (default ekf)")
+    p.add_argument("--duration", type=_positive("--duration"), default=None,
+                   help="simulated seconds (default: one full lap)")
+    p.add_argument("--waypoints", type=Path, default=None,
+                   help="CSV with header x,y (metres), for the waypoints scenario")
+    p.add_argument("--speed", type=_positive("--speed"), default=0.1,
+                   help="cruise speed for waypoints, m/s (0.1)")
+    p.add_argument("--summary-json", type=Path, default=None,
+                   help="write the figures as JSON to this path")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    return p
+
+
+def _factors(args) -> PerturbationFactors | None:
+    given = [args.mass_scale, args.inertia_scale, args.wheel_radius_scale]
+    if all(v is None for v in given):
+        return None
+    try:
+        return PerturbationFactors(*(1.0 if v is None else v for v in given))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _progress(total_steps: int, quiet: bool):
+    if quiet or not sys.stderr.isatty():
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total_steps, unit="step", delay=2.0, desc="simulating",
+               leave=False, file=sys.stderr)
+    last = [0]
+
+    def update(j: int) -> None:
+        bar.update(j - last[0])
+        last[0] = j
+
+    return bar, update
+
+
+def _step(args) -> dict:
+    from ddmr_mj.simulation import step_metrics, step_response
+
+    factors = _factors(args) or PerturbationFactors()
+    t0 = time.perf_counter()
+    st = step_response(factors)
+    metrics = step_metrics(st)
+    worst = {
+        "overshoot_percent": max(m["overshoot_percent"] for m in metrics),
+        "rise_time_s": max(m["rise_time_s"] for m in metrics),
+        "settling_time_s": max(m["settling_time_s"] for m in metrics),
+        "steady_state_error_mps": max(m["steady_state_error_mps"] for m in metrics),
+        "max_abs_voltage_v": max(m["max_abs_voltage_v"] for m in metrics),
+    }
+    return {"scenario": "step", **factors.as_dict(), **worst, "steps": metrics,
+            "wall_time_s": time.perf_counter() - t0}
+
+
+def _closed_loop(args) -> dict:
+    from ddmr_mj.simulation import RunConfig, run, tracking_metrics
+
+    if args.scenario == "waypoints":
+        if args.waypoints is None:
+            raise UsageError("the waypoints scenario needs --waypoints FILE")
+        try:
+            traj = waypoints(args.waypoints, speed=args.speed)
+        except WaypointError as exc:
+            raise UsageError(str(exc)) from None
+    else:
+        traj = BUILTIN[args.scenario]()
+    factors = _factors(args)
+    config = RunConfig(estimator=args.estimator, duration=args.duration,
+                       perturb=args.perturb or factors is not None, factors=factors,
+                       disturbance=args.perturb or None, seed=args.seed)
+    try:
+        from ddmr_mj.simulation import prepare
+        prepare(traj, config)  # validates the reference before any output
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    n_hl = round((config.duration or traj.duration) / config.high_level_period)
+    bar, update = _progress(n_hl, args.quiet)
+    t0 = time.perf_counter()
+    try:
+        res = run(traj, config, progress=update)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t0
+    m = {k: float(v[0]) for k, v in tracking_metrics(res.trace).items()}
+    summary = {
+        "scenario": args.scenario, "estimator": args.estimator, "seed": args.seed,
+        "perturbed": not res.factors.is_nominal or config.disturbed,
+        **res.factors.as_dict(),
+        "duration_s": float(res.trace.t_hl[-1]),
+        "physics_dt_s": res.setup.params.timestep,
+        "control_dt_s": res.setup.ts,
+        **m,
+        "wall_time_s": wall,
+    }
+    if res.trace.stopped:
+        summary["stopped"] = res.trace.stopped
+    return summary
+
+
+def _table(summary: dict) -> str:
+    rows = []
+    for key, value in summary.items():
+        if key == "steps":
+            continue
+        if isinstance(value, float):
+            value = f"{value:.4g}"
+        rows.append((key, str(value)))
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.duration is not None and args.scenario == "step":
+            raise UsageError("--duration does not apply to the step scenario")
+        if args.summary_json is not None:
+            check_writable(args.summary_json)
+        summary = _step(args) if args.scenario == "step" else _closed_loop(args)
+    except UsageError as exc:
+        fail(str(exc))
+    if args.summary_json is not None:
+        atomic_write_text(args.summary_json, json.dumps(summary, indent=2,
+                                                        default=_json_default) + "\n")
+    if not args.quiet:
+        print(_table(summary))
+    if "stopped" in summary:
+        print(f"error: {summary['stopped']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _json_default(value):
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    raise TypeError(type(value))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,67 @@
+"""Reproduce the paper's Fig. 8: wheel-velocity steps under the low-level integral LQR.
+
+    python experiments/step_response.py [--out experiments/figures]
+
+Drives the nominal robot on the floor: both sides 0 -> 0.14 m/s at t = 0, then a turning
+step (R 0.20, L 0.08 m/s) at t = 2.5 s. Writes step_response.png (velocities and the four
+motor voltages) and step_response.json (overshoot, rise, settling, steady-state error and
+largest voltage per step and side), and prints the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+from ddmr_mj.io import atomic_write_bytes, atomic_write_text
+from ddmr_mj.robot import WHEELS
+from ddmr_mj.simulation import step_metrics, step_response
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("experiments/figures"))
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    st = step_response()
+    metrics = step_metrics(st)
+    fig, (ax_v, ax_u) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for side, name, color in ((0, "right", "tab:blue"), (1, "left", "tab:orange")):
+        ax_v.plot(st.t, st.v_true[:, side], color=color, label=f"V_{name[0].upper()} (true)")
+        ax_v.plot(st.t, st.v_cmd[:, side], "--", color=color, lw=1,
+                  label=f"V_{name[0].upper()}* (command)")
+    ax_v.set_ylabel("wheel rim speed (m/s)")
+    ax_v.legend(loc="lower right", fontsize=8)
+    ax_v.grid(alpha=0.3)
+    ax_v.set_title("Fig. 8 in MuJoCo: low-level integral LQR, nominal robot on the floor")
+    for w, wheel in enumerate(WHEELS):
+        ax_u.plot(st.t, st.voltage[:, w], label=f"motor {wheel}")
+    ax_u.axhline(12, color="k", lw=0.8, ls=":")
+    ax_u.axhline(-12, color="k", lw=0.8, ls=":")
+    ax_u.set_ylabel("voltage (V)")
+    ax_u.set_xlabel("time (s)")
+    ax_u.legend(loc="upper left", fontsize=8, ncol=4)
+    ax_u.grid(alpha=0.3)
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png", dpi=100)
+    atomic_write_bytes(args.out / "step_response.png", buf.getvalue())
+    atomic_write_text(args.out / "step_response.json", json.dumps(metrics, indent=2) + "\n")
+    print(f"{'step':>4} {'side':>5} {'from':>5} {'to':>5} {'OS %':>6} {'rise s':>7} "
+          f"{'settle s':>8} {'sse %':>6} {'|u|max V':>8}")
+    for m in metrics:
+        print(f"{m['step']:>4} {m['side']:>5} {m['from_mps']:>5.2f} {m['to_mps']:>5.2f} "
+              f"{m['overshoot_percent']:>6.2f} {m['rise_time_s']:>7.3f} "
+              f"{m['settling_time_s']:>8.3f} {m['steady_state_error_percent']:>6.3f} "
+              f"{m['max_abs_voltage_v']:>8.2f}")
+
+
+if __name__ == "__main__":
+    main()

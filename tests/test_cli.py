@@ -1,0 +1,67 @@
+"""The command line, run as a user would (offline, headless)."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+KEYS = ["scenario", "estimator", "seed", "perturbed", "mass_scale", "inertia_scale",
+        "wheel_radius_scale", "duration_s", "physics_dt_s", "control_dt_s",
+        "rms_position_error_m", "max_position_error_m", "final_position_error_m",
+        "rms_heading_error_rad", "rms_estimation_error_m", "mean_belief", "min_belief",
+        "max_abs_voltage_v", "wall_time_s"]
+
+
+def _run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "ddmr_mj.run", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=300)
+
+
+def test_perturbed_eight_writes_every_key_and_is_deterministic(tmp_path):
+    outs = []
+    for name in ("a.json", "b.json"):
+        p = _run("eight", "--perturb", "--seed", "1", "--duration", "8", "--quiet",
+                 "--summary-json", str(tmp_path / name))
+        assert p.returncode == 0, p.stderr
+        outs.append(json.loads((tmp_path / name).read_text()))
+    for key in KEYS:
+        assert key in outs[0], key
+    assert outs[0]["perturbed"] is True and outs[0]["mass_scale"] != 1.0
+    a = {k: v for k, v in outs[0].items() if k != "wall_time_s"}
+    b = {k: v for k, v in outs[1].items() if k != "wall_time_s"}
+    assert a == b
+
+
+def test_help_lists_options_and_examples():
+    p = _run("--help")
+    assert p.returncode == 0
+    for opt in ("--perturb", "--mass-scale", "--seed", "--estimator", "--duration",
+                "--speed", "--waypoints", "--summary-json", "--quiet"):
+        assert opt in p.stdout
+    assert p.stdout.count("python -m ddmr_mj.run ") >= 3
+
+
+@pytest.mark.parametrize("args", [
+    ["circle"],
+    ["eight", "--duration", "0"],
+    ["eight", "--duration", "-3"],
+    ["eight", "--duration", "abc"],
+    ["eight", "--mass-scale", "9"],
+    ["eight", "--wheel-radius-scale", "nan"],
+    ["eight", "--seed", "-1"],
+    ["waypoints"],
+    ["waypoints", "--waypoints", "missing.csv"],
+    ["waypoints", "--waypoints", "bad.csv"],
+    ["eight", "--summary-json", "no/such/dir/s.json"],
+])
+def test_bad_input_gives_one_line_and_exit_2(tmp_path, args):
+    (tmp_path / "bad.csv").write_text("x,y\n0,0\n1,oops\n2,0\n")
+    before = set(tmp_path.rglob("*"))
+    extra = [] if "--summary-json" in args else ["--summary-json", "s.json"]
+    p = _run(*args, *extra, cwd=tmp_path)
+    assert p.returncode == 2, (p.returncode, p.stderr)
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), p.stderr
+    assert "Traceback" not in p.stderr
+    assert set(tmp_path.rglob("*")) == before
