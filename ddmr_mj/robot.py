@@ -36,8 +36,16 @@ CALIBRATION_FILE = "hbe_robocar.calibration.json"
 
 
 def model_path() -> Path:
-    """Path of the packaged MJCF (works for editable and regular installs)."""
-    return Path(str(resources.files("ddmr_mj.models").joinpath(MODEL_FILE)))
+    """Path of the MJCF: the installed package data, else the source tree's ``models/``.
+
+    ``pip install .`` ships ``models/`` as ``ddmr_mj.models``; running from a source
+    checkout (``python -m ddmr_mj.run`` in the repository root imports the local package,
+    which has no ``models`` subpackage) falls back to the repository's ``models/``.
+    """
+    try:
+        return Path(str(resources.files("ddmr_mj.models").joinpath(MODEL_FILE)))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parent.parent / "models" / MODEL_FILE
 
 
 def calibration_path() -> Path:
