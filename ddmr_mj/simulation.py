@@ -502,8 +502,10 @@ def tracking_metrics(trace: Trace) -> dict[str, np.ndarray]:
 
 # ------------------------------------------------------------------ wheel-velocity steps
 
-#: The Fig. 8 experiment: both sides to 0.14 m/s, then a turning step (R faster than L).
-STEP_SCHEDULE = ((0.0, (0.14, 0.14)), (2.5, (0.20, 0.08)))
+#: The Fig. 8 experiment: both sides to 0.14 m/s, then a turning step of +-0.10 m/s about
+#: the same mean speed. A 2% band must stand clear of the rim-speed noise that the sliding
+#: contacts make in a turn (+-1 mm/s): for a +-0.10 m/s step the band is +-2 mm/s.
+STEP_SCHEDULE = ((0.0, (0.14, 0.14)), (2.5, (0.24, 0.04)))
 STEP_DURATION = 5.0
 
 

@@ -13,8 +13,13 @@
 <mujoco model="hbe_robocar">
   <!-- timestep 1 ms: the fastest mechanical time constant (wheel + reflected rotor inertia
        against back-EMF damping) is about 50 ms, and contact transients need >= 10 steps. -->
-  <!-- implicitfast: implicit in the velocity-dependent forces (back-EMF damping), cheap. -->
-  <option timestep="0.001" integrator="implicitfast" cone="pyramidal" gravity="0 0 -9.81"/>
+  <!-- implicitfast: implicit in the velocity-dependent forces (back-EMF damping), cheap.
+       cone elliptic, impratio 10: skid-steer turning keeps the tyres sliding sideways; the
+       pyramidal cone's anisotropic friction made the side rim speeds chatter by +-1.4 mm/s
+       in a turn, the elliptic cone with hard friction (impratio > 1, MuJoCo XML reference,
+       option/impratio) by +-0.5 mm/s, at the same cost per step (7 us). -->
+  <option timestep="0.001" integrator="implicitfast" cone="elliptic" impratio="10"
+          gravity="0 0 -9.81"/>
 
   <compiler angle="radian" autolimits="true"/>
 

@@ -13,17 +13,14 @@ def nominal_step():
     return step_metrics(step_response())
 
 
-def test_straight_step_on_the_floor(nominal_step):
-    for m in nominal_step[:2]:  # both sides, 0 -> 0.14 m/s
+@pytest.mark.parametrize("which", ["straight", "turning"])
+def test_steps_on_the_floor(nominal_step, which):
+    """Both sides 0 -> 0.14 m/s, then the turning step R -> 0.24, L -> 0.04 m/s."""
+    steps = nominal_step[:2] if which == "straight" else nominal_step[2:]
+    assert len(steps) == 2
+    for m in steps:
         assert m["overshoot_percent"] <= 2.0
         assert m["settling_time_s"] <= 0.5
-        assert m["steady_state_error_percent"] < 1.0
-        assert m["max_abs_voltage_v"] <= 12.0
-
-
-def test_turning_step_converges_without_saturating(nominal_step):
-    # The turning step (R 0.14 -> 0.20, L 0.14 -> 0.08) is ripple-limited; see the README.
-    for m in nominal_step[2:]:
         assert m["steady_state_error_percent"] < 1.0
         assert m["max_abs_voltage_v"] <= 12.0
 
