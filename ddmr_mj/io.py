@@ -39,6 +39,14 @@ def check_writable(path: Path) -> None:
         raise UsageError(f"output path {path} is not writable: {exc.strerror}") from None
 
 
+def publish(tmp: Path, path: Path) -> None:
+    """Give ``tmp`` the permissions a plain ``open()`` would, then rename it to ``path``."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    os.replace(tmp, path)
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to a temporary file beside ``path``, then rename it into place."""
     path = Path(path)
@@ -46,7 +54,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
-        os.replace(tmp, path)
+        publish(Path(tmp), path)
     except BaseException:
         try:
             os.unlink(tmp)

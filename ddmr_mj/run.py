@@ -83,6 +83,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="CSV with header x,y (metres), for the waypoints scenario")
     p.add_argument("--speed", type=_positive("--speed"), default=0.1,
                    help="cruise speed for waypoints, m/s (0.1)")
+    p.add_argument("--rrd", type=Path, default=None,
+                   help="Rerun recording path (default recordings/<scenario>-<estimator>-"
+                        "<seed>.rrd)")
+    p.add_argument("--no-rrd", action="store_true", help="do not write a recording")
+    p.add_argument("--spawn", action="store_true",
+                   help="open the Rerun viewer, if one can be started")
+    p.add_argument("--connect", metavar="URL", default=None,
+                   help="stream live to a running viewer, e.g. "
+                        "rerun+http://127.0.0.1:9876/proxy")
     p.add_argument("--summary-json", type=Path, default=None,
                    help="write the figures as JSON to this path")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
@@ -100,19 +109,13 @@ def _factors(args) -> PerturbationFactors | None:
 
 
 def _progress(total_steps: int, quiet: bool):
+    """A tqdm bar on a terminal, shown only once a run has lasted 2 s."""
     if quiet or not sys.stderr.isatty():
-        return None, None
+        return None
     from tqdm import tqdm
 
-    bar = tqdm(total=total_steps, unit="step", delay=2.0, desc="simulating",
-               leave=False, file=sys.stderr)
-    last = [0]
-
-    def update(j: int) -> None:
-        bar.update(j - last[0])
-        last[0] = j
-
-    return bar, update
+    return tqdm(total=total_steps, unit="step", delay=2.0, desc="simulating",
+                leave=False, file=sys.stderr)
 
 
 def _step(args) -> dict:
@@ -133,7 +136,35 @@ def _step(args) -> dict:
             "wall_time_s": time.perf_counter() - t0}
 
 
-def _closed_loop(args) -> dict:
+class _Stream:
+    """Where the recording goes; ``tmp`` is the partial file to remove on failure."""
+
+    def __init__(self, args):
+        self.rrd = None if args.no_rrd else (
+            args.rrd or Path("recordings") / f"{args.scenario}-{args.estimator}-{args.seed}.rrd")
+        self.wanted = self.rrd is not None or args.connect is not None or args.spawn
+        self.tmp = None
+        self.default = args.rrd is None
+
+    def check(self) -> None:
+        if self.rrd is None:
+            return
+        if self.rrd.suffix != ".rrd":
+            raise UsageError(f"recording path {self.rrd} must end in .rrd")
+        if self.default and not self.rrd.parent.exists():
+            # recordings/ is made when the run starts; it must be creatable here.
+            check_writable(self.rrd.parent)
+        else:
+            check_writable(self.rrd)
+
+    def discard(self) -> None:
+        if self.tmp is not None:
+            self.tmp.unlink(missing_ok=True)
+            self.tmp = None
+
+
+def _closed_loop(args, stream: _Stream) -> dict:
+    from ddmr_mj import recording
     from ddmr_mj.simulation import RunConfig, run, tracking_metrics
 
     if args.scenario == "waypoints":
@@ -155,10 +186,31 @@ def _closed_loop(args) -> dict:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     n_hl = round((config.duration or traj.duration) / config.high_level_period)
-    bar, update = _progress(n_hl, args.quiet)
+    bar = _progress(n_hl, args.quiet)
+    live = {"recorder": None, "sent": 0}
+
+    def progress(j, trace):
+        if bar is not None:
+            bar.update(j - bar.n)
+        if live["recorder"] is not None and j > live["sent"]:
+            live["recorder"].send(trace, live["sent"], j - 1)
+            live["sent"] = j
+
+    rec = tmp = None
+    if stream.wanted:
+        rec, tmp = recording.open_stream(stream.rrd, args.connect, args.spawn)
+        stream.tmp = tmp
+        if args.connect is not None:
+            # Live viewer: the static parts and each chunk as the loop produces it.
+            from ddmr_mj.robot import NominalParameters, load_model
+
+            model = load_model()
+            live["recorder"] = recording.Recorder(
+                rec, model, NominalParameters.from_model(model),
+                {"scenario": args.scenario, "estimator": args.estimator, "seed": args.seed})
     t0 = time.perf_counter()
     try:
-        res = run(traj, config, progress=update)
+        res = run(traj, config, progress=progress)
     finally:
         if bar is not None:
             bar.close()
@@ -176,6 +228,14 @@ def _closed_loop(args) -> dict:
     }
     if res.trace.stopped:
         summary["stopped"] = res.trace.stopped
+    if rec is not None:
+        res.scenario = args.scenario
+        recorder = live["recorder"] or recording.Recorder(
+            rec, res.model, res.setup.params, recording.metadata_for(res))
+        recorder.send(res.trace, live["sent"], len(res.trace.t_hl) - 1)
+        recording.close_stream(rec, tmp, stream.rrd)
+        stream.tmp = None
+        summary["recording"] = str(stream.rrd) if stream.rrd else args.connect
     return summary
 
 
@@ -193,22 +253,41 @@ def _table(summary: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.no_rrd and args.rrd is not None:
+        fail("--rrd and --no-rrd contradict each other")
+    stream = _Stream(args)
     try:
         if args.duration is not None and args.scenario == "step":
             raise UsageError("--duration does not apply to the step scenario")
         if args.summary_json is not None:
             check_writable(args.summary_json)
-        summary = _step(args) if args.scenario == "step" else _closed_loop(args)
+        if args.scenario == "step":
+            summary = _step(args)
+        else:
+            stream.check()
+            summary = _closed_loop(args, stream)
     except UsageError as exc:
+        stream.discard()
         fail(str(exc))
+    except KeyboardInterrupt:
+        stream.discard()
+        print("error: interrupted before the run started; nothing written", file=sys.stderr)
+        return 130
+    except BaseException:
+        stream.discard()
+        raise
     if args.summary_json is not None:
         atomic_write_text(args.summary_json, json.dumps(summary, indent=2,
                                                         default=_json_default) + "\n")
     if not args.quiet:
         print(_table(summary))
     if "stopped" in summary:
-        print(f"error: {summary['stopped']}", file=sys.stderr)
-        return 1
+        where = f"; wrote what was done to {summary['recording']}" if "recording" in \
+            summary else ""
+        print(f"error: {summary['stopped']}{where}", file=sys.stderr)
+        return 130 if summary["stopped"].startswith("interrupted") else 1
+    if not args.quiet and "recording" in summary and stream.rrd is not None:
+        print(f"\nreview it: rerun {stream.rrd}")
     return 0
 
 

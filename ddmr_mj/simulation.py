@@ -62,6 +62,11 @@ SIDE_MEAN[list(LEFT), 1] = 0.5
 SIDE_TO_WHEELS = (SIDE_MEAN > 0).astype(float).T
 
 
+#: MuJoCo warnings that mean the simulation blew up; MuJoCo resets the state after them.
+UNSTABLE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+            mujoco.mjtWarning.mjWARN_BADQACC)
+
+
 class SimulationDiverged(RuntimeError):
     def __init__(self, t: float, reason: str):
         super().__init__(f"simulation diverged at t = {t:.3f} s: {reason}")
@@ -128,7 +133,8 @@ class SinglePlant:
         mujoco.mj_step(self.model, self.data, nstep=nstep)
 
     def warnings(self) -> int:
-        return int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+        """Count of MuJoCo's instability warnings (it resets the state when it raises one)."""
+        return int(sum(self.data.warning[w].number for w in UNSTABLE))
 
 
 # ----------------------------------------------------------------------------- settings
@@ -327,12 +333,14 @@ def initial_qpos(model: mujoco.MjModel, idx: RobotIndex, poses: np.ndarray) -> n
 
 def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                 batch: bool = False, record_qpos: bool = True,
-                progress: Callable[[int], None] | None = None,
+                progress: Callable[[int, Trace], None] | None = None,
                 progress_every: int = 50) -> Trace:
     """Run the loop on ``plant`` (n robots) and return the full-length Trace.
 
     If the simulation diverges or is interrupted (KeyboardInterrupt) the loop stops and the
     returned Trace says so in ``stopped``; call ``trace.truncated()`` for the part done.
+    ``progress(j, trace)`` is called every ``progress_every`` high-level steps with the
+    trace filled up to sample ``j`` (for progress bars and live streaming).
     """
     model = plant.model if hasattr(plant, "model") else plant.models[0]
     idx = RobotIndex.from_model(model)
@@ -415,10 +423,11 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
             tr.accel_y[:, j] = acc_y
             tr.n_done = j
             if not np.all(np.isfinite(true)):
-                tr.stopped = f"non-finite state at t = {j * ts:.3f} s"
+                tr.stopped = f"simulation diverged at t = {j * ts:.3f} s (non-finite state)"
                 break
             if plant.warnings() > warn0:
-                tr.stopped = f"MuJoCo reported unstable accelerations at t = {j * ts:.3f} s"
+                tr.stopped = (f"simulation diverged at t = {j * ts:.3f} s (MuJoCo found NaN "
+                              "or huge values in the state and reset it)")
                 break
             if j == n_hl:
                 break
@@ -446,7 +455,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                 tr.voltage[:, ll_k] = volts
                 ll_k += 1
             if progress is not None and j % progress_every == 0:
-                progress(j)
+                progress(j, tr)
     except KeyboardInterrupt:
         tr.stopped = f"interrupted at t = {tr.n_done * ts:.3f} s"
     if tr.qpos is not None and tr.stopped is None:
@@ -465,7 +474,7 @@ class RunResult:
 
 
 def run(traj: Trajectory, config: RunConfig = RunConfig(),
-        progress: Callable[[int], None] | None = None) -> RunResult:
+        progress: Callable[[int, Trace], None] | None = None) -> RunResult:
     """One closed-loop run of one robot (perturbed as the config says)."""
     factors = config.robot_factors()
     robot = perturb(factors)

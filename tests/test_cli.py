@@ -65,3 +65,16 @@ def test_bad_input_gives_one_line_and_exit_2(tmp_path, args):
     assert len(lines) == 1 and lines[0].startswith("error: "), p.stderr
     assert "Traceback" not in p.stderr
     assert set(tmp_path.rglob("*")) == before
+
+
+@pytest.mark.parametrize("args", [
+    ["eight", "--rrd", "no/such/dir/r.rrd"],
+    ["eight", "--rrd", "r.txt"],
+    ["eight", "--rrd", "r.rrd", "--no-rrd"],
+])
+def test_bad_recording_paths(tmp_path, args):
+    before = set(tmp_path.rglob("*"))
+    p = _run(*args, cwd=tmp_path)
+    assert p.returncode == 2, p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+    assert set(tmp_path.rglob("*")) == before

@@ -1,0 +1,247 @@
+"""Trace -> Rerun: a sink that reads the loop's arrays; the loop never depends on it.
+
+Everything is sent as columns (``send_columns``), one call per entity per chunk, because one
+``rr.log`` per sample costs about 45 us. Entities:
+
+* ``world/``: the floor, the robot posed from MuJoCo's qpos (chassis and four wheels, at
+  the low-level rate), and the desired / true / estimated paths in 3-D;
+* ``map/``: the same paths from above, the robot's position, and the 3-sigma position
+  covariance ellipses every ``ELLIPSE_EVERY_S`` seconds (the paper's Fig. 15);
+* ``plots/``: position and heading errors, wheel speeds against their commands, the four
+  motor voltages, the gyro rate, and the belief (bel and 1 - bel);
+* ``meta``: the run's scenario, seed, factors and parameters, as markdown.
+
+The default blueprint lays this out: the 3-D view and the top-down map side by side, the
+plots grouped below.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from ddmr_mj.io import publish
+from ddmr_mj.kinematics import wrap_angle
+from ddmr_mj.robot import WHEELS, NominalParameters, RobotIndex
+
+TIMELINE = "sim_time"
+ELLIPSE_EVERY_S = 1.0
+ELLIPSE_SIGMA = 3.0
+#: The 3-D robot is posed every this many low-level samples (100 Hz / 2 = 50 Hz).
+POSE_DECIMATION = 2
+PATH_Z = 0.002
+
+COLORS = {"desired": (40, 40, 40), "true": (220, 50, 47), "estimated": (38, 139, 210)}
+
+
+def blueprint() -> rrb.Blueprint:
+    plots = rrb.Tabs(
+        rrb.TimeSeriesView(origin="plots/error", name="errors"),
+        rrb.TimeSeriesView(origin="plots/wheels", name="wheel speeds"),
+        rrb.TimeSeriesView(origin="plots/voltage", name="voltages"),
+        rrb.TimeSeriesView(origin="plots/gyro", name="gyro"),
+        rrb.TimeSeriesView(origin="plots/belief", name="belief"),
+    )
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Horizontal(
+                rrb.Spatial3DView(origin="world", name="robot (3-D)"),
+                rrb.Spatial2DView(origin="map", name="paths (top-down)"),
+                rrb.TextDocumentView(origin="meta", name="run"),
+                column_shares=[2, 2, 1],
+            ),
+            plots,
+            row_shares=[3, 2],
+        ),
+        collapse_panels=True,
+    )
+
+
+def ellipse(center: np.ndarray, cov: np.ndarray, sigma: float = ELLIPSE_SIGMA,
+            n: int = 48) -> np.ndarray:
+    """Points of the ``sigma`` ellipse of a 2x2 covariance, ``(n + 1, 2)``."""
+    vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
+    a = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    circle = np.stack([np.cos(a), np.sin(a)], axis=-1)
+    return center + sigma * (circle * np.sqrt(np.maximum(vals, 0.0))) @ vecs.T
+
+
+class Recorder:
+    """Sends a single-robot Trace (leading axis 1) to a RecordingStream, chunk by chunk."""
+
+    def __init__(self, rec: rr.RecordingStream, model, params: NominalParameters,
+                 metadata: dict):
+        self.rec = rec
+        self.idx = RobotIndex.from_model(model)
+        self.params = params
+        self.geom = {
+            "chassis_half": np.array(model.geom("chassis_deck").size),
+            "chassis_pos": np.array(model.geom("chassis_deck").pos),
+            "wheel_pos": {w: np.array(model.body(f"wheel_{w}").pos) for w in WHEELS},
+            "radius": float(model.geom("wheel_fl_tyre").size[0]),
+            "width": 2.0 * float(model.geom("wheel_fl_visual").size[1]),
+        }
+        self._static(metadata)
+
+    def _static(self, metadata: dict) -> None:
+        rec, g = self.rec, self.geom
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        rec.log("world/floor", rr.Boxes3D(centers=[[0, 0, -0.005]], half_sizes=[[3, 3, 0.005]],
+                                          colors=[(200, 200, 200)]), static=True)
+        rec.log("world/robot/chassis",
+                rr.Boxes3D(centers=[g["chassis_pos"]], half_sizes=[g["chassis_half"]],
+                           colors=[(50, 115, 205)]), static=True)
+        for w in WHEELS:
+            rec.log(f"world/robot/wheel_{w}/tyre",
+                    rr.Transform3D(rotation_axis_angle=rr.RotationAxisAngle(
+                        axis=(1, 0, 0), angle=rr.Angle(rad=np.pi / 2))), static=True)
+            rec.log(f"world/robot/wheel_{w}/tyre",
+                    rr.Cylinders3D(lengths=[g["width"]], radii=[g["radius"]],
+                                   colors=[(30, 30, 30)]), static=True)
+            # A spoke, so that the wheel's rotation is visible.
+            rec.log(f"world/robot/wheel_{w}/spoke",
+                    rr.LineStrips3D([[[0, 0, 0], [g["radius"], 0, 0]]], radii=0.002,
+                                    colors=[(250, 200, 0)]), static=True)
+        text = "\n".join(f"- **{k}**: {v}" for k, v in metadata.items())
+        rec.log("meta", rr.TextDocument(f"# ddmr_mj run\n\n{text}\n",
+                                        media_type=rr.MediaType.MARKDOWN), static=True)
+
+    def send(self, trace, j0: int, j1: int) -> None:
+        """Send high-level samples ``[j0, j1]`` and the low-level samples between them."""
+        rec = self.rec
+        per = len(trace.t_ll) // max(len(trace.t_hl) - 1, 1)
+        j1 = min(j1, len(trace.t_hl) - 1)
+        if j1 < j0:
+            return
+        hl = slice(j0, j1 + 1)
+        t_hl = rr.TimeColumn(TIMELINE, duration=trace.t_hl[hl])
+        ref = trace.ref_pose[hl]
+        true = trace.true_pose[0, hl]
+        est = trace.est_pose[0, hl]
+        err = np.hypot(*(true[:, :2] - ref[:, :2]).T)
+        head = wrap_angle(true[:, 2] - ref[:, 2])
+        for path, values in (("plots/error/position_m", err),
+                             ("plots/error/heading_rad", head),
+                             ("plots/error/estimation_m",
+                              np.hypot(*(est[:, :2] - true[:, :2]).T)),
+                             ("plots/gyro/measured_rad_s", trace.gyro[0, hl]),
+                             ("plots/belief/bel", trace.belief[0, hl]),
+                             ("plots/belief/one_minus_bel", 1.0 - trace.belief[0, hl])):
+            rec.send_columns(path, indexes=[t_hl], columns=rr.Scalars.columns(scalars=values))
+        rec.send_columns("map/robot", indexes=[t_hl], columns=rr.Points2D.columns(
+            positions=true[:, :2], radii=np.full(len(true), 0.02)))
+        k0, k1 = j0 * per, min(j1 * per, len(trace.t_ll))
+        if k1 > k0:
+            ll = slice(k0, k1)
+            t_ll = rr.TimeColumn(TIMELINE, duration=trace.t_ll[ll])
+            for side, name in ((0, "right"), (1, "left")):
+                for kind, arr in (("measured", trace.v_meas), ("command", trace.v_cmd),
+                                  ("true", trace.v_true)):
+                    rec.send_columns(f"plots/wheels/{name}/{kind}_mps", indexes=[t_ll],
+                                     columns=rr.Scalars.columns(scalars=arr[0, ll, side]))
+            for w, wheel in enumerate(WHEELS):
+                rec.send_columns(f"plots/voltage/{wheel}_v", indexes=[t_ll],
+                                 columns=rr.Scalars.columns(scalars=trace.voltage[0, ll, w]))
+            if trace.qpos is not None:
+                self._poses(trace, k0, k1 + (1 if k1 == len(trace.t_ll) else 0))
+        self._ellipses(trace, j0, j1)
+        self._paths(trace, j1)
+
+    def _poses(self, trace, k0: int, k1: int) -> None:
+        sel = np.arange(k0, min(k1, trace.qpos.shape[1]))
+        sel = sel[sel % POSE_DECIMATION == 0]
+        if not len(sel):
+            return
+        q = trace.qpos[0, sel]
+        dt = trace.t_ll[1] - trace.t_ll[0] if len(trace.t_ll) > 1 else 0.0
+        t = rr.TimeColumn(TIMELINE, duration=sel * dt)
+        a = self.idx.root_qposadr
+        quat_xyzw = q[:, [a + 4, a + 5, a + 6, a + 3]]
+        self.rec.send_columns("world/robot", indexes=[t], columns=rr.Transform3D.columns(
+            translation=q[:, a: a + 3], quaternion=quat_xyzw))
+        for w, wheel in enumerate(WHEELS):
+            ang = q[:, self.idx.wheel_qposadr[w]]
+            half = 0.5 * ang
+            quat = np.stack([np.zeros_like(half), np.sin(half), np.zeros_like(half),
+                             np.cos(half)], axis=-1)  # about the wheel's y axis
+            pos = np.tile(self.geom["wheel_pos"][wheel], (len(sel), 1))
+            self.rec.send_columns(f"world/robot/wheel_{wheel}", indexes=[t],
+                                  columns=rr.Transform3D.columns(translation=pos,
+                                                                 quaternion=quat))
+
+    def _ellipses(self, trace, j0: int, j1: int) -> None:
+        ts = trace.t_hl[1] - trace.t_hl[0] if len(trace.t_hl) > 1 else 1.0
+        every = max(1, round(ELLIPSE_EVERY_S / ts))
+        for j in range(j0 - j0 % every + (every if j0 % every else 0), j1 + 1, every):
+            p = trace.p_pose[0, j, :2, :2]
+            if not np.any(p):
+                continue
+            self.rec.set_time(TIMELINE, duration=float(trace.t_hl[j]))
+            self.rec.log("map/ellipses", rr.LineStrips2D(
+                [ellipse(trace.est_pose[0, j, :2], p)], colors=[(38, 139, 210)],
+                radii=0.003))
+
+    def _paths(self, trace, j1: int) -> None:
+        paths = {"desired": trace.ref_pose[:, :2], "true": trace.true_pose[0, : j1 + 1, :2],
+                 "estimated": trace.est_pose[0, : j1 + 1, :2]}
+        for name, xy in paths.items():
+            color = COLORS[name]
+            self.rec.log(f"map/{name}", rr.LineStrips2D([xy], colors=[color], radii=0.004),
+                         static=True)
+            xyz = np.column_stack([xy, np.full(len(xy), PATH_Z)])
+            self.rec.log(f"world/paths/{name}", rr.LineStrips3D([xyz], colors=[color],
+                                                                radii=0.003), static=True)
+
+
+def open_stream(rrd: Path | None, connect: str | None, spawn: bool,
+                application_id: str = "ddmr_mj") -> tuple[rr.RecordingStream, Path | None]:
+    """A RecordingStream writing to a temporary file beside ``rrd`` (renamed by
+    :func:`close_stream`), and/or streaming to a viewer. Returns it and the temp path."""
+    rec = rr.RecordingStream(application_id)
+    sinks, tmp = [], None
+    if rrd is not None:
+        rrd.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=f".{rrd.name}.", suffix=".tmp", dir=rrd.parent)
+        os.close(fd)
+        tmp = Path(name)
+        sinks.append(rr.FileSink(str(tmp)))
+    if connect is not None:
+        sinks.append(rr.GrpcSink(connect))
+    if spawn:
+        try:
+            rec.spawn(connect=False)
+        except Exception:  # no viewer binary or no display: the file still gets written
+            pass
+        sinks.append(rr.GrpcSink())
+    if sinks:
+        rec.set_sinks(*sinks, default_blueprint=blueprint())
+    return rec, tmp
+
+
+def close_stream(rec: rr.RecordingStream, tmp: Path | None, rrd: Path | None) -> None:
+    rec.flush()
+    rec.disconnect()
+    if tmp is not None and rrd is not None:
+        publish(tmp, rrd)
+
+
+def metadata_for(result) -> dict:
+    cfg = result.config
+    p = result.setup.params
+    return {
+        "scenario": getattr(result, "scenario", ""),
+        "estimator": cfg.estimator, "seed": cfg.seed,
+        "factors": json.dumps(result.factors.as_dict()),
+        "disturbance": cfg.disturbed,
+        "physics dt (s)": p.timestep, "low-level period (s)": cfg.low_level_period,
+        "high-level period (s)": cfg.high_level_period,
+        "nominal mass (kg)": round(p.mass, 4), "wheel radius (m)": p.wheel_radius,
+        "L_eff (m)": round(result.setup.calib.effective_half_track, 5),
+        "stopped": result.trace.stopped or "no",
+    }

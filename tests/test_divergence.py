@@ -1,0 +1,58 @@
+"""A diverging simulation stops with the simulated time, and still writes what it has."""
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+
+from ddmr_mj import simulation
+from ddmr_mj.trajectories import BUILTIN
+
+
+class _NanAfter(simulation.SinglePlant):
+    def __init__(self, model, after):
+        super().__init__(model)
+        self.calls, self.after = 0, after
+
+    def step(self, nstep):
+        super().step(nstep)
+        self.calls += 1
+        if self.calls == self.after:
+            self.data.qpos[0] = np.nan
+
+
+def test_loop_stops_at_the_first_non_finite_state():
+    cfg = simulation.RunConfig(estimator="truth", duration=5.0)
+    setup = simulation.prepare(BUILTIN["eight"](), cfg)
+    streams = simulation.Streams.draw(setup, cfg, [0])
+    plant = _NanAfter(simulation.load_model(), after=101)  # 101 low-level ticks = 1.01 s
+    trace = simulation.closed_loop(setup, cfg, plant, streams)
+    # The NaN appears during the step ending at 1.01 s; the next high-level instant sees it.
+    assert trace.stopped is not None and "diverged at t = 1.020 s" in trace.stopped
+    cut = trace.truncated()
+    assert cut.t_hl[-1] == 1.02 and np.all(np.isfinite(cut.true_pose[:, :-1]))
+
+
+def test_cli_reports_divergence_and_writes_the_recording(tmp_path):
+    script = textwrap.dedent("""
+        import sys, numpy as np
+        from ddmr_mj import simulation, run
+        class P(simulation.SinglePlant):
+            n = 0
+            def step(self, k):
+                super().step(k); P.n += 1
+                if P.n == 300: self.data.qpos[1] = np.nan
+        simulation.SinglePlant = P
+        sys.exit(run.main(["eight", "--rrd", "d.rrd", "--summary-json", "d.json",
+                           "--quiet"]))
+    """)
+    p = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 1, p.stderr
+    lines = p.stderr.strip().splitlines()
+    mujoco_warning = [ln for ln in lines if ln.startswith("WARNING: Nan")]
+    ours = [ln for ln in lines if ln.startswith("error: ")]
+    assert len(ours) == 1 and len(lines) == len(ours) + len(mujoco_warning)
+    assert "simulation diverged at t = 3.0" in ours[0] and "d.rrd" in ours[0]
+    assert (tmp_path / "d.rrd").exists() and (tmp_path / "d.json").exists()

@@ -1,0 +1,101 @@
+"""Rerun recordings: written by the CLI, verified, read back offline."""
+
+import json
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun.chunk as rrc
+
+from ddmr_mj.simulation import RunConfig, run
+from ddmr_mj.trajectories import BUILTIN
+
+RERUN = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+
+
+def _verify(path: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True, text=True,
+                          timeout=120)
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    d = tmp_path_factory.mktemp("rec")
+    p = subprocess.run([sys.executable, "-m", "ddmr_mj.run", "eight", "--perturb", "--seed",
+                        "1", "--summary-json", "s.json", "--rrd", "r.rrd", "--quiet"],
+                       cwd=d, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    return d
+
+
+def _chunks(path):
+    reader = rrc.RrdReader(str(path))
+    return reader, list(reader.stream())
+
+
+def _column(chunk, suffix):
+    rb = chunk.to_record_batch()
+    for name in rb.schema.names:
+        if name.endswith(suffix):
+            return rb.column(name).to_pylist()
+    raise KeyError(suffix)
+
+
+def test_recording_verifies(recorded):
+    assert (recorded / "s.json").exists()
+    p = _verify(recorded / "r.rrd")
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert not list(recorded.glob(".*.tmp"))
+
+
+def test_recording_holds_robot_paths_ellipses_series_and_blueprint(recorded):
+    reader, chunks = _chunks(recorded / "r.rrd")
+    assert reader.blueprints(), "no blueprint in the recording"
+    by_entity = {}
+    for c in chunks:
+        by_entity.setdefault(c.entity_path, []).append(c)
+    for entity in ("/world/robot", "/world/robot/wheel_fl", "/world/robot/chassis",
+                   "/map/desired", "/map/true", "/map/estimated", "/map/ellipses",
+                   "/world/paths/true", "/plots/error/position_m",
+                   "/plots/wheels/right/measured_mps", "/plots/wheels/left/command_mps",
+                   "/plots/voltage/fl_v", "/plots/gyro/measured_rad_s",
+                   "/plots/belief/bel", "/meta"):
+        assert entity in by_entity, entity
+    robot = by_entity["/world/robot"]
+    rows = sum(c.num_rows for c in robot if not c.is_static)
+    assert rows > 1000  # posed at 50 Hz over a 45 s lap
+    ellipses = sum(c.num_rows for c in by_entity["/map/ellipses"])
+    assert ellipses >= 40  # one a second
+
+
+def test_logged_true_path_equals_the_simulation_trace(recorded):
+    _, chunks = _chunks(recorded / "r.rrd")
+    true = [c for c in chunks if c.entity_path == "/map/true"]
+    strip = np.array(_column(true[-1], "LineStrips2D:strips")[0][0])
+    trace = run(BUILTIN["eight"](), RunConfig(perturb=True, seed=1)).trace
+    expected = trace.true_pose[0, :, :2]
+    assert strip.shape == expected.shape
+    np.testing.assert_allclose(strip, expected, atol=1e-6)  # logged as float32
+    summary = json.loads((recorded / "s.json").read_text())
+    err = np.hypot(*(expected - trace.ref_pose[:, :2]).T)
+    assert summary["rms_position_error_m"] == pytest.approx(np.sqrt(np.mean(err**2)),
+                                                            rel=1e-12)
+
+
+def test_interrupted_run_leaves_a_valid_recording(tmp_path):
+    p = subprocess.Popen([sys.executable, "-m", "ddmr_mj.run", "eight", "--duration", "900",
+                          "--rrd", "int.rrd", "--quiet"], cwd=tmp_path,
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(5.0)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "interrupted at t =" in err
+    v = _verify(tmp_path / "int.rrd")
+    assert v.returncode == 0, v.stdout + v.stderr
+    assert not list(tmp_path.glob(".*.tmp"))
