@@ -6,9 +6,12 @@ LQR, which is designed from this file's result), and fits
 
     omega_true = (V_R - V_L) / (2 chi L)
 
-by least squares through the origin over all manoeuvres. ``chi`` is the effective-track
+by least squares through the origin over all arcs and spins. ``chi`` is the effective-track
 ratio and ``L_eff = chi L`` the half track that the odometry, the EKF, the high-level
-controller's eq. (23) and the low-level design model use. The file records its provenance:
+controller's eq. (23) and the low-level design model use. Straight drives identify the
+effective rolling radius (the soft contact lets the tyre sink by tens of microns, so the
+robot travels slightly less than ``r`` times the wheel angle); the encoders are converted
+to distance with it. The file records its provenance:
 the MJCF's SHA-256, MuJoCo version, date, every manoeuvre and the fit residuals.
 """
 
@@ -42,6 +45,8 @@ ARC_SPEEDS = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30)
 ARC_RADII = (0.5, 1.0)
 #: Wheel rim speeds (m/s) of the turns in place.
 SPIN_SPEEDS = (0.08, 0.15)
+#: Speeds (m/s) of the straight drives that identify the effective rolling radius.
+STRAIGHT_SPEEDS = (0.05, 0.10, 0.20)
 #: Guess of chi used only to turn (v, R) into wheel commands; the fit does not depend on it.
 CHI_GUESS = 1.6
 SETTLE_S = 3.0
@@ -131,6 +136,8 @@ def manoeuvres(half_track: float) -> list[tuple[str, float, float]]:
             out.append((f"arc v={v} R={radius}", v + dv, v - dv))
     for s in SPIN_SPEEDS:
         out.append((f"spin {s}", s, -s))
+    for v in STRAIGHT_SPEEDS:
+        out.append((f"straight {v}", v, v))
     return out
 
 
@@ -138,20 +145,28 @@ def identify(model: mujoco.MjModel | None = None) -> dict:
     """Run every manoeuvre and fit chi; returns the calibration document."""
     model = model or load_model()
     params = NominalParameters.from_model(model)
-    rows, x, y = [], [], []
+    rows, x, y, rim, fwd = [], [], [], [], []
     for label, vr, vl in manoeuvres(params.half_track):
         ss = drive_steady(model, vr, vl)
-        ratio = ss.ratio(params.half_track)
-        rows.append({"manoeuvre": label, **{k: round(v, 12) for k, v in
-                                             dataclasses.asdict(ss).items()},
-                     "effective_track_ratio": round(ratio, 12)})
-        x.append((ss.v_right - ss.v_left) / (2.0 * params.half_track))
-        y.append(ss.omega)
+        row = {"manoeuvre": label, **{k: round(v, 12) for k, v in
+                                      dataclasses.asdict(ss).items()}}
+        if label.startswith("straight"):
+            rim.append(0.5 * (ss.v_right + ss.v_left))
+            fwd.append(ss.forward_speed)
+            row["rolling_radius_ratio"] = round(fwd[-1] / rim[-1], 12)
+        else:
+            row["effective_track_ratio"] = round(ss.ratio(params.half_track), 12)
+            x.append((ss.v_right - ss.v_left) / (2.0 * params.half_track))
+            y.append(ss.omega)
+        rows.append(row)
     x, y = np.array(x), np.array(y)
+    rim, fwd = np.array(rim), np.array(fwd)
+    rolling = float(rim @ fwd / (rim @ rim))
     inv_chi = float(x @ y / (x @ x))
     chi = 1.0 / inv_chi
     resid = y - inv_chi * x
-    ratios = np.array([r["effective_track_ratio"] for r in rows])
+    ratios = np.array([r["effective_track_ratio"] for r in rows
+                       if "effective_track_ratio" in r])
     arcs = ratios[: len(ARC_SPEEDS) * len(ARC_RADII)]
     return {
         "identified": {
@@ -162,6 +177,8 @@ def identify(model: mujoco.MjModel | None = None) -> dict:
             "accel_vibration_std_mps2": round(float(np.sqrt(np.mean(
                 [r["accel_vibration"] ** 2 for r in rows]))), 12),
             "accel_vibration_period_s": IMU_TICKS * CONTROL_PERIOD_S,
+            "rolling_radius_ratio": round(rolling, 12),
+            "effective_wheel_radius_m": round(rolling * params.wheel_radius, 12),
         },
         "provenance": {
             "command": "python -m ddmr_mj.calibrate",
@@ -169,8 +186,10 @@ def identify(model: mujoco.MjModel | None = None) -> dict:
             "model_sha256": model_sha256(),
             "mujoco_version": mujoco.__version__,
             "date": _dt.date.today().isoformat(),
-            "method": ("least squares through the origin of omega_true on "
-                       "(V_R - V_L)/(2L) over all manoeuvres; V from the true wheel joint "
+            "method": ("chi: least squares through the origin of omega_true on "
+                       "(V_R - V_L)/(2L) over the arcs and spins; rolling radius: least "
+                       "squares of the true forward speed on the mean rim speed over the "
+                       "straight drives; V from the true wheel joint "
                        "speeds times the nominal radius; each manoeuvre held by a PI loop "
                        f"on encoder side speeds for {SETTLE_S} s, then averaged over "
                        f"{MEASURE_S} s"),

@@ -77,7 +77,7 @@ class NavModel:
         return cls(
             ts=ts,
             half_track=calib.effective_half_track,
-            enc_var=(params.wheel_radius * q) ** 2 / 12.0,
+            enc_var=(calib.effective_wheel_radius * q) ** 2 / 12.0,
             slip_rel=calib.track_ratio_max_rel_dev,
             slip_floor=calib.yaw_rate_residual_rms * ts,
             bias_walk_var=(sensors.gyro_bias_walk**2) * ts,
@@ -98,15 +98,16 @@ class NavModel:
         return np.diag(self.p0_diag)
 
     # -- prediction --------------------------------------------------------------------
-    def motion(self, x, dr, dl):
-        """Eq. (24)/(27) on a batch ``x (..., 6)``; dr, dl ``(...)``.
+    def motion(self, x, dr, dl, slip=0.0):
+        """Eq. (24)/(27) on a batch ``x (..., 6)``; dr, dl ``(...)``; ``slip`` is the yaw
+        slip ``w`` added to the heading increment (zero in the filters' prediction).
 
         The distance is scaled by ``s``; the heading increment is not: skid-steer yaw from
         the wheels is limited by slip (chi varies with the manoeuvre), and a radius error is
         a small part of that, so it is left to the yaw slip noise and the gyro.
         """
         x = np.asarray(x, dtype=float)
-        dth = (dr - dl) / (2.0 * self.half_track)
+        dth = (dr - dl) / (2.0 * self.half_track) + slip
         out = x.copy()
         out[..., :3] = chord_step(x[..., :3], x[..., 5] * (0.5 * (dr + dl)), dth)
         out[..., 3] = dth / self.ts

@@ -212,6 +212,8 @@ class Calibration:
     accel_vibration_std : std of the integrating accelerometer's lateral reading about its
         steady value (m/s^2), measured at ``accel_vibration_period``: chassis vibration from
         the wheel contacts, which the EKF adds to the sensor's own noise.
+    effective_wheel_radius : rolling radius (m) identified on straight drives; encoder
+        angles are turned into rim distance with it.
     """
 
     effective_track_ratio: float
@@ -221,6 +223,7 @@ class Calibration:
     track_ratio_max_rel_dev: float
     accel_vibration_std: float
     accel_vibration_period: float
+    effective_wheel_radius: float
     model_sha256: str
 
     @classmethod
@@ -237,6 +240,7 @@ class Calibration:
                 track_ratio_max_rel_dev=float(ident["track_ratio_max_rel_dev"]),
                 accel_vibration_std=float(ident["accel_vibration_std_mps2"]),
                 accel_vibration_period=float(ident["accel_vibration_period_s"]),
+                effective_wheel_radius=float(ident["effective_wheel_radius_m"]),
                 model_sha256=str(raw["provenance"]["model_sha256"]),
             )
         except FileNotFoundError:

@@ -257,7 +257,8 @@ class Trace:
 
     High-level instants (``t_hl``, n_hl + 1 samples): ``ref_pose``, ``true_pose``,
     ``est_pose``, ``p_pose`` (3x3), ``belief``, ``gyro``, ``accel_y``; ``command`` (v, omega)
-    has n_hl samples. Low-level instants (``t_ll``, n_ll samples): ``v_meas``, ``v_cmd``
+    has n_hl samples; ``enc_disp`` holds the estimator's encoder input at each instant (R, L
+    rim displacement since the previous one). Low-level instants (``t_ll``, n_ll samples): ``v_meas``, ``v_cmd``
     (R, L), ``voltage`` (4 wheels), ``v_true`` (side-mean true rim speed); ``qpos`` holds the
     MuJoCo state at each low-level instant and at the end (n_ll + 1).
     """
@@ -270,6 +271,7 @@ class Trace:
     belief: np.ndarray
     gyro: np.ndarray
     accel_y: np.ndarray
+    enc_disp: np.ndarray  # (n, n_hl + 1, 2) encoder rim displacements (R, L) over Ts
     command: np.ndarray
     t_ll: np.ndarray
     v_meas: np.ndarray
@@ -348,6 +350,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     p = setup.params
     enc = Encoders(p.encoder_counts_per_wheel_rev)
     r_nom = p.wheel_radius
+    r_enc = setup.calib.effective_wheel_radius  # encoder angle -> rim distance
     ts, t_ll = setup.ts, setup.t_ll
     n_hl, per_hl, per_ll = setup.n_hl, setup.per_hl, setup.per_ll
     n_ll = n_hl * per_hl
@@ -366,7 +369,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
         true_pose=np.zeros((n, n_hl + 1, 3)), est_pose=np.zeros((n, n_hl + 1, 3)),
         p_pose=np.zeros((n, n_hl + 1, 3, 3)), belief=np.zeros((n, n_hl + 1)),
         gyro=np.zeros((n, n_hl + 1)), accel_y=np.zeros((n, n_hl + 1)),
-        command=np.zeros((n, n_hl, 2)), t_ll=np.arange(n_ll) * t_ll,
+        enc_disp=np.zeros((n, n_hl + 1, 2)), command=np.zeros((n, n_hl, 2)), t_ll=np.arange(n_ll) * t_ll,
         v_meas=np.zeros((n, n_ll, 2)), v_cmd=np.zeros((n, n_ll, 2)),
         voltage=np.zeros((n, n_ll, 4)), v_true=np.zeros((n, n_ll, 2)),
         qpos=np.zeros((n, n_ll + 1, nq)) if record_qpos else None, n_done=0,
@@ -376,7 +379,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     qv = idx.root_dofadr
     wheel_dof = idx.wheel_dofadr
     wheel_q = idx.wheel_qposadr
-    counts_scale = enc.resolution * r_nom  # metres of rim per count
+    counts_scale = enc.resolution * r_enc  # metres of rim per count
     speed_scale = counts_scale / t_ll
     inv_res = 1.0 / enc.resolution
 
@@ -415,6 +418,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                 disp = (counts - last_hl) @ SIDE_MEAN * counts_scale
                 est, p_pose = estimator.step(disp[:, 0], disp[:, 1], gyro, acc_y, true)
                 est = est.copy()
+                tr.enc_disp[:, j] = disp
             last_hl = counts
             tr.true_pose[:, j] = true
             tr.est_pose[:, j] = est
@@ -544,6 +548,7 @@ def step_response(factors: PerturbationFactors = PerturbationFactors(),
     idx = RobotIndex.from_model(model)
     plant.set_qpos(initial_qpos(model, idx, np.zeros((1, 3))))
     enc = Encoders(params.encoder_counts_per_wheel_rev)
+    r_enc = calib.effective_wheel_radius
     n = round(duration / period)
     t = np.arange(n) * period
     times = np.array([s[0] for s in schedule])
@@ -553,7 +558,7 @@ def step_response(factors: PerturbationFactors = PerturbationFactors(),
                     tuple(schedule), np.zeros((n + 1, model.nq)))
     last = enc.counts(plant.sensordata[:, idx.encoder_adr])
     prev = plant.qpos[:, idx.wheel_qposadr].copy()
-    scale = enc.resolution * params.wheel_radius / period
+    scale = enc.resolution * r_enc / period
     for k in range(n):
         counts = enc.counts(plant.sensordata[:, idx.encoder_adr])
         v_meas = (counts - last) @ SIDE_MEAN * scale

@@ -1,0 +1,155 @@
+"""Estimators: Jacobians, filterpy against numpy, belief, wrap-around, baselines."""
+
+import numpy as np
+import pytest
+
+from ddmr_mj.estimation import (
+    BatchEKF,
+    FilterpyEKF,
+    FilterpyUKF,
+    NavModel,
+    OdometryEstimator,
+    belief,
+)
+from ddmr_mj.kinematics import navigation_jacobians, navigation_step, wrap_angle
+from ddmr_mj.sensors import SensorConfig
+from ddmr_mj.simulation import RunConfig, run, tracking_metrics
+from ddmr_mj.trajectories import BUILTIN, waypoints
+
+
+@pytest.fixture(scope="module")
+def nav(params, calib):
+    return NavModel.build(params, calib, SensorConfig(), 0.02)
+
+
+@pytest.fixture(scope="module")
+def stream():
+    """Sensor streams recorded from a perturbed, disturbed closed-loop eight."""
+    res = run(BUILTIN["eight"](), RunConfig(estimator="ekf", perturb=True, seed=2))
+    tr = res.trace
+    return tr.true_pose[0, 0], tr.enc_disp[0, 1:], tr.gyro[0, 1:], tr.accel_y[0, 1:]
+
+
+def test_eq26_jacobians_match_finite_differences_of_eq24():
+    rng = np.random.default_rng(0)
+    h = 1e-7
+    for _ in range(50):
+        pose = rng.normal(size=3) * [1, 1, 3]
+        dr, dl = rng.normal(size=2) * 0.01
+        jx, ju = navigation_jacobians(pose, dr, dl, 0.156)
+        njx = np.column_stack([(navigation_step(pose + h * e, dr, dl, 0.156)
+                                - navigation_step(pose - h * e, dr, dl, 0.156)) / (2 * h)
+                               for e in np.eye(3)])
+        nju = np.column_stack([
+            (navigation_step(pose, dr + h, dl, 0.156) - navigation_step(pose, dr - h, dl, 0.156)),
+            (navigation_step(pose, dr, dl + h, 0.156) - navigation_step(pose, dr, dl - h, 0.156)),
+        ]) / (2 * h)
+        np.testing.assert_allclose(jx, njx, atol=1e-8)
+        np.testing.assert_allclose(ju, nju, atol=1e-8)
+
+
+def test_filter_jacobians_match_finite_differences(nav):
+    rng = np.random.default_rng(1)
+    h = 1e-7
+    for _ in range(50):
+        x = np.concatenate([rng.normal(size=3) * [1, 1, 3], rng.normal(size=2) * 0.1,
+                            [1 + 0.05 * rng.normal()]])
+        dr, dl = rng.normal(size=2) * 0.003
+        f, g = nav.jacobians(x, dr, dl)
+        nf = np.column_stack([(nav.motion(x + h * e, dr, dl) - nav.motion(x - h * e, dr, dl))
+                              / (2 * h) for e in np.eye(6)])
+        ng = np.column_stack([
+            (nav.motion(x, dr + h, dl) - nav.motion(x, dr - h, dl)) / (2 * h),
+            (nav.motion(x, dr, dl + h) - nav.motion(x, dr, dl - h)) / (2 * h),
+            (nav.motion(x, dr, dl, h) - nav.motion(x, dr, dl, -h)) / (2 * h),
+        ])
+        np.testing.assert_allclose(f, nf, atol=1e-7)
+        np.testing.assert_allclose(g, ng, atol=1e-6)
+        v = (dr + dl) / 0.04
+        hj = nav.h_jacobian(x, v)
+        nh = np.column_stack([(nav.hx(x + h * e, v) - nav.hx(x - h * e, v)) / (2 * h)
+                              for e in np.eye(6)])
+        np.testing.assert_allclose(hj, nh, atol=1e-7)
+
+
+def _feed(est, pose0_stream):
+    pose0, disp, gyro, acc = pose0_stream
+    xs, ps = [], []
+    for k in range(len(disp)):
+        est.step(disp[k:k + 1, 0], disp[k:k + 1, 1], gyro[k:k + 1], acc[k:k + 1], None)
+        xs.append(est.x[0].copy())
+        ps.append(est.p[0].copy())
+    return np.array(xs), np.array(ps)
+
+
+def test_filterpy_wrapper_equals_the_numpy_implementation(nav, stream):
+    pose0 = stream[0][None]
+    x1, p1 = _feed(FilterpyEKF(nav, pose0), stream)
+    x2, p2 = _feed(BatchEKF(nav, pose0), stream)
+    assert len(x1) > 2000
+    scale_x = np.maximum(np.abs(x1), 1.0)
+    assert np.max(np.abs(x1 - x2) / scale_x) < 1e-9
+    assert np.max(np.abs(p1 - p2)) < 1e-9 * np.max(np.abs(p1))
+
+
+def test_ekf_without_updates_is_odometry_exactly(nav, stream):
+    pose0 = stream[0][None]
+    x1, p1 = _feed(FilterpyEKF(nav, pose0, update=False), stream)
+    x2, p2 = _feed(OdometryEstimator(nav, pose0), stream)
+    np.testing.assert_array_equal(x1[:, :3], x2[:, :3])  # the pose, bit for bit
+    np.testing.assert_allclose(p1, p2, rtol=1e-12, atol=1e-18)
+    x3, _ = _feed(BatchEKF(nav, pose0, update=False), stream)
+    np.testing.assert_array_equal(x3[:, :3], x2[:, :3])
+
+
+def test_belief_is_one_minus_sqrt_det_p():
+    res = run(BUILTIN["eight"](), RunConfig(estimator="ekf", perturb=True, seed=0,
+                                            duration=10.0))
+    tr = res.trace
+    expected = 1.0 - np.sqrt(np.linalg.det(tr.p_pose[0]))
+    np.testing.assert_allclose(tr.belief[0], expected, rtol=0, atol=1e-15)
+    assert np.all(np.diff(tr.belief[0][:50]) <= 0)  # uncertainty grows from the start
+    assert belief(np.zeros((1, 3, 3)))[0] == 1.0
+
+
+@pytest.mark.parametrize("estimator", ["ekf", "ukf"])
+def test_heading_wrap_around_does_not_disturb_the_estimate(estimator):
+    # The eight's heading sweeps from 0.83 rad down to -3.97 rad, crossing -pi twice.
+    res = run(BUILTIN["eight"](), RunConfig(estimator=estimator))
+    tr = res.trace
+    true_unwrapped = np.unwrap(tr.true_pose[0, :, 2])
+    assert true_unwrapped.min() < -np.pi - 0.5
+    est = tr.est_pose[0]
+    assert np.all(est[:, 2] <= np.pi) and np.all(est[:, 2] > -np.pi)
+    err = wrap_angle(est[:, 2] - tr.true_pose[0, :, 2])
+    assert np.max(np.abs(err)) < 0.05
+    steps = np.hypot(*np.diff(est[:, :2], axis=0).T)
+    assert steps.max() < 0.01  # no jump in position where the heading wraps
+
+
+def test_ukf_mean_across_pi(nav):
+    """Sigma points straddling +-pi average on the circle, not to zero."""
+    pose0 = np.array([[0.0, 0.0, np.pi - 0.001]])
+    ukf, ekf = FilterpyUKF(nav, pose0), BatchEKF(nav, pose0)
+    for _ in range(20):  # turning left in place through +pi
+        for f in (ukf, ekf):
+            f.step(np.array([0.002]), np.array([-0.002]), np.array([0.64]), np.array([0.0]),
+                   None)
+    assert abs(wrap_angle(ukf.x[0, 2] - ekf.x[0, 2])) < 1e-3
+    assert abs(ukf.x[0, 2]) > 2.5
+
+
+def test_noise_free_straight_drive_stays_within_1_mm():
+    line = waypoints(np.array([[0.0, 0.0], [0.5, 0.0], [1.0, 0.0]]), speed=0.1)
+    for estimator in ("ekf", "odometry"):
+        cfg = RunConfig(estimator=estimator, sensors=SensorConfig.noiseless())
+        tr = run(line, cfg).trace
+        err = np.hypot(*(tr.est_pose[0, :, :2] - tr.true_pose[0, :, :2]).T)
+        assert np.max(err) < 1e-3, (estimator, np.max(err))
+        assert tr.true_pose[0, -1, 0] == pytest.approx(1.0, abs=0.01)
+
+
+def test_nominal_tracking_with_the_ekf():
+    for name in ("eight", "flower", "square"):
+        m = tracking_metrics(run(BUILTIN[name](), RunConfig(estimator="ekf")).trace)
+        assert m["rms_position_error_m"][0] <= 0.02, name
