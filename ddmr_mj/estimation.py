@@ -40,6 +40,7 @@ import dataclasses
 import math
 
 import numpy as np
+import scipy.linalg
 from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from ddmr_mj.kinematics import chord_step, wrap_angle
@@ -151,7 +152,8 @@ class NavModel:
     def process_noise(self, x, dr, dl, g):
         """``G diag(enc, enc, slip^2) G' + bias walk`` (eq. 28's ``J_u Q J_u'``)."""
         dth = np.abs(np.asarray(dr, dtype=float) - dl) / (2.0 * self.half_track)
-        slip = (self.slip_rel * dth + self.slip_floor) ** 2
+        slip = self.slip_rel * dth + self.slip_floor
+        slip = slip * slip  # not ** 2: numpy scalars square through pow(), arrays do not
         qu = np.zeros(np.shape(dth) + (3, 3))
         qu[..., 0, 0] = qu[..., 1, 1] = self.enc_var
         qu[..., 2, 2] = slip
@@ -241,6 +243,10 @@ class OdometryEstimator(Estimator):
 class BatchEKF(Estimator):
     """Eqs. (27)-(30) in plain numpy, vectorised over robots (used by the batch runner).
 
+    It performs filterpy's operations in filterpy's order (``scipy.linalg.inv`` for the
+    innovation covariance, the same products and association), so that robot i of a batch
+    computes the same bits as :class:`FilterpyEKF` on robot i alone.
+
     Eq. (30)'s covariance update is written in Joseph form,
     ``P = (I - KH) P (I - KH)' + K R K'``, algebraically equal to ``(I - KH) P`` for the
     optimal gain and symmetric positive by construction (filterpy uses the same form).
@@ -266,7 +272,7 @@ class BatchEKF(Estimator):
             ht = np.swapaxes(h, -1, -2)
             pht = p @ ht
             s = h @ pht + self._r
-            k = pht @ np.linalg.inv(s)
+            k = pht @ scipy.linalg.inv(s)  # filterpy's inverse, batched per slice
             y = np.stack([gyro, accel_y], axis=-1) - m.hx(x, v_enc)
             x = x + (k @ y[..., None])[..., 0]
             ikh = self._eye - k @ h

@@ -38,6 +38,7 @@ import dataclasses
 import numpy as np
 import scipy.linalg
 
+from ddmr_mj.arrays import rows_times
 from ddmr_mj.kinematics import guidance_jacobians, wrap_angle
 
 METHODS = ("tvlqr", "frozen")
@@ -119,4 +120,4 @@ def command(ref_pose: np.ndarray, u_d: np.ndarray, gain: np.ndarray,
     """``(v, omega) = u_d + K e`` for poses ``(n, 3)``; returns ``(n, 2)``."""
     e = ref_pose - pose
     e[..., 2] = wrap_angle(e[..., 2])
-    return u_d + e @ gain.T
+    return u_d + rows_times(e, gain)

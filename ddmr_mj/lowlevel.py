@@ -61,6 +61,7 @@ import dataclasses
 import control
 import numpy as np
 
+from ddmr_mj.arrays import rows_times
 from ddmr_mj.robot import Calibration, NominalParameters
 
 
@@ -178,14 +179,15 @@ class LowLevelController:
         self.xi[...] = 0.0 if xi is None else xi
 
     def step(self, v_meas: np.ndarray, v_cmd: np.ndarray) -> np.ndarray:
-        u = -(v_meas @ self.k_v.T) - self.xi @ self.k_xi.T
+        fb = rows_times(v_meas, self.k_v)
+        u = -fb - rows_times(self.xi, self.k_xi)
         u_sat = np.clip(u, -self.limit, self.limit)
         self.xi += self.period * (v_meas - v_cmd)
         # Anti-windup: if the updated integrators would ask for more than the limit at the
         # present speed, hold them where they reproduce the limit instead.
-        u_next = -(v_meas @ self.k_v.T) - self.xi @ self.k_xi.T
+        u_next = -fb - rows_times(self.xi, self.k_xi)
         over = np.any(np.abs(u_next) > self.limit, axis=1)
         if np.any(over):
             held = np.clip(u_next[over], -self.limit, self.limit)
-            self.xi[over] = -(held + v_meas[over] @ self.k_v.T) @ self.k_xi_inv.T
+            self.xi[over] = -rows_times(held + fb[over], self.k_xi_inv)
         return u_sat

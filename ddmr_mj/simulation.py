@@ -54,12 +54,14 @@ HIGH_LEVEL_PERIOD = 0.02
 #: friction torque and for the feedback's corrections.
 WHEEL_SPEED_MARGIN = 0.7
 
-# Side selection: rim speeds (n, 4) @ SIDE_MEAN -> (n, 2) in (R, L) order, and side
-# voltages (n, 2) @ SIDE_TO_WHEELS -> (n, 4) in WHEELS order.
-SIDE_MEAN = np.zeros((4, 2))
-SIDE_MEAN[list(RIGHT), 0] = 0.5
-SIDE_MEAN[list(LEFT), 1] = 0.5
-SIDE_TO_WHEELS = (SIDE_MEAN > 0).astype(float).T
+def side_mean(wheels: np.ndarray) -> np.ndarray:
+    """(n, 4) per-wheel values in WHEELS order -> (n, 2) side means in (R, L) order."""
+    return 0.5 * np.stack([wheels[:, RIGHT[0]] + wheels[:, RIGHT[1]],
+                           wheels[:, LEFT[0]] + wheels[:, LEFT[1]]], axis=-1)
+
+
+#: Side voltages (n, 2) in (R, L) order -> wheels (n, 4) in WHEELS order: ``u[:, TO_WHEELS]``.
+TO_WHEELS = np.array([1 if i in LEFT else 0 for i in range(4)])
 
 
 #: MuJoCo warnings that mean the simulation blew up; MuJoCo resets the state after them.
@@ -105,6 +107,10 @@ class SinglePlant:
         self.model = model
         self.data = mujoco.MjData(model)
         self.nsim = 1
+
+    @property
+    def qpos0(self) -> np.ndarray:
+        return self.model.qpos0[None]
 
     @property
     def qpos(self):
@@ -319,9 +325,13 @@ class Trace:
         return Trace(**out)
 
 
-def initial_qpos(model: mujoco.MjModel, idx: RobotIndex, poses: np.ndarray) -> np.ndarray:
-    """qpos rows with the chassis at ``poses (n, 3)``, wheels at zero, on the floor."""
-    q = np.tile(model.qpos0, (len(poses), 1))
+def initial_qpos(qpos0: np.ndarray, idx: RobotIndex, poses: np.ndarray) -> np.ndarray:
+    """qpos rows with the chassis at ``poses (n, 3)``, wheels at zero, on the floor.
+
+    ``qpos0`` is (n, nq): each model's reference pose (its start height follows its wheel
+    radius).
+    """
+    q = np.array(qpos0, dtype=float, copy=True)
     a = idx.root_qposadr
     q[:, a] = poses[:, 0]
     q[:, a + 1] = poses[:, 1]
@@ -359,7 +369,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     ref_pose = setup.ref.pose
     off = np.asarray(config.initial_offset, dtype=float)
     pose0 = np.tile(ref_pose[0] + off, (n, 1))
-    plant.set_qpos(initial_qpos(model, idx, pose0))
+    plant.set_qpos(initial_qpos(plant.qpos0, idx, pose0))
     estimator = make_estimator(config.estimator, setup.nav, pose0, batch=batch)
     ll = lowlevel.LowLevelController(setup.design, t_ll, n)
 
@@ -415,7 +425,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                 acc_y = streams.accel_noise[:, 0].copy()
             prev_true, prev_vel = true, vel.copy()
             if j > 0:
-                disp = (counts - last_hl) @ SIDE_MEAN * counts_scale
+                disp = side_mean(counts - last_hl) * counts_scale
                 est, p_pose = estimator.step(disp[:, 0], disp[:, 1], gyro, acc_y, true)
                 est = est.copy()
                 tr.enc_disp[:, j] = disp
@@ -442,17 +452,17 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
             for _ in range(per_hl):
                 if ll_k:
                     counts = np.floor(plant.sensordata[:, enc_adr] * inv_res)
-                v_meas = (counts - last_ll) @ SIDE_MEAN * speed_scale
+                v_meas = side_mean(counts - last_ll) * speed_scale
                 last_ll = counts
                 u = ll.step(v_meas, v_cmd)
-                volts = u @ SIDE_TO_WHEELS
+                volts = u[:, TO_WHEELS]
                 plant.set_ctrl(volts)
                 plant.set_wheel_torque(wheel_dof, streams.torque[:, ll_k])
                 if tr.qpos is not None:
                     tr.qpos[:, ll_k] = plant.qpos
                 plant.step(per_ll)
                 wheel = plant.qpos[:, wheel_q]
-                tr.v_true[:, ll_k] = (wheel - prev_wheel) @ SIDE_MEAN * (r_nom / t_ll)
+                tr.v_true[:, ll_k] = side_mean(wheel - prev_wheel) * (r_nom / t_ll)
                 prev_wheel = wheel.copy()
                 tr.v_meas[:, ll_k] = v_meas
                 tr.v_cmd[:, ll_k] = v_cmd
@@ -546,7 +556,7 @@ def step_response(factors: PerturbationFactors = PerturbationFactors(),
     ctl = lowlevel.LowLevelController(design, period, 1)
     plant = SinglePlant(model)
     idx = RobotIndex.from_model(model)
-    plant.set_qpos(initial_qpos(model, idx, np.zeros((1, 3))))
+    plant.set_qpos(initial_qpos(plant.qpos0, idx, np.zeros((1, 3))))
     enc = Encoders(params.encoder_counts_per_wheel_rev)
     r_enc = calib.effective_wheel_radius
     n = round(duration / period)
@@ -561,14 +571,14 @@ def step_response(factors: PerturbationFactors = PerturbationFactors(),
     scale = enc.resolution * r_enc / period
     for k in range(n):
         counts = enc.counts(plant.sensordata[:, idx.encoder_adr])
-        v_meas = (counts - last) @ SIDE_MEAN * scale
+        v_meas = side_mean(counts - last) * scale
         last = counts
-        volts = ctl.step(v_meas, v_cmd[k][None]) @ SIDE_TO_WHEELS
+        volts = ctl.step(v_meas, v_cmd[k][None])[:, TO_WHEELS]
         plant.set_ctrl(volts)
         out.qpos[k] = plant.qpos[0]
         plant.step(per)
         wheel = plant.qpos[:, idx.wheel_qposadr]
-        out.v_true[k] = ((wheel - prev) @ SIDE_MEAN * (params.wheel_radius / period))[0]
+        out.v_true[k] = (side_mean(wheel - prev) * (params.wheel_radius / period))[0]
         prev = wheel.copy()
         out.v_meas[k] = v_meas[0]
         out.voltage[k] = volts[0]
