@@ -11,7 +11,8 @@ ratio and ``L_eff = chi L`` the half track that the odometry, the EKF, the high-
 controller's eq. (23) and the low-level design model use. Straight drives identify the
 effective rolling radius (the soft contact lets the tyre sink by tens of microns, so the
 robot travels slightly less than ``r`` times the wheel angle); the encoders are converted
-to distance with it. The file records its provenance:
+to distance with it. The arcs also identify the sideslip coefficient ``beta``: in a steady
+arc the chassis drifts outward at ``-beta v omega``. The file records its provenance:
 the MJCF's SHA-256, MuJoCo version, date, every manoeuvre and the fit residuals.
 """
 
@@ -32,6 +33,7 @@ from ddmr_mj.io import atomic_write_text, fail
 from ddmr_mj.robot import (
     LEFT,
     RIGHT,
+    Calibration,
     NominalParameters,
     RobotIndex,
     calibration_path,
@@ -64,6 +66,7 @@ class SteadyState:
     v_left: float
     omega: float  # true chassis yaw rate, rad/s
     forward_speed: float  # true chassis speed along its heading, m/s
+    lateral_speed: float  # true chassis speed to its left (sideslip), m/s
     accel_vibration: float  # std of the 20 ms mean lateral specific force, m/s^2
 
     def ratio(self, half_track: float) -> float:
@@ -108,7 +111,8 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
                 vx, vy = data.qvel[idx.root_dofadr: idx.root_dofadr + 2]
                 acc += (wv[list(RIGHT)].mean(), wv[list(LEFT)].mean(),
                         data.qvel[idx.root_dofadr + 5],
-                        vx * math.cos(yaw) + vy * math.sin(yaw), 0.0, 1.0)
+                        vx * math.cos(yaw) + vy * math.sin(yaw),
+                        -vx * math.sin(yaw) + vy * math.cos(yaw), 1.0)
         if k >= n_settle and k % IMU_TICKS == 0:
             # The integrating IMU of ddmr_mj.simulation: mean lateral specific force.
             yaw = _yaw(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7])
@@ -118,7 +122,7 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
                 dv = (vel - prev_v) / (IMU_TICKS * CONTROL_PERIOD_S)
                 lateral.append(-math.sin(mid) * dv[0] + math.cos(mid) * dv[1])
             prev_v, prev_yaw = vel, yaw
-    mean = acc[:4] / acc[5]
+    mean = acc[:5] / acc[5]
     return SteadyState(v_right, v_left, *map(float, mean), float(np.std(lateral)))
 
 
@@ -139,6 +143,61 @@ def manoeuvres(half_track: float) -> list[tuple[str, float, float]]:
     for v in STRAIGHT_SPEEDS:
         out.append((f"straight {v}", v, v))
     return out
+
+
+#: Disturbed eights (seeds, simulated seconds) that measure the disturbance's slip.
+DISTURBANCE_SEEDS = (0, 1, 2)
+DISTURBANCE_DURATION_S = 60.0
+#: Window (periods) over which slip increments are summed: tau_d is band-limited at 1 Hz,
+#: so its slips are correlated over about a second; a window's variance / its length is
+#: the white-noise-equivalent variance per period.
+DISTURBANCE_WINDOW = 50
+
+
+def disturbance_slip(calib_partial) -> dict:
+    """Longitudinal and lateral slip per period caused by the documented disturbance.
+
+    The nominal robot drives the eight under true-pose feedback with the disturbance on;
+    each period's true displacement is compared with the odometry model's prediction from
+    the encoder increments (in the robot's frame), with the disturbance off as the
+    baseline. Returns white-equivalent standard deviations per period.
+    """
+    from ddmr_mj.estimation import NavModel
+    from ddmr_mj.robot import DisturbanceConfig
+    from ddmr_mj.simulation import RunConfig, run
+    from ddmr_mj.trajectories import eight
+
+    out = {}
+    for disturbed in (False, True):
+        along, lateral = [], []
+        for seed in DISTURBANCE_SEEDS:
+            cfg = RunConfig(estimator="truth", disturbance=disturbed, seed=seed,
+                            duration=DISTURBANCE_DURATION_S)
+            res = run(eight(), cfg, calib=calib_partial)
+            tr, nav = res.trace, NavModel.build(res.setup.params, calib_partial,
+                                                cfg.sensors, res.setup.ts)
+            x = np.zeros((len(tr.t_hl) - 1, 7))
+            x[:, :3] = tr.true_pose[0, :-1]
+            x[:, 5:] = 1.0
+            pred = nav.motion(x, tr.enc_disp[0, 1:, 0], tr.enc_disp[0, 1:, 1])[:, :3]
+            d = tr.true_pose[0, 1:, :2] - pred[:, :2]
+            th = tr.true_pose[0, 1:, 2]
+            for arr, val in ((along, d[:, 0] * np.cos(th) + d[:, 1] * np.sin(th)),
+                             (lateral, -d[:, 0] * np.sin(th) + d[:, 1] * np.cos(th))):
+                m = len(val) // DISTURBANCE_WINDOW
+                sums = val[: m * DISTURBANCE_WINDOW].reshape(m, -1).sum(axis=1)
+                arr.extend(sums)
+        out[disturbed] = (np.std(along) / np.sqrt(DISTURBANCE_WINDOW),
+                          np.std(lateral) / np.sqrt(DISTURBANCE_WINDOW))
+    # The disturbance's own share: variances add.
+    extra = [np.sqrt(max(out[True][i] ** 2 - out[False][i] ** 2, 0.0)) for i in range(2)]
+    return {"along_m": round(float(extra[0]), 12), "lateral_m": round(float(extra[1]), 12),
+            "undisturbed_along_m": round(float(out[False][0]), 12),
+            "undisturbed_lateral_m": round(float(out[False][1]), 12),
+            "period_s": 0.02, "window_periods": DISTURBANCE_WINDOW,
+            "disturbance_std_nm": DisturbanceConfig().std_nm,
+            "disturbance_cutoff_hz": DisturbanceConfig().cutoff_hz,
+            "seeds": list(DISTURBANCE_SEEDS), "duration_s": DISTURBANCE_DURATION_S}
 
 
 def identify(model: mujoco.MjModel | None = None) -> dict:
@@ -162,14 +221,19 @@ def identify(model: mujoco.MjModel | None = None) -> dict:
     x, y = np.array(x), np.array(y)
     rim, fwd = np.array(rim), np.array(fwd)
     rolling = float(rim @ fwd / (rim @ rim))
+    # Sideslip: in a steady arc the chassis drifts outward, lateral = -beta v omega.
+    arcs_only = [r for r in rows if r["manoeuvre"].startswith("arc")]
+    vw = np.array([r["forward_speed"] * r["omega"] for r in arcs_only])
+    lat = np.array([r["lateral_speed"] for r in arcs_only])
+    beta = float(-(vw @ lat) / (vw @ vw))
+    beta_dev = float(np.max(np.abs(-lat / vw - beta)))
     inv_chi = float(x @ y / (x @ x))
     chi = 1.0 / inv_chi
     resid = y - inv_chi * x
     ratios = np.array([r["effective_track_ratio"] for r in rows
                        if "effective_track_ratio" in r])
     arcs = ratios[: len(ARC_SPEEDS) * len(ARC_RADII)]
-    return {
-        "identified": {
+    identified = {
             "effective_track_ratio": round(chi, 12),
             "effective_half_track_m": round(chi * params.half_track, 12),
             "track_ratio_rel_std": round(float(np.std(ratios) / np.median(ratios)), 12),
@@ -179,7 +243,14 @@ def identify(model: mujoco.MjModel | None = None) -> dict:
             "accel_vibration_period_s": IMU_TICKS * CONTROL_PERIOD_S,
             "rolling_radius_ratio": round(rolling, 12),
             "effective_wheel_radius_m": round(rolling * params.wheel_radius, 12),
-        },
+            "sideslip_coefficient_s": round(beta, 12),
+            "sideslip_coefficient_max_dev_s": round(beta_dev, 12),
+    }
+    partial = Calibration.from_identified(identified, model_sha256(),
+                                          float(np.sqrt(np.mean(resid**2))))
+    identified["disturbance_slip"] = disturbance_slip(partial)
+    return {
+        "identified": identified,
         "provenance": {
             "command": "python -m ddmr_mj.calibrate",
             "model_file": "models/hbe_robocar.xml",

@@ -1,16 +1,21 @@
 """Estimators: odometry, EKF (filterpy), UKF (filterpy), truth, and the degree of belief.
 
-State (one robot): ``X = [x, y, theta, omega, b_g, s]``: the pose of point A, the yaw rate
-over the last period, the gyro bias, and the wheel-radius scale (true radius / nominal).
+State (one robot): ``X = [x, y, theta, omega, b_g, s, k]``: the pose of point A, the yaw
+rate over the last period, the gyro bias, the wheel-radius scale (true radius / nominal),
+and the yaw-rate scale ``k`` (true yaw rate / the wheels' kinematic yaw rate). ``k`` is
+there because a perturbed robot's effective track differs from the calibrated one: without
+it, that systematic yaw-rate error is absorbed into the gyro bias, which then turns into
+heading error wherever the yaw rate changes sign (the eight).
 
 Motion model (prediction, paper eqs. 24 and 27): with the encoder rim displacements
 ``dR, dL`` over the period Ts (nominal radius), the true displacements are ``s dR, s dL``
 and :func:`ddmr_mj.kinematics.chord_step` moves the pose with the calibrated effective
-half track ``L_eff``: ``dD = s (dR + dL)/2``, ``dtheta = (dR - dL)/(2 L_eff)``,
-``omega = dtheta / Ts``; ``b_g`` is a random walk, ``s`` a constant. Covariance (eq. 28):
-``P = J_x P J_x' + J_u Q_u J_u' + Q_w``, where the inputs
-are ``(dR, dL, w)``: encoder quantisation noise on dR, dL and a yaw slip ``w`` that skid-
-steering adds to the heading increment.
+half track ``L_eff``: ``dD = s (dR + dL)/2``, ``dtheta = k (dR - dL)/(2 L_eff)``,
+``omega = dtheta / Ts``, and the calibrated sideslip moves it ``-beta v omega Ts`` to its
+left; ``b_g`` is a random walk, ``s`` and ``k`` are constants. Covariance (eq. 28):
+``P = J_x P J_x' + J_u Q_u J_u' + Q_w``, where the inputs are ``(dR, dL, w, w_lat,
+w_along)``: encoder quantisation noise on dR, dL, a yaw slip ``w``, and lateral and
+longitudinal slips, all of which skid-steering adds.
 
 Measurement model (eqs. 29-30): ``z = [gyro_z, accel_y]``,
 ``h(X) = [omega + b_g, s v_enc omega]``: the gyro measures the yaw rate plus its bias, the
@@ -24,11 +29,18 @@ Every noise level is derived, not tuned per trajectory:
   side mean of two wheels has variance ``(r q)^2 / 12`` for resolution q rad;
 * yaw slip: standard deviation ``max_rel_dev |dtheta| + residual_rms Ts``, from the
   calibration's largest relative deviation of chi and its fit residual;
+* lateral slip: standard deviation ``beta_max_dev |dD dtheta| / Ts``, the calibration's
+  largest deviation of the sideslip coefficient;
+* disturbance slip: when the run has the disturbance torque tau_d, longitudinal and
+  lateral slip per period as the calibration measured them under the documented
+  disturbance (unequal front and rear wheel torques push the chassis sideways), scaled by
+  the disturbance level squared;
 * gyro: white ``density / sqrt(Ts)``, bias walk ``walk sqrt(Ts)``, prior ``init_std``;
 * accelerometer: white ``density / sqrt(Ts)`` plus the chassis vibration the calibration
   measured, scaled to Ts as white noise;
 * wheel-radius scale: prior std from the perturbation range (uniform +-5% has std
-  0.05 / sqrt 3), no walk.
+  0.05 / sqrt 3), no walk;
+* yaw-rate scale: prior std the calibration's largest relative deviation of chi.
 
 ``odometry`` runs the same prediction with no update (the paper's "no correction
 technique"), so with its updates switched off the EKF is odometry, exactly.
@@ -47,7 +59,7 @@ from ddmr_mj.kinematics import chord_step, wrap_angle
 from ddmr_mj.robot import Calibration, NominalParameters, PerturbationRanges
 from ddmr_mj.sensors import SensorConfig, counts_per_wheel_rev
 
-NX = 6
+NX = 7
 NZ = 2
 ESTIMATORS = ("ekf", "ukf", "odometry", "truth")
 
@@ -66,6 +78,10 @@ class NavModel:
     enc_var: float  # variance of a side-mean rim displacement (m^2)
     slip_rel: float
     slip_floor: float  # rad per period
+    sideslip: float  # beta, s
+    sideslip_dev: float  # largest deviation of beta, s
+    dist_along_var: float  # disturbance-driven longitudinal slip, m^2 per period
+    dist_lateral_var: float  # disturbance-driven lateral slip, m^2 per period
     bias_walk_var: float  # per period
     gyro_var: float
     accel_var: float
@@ -73,14 +89,23 @@ class NavModel:
 
     @classmethod
     def build(cls, params: NominalParameters, calib: Calibration, sensors: SensorConfig,
-              ts: float, ranges: PerturbationRanges = PerturbationRanges()) -> NavModel:
+              ts: float, ranges: PerturbationRanges = PerturbationRanges(),
+              disturbance_std: float = 0.0) -> NavModel:
+        """``disturbance_std`` (N m) is the wheel disturbance the filter should expect (0 if
+        none); its slip noise scales from the calibration's measurement, as std squared,
+        and as white noise from the calibration's period to ``ts``."""
         q = 2 * math.pi / counts_per_wheel_rev(sensors, params.gear)
+        d = (disturbance_std / calib.disturbance_std) ** 2 * ts / calib.disturbance_period
         return cls(
             ts=ts,
             half_track=calib.effective_half_track,
             enc_var=(calib.effective_wheel_radius * q) ** 2 / 12.0,
             slip_rel=calib.track_ratio_max_rel_dev,
             slip_floor=calib.yaw_rate_residual_rms * ts,
+            sideslip=calib.sideslip,
+            sideslip_dev=calib.sideslip_max_dev,
+            dist_along_var=d * calib.disturbance_along**2,
+            dist_lateral_var=d * calib.disturbance_lateral**2,
             bias_walk_var=(sensors.gyro_bias_walk**2) * ts,
             gyro_var=max(sensors.gyro_std(ts) ** 2, 1e-12),
             accel_var=max(sensors.accel_std(ts) ** 2
@@ -88,7 +113,8 @@ class NavModel:
                           1e-10),
             p0_diag=(1e-6, 1e-6, 1e-6, 1e-2,
                      max(sensors.gyro_bias_init_std**2, 1e-10),
-                     max((ranges.wheel_radius / math.sqrt(3.0)) ** 2, 1e-8)),
+                     max((ranges.wheel_radius / math.sqrt(3.0)) ** 2, 1e-8),
+                     calib.track_ratio_max_rel_dev**2),
         )
 
     @property
@@ -99,64 +125,84 @@ class NavModel:
         return np.diag(self.p0_diag)
 
     # -- prediction --------------------------------------------------------------------
-    def motion(self, x, dr, dl, slip=0.0):
-        """Eq. (24)/(27) on a batch ``x (..., 6)``; dr, dl ``(...)``; ``slip`` is the yaw
-        slip ``w`` added to the heading increment (zero in the filters' prediction).
+    def _increments(self, x, dr, dl, slip, along=0.0):
+        """(dD, dtheta, lateral) of one period: distance, heading change, sideslip."""
+        dd = x[..., 5] * (0.5 * (dr + dl)) + along
+        dth = x[..., 6] * ((dr - dl) / (2.0 * self.half_track)) + slip
+        lat = -self.sideslip * (dd * dth) / self.ts
+        return dd, dth, lat
 
-        The distance is scaled by ``s``; the heading increment is not: skid-steer yaw from
-        the wheels is limited by slip (chi varies with the manoeuvre), and a radius error is
-        a small part of that, so it is left to the yaw slip noise and the gyro.
+    def motion(self, x, dr, dl, slip=0.0, lateral_slip=0.0, along_slip=0.0):
+        """Eq. (24)/(27) on a batch ``x (..., 7)``; dr, dl ``(...)``.
+
+        The distance is scaled by ``s``, the heading increment by ``k``; the calibrated
+        sideslip moves the robot ``-beta v omega Ts`` to its left. ``slip``,
+        ``lateral_slip`` and ``along_slip`` are the process-noise inputs (zero in the
+        filters' prediction).
         """
         x = np.asarray(x, dtype=float)
-        dth = (dr - dl) / (2.0 * self.half_track) + slip
+        dd, dth, lat = self._increments(x, dr, dl, slip, along_slip)
         out = x.copy()
-        out[..., :3] = chord_step(x[..., :3], x[..., 5] * (0.5 * (dr + dl)), dth)
+        out[..., :3] = chord_step(x[..., :3], dd, dth, lat + lateral_slip)
         out[..., 3] = dth / self.ts
         return out
 
     def jacobians(self, x, dr, dl):
-        """``F = df/dX (..., 6, 6)`` and ``G = df/d(dR, dL, w) (..., 6, 3)``.
+        """``F = df/dX (..., 7, 7)`` and ``G = df/d(dR, dL, w, w_lat, w_along) (..., 7, 5)``.
 
-        ``w`` is the yaw slip added to the heading increment.
+        ``w`` is the yaw slip added to the heading increment, ``w_lat`` the lateral and
+        ``w_along`` the longitudinal slip.
+        Each column follows from the derivatives of (dD, dtheta, lateral) by the chain rule.
         """
         x = np.asarray(x, dtype=float)
-        s = x[..., 5]
+        dr = np.asarray(dr, dtype=float)
+        s, kk = x[..., 5], x[..., 6]
         l2 = 2.0 * self.half_track
-        d_enc = 0.5 * (np.asarray(dr, dtype=float) + dl)
-        dd = s * d_enc
-        mid = x[..., 2] + 0.5 * (dr - dl) / l2
+        beta_t = self.sideslip / self.ts
+        d_enc = 0.5 * (dr + dl)
+        th_enc = (dr - dl) / l2
+        dd, dth, lat = self._increments(x, dr, dl, 0.0)
+        mid = x[..., 2] + 0.5 * dth
         c, sn = np.cos(mid), np.sin(mid)
+
+        def column(d_dd, d_mid, d_lat):
+            return (d_dd * c - dd * sn * d_mid - d_lat * sn - lat * c * d_mid,
+                    d_dd * sn + dd * c * d_mid + d_lat * c - lat * sn * d_mid)
+
         shape = x.shape[:-1]
         f = np.zeros(shape + (NX, NX))
-        f[..., 0, 0] = f[..., 1, 1] = f[..., 2, 2] = f[..., 4, 4] = f[..., 5, 5] = 1.0
-        f[..., 0, 2] = -dd * sn
-        f[..., 1, 2] = dd * c
-        f[..., 0, 5] = d_enc * c
-        f[..., 1, 5] = d_enc * sn
-        g = np.zeros(shape + (NX, 3))
-        k = 0.5 / l2  # d(mid)/d(dR)
-        g[..., 0, 0] = 0.5 * s * c - dd * sn * k
-        g[..., 0, 1] = 0.5 * s * c + dd * sn * k
-        g[..., 1, 0] = 0.5 * s * sn + dd * c * k
-        g[..., 1, 1] = 0.5 * s * sn - dd * c * k
-        g[..., 2, 0] = 1.0 / l2
-        g[..., 2, 1] = -1.0 / l2
-        g[..., 3, 0] = 1.0 / (l2 * self.ts)
-        g[..., 3, 1] = -1.0 / (l2 * self.ts)
-        g[..., 0, 2] = -0.5 * dd * sn
-        g[..., 1, 2] = 0.5 * dd * c
+        f[..., 0, 0] = f[..., 1, 1] = f[..., 2, 2] = 1.0
+        f[..., 4, 4] = f[..., 5, 5] = f[..., 6, 6] = 1.0
+        f[..., 0, 2], f[..., 1, 2] = column(0.0, 1.0, 0.0)
+        f[..., 0, 5], f[..., 1, 5] = column(d_enc, 0.0, -beta_t * d_enc * dth)
+        f[..., 0, 6], f[..., 1, 6] = column(0.0, 0.5 * th_enc, -beta_t * dd * th_enc)
+        f[..., 2, 6] = th_enc
+        f[..., 3, 6] = th_enc / self.ts
+        g = np.zeros(shape + (NX, 5))
+        for col, sign in ((0, 1.0), (1, -1.0)):
+            d_dth = sign * kk / l2
+            g[..., 0, col], g[..., 1, col] = column(
+                0.5 * s, 0.5 * d_dth, -beta_t * (0.5 * s * dth + dd * d_dth))
+            g[..., 2, col] = d_dth
+            g[..., 3, col] = d_dth / self.ts
+        g[..., 0, 2], g[..., 1, 2] = column(0.0, 0.5, -beta_t * dd)
         g[..., 2, 2] = 1.0
         g[..., 3, 2] = 1.0 / self.ts
+        g[..., 0, 3], g[..., 1, 3] = -sn, c
+        g[..., 0, 4], g[..., 1, 4] = column(1.0, 0.0, -beta_t * dth)
         return f, g
 
     def process_noise(self, x, dr, dl, g):
-        """``G diag(enc, enc, slip^2) G' + bias walk`` (eq. 28's ``J_u Q J_u'``)."""
-        dth = np.abs(np.asarray(dr, dtype=float) - dl) / (2.0 * self.half_track)
-        slip = self.slip_rel * dth + self.slip_floor
-        slip = slip * slip  # not ** 2: numpy scalars square through pow(), arrays do not
-        qu = np.zeros(np.shape(dth) + (3, 3))
+        """``G diag(enc, enc, slip^2, lat^2 + q_lat, q_along) G' + bias walk`` (eq. 28)."""
+        dd, dth, _ = self._increments(np.asarray(x, dtype=float), dr, dl, 0.0)
+        adth = np.abs(dth)
+        slip = self.slip_rel * adth + self.slip_floor
+        lat = self.sideslip_dev * (np.abs(dd) * adth) / self.ts
+        qu = np.zeros(np.shape(dth) + (5, 5))
         qu[..., 0, 0] = qu[..., 1, 1] = self.enc_var
-        qu[..., 2, 2] = slip
+        qu[..., 2, 2] = slip * slip  # not ** 2: numpy scalars square through pow()
+        qu[..., 3, 3] = lat * lat + self.dist_lateral_var
+        qu[..., 4, 4] = self.dist_along_var
         q = g @ qu @ np.swapaxes(g, -1, -2)
         q[..., 4, 4] += self.bias_walk_var
         return q
@@ -181,6 +227,7 @@ def initial_state(pose0: np.ndarray) -> np.ndarray:
     x[:, :3] = pose0
     x[:, 2] = wrap_angle(x[:, 2])
     x[:, 5] = 1.0
+    x[:, 6] = 1.0
     return x
 
 

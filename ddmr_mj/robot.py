@@ -214,6 +214,11 @@ class Calibration:
         the wheel contacts, which the EKF adds to the sensor's own noise.
     effective_wheel_radius : rolling radius (m) identified on straight drives; encoder
         angles are turned into rim distance with it.
+    sideslip : beta (s): steady lateral (leftward) chassis speed is ``-beta v omega``, an
+        outward drift in turns; ``sideslip_max_dev`` its largest deviation over the arcs.
+    disturbance_along, disturbance_lateral : white-equivalent standard deviation (m) per
+        ``disturbance_period`` of the longitudinal and lateral slip that the disturbance
+        torque of std ``disturbance_std`` (N m) causes, measured on disturbed eights.
     """
 
     effective_track_ratio: float
@@ -224,25 +229,48 @@ class Calibration:
     accel_vibration_std: float
     accel_vibration_period: float
     effective_wheel_radius: float
+    sideslip: float
+    sideslip_max_dev: float
+    disturbance_along: float
+    disturbance_lateral: float
+    disturbance_std: float
+    disturbance_period: float
     model_sha256: str
+
+    @classmethod
+    def from_identified(cls, ident: dict, sha256: str, residual_rms: float) -> Calibration:
+        """Build from the ``identified`` block of the file (and two provenance values).
+
+        Without a ``disturbance_slip`` block (as while the calibration is still running)
+        the filters get no disturbance slip noise.
+        """
+        slip = ident.get("disturbance_slip", {"along_m": 0.0, "lateral_m": 0.0,
+                                              "disturbance_std_nm": 1.0, "period_s": 0.02})
+        return cls(
+            effective_track_ratio=float(ident["effective_track_ratio"]),
+            effective_half_track=float(ident["effective_half_track_m"]),
+            track_ratio_rel_std=float(ident["track_ratio_rel_std"]),
+            yaw_rate_residual_rms=float(residual_rms),
+            track_ratio_max_rel_dev=float(ident["track_ratio_max_rel_dev"]),
+            accel_vibration_std=float(ident["accel_vibration_std_mps2"]),
+            accel_vibration_period=float(ident["accel_vibration_period_s"]),
+            effective_wheel_radius=float(ident["effective_wheel_radius_m"]),
+            sideslip=float(ident["sideslip_coefficient_s"]),
+            sideslip_max_dev=float(ident["sideslip_coefficient_max_dev_s"]),
+            disturbance_along=float(slip["along_m"]),
+            disturbance_lateral=float(slip["lateral_m"]),
+            disturbance_std=float(slip["disturbance_std_nm"]),
+            disturbance_period=float(slip["period_s"]),
+            model_sha256=sha256,
+        )
 
     @classmethod
     def load(cls, path: Path | None = None) -> Calibration:
         path = path or calibration_path()
         try:
             raw = json.loads(path.read_text())
-            ident = raw["identified"]
-            return cls(
-                effective_track_ratio=float(ident["effective_track_ratio"]),
-                effective_half_track=float(ident["effective_half_track_m"]),
-                track_ratio_rel_std=float(ident["track_ratio_rel_std"]),
-                yaw_rate_residual_rms=float(raw["provenance"]["fit"]["residual_rms_rad_s"]),
-                track_ratio_max_rel_dev=float(ident["track_ratio_max_rel_dev"]),
-                accel_vibration_std=float(ident["accel_vibration_std_mps2"]),
-                accel_vibration_period=float(ident["accel_vibration_period_s"]),
-                effective_wheel_radius=float(ident["effective_wheel_radius_m"]),
-                model_sha256=str(raw["provenance"]["model_sha256"]),
-            )
+            return cls.from_identified(raw["identified"], str(raw["provenance"]["model_sha256"]),
+                                       float(raw["provenance"]["fit"]["residual_rms_rad_s"]))
         except FileNotFoundError:
             raise FileNotFoundError(
                 f"calibration file {path} is missing; run `python -m ddmr_mj.calibrate`"

@@ -225,7 +225,9 @@ def prepare(traj: Trajectory, config: RunConfig, model: mujoco.MjModel | None = 
     gains = highlevel.gain_schedule(ref.theta, u_d, ts, params.d, config.highlevel)
     return Setup(
         params=params, calib=calib,
-        nav=NavModel.build(params, calib, config.sensors, ts, config.ranges),
+        nav=NavModel.build(params, calib, config.sensors, ts, config.ranges,
+                           disturbance_std=(config.disturbance_config.std_nm
+                                            if config.disturbed else 0.0)),
         design=lowlevel.design(params, calib, pole=config.low_level_pole),
         ref=ref, u_d=u_d, gains=gains, n_hl=n_hl, per_hl=per_hl_steps // per_ll,
         per_ll=per_ll, ts=ts, t_ll=config.low_level_period,
@@ -264,9 +266,9 @@ class Trace:
     High-level instants (``t_hl``, n_hl + 1 samples): ``ref_pose``, ``true_pose``,
     ``est_pose``, ``p_pose`` (3x3), ``belief``, ``gyro``, ``accel_y``; ``command`` (v, omega)
     has n_hl samples; ``enc_disp`` holds the estimator's encoder input at each instant (R, L
-    rim displacement since the previous one). Low-level instants (``t_ll``, n_ll samples): ``v_meas``, ``v_cmd``
-    (R, L), ``voltage`` (4 wheels), ``v_true`` (side-mean true rim speed); ``qpos`` holds the
-    MuJoCo state at each low-level instant and at the end (n_ll + 1).
+    rim displacement since the previous one). Low-level instants (``t_ll``, n_ll samples):
+    ``v_meas``, ``v_cmd`` (R, L), ``voltage`` (4 wheels), ``v_true`` (side-mean true rim
+    speed); ``qpos`` holds the MuJoCo state at each low-level instant and at the end (n_ll + 1).
     """
 
     t_hl: np.ndarray
@@ -379,7 +381,8 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
         true_pose=np.zeros((n, n_hl + 1, 3)), est_pose=np.zeros((n, n_hl + 1, 3)),
         p_pose=np.zeros((n, n_hl + 1, 3, 3)), belief=np.zeros((n, n_hl + 1)),
         gyro=np.zeros((n, n_hl + 1)), accel_y=np.zeros((n, n_hl + 1)),
-        enc_disp=np.zeros((n, n_hl + 1, 2)), command=np.zeros((n, n_hl, 2)), t_ll=np.arange(n_ll) * t_ll,
+        enc_disp=np.zeros((n, n_hl + 1, 2)), command=np.zeros((n, n_hl, 2)),
+        t_ll=np.arange(n_ll) * t_ll,
         v_meas=np.zeros((n, n_ll, 2)), v_cmd=np.zeros((n, n_ll, 2)),
         voltage=np.zeros((n, n_ll, 4)), v_true=np.zeros((n, n_ll, 2)),
         qpos=np.zeros((n, n_ll + 1, nq)) if record_qpos else None, n_done=0,
@@ -488,11 +491,15 @@ class RunResult:
 
 
 def run(traj: Trajectory, config: RunConfig = RunConfig(),
-        progress: Callable[[int, Trace], None] | None = None) -> RunResult:
-    """One closed-loop run of one robot (perturbed as the config says)."""
+        progress: Callable[[int, Trace], None] | None = None,
+        calib: Calibration | None = None) -> RunResult:
+    """One closed-loop run of one robot (perturbed as the config says).
+
+    ``calib`` overrides the committed calibration (the calibration itself uses this).
+    """
     factors = config.robot_factors()
     robot = perturb(factors)
-    setup = prepare(traj, config)
+    setup = prepare(traj, config, calib=calib)
     streams = Streams.draw(setup, config, [config.seed])
     plant = SinglePlant(robot.model)
     trace = closed_loop(setup, config, plant, streams, progress=progress)

@@ -53,27 +53,29 @@ def test_filter_jacobians_match_finite_differences(nav):
     h = 1e-7
     for _ in range(50):
         x = np.concatenate([rng.normal(size=3) * [1, 1, 3], rng.normal(size=2) * 0.1,
-                            [1 + 0.05 * rng.normal()]])
+                            1 + 0.05 * rng.normal(size=2)])
         dr, dl = rng.normal(size=2) * 0.003
         f, g = nav.jacobians(x, dr, dl)
         nf = np.column_stack([(nav.motion(x + h * e, dr, dl) - nav.motion(x - h * e, dr, dl))
-                              / (2 * h) for e in np.eye(6)])
+                              / (2 * h) for e in np.eye(7)])
         ng = np.column_stack([
             (nav.motion(x, dr + h, dl) - nav.motion(x, dr - h, dl)) / (2 * h),
             (nav.motion(x, dr, dl + h) - nav.motion(x, dr, dl - h)) / (2 * h),
             (nav.motion(x, dr, dl, h) - nav.motion(x, dr, dl, -h)) / (2 * h),
+            (nav.motion(x, dr, dl, 0.0, h) - nav.motion(x, dr, dl, 0.0, -h)) / (2 * h),
+            (nav.motion(x, dr, dl, 0.0, 0.0, h) - nav.motion(x, dr, dl, 0.0, 0.0, -h)) / (2 * h),
         ])
         np.testing.assert_allclose(f, nf, atol=1e-7)
         np.testing.assert_allclose(g, ng, atol=1e-6)
         v = (dr + dl) / 0.04
         hj = nav.h_jacobian(x, v)
         nh = np.column_stack([(nav.hx(x + h * e, v) - nav.hx(x - h * e, v)) / (2 * h)
-                              for e in np.eye(6)])
+                              for e in np.eye(7)])
         np.testing.assert_allclose(hj, nh, atol=1e-7)
 
 
 def _feed(est, pose0_stream):
-    pose0, disp, gyro, acc = pose0_stream
+    _, disp, gyro, acc = pose0_stream
     xs, ps = [], []
     for k in range(len(disp)):
         est.step(disp[k:k + 1, 0], disp[k:k + 1, 1], gyro[k:k + 1], acc[k:k + 1], None)
