@@ -277,6 +277,15 @@ def identify(model: mujoco.MjModel | None = None) -> dict:
     }
 
 
+def flatten(d: dict, prefix: str = ""):
+    """(dotted key, value) pairs of a nested dict."""
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from flatten(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m ddmr_mj.calibrate",
@@ -296,8 +305,10 @@ def main(argv: list[str] | None = None) -> int:
           f"spread {100 * ident['track_ratio_rel_std']:.1f}% "
           f"(fit residual {doc['provenance']['fit']['residual_rms_rad_s']:.2e} rad/s)")
     if args.check:
-        committed = json.loads(calibration_path().read_text())["identified"]
-        worst = max(abs(committed[k] - ident[k]) / abs(committed[k]) for k in ident)
+        committed = dict(flatten(json.loads(calibration_path().read_text())["identified"]))
+        fresh = dict(flatten(ident))
+        worst = max(abs(v - fresh[k]) / max(abs(v), 1e-300) for k, v in committed.items()
+                    if isinstance(v, float))
         print(f"largest relative difference to the committed file: {worst:.2e}")
         return 0 if worst < 1e-6 else 1
     out = args.out or calibration_path()

@@ -42,15 +42,8 @@ def test_recalibration_reproduces_the_committed_file(identification):
     committed = json.loads(calibration_path().read_text())
     # The simulation is deterministic; 1e-6 relative leaves room for libm differences
     # between machines, and is far below anything the controllers could notice.
-    def flat(d, prefix=""):
-        for k, v in d.items():
-            if isinstance(v, dict):
-                yield from flat(v, f"{prefix}{k}.")
-            else:
-                yield f"{prefix}{k}", v
-
-    fresh = dict(flat(identification["identified"]))
-    for key, value in flat(committed["identified"]):
+    fresh = dict(calibrate.flatten(identification["identified"]))
+    for key, value in calibrate.flatten(committed["identified"]):
         assert fresh[key] == pytest.approx(value, rel=1e-6), key
     prov = committed["provenance"]
     assert prov["model_sha256"] == model_sha256(), "MJCF changed: rerun the calibration"
