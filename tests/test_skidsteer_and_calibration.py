@@ -52,6 +52,7 @@ def test_recalibration_reproduces_the_committed_file(identification):
     assert prov["fit"]["residual_rms_rad_s"] < 0.02
 
 
-def test_calibrate_check_mode_passes(capsys):
+def test_calibrate_check_mode_passes(capsys, monkeypatch, identification):
+    monkeypatch.setattr(calibrate, "identify", lambda: identification)
     assert calibrate.main(["--check"]) == 0
     assert "largest relative difference" in capsys.readouterr().out

@@ -1,0 +1,164 @@
+"""Reproduce the paper's uncertainty study (section V, Figs. 9-19) in MuJoCo.
+
+    python experiments/reproduce_paper.py [--out experiments/figures/paper] [--seed 1]
+
+Cases (each a full lap):
+
+* square, nominal robot, EKF: the path (Fig. 9), the belief (Fig. 10), the speed (Fig. 11);
+* eight and flower, each in four cases: certain robot without correction (``odometry``,
+  Figs. 12 and 16), uncertain robot without correction (Figs. 13 and 17), uncertain robot
+  with the EKF (Figs. 14 and 18), and the EKF's belief ellipses (Figs. 15 and 19).
+
+"Uncertain" is the seeded perturbation of ``--seed`` (mass, inertia, wheel radius) plus the
+disturbance torque; sensor noise is on in every case. Writes one PNG per figure, one
+``.rrd`` per case, and ``results.md`` / ``results.json`` with one row per case: RMS, max and
+final position error, RMS heading error, mean and min belief.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ddmr_mj import recording
+from ddmr_mj.io import atomic_write_bytes, atomic_write_text
+from ddmr_mj.simulation import RunConfig, run, tracking_metrics
+from ddmr_mj.trajectories import BUILTIN
+
+ELLIPSE_EVERY_S = 3.0
+
+
+def _save(fig, path: Path) -> None:
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _record(res, scenario: str, path: Path) -> None:
+    res.scenario = scenario
+    rec, tmp = recording.open_stream(path, None, False)
+    recording.Recorder(rec, res.model, res.setup.params, recording.metadata_for(res)).send(
+        res.trace, 0, len(res.trace.t_hl) - 1)
+    recording.close_stream(rec, tmp, path)
+
+
+def _paths(ax, tr, title, est=True):
+    ax.plot(tr.ref_pose[:, 0], tr.ref_pose[:, 1], "k--", lw=1.2, label="desired")
+    ax.plot(tr.true_pose[0, :, 0], tr.true_pose[0, :, 1], color="tab:red", lw=1.4,
+            label="true (MuJoCo)")
+    if est:
+        ax.plot(tr.est_pose[0, :, 0], tr.est_pose[0, :, 1], color="tab:blue", lw=1.0,
+                alpha=0.8, label="estimated")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title, fontsize=10)
+
+
+def _belief(ax, tr, title):
+    one_minus = 1.0 - tr.belief[0]
+    ax.semilogy(tr.t_hl, np.maximum(one_minus, 1e-16), color="tab:green")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("1 - bel = sqrt(det P)")
+    ax.grid(alpha=0.3, which="both")
+    ax.set_title(title, fontsize=10)
+
+
+def _ellipses(ax, tr, title):
+    _paths(ax, tr, title)
+    every = max(1, round(ELLIPSE_EVERY_S / (tr.t_hl[1] - tr.t_hl[0])))
+    for j in range(every, len(tr.t_hl), every):
+        e = recording.ellipse(tr.est_pose[0, j, :2], tr.p_pose[0, j, :2, :2])
+        ax.plot(e[:, 0], e[:, 1], color="tab:purple", lw=0.8)
+    ax.plot([], [], color="tab:purple", lw=0.8, label="3-sigma position ellipse")
+    ax.legend(loc="best", fontsize=8)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", type=Path, default=Path("experiments/figures/paper"))
+    p.add_argument("--seed", type=int, default=1, help="perturbation seed of the uncertain "
+                                                      "cases (default 1)")
+    args = p.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    rows = []
+
+    def case(name, scenario, cfg):
+        res = run(BUILTIN[scenario](), cfg)
+        m = {k: float(v[0]) for k, v in tracking_metrics(res.trace).items()}
+        rows.append({"case": name, "scenario": scenario, "estimator": cfg.estimator,
+                     "perturbed": cfg.perturb, **res.factors.as_dict(), **m})
+        _record(res, scenario, args.out / f"{name}.rrd")
+        return res.trace
+
+    # Square (Figs. 9-11).
+    tr = case("square-certain-ekf", "square", RunConfig(estimator="ekf"))
+    fig, ax = plt.subplots(figsize=(5, 5))
+    _paths(ax, tr, "Fig. 9: square, EKF feedback (nominal robot)")
+    _save(fig, args.out / "fig09_square_path.png")
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    _belief(ax, tr, "Fig. 10: degree of belief, square")
+    _save(fig, args.out / "fig10_square_belief.png")
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+    speed = np.hypot(*np.gradient(tr.true_pose[0, :, :2], tr.t_hl, axis=0).T)
+    ref_v = BUILTIN["square"]().sample(tr.t_hl).v
+    ax.plot(tr.t_hl, ref_v, "k--", lw=1, label="desired")
+    ax.plot(tr.t_hl, speed, color="tab:red", lw=1, label="true")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("speed (m/s)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.set_title("Fig. 11: speed, square (peak 0.14 m/s)", fontsize=10)
+    _save(fig, args.out / "fig11_square_speed.png")
+
+    numbers = {"eight": (12, 13, 14, 15), "flower": (16, 17, 18, 19)}
+    for scenario, (fa, fb, fc, fd) in numbers.items():
+        certain = case(f"{scenario}-certain-odometry", scenario,
+                       RunConfig(estimator="odometry"))
+        uncert_odo = case(f"{scenario}-uncertain-odometry", scenario,
+                          RunConfig(estimator="odometry", perturb=True, seed=args.seed))
+        uncert_ekf = case(f"{scenario}-uncertain-ekf", scenario,
+                          RunConfig(estimator="ekf", perturb=True, seed=args.seed))
+        for num, trace, title in (
+                (fa, certain, "certain robot, no correction (odometry)"),
+                (fb, uncert_odo, "uncertain robot, no correction (odometry)"),
+                (fc, uncert_ekf, "uncertain robot, EKF correction")):
+            fig, ax = plt.subplots(figsize=(6, 4.5))
+            _paths(ax, trace, f"Fig. {num}: {scenario}, {title}")
+            _save(fig, args.out / f"fig{num}_{scenario}_{title.split(',')[0].replace(' ', '_')}"
+                                  f"{'_ekf' if 'EKF' in title else ''}.png")
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.5),
+                                       gridspec_kw={"width_ratios": [3, 2]})
+        _ellipses(ax1, uncert_ekf, f"Fig. {fd}: {scenario}, EKF belief ellipses "
+                                   f"(every {ELLIPSE_EVERY_S:g} s)")
+        _belief(ax2, uncert_ekf, "degree of belief, uncertain robot, EKF")
+        _save(fig, args.out / f"fig{fd}_{scenario}_belief.png")
+
+    atomic_write_text(args.out / "results.json", json.dumps(rows, indent=2) + "\n")
+    lines = ["| case | RMS pos (cm) | max pos (cm) | final pos (cm) | RMS heading (mrad) | "
+             "mean bel | min bel |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        lines.append(
+            f"| {r['case']} | {100 * r['rms_position_error_m']:.2f} | "
+            f"{100 * r['max_position_error_m']:.2f} | {100 * r['final_position_error_m']:.2f} "
+            f"| {1000 * r['rms_heading_error_rad']:.1f} | {r['mean_belief']:.9f} | "
+            f"{r['min_belief']:.9f} |")
+    atomic_write_text(args.out / "results.md", "\n".join(lines) + "\n")
+    print("\n".join(lines))
+    print(f"wrote {args.out}/")
+
+
+if __name__ == "__main__":
+    main()

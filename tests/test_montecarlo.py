@@ -1,0 +1,94 @@
+"""The batched Monte Carlo study: equivalence with single runs, outputs, bad input."""
+
+import csv
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ddmr_mj.batch import run_batch
+from ddmr_mj.montecarlo import FIGURES
+from ddmr_mj.simulation import RunConfig, run, tracking_metrics
+from ddmr_mj.trajectories import BUILTIN
+
+FIELDS = ("true_pose", "est_pose", "p_pose", "belief", "gyro", "accel_y", "enc_disp",
+          "command", "v_meas", "v_cmd", "voltage", "v_true")
+
+
+@pytest.mark.parametrize("estimator", ["ekf", "odometry"])
+def test_batch_robot_i_is_the_single_run_with_seed_i(estimator):
+    seeds = [3, 0, 11, 7]
+    cfg = RunConfig(estimator=estimator, perturb=True, duration=8.0)
+    batch = run_batch(BUILTIN["eight"](), cfg, seeds, nthread=2)
+    bm = tracking_metrics(batch.trace)
+    for i, seed in enumerate(seeds):
+        single = run(BUILTIN["eight"](), dataclasses.replace(cfg, seed=seed))
+        assert batch.factors[i] == single.factors
+        for f in FIELDS:  # bit for bit
+            np.testing.assert_array_equal(getattr(batch.trace, f)[i],
+                                          getattr(single.trace, f)[0], err_msg=f)
+        sm = tracking_metrics(single.trace)
+        for k in FIGURES:
+            assert bm[k][i] == sm[k][0], k
+
+
+def _mc(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "ddmr_mj.montecarlo", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_csv_and_summary_for_a_small_study(tmp_path):
+    p = _mc("eight", "--runs", "3", "--estimators", "ekf,odometry", "--seed", "5",
+            "--duration", "6", "--out", "mc", "--threads", "2", "--quiet", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    out = tmp_path / "mc"
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert len(rows) == 6
+    assert {r["seed"] for r in rows} == {"5", "6", "7"}
+    assert {r["estimator"] for r in rows} == {"ekf", "odometry"}
+    for key in ("mass_scale", "inertia_scale", "wheel_radius_scale", *FIGURES):
+        assert key in rows[0]
+    # Each row is the single run of its seed.
+    single = run(BUILTIN["eight"](), RunConfig(estimator="ekf", perturb=True, seed=6,
+                                               duration=6.0))
+    row = next(r for r in rows if r["seed"] == "6" and r["estimator"] == "ekf")
+    assert float(row["rms_position_error_m"]) == pytest.approx(
+        tracking_metrics(single.trace)["rms_position_error_m"][0], rel=1e-15)
+    assert float(row["mass_scale"]) == single.factors.mass_scale
+    summary = json.loads((out / "summary.json").read_text())
+    ekf = summary["estimators"]["ekf"]
+    values = [float(r["rms_position_error_m"]) for r in rows if r["estimator"] == "ekf"]
+    stats = ekf["figures"]["rms_position_error_m"]
+    assert stats["median"] == pytest.approx(np.median(values))
+    assert stats["max"] == pytest.approx(max(values))
+    assert stats["p95"] == pytest.approx(np.percentile(values, 95))
+    nees = ekf["nees"]
+    assert nees["dof"] == 3 and nees["runs"] == 3
+    lo, hi = nees["bounds_95"]
+    assert 0 < lo < 3 < hi
+    assert "nees" not in summary["estimators"]["odometry"]
+    for png in ("rms.png", "paths.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.glob(".*.tmp"))
+
+
+@pytest.mark.parametrize("args", [
+    ["eight", "--runs", "0"],
+    ["eight", "--runs", "-4"],
+    ["eight", "--runs", "2.5"],
+    ["eight", "--runs", "ten"],
+    ["eight", "--runs", "2", "--estimators", "ekf,kalman"],
+    ["eight", "--runs", "2", "--estimators", ""],
+    ["eight", "--runs", "2", "--estimators", "ekf,ekf"],
+    ["circle", "--runs", "2"],
+    ["eight"],
+])
+def test_bad_arguments_give_exit_2_and_one_line(tmp_path, args):
+    p = _mc(*args, cwd=tmp_path)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in p.stderr
+    assert not list(tmp_path.iterdir())
