@@ -267,8 +267,8 @@ class Trace:
     ``est_pose``, ``p_pose`` (3x3), ``belief``, ``gyro``, ``accel_y``; ``command`` (v, omega)
     has n_hl samples; ``enc_disp`` holds the estimator's encoder input at each instant (R, L
     rim displacement since the previous one). Low-level instants (``t_ll``, n_ll samples):
-    ``v_meas``, ``v_cmd`` (R, L), ``voltage`` (4 wheels), ``v_true`` (side-mean true rim
-    speed); ``qpos`` holds the MuJoCo state at each low-level instant and at the end (n_ll + 1).
+    ``v_meas``, ``v_cmd`` (R, L), ``voltage`` (4 wheels), ``v_true`` (side-mean true wheel
+    speed times the calibrated rolling radius: the command's units); ``qpos`` holds the MuJoCo state at each low-level instant and at the end (n_ll + 1).
     """
 
     t_hl: np.ndarray
@@ -465,7 +465,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                     tr.qpos[:, ll_k] = plant.qpos
                 plant.step(per_ll)
                 wheel = plant.qpos[:, wheel_q]
-                tr.v_true[:, ll_k] = side_mean(wheel - prev_wheel) * (r_nom / t_ll)
+                tr.v_true[:, ll_k] = side_mean(wheel - prev_wheel) * (r_enc / t_ll)
                 prev_wheel = wheel.copy()
                 tr.v_meas[:, ll_k] = v_meas
                 tr.v_cmd[:, ll_k] = v_cmd
@@ -543,7 +543,7 @@ STEP_DURATION = 5.0
 class StepTrace:
     t: np.ndarray  # (n,) low-level instants
     v_cmd: np.ndarray  # (n, 2) R, L
-    v_true: np.ndarray  # (n, 2) side-mean true rim speed over each period
+    v_true: np.ndarray  # (n, 2) side-mean true wheel speed x rolling radius, per period
     v_meas: np.ndarray  # (n, 2) encoder side speed
     voltage: np.ndarray  # (n, 4)
     schedule: tuple
@@ -585,7 +585,7 @@ def step_response(factors: PerturbationFactors = PerturbationFactors(),
         out.qpos[k] = plant.qpos[0]
         plant.step(per)
         wheel = plant.qpos[:, idx.wheel_qposadr]
-        out.v_true[k] = (side_mean(wheel - prev) * (params.wheel_radius / period))[0]
+        out.v_true[k] = (side_mean(wheel - prev) * (r_enc / period))[0]
         prev = wheel.copy()
         out.v_meas[k] = v_meas[0]
         out.voltage[k] = volts[0]
@@ -593,13 +593,41 @@ def step_response(factors: PerturbationFactors = PerturbationFactors(),
     return out
 
 
-def step_metrics(st: StepTrace, settle_band: float = 0.02) -> list[dict]:
+#: Samples of the centred moving mean the step figures are read from (5 x 10 ms = 50 ms).
+STEP_SMOOTHING = 5
+
+
+def centred_mean(y: np.ndarray, k: int) -> np.ndarray:
+    """Centred moving mean over ``k`` samples (odd), shrinking the window at the ends."""
+    if k <= 1:
+        return y.copy()
+    half = k // 2
+    c = np.concatenate([[0.0], np.cumsum(y)])
+    idx = np.arange(len(y))
+    lo, hi = np.maximum(idx - half, 0), np.minimum(idx + half + 1, len(y))
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+def step_metrics(st: StepTrace, settle_band: float = 0.02,
+                 smoothing: int = STEP_SMOOTHING) -> list[dict]:
     """Per step and side: overshoot (%), 10-90% rise (s), 2% settling (s), steady-state
     error (m/s, mean over the last 0.5 s before the next step), largest |voltage| (V).
 
-    The response is the side-mean true rim speed, each sample the mean over one period,
-    stamped at the period's midpoint.
+    The response is the side-mean true wheel speed over each 10 ms period, stamped at the
+    period's midpoint, read through a centred ``smoothing``-sample mean (50 ms): the sliding
+    tyres add chatter, two thirds of its power above 10 Hz, that a 2.4 Hz loop does not
+    act on. The same figures on the raw samples are returned under ``raw``.
     """
+    out = step_metrics_of(st, st.v_true, settle_band, smoothing)
+    raw = step_metrics_of(st, st.v_true, settle_band, 1)
+    for m, r in zip(out, raw, strict=True):
+        m["raw"] = {k: r[k] for k in ("overshoot_percent", "rise_time_s", "settling_time_s",
+                                      "steady_state_error_mps")}
+    return out
+
+
+def step_metrics_of(st: StepTrace, response: np.ndarray, settle_band: float,
+                    smoothing: int) -> list[dict]:
     times = [s[0] for s in st.schedule] + [st.t[-1] + (st.t[1] - st.t[0])]
     prev = np.zeros(2)
     out = []
@@ -609,7 +637,7 @@ def step_metrics(st: StepTrace, settle_band: float = 0.02) -> list[dict]:
         for side, name in enumerate(("right", "left")):
             target, start = cmd[side], prev[side]
             delta = target - start
-            y = st.v_true[sel, side]
+            y = centred_mean(response[sel, side], smoothing)
             tt = tm[sel] - t0
             sgn = np.sign(delta)
             rel = (y - start) * sgn / abs(delta)

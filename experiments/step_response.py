@@ -3,7 +3,7 @@
     python experiments/step_response.py [--out experiments/figures]
 
 Drives the nominal robot on the floor: both sides 0 -> 0.14 m/s at t = 0, then a turning
-step (R 0.20, L 0.08 m/s) at t = 2.5 s. Writes step_response.png (velocities and the four
+step (R 0.24, L 0.04 m/s) at t = 2.5 s. Writes step_response.png (velocities and the four
 motor voltages) and step_response.json (overshoot, rise, settling, steady-state error and
 largest voltage per step and side), and prints the table.
 """
@@ -54,12 +54,15 @@ def main() -> None:
     fig.savefig(buf, format="png", dpi=100)
     atomic_write_bytes(args.out / "step_response.png", buf.getvalue())
     atomic_write_text(args.out / "step_response.json", json.dumps(metrics, indent=2) + "\n")
-    print(f"{'step':>4} {'side':>5} {'from':>5} {'to':>5} {'OS %':>6} {'rise s':>7} "
-          f"{'settle s':>8} {'sse %':>6} {'|u|max V':>8}")
+    print("figures on the 50 ms centred mean of the true wheel speed; raw 10 ms samples in []")
+    print(f"{'step':>4} {'side':>5} {'from':>5} {'to':>5} {'OS %':>13} {'rise s':>7} "
+          f"{'settle s':>15} {'sse %':>6} {'|u|max V':>8}")
     for m in metrics:
+        r = m["raw"]
         print(f"{m['step']:>4} {m['side']:>5} {m['from_mps']:>5.2f} {m['to_mps']:>5.2f} "
-              f"{m['overshoot_percent']:>6.2f} {m['rise_time_s']:>7.3f} "
-              f"{m['settling_time_s']:>8.3f} {m['steady_state_error_percent']:>6.3f} "
+              f"{m['overshoot_percent']:>5.2f} [{r['overshoot_percent']:5.2f}] "
+              f"{m['rise_time_s']:>7.3f} {m['settling_time_s']:>6.3f} "
+              f"[{r['settling_time_s']:6.3f}] {m['steady_state_error_percent']:>6.3f} "
               f"{m['max_abs_voltage_v']:>8.2f}")
 
 
