@@ -268,7 +268,8 @@ class Trace:
     has n_hl samples; ``enc_disp`` holds the estimator's encoder input at each instant (R, L
     rim displacement since the previous one). Low-level instants (``t_ll``, n_ll samples):
     ``v_meas``, ``v_cmd`` (R, L), ``voltage`` (4 wheels), ``v_true`` (side-mean true wheel
-    speed times the calibrated rolling radius: the command's units); ``qpos`` holds the MuJoCo state at each low-level instant and at the end (n_ll + 1).
+    speed times the calibrated rolling radius: the command's units); ``qpos`` holds the
+    MuJoCo state at each low-level instant and at the end (n_ll + 1).
     """
 
     t_hl: np.ndarray
@@ -361,7 +362,6 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     n = plant.nsim
     p = setup.params
     enc = Encoders(p.encoder_counts_per_wheel_rev)
-    r_nom = p.wheel_radius
     r_enc = setup.calib.effective_wheel_radius  # encoder angle -> rim distance
     ts, t_ll = setup.ts, setup.t_ll
     n_hl, per_hl, per_ll = setup.n_hl, setup.per_hl, setup.per_ll
