@@ -55,11 +55,11 @@ def closed(duration: float, record: bool) -> float:
         with tempfile.TemporaryDirectory() as d:
             path = Path(d) / "bench.rrd"
             res.scenario = "eight"
-            rec, tmp = recording.open_stream(path, None, False)
-            recording.Recorder(rec, res.model, res.setup.params,
+            out = recording.Output(path)
+            recording.Recorder(out.rec, res.model, res.setup.params,
                                recording.metadata_for(res)).send(
                 res.trace, 0, len(res.trace.t_hl) - 1)
-            recording.close_stream(rec, tmp, path)
+            out.close()
     return time.perf_counter() - t0
 
 

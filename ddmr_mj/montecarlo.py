@@ -271,15 +271,16 @@ def figures(scenario: str, rows: list[dict], traces: dict) -> dict[str, bytes]:
 def write_rrd(path: Path, traces: dict) -> None:
     import rerun as rr
 
-    from ddmr_mj.recording import close_stream, open_stream
+    from ddmr_mj.recording import Output
 
-    rec, tmp = open_stream(path, None, False, "ddmr_mj_montecarlo")
+    out = Output(path, application_id="ddmr_mj_montecarlo")
+    rec = out.rec
     for e, tr in traces.items():
         rec.log(f"map/{e}/reference", rr.LineStrips2D([tr.ref_pose[:, :2]],
                                                       colors=[(40, 40, 40)]), static=True)
         strips = [tr.true_pose[i, :, :2] for i in range(tr.true_pose.shape[0])]
         rec.log(f"map/{e}/true", rr.LineStrips2D(strips, radii=0.002), static=True)
-    close_stream(rec, tmp, path)
+    out.close()
 
 
 def main(argv: list[str] | None = None) -> int:

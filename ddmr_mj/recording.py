@@ -73,10 +73,10 @@ def ellipse(center: np.ndarray, cov: np.ndarray, sigma: float = ELLIPSE_SIGMA,
 
 
 class Recorder:
-    """Sends a single-robot Trace (leading axis 1) to a RecordingStream, chunk by chunk."""
+    """Sends a single-robot Trace (leading axis 1) to a stream (or a :class:`Fanout`), chunk
+    by chunk."""
 
-    def __init__(self, rec: rr.RecordingStream, model, params: NominalParameters,
-                 metadata: dict):
+    def __init__(self, rec, model, params: NominalParameters, metadata: dict):
         self.rec = rec
         self.idx = RobotIndex.from_model(model)
         self.params = params
@@ -199,36 +199,83 @@ class Recorder:
                                                                 radii=0.003), static=True)
 
 
-def open_stream(rrd: Path | None, connect: str | None, spawn: bool,
-                application_id: str = "ddmr_mj") -> tuple[rr.RecordingStream, Path | None]:
-    """A RecordingStream writing to a temporary file beside ``rrd`` (renamed by
-    :func:`close_stream`), and/or streaming to a viewer. Returns it and the temp path."""
-    rec = rr.RecordingStream(application_id)
-    sinks, tmp = [], None
-    if rrd is not None:
-        rrd.parent.mkdir(parents=True, exist_ok=True)
-        fd, name = tempfile.mkstemp(prefix=f".{rrd.name}.", suffix=".tmp", dir=rrd.parent)
-        os.close(fd)
-        tmp = Path(name)
-        sinks.append(rr.FileSink(str(tmp)))
-    if connect is not None:
-        sinks.append(rr.GrpcSink(connect))
-    if spawn:
-        try:
-            rec.spawn(connect=False)
-        except Exception:  # no viewer binary or no display: the file still gets written
-            pass
-        sinks.append(rr.GrpcSink())
-    if sinks:
-        rec.set_sinks(*sinks, default_blueprint=blueprint())
-    return rec, tmp
+class Fanout:
+    """Log to several RecordingStreams at once (a file and, optionally, a live viewer)."""
+
+    def __init__(self, streams: list[rr.RecordingStream]):
+        self.streams = streams
+
+    def log(self, *args, **kwargs) -> None:
+        for r in self.streams:
+            r.log(*args, **kwargs)
+
+    def send_columns(self, *args, **kwargs) -> None:
+        for r in self.streams:
+            r.send_columns(*args, **kwargs)
+
+    def set_time(self, *args, **kwargs) -> None:
+        for r in self.streams:
+            r.set_time(*args, **kwargs)
 
 
-def close_stream(rec: rr.RecordingStream, tmp: Path | None, rrd: Path | None) -> None:
-    rec.flush()
-    rec.disconnect()
-    if tmp is not None and rrd is not None:
-        publish(tmp, rrd)
+class Output:
+    """Where a recording goes: a file written atomically, and/or a live viewer.
+
+    The file has its own stream, so that a viewer that cannot be reached (``--connect``) or
+    started (``--spawn`` on a machine without a display) never costs the file: the live
+    side only warns, on one line.
+    """
+
+    LIVE_FLUSH_TIMEOUT_S = 5.0
+
+    def __init__(self, rrd: Path | None, connect: str | None = None, spawn: bool = False,
+                 application_id: str = "ddmr_mj"):
+        self.rrd, self.tmp, self.warnings = rrd, None, []
+        self.file = self.live = None
+        streams = []
+        if rrd is not None:
+            rrd.parent.mkdir(parents=True, exist_ok=True)
+            fd, name = tempfile.mkstemp(prefix=f".{rrd.name}.", suffix=".tmp", dir=rrd.parent)
+            os.close(fd)
+            self.tmp = Path(name)
+            self.file = rr.RecordingStream(application_id)
+            self.file.set_sinks(rr.FileSink(str(self.tmp)), default_blueprint=blueprint())
+            streams.append(self.file)
+        if connect is not None or spawn:
+            self.live = rr.RecordingStream(application_id)
+            try:
+                if spawn:
+                    self.live.spawn(connect=True, default_blueprint=blueprint())
+                else:
+                    self.live.set_sinks(rr.GrpcSink(connect), default_blueprint=blueprint())
+                streams.append(self.live)
+            except Exception as exc:  # no viewer binary, no display, bad URL
+                self.warnings.append(f"could not start the live viewer: {exc}")
+                self.live = None
+        self.rec = Fanout(streams)
+
+    @property
+    def wanted(self) -> bool:
+        return bool(self.rec.streams)
+
+    def close(self) -> None:
+        """Flush; rename the file into place; report a live viewer that was not reached."""
+        if self.live is not None:
+            try:
+                self.live.flush(timeout_sec=self.LIVE_FLUSH_TIMEOUT_S)
+            except Exception as exc:
+                self.warnings.append(f"live viewer not reached, data not shown: {exc}")
+            self.live.disconnect()
+        if self.file is not None:
+            self.file.flush()
+            self.file.disconnect()
+            publish(self.tmp, self.rrd)
+            self.tmp = None
+
+    def discard(self) -> None:
+        if self.tmp is not None:
+            self.tmp.unlink(missing_ok=True)
+            self.tmp = None
 
 
 def metadata_for(result) -> dict:

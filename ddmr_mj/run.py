@@ -137,13 +137,13 @@ def _step(args) -> dict:
 
 
 class _Stream:
-    """Where the recording goes; ``tmp`` is the partial file to remove on failure."""
+    """Where the recording goes; ``output`` holds the partial file to remove on failure."""
 
     def __init__(self, args):
         self.rrd = None if args.no_rrd else (
             args.rrd or Path("recordings") / f"{args.scenario}-{args.estimator}-{args.seed}.rrd")
         self.wanted = self.rrd is not None or args.connect is not None or args.spawn
-        self.tmp = None
+        self.output = None
         self.default = args.rrd is None
 
     def check(self) -> None:
@@ -158,9 +158,9 @@ class _Stream:
             check_writable(self.rrd)
 
     def discard(self) -> None:
-        if self.tmp is not None:
-            self.tmp.unlink(missing_ok=True)
-            self.tmp = None
+        if self.output is not None:
+            self.output.discard()
+            self.output = None
 
 
 def _closed_loop(args, stream: _Stream) -> dict:
@@ -196,11 +196,11 @@ def _closed_loop(args, stream: _Stream) -> dict:
             live["recorder"].send(trace, live["sent"], j - 1)
             live["sent"] = j
 
-    rec = tmp = None
+    rec = None
     if stream.wanted:
-        rec, tmp = recording.open_stream(stream.rrd, args.connect, args.spawn)
-        stream.tmp = tmp
-        if args.connect is not None:
+        stream.output = recording.Output(stream.rrd, args.connect, args.spawn)
+        rec = stream.output.rec
+        if args.connect is not None or args.spawn:
             # Live viewer: the static parts and each chunk as the loop produces it.
             from ddmr_mj.robot import NominalParameters, load_model
 
@@ -233,9 +233,11 @@ def _closed_loop(args, stream: _Stream) -> dict:
         recorder = live["recorder"] or recording.Recorder(
             rec, res.model, res.setup.params, recording.metadata_for(res))
         recorder.send(res.trace, live["sent"], len(res.trace.t_hl) - 1)
-        recording.close_stream(rec, tmp, stream.rrd)
-        stream.tmp = None
-        summary["recording"] = str(stream.rrd) if stream.rrd else args.connect
+        stream.output.close()
+        for warning in stream.output.warnings:
+            print(f"warning: {' '.join(warning.split())}", file=sys.stderr)
+        stream.output = None
+        summary["recording"] = str(stream.rrd) if stream.rrd else (args.connect or "viewer")
     return summary
 
 

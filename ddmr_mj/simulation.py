@@ -54,10 +54,13 @@ HIGH_LEVEL_PERIOD = 0.02
 #: friction torque and for the feedback's corrections.
 WHEEL_SPEED_MARGIN = 0.7
 
+_FRONT = np.array([RIGHT[0], LEFT[0]])
+_REAR = np.array([RIGHT[1], LEFT[1]])
+
+
 def side_mean(wheels: np.ndarray) -> np.ndarray:
     """(n, 4) per-wheel values in WHEELS order -> (n, 2) side means in (R, L) order."""
-    return 0.5 * np.stack([wheels[:, RIGHT[0]] + wheels[:, RIGHT[1]],
-                           wheels[:, LEFT[0]] + wheels[:, LEFT[1]]], axis=-1)
+    return 0.5 * (wheels[:, _FRONT] + wheels[:, _REAR])
 
 
 #: Side voltages (n, 2) in (R, L) order -> wheels (n, 4) in WHEELS order: ``u[:, TO_WHEELS]``.

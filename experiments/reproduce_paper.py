@@ -46,10 +46,10 @@ def _save(fig, path: Path) -> None:
 
 def _record(res, scenario: str, path: Path) -> None:
     res.scenario = scenario
-    rec, tmp = recording.open_stream(path, None, False)
-    recording.Recorder(rec, res.model, res.setup.params, recording.metadata_for(res)).send(
+    out = recording.Output(path)
+    recording.Recorder(out.rec, res.model, res.setup.params, recording.metadata_for(res)).send(
         res.trace, 0, len(res.trace.t_hl) - 1)
-    recording.close_stream(rec, tmp, path)
+    out.close()
 
 
 def _paths(ax, tr, title, est=True):

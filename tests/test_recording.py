@@ -99,3 +99,14 @@ def test_interrupted_run_leaves_a_valid_recording(tmp_path):
     v = _verify(tmp_path / "int.rrd")
     assert v.returncode == 0, v.stdout + v.stderr
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_unreachable_viewer_still_writes_the_file(tmp_path):
+    # Port 9 (discard) on loopback: nothing listens; the live side must only warn.
+    p = subprocess.run([sys.executable, "-m", "ddmr_mj.run", "eight", "--duration", "2",
+                        "--connect", "rerun+http://127.0.0.1:9/proxy", "--rrd", "c.rrd",
+                        "--quiet"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    ours = [ln for ln in p.stderr.splitlines() if ln.startswith(("warning:", "error:"))]
+    assert len(ours) == 1 and ours[0].startswith("warning: live viewer not reached")
+    assert _verify(tmp_path / "c.rrd").returncode == 0
