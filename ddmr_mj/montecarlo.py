@@ -21,6 +21,7 @@ import dataclasses
 import io
 import json
 import math
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -141,7 +142,9 @@ def _bar(total, quiet, desc):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, leave=False)
+    size = shutil.get_terminal_size()  # a 0 x 0 pty would get no bar at all
+    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, leave=False,
+                ncols=size.columns, nrows=size.lines)
 
 
 def study(scenario: str, runs: int, estimators: list[str], seed: int = 0, threads: int = 0,

@@ -40,6 +40,15 @@ PATH_Z = 0.002
 COLORS = {"desired": (40, 40, 40), "true": (220, 50, 47), "estimated": (38, 139, 210)}
 
 
+def step_blueprint() -> rrb.Blueprint:
+    return rrb.Blueprint(rrb.Vertical(
+        rrb.Horizontal(rrb.TimeSeriesView(origin="plots/wheels", name="wheel speeds"),
+                       rrb.TimeSeriesView(origin="plots/voltage", name="voltages")),
+        rrb.Horizontal(rrb.Spatial3DView(origin="world", name="robot (3-D)"),
+                       rrb.TextDocumentView(origin="meta", name="run")),
+    ), collapse_panels=True)
+
+
 def blueprint() -> rrb.Blueprint:
     plots = rrb.Tabs(
         rrb.TimeSeriesView(origin="plots/error", name="errors"),
@@ -153,6 +162,24 @@ class Recorder:
         self._ellipses(trace, j0, j1)
         self._paths(trace, j1)
 
+    def send_step(self, st) -> None:
+        """The Fig. 8 experiment: wheel speeds against commands, voltages, the robot."""
+        t = rr.TimeColumn(TIMELINE, duration=st.t)
+        for side, name in ((0, "right"), (1, "left")):
+            for kind, arr in (("true", st.v_true), ("command", st.v_cmd),
+                              ("measured", st.v_meas)):
+                self.rec.send_columns(f"plots/wheels/{name}/{kind}_mps", indexes=[t],
+                                      columns=rr.Scalars.columns(scalars=arr[:, side]))
+        for w, wheel in enumerate(WHEELS):
+            self.rec.send_columns(f"plots/voltage/{wheel}_v", indexes=[t],
+                                  columns=rr.Scalars.columns(scalars=st.voltage[:, w]))
+
+        class _Q:  # the pose sender reads qpos and the low-level clock from a trace
+            qpos = st.qpos[None]
+            t_ll = st.t
+
+        self._poses(_Q, 0, len(st.qpos))
+
     def _poses(self, trace, k0: int, k1: int) -> None:
         sel = np.arange(k0, min(k1, trace.qpos.shape[1]))
         sel = sel[sel % POSE_DECIMATION == 0]
@@ -229,7 +256,7 @@ class Output:
     LIVE_FLUSH_TIMEOUT_S = 5.0
 
     def __init__(self, rrd: Path | None, connect: str | None = None, spawn: bool = False,
-                 application_id: str = "ddmr_mj"):
+                 application_id: str = "ddmr_mj", layout: rrb.Blueprint | None = None):
         self.rrd, self.tmp, self.warnings = rrd, None, []
         self.file = self.live = None
         streams = []
@@ -239,15 +266,17 @@ class Output:
             os.close(fd)
             self.tmp = Path(name)
             self.file = rr.RecordingStream(application_id)
-            self.file.set_sinks(rr.FileSink(str(self.tmp)), default_blueprint=blueprint())
+            self.file.set_sinks(rr.FileSink(str(self.tmp)),
+                                default_blueprint=layout or blueprint())
             streams.append(self.file)
         if connect is not None or spawn:
             self.live = rr.RecordingStream(application_id)
             try:
                 if spawn:
-                    self.live.spawn(connect=True, default_blueprint=blueprint())
+                    self.live.spawn(connect=True, default_blueprint=layout or blueprint())
                 else:
-                    self.live.set_sinks(rr.GrpcSink(connect), default_blueprint=blueprint())
+                    self.live.set_sinks(rr.GrpcSink(connect),
+                                        default_blueprint=layout or blueprint())
                 streams.append(self.live)
             except Exception as exc:  # no viewer binary, no display, bad URL
                 self.warnings.append(f"could not start the live viewer: {exc}")

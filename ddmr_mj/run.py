@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -114,17 +115,35 @@ def _progress(total_steps: int, quiet: bool):
         return None
     from tqdm import tqdm
 
+    # Size from shutil: a terminal that reports 0 x 0 (a pty nobody sized) makes tqdm draw
+    # nothing; shutil falls back to 80 x 24.
+    size = shutil.get_terminal_size()
     return tqdm(total=total_steps, unit="step", delay=2.0, desc="simulating",
-                leave=False, file=sys.stderr)
+                leave=False, file=sys.stderr, ncols=size.columns, nrows=size.lines)
 
 
-def _step(args) -> dict:
+def _step(args, stream: _Stream) -> dict:
+    from ddmr_mj import recording
+    from ddmr_mj.robot import NominalParameters, load_model, perturb
     from ddmr_mj.simulation import step_metrics, step_response
 
     factors = _factors(args) or PerturbationFactors()
     t0 = time.perf_counter()
     st = step_response(factors)
     metrics = step_metrics(st)
+    rec_path = None
+    if stream.wanted:
+        stream.output = recording.Output(stream.rrd, args.connect, args.spawn,
+                                         layout=recording.step_blueprint())
+        recorder = recording.Recorder(stream.output.rec, perturb(factors).model,
+                                      NominalParameters.from_model(load_model()),
+                                      {"scenario": "step", **factors.as_dict()})
+        recorder.send_step(st)
+        stream.output.close()
+        for warning in stream.output.warnings:
+            print(f"warning: {' '.join(warning.split())}", file=sys.stderr)
+        stream.output = None
+        rec_path = str(stream.rrd) if stream.rrd else (args.connect or "viewer")
     worst = {
         "overshoot_percent": max(m["overshoot_percent"] for m in metrics),
         "rise_time_s": max(m["rise_time_s"] for m in metrics),
@@ -132,8 +151,11 @@ def _step(args) -> dict:
         "steady_state_error_mps": max(m["steady_state_error_mps"] for m in metrics),
         "max_abs_voltage_v": max(m["max_abs_voltage_v"] for m in metrics),
     }
-    return {"scenario": "step", **factors.as_dict(), **worst, "steps": metrics,
-            "wall_time_s": time.perf_counter() - t0}
+    out = {"scenario": "step", **factors.as_dict(), **worst, "steps": metrics,
+           "wall_time_s": time.perf_counter() - t0}
+    if rec_path is not None:
+        out["recording"] = rec_path
+    return out
 
 
 class _Stream:
@@ -263,10 +285,10 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError("--duration does not apply to the step scenario")
         if args.summary_json is not None:
             check_writable(args.summary_json)
+        stream.check()
         if args.scenario == "step":
-            summary = _step(args)
+            summary = _step(args, stream)
         else:
-            stream.check()
             summary = _closed_loop(args, stream)
     except UsageError as exc:
         stream.discard()

@@ -5,7 +5,8 @@
 Drives the nominal robot on the floor: both sides 0 -> 0.14 m/s at t = 0, then a turning
 step (R 0.24, L 0.04 m/s) at t = 2.5 s. Writes step_response.png (velocities and the four
 motor voltages) and step_response.json (overshoot, rise, settling, steady-state error and
-largest voltage per step and side), and prints the table.
+largest voltage per step and side), step_response.rrd (the same, for the Rerun viewer),
+and prints the table.
 """
 
 from __future__ import annotations
@@ -20,8 +21,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from ddmr_mj import recording
 from ddmr_mj.io import atomic_write_bytes, atomic_write_text
-from ddmr_mj.robot import WHEELS
+from ddmr_mj.robot import WHEELS, NominalParameters, load_model
 from ddmr_mj.simulation import step_metrics, step_response
 
 
@@ -54,6 +56,11 @@ def main() -> None:
     fig.savefig(buf, format="png", dpi=100)
     atomic_write_bytes(args.out / "step_response.png", buf.getvalue())
     atomic_write_text(args.out / "step_response.json", json.dumps(metrics, indent=2) + "\n")
+    out = recording.Output(args.out / "step_response.rrd", layout=recording.step_blueprint())
+    model = load_model()
+    recording.Recorder(out.rec, model, NominalParameters.from_model(model),
+                       {"scenario": "step (Fig. 8)"}).send_step(st)
+    out.close()
     print("figures on the 50 ms centred mean of the true wheel speed; raw 10 ms samples in []")
     print(f"{'step':>4} {'side':>5} {'from':>5} {'to':>5} {'OS %':>13} {'rise s':>7} "
           f"{'settle s':>15} {'sse %':>6} {'|u|max V':>8}")

@@ -78,3 +78,55 @@ def test_bad_recording_paths(tmp_path, args):
     assert p.returncode == 2, p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
     assert set(tmp_path.rglob("*")) == before
+
+
+def test_infeasible_reference_is_rejected(tmp_path):
+    (tmp_path / "w.csv").write_text("x,y\n0,0\n1,0.5\n2,0\n3,0.5\n")
+    p = _run("waypoints", "--waypoints", "w.csv", "--speed", "1.0", cwd=tmp_path)
+    assert p.returncode == 2
+    assert "wheel speed" in p.stderr and "12 V" in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+
+
+def test_step_scenario_writes_figures_and_a_recording(tmp_path):
+    p = _run("step", "--rrd", "st.rrd", "--summary-json", "st.json", "--quiet", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "st.json").read_text())
+    for key in ("overshoot_percent", "rise_time_s", "settling_time_s",
+                "steady_state_error_mps", "max_abs_voltage_v"):
+        assert key in s
+    assert s["max_abs_voltage_v"] <= 12.0
+    assert (tmp_path / "st.rrd").stat().st_size > 10_000
+
+
+def _on_a_terminal(args, cwd):
+    """Run with stdout and stderr on a pseudo-terminal; return everything printed."""
+    import os
+    import pty
+
+    pid, fd = pty.fork()
+    if pid == 0:  # child
+        os.chdir(cwd)
+        os.execv(sys.executable, [sys.executable, "-m", "ddmr_mj.run", *args])
+    out = b""
+    while True:
+        try:
+            chunk = os.read(fd, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        out += chunk
+    os.waitpid(pid, 0)
+    return out.decode(errors="replace")
+
+
+def test_progress_bar_on_a_terminal_only(tmp_path):
+    # A 120 s run takes well over 2 s of wall time: the bar shows on a terminal...
+    shown = _on_a_terminal(["eight", "--duration", "120", "--no-rrd"], tmp_path)
+    assert "simulating" in shown and "step/s" in shown
+    # ...but not with --quiet, nor when the output is not a terminal.
+    assert "simulating" not in _on_a_terminal(["eight", "--duration", "120", "--no-rrd",
+                                               "--quiet"], tmp_path)
+    p = _run("eight", "--duration", "120", "--no-rrd", cwd=tmp_path)
+    assert p.returncode == 0 and "simulating" not in p.stderr + p.stdout
