@@ -20,7 +20,6 @@ import csv
 import dataclasses
 import io
 import json
-import math
 import shutil
 import sys
 import time
@@ -30,7 +29,16 @@ import numpy as np
 from scipy import stats
 
 from ddmr_mj.estimation import ESTIMATORS
-from ddmr_mj.io import UsageError, atomic_write_bytes, atomic_write_text, check_writable, fail
+from ddmr_mj.io import (
+    OneLineParser,
+    UsageError,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_writable,
+    fail,
+    int_at_least,
+    positive_float,
+)
 from ddmr_mj.kinematics import wrap_angle
 from ddmr_mj.simulation import RunConfig, Trace, run, tracking_metrics
 from ddmr_mj.trajectories import BUILTIN
@@ -39,21 +47,6 @@ FIGURES = ("rms_position_error_m", "max_position_error_m", "final_position_error
            "rms_heading_error_rad", "rms_estimation_error_m", "mean_belief", "min_belief",
            "max_abs_voltage_v")
 BATCHED = ("ekf", "odometry", "truth")
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):
-        fail(message)
-
-
-def _runs(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--runs must be a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"--runs must be at least 1, got {value}")
-    return value
 
 
 def _estimators(text: str) -> list[str]:
@@ -69,48 +62,26 @@ def _estimators(text: str) -> list[str]:
     return names
 
 
-def _nonneg_int(name):
-    def parse(text):
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a whole number, got {text!r}") \
-                from None
-        if value < 0:
-            raise argparse.ArgumentTypeError(f"{name} must be >= 0, got {value}")
-        return value
-    return parse
-
-
-def _positive(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--duration must be a number, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"--duration must be positive, got {text!r}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m ddmr_mj.montecarlo",
+    p = OneLineParser(prog="python -m ddmr_mj.montecarlo",
                 description="Monte Carlo study over seeded perturbed robots.",
                 epilog="example:\n  python -m ddmr_mj.montecarlo eight --runs 256 "
                        "--estimators ekf,ukf,odometry --out out/mc-eight",
                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("scenario", choices=tuple(BUILTIN), metavar="SCENARIO",
                    help="one of: " + ", ".join(BUILTIN))
-    p.add_argument("--runs", type=_runs, required=True, help="perturbed robots per estimator")
+    p.add_argument("--runs", type=int_at_least("--runs", 1), required=True,
+                   help="perturbed robots per estimator")
     p.add_argument("--estimators", type=_estimators, default=["ekf", "odometry"],
                    help="comma-separated, from: " + ", ".join(ESTIMATORS) +
                         " (default ekf,odometry)")
-    p.add_argument("--seed", type=_nonneg_int("--seed"), default=0,
+    p.add_argument("--seed", type=int_at_least("--seed", 0), default=0,
                    help="run i uses seed SEED + i (default 0)")
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default out/mc-<scenario>)")
-    p.add_argument("--threads", type=_nonneg_int("--threads"), default=0,
+    p.add_argument("--threads", type=int_at_least("--threads", 0), default=0,
                    help="batch threads (default: one per CPU)")
-    p.add_argument("--duration", type=_positive, default=None,
+    p.add_argument("--duration", type=positive_float("--duration"), default=None,
                    help="simulated seconds (default one lap)")
     p.add_argument("--rrd", action="store_true", help="also write paths.rrd with every path")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import shutil
 import sys
 import time
@@ -17,7 +16,15 @@ from pathlib import Path
 import numpy as np
 
 from ddmr_mj.estimation import ESTIMATORS
-from ddmr_mj.io import UsageError, atomic_write_text, check_writable, fail
+from ddmr_mj.io import (
+    OneLineParser,
+    UsageError,
+    atomic_write_text,
+    check_writable,
+    fail,
+    int_at_least,
+    positive_float,
+)
 from ddmr_mj.robot import PerturbationFactors
 from ddmr_mj.trajectories import BUILTIN, WaypointError, waypoints
 
@@ -30,35 +37,8 @@ EXAMPLES = """examples:
 """
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line, exit 2 (argparse prints usage otherwise)
-        fail(message)
-
-
-def _positive(name):
-    def parse(text):
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not math.isfinite(value) or value <= 0:
-            raise argparse.ArgumentTypeError(f"{name} must be positive, got {text!r}")
-        return value
-    return parse
-
-
-def _seed(text):
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"seed must be a whole number, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"seed must be >= 0, got {text!r}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = OneLineParser(
         prog="python -m ddmr_mj.run",
         description="Run one scenario of the adaptive-LQR + EKF study on the MuJoCo "
                     "HBE-RoboCar and print its figures.",
@@ -69,20 +49,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--perturb", action="store_true",
                    help="seeded random mass/inertia/wheel-radius factors plus the "
                         "disturbance torque")
-    p.add_argument("--mass-scale", type=_positive("--mass-scale"), default=None,
+    p.add_argument("--mass-scale", type=positive_float("--mass-scale"), default=None,
                    help="explicit mass factor (implies a perturbed robot)")
-    p.add_argument("--inertia-scale", type=_positive("--inertia-scale"), default=None,
+    p.add_argument("--inertia-scale", type=positive_float("--inertia-scale"), default=None,
                    help="explicit inertia factor")
-    p.add_argument("--wheel-radius-scale", type=_positive("--wheel-radius-scale"),
+    p.add_argument("--wheel-radius-scale", type=positive_float("--wheel-radius-scale"),
                    default=None, help="explicit wheel-radius factor")
-    p.add_argument("--seed", type=_seed, default=0, help="seed of every random draw (0)")
+    p.add_argument("--seed", type=int_at_least("--seed", 0), default=0,
+                   help="seed of every random draw (0)")
     p.add_argument("--estimator", choices=ESTIMATORS, default="ekf",
                    help="pose fed back to the controller (default ekf)")
-    p.add_argument("--duration", type=_positive("--duration"), default=None,
+    p.add_argument("--duration", type=positive_float("--duration"), default=None,
                    help="simulated seconds (default: one full lap)")
     p.add_argument("--waypoints", type=Path, default=None,
                    help="CSV with header x,y (metres), for the waypoints scenario")
-    p.add_argument("--speed", type=_positive("--speed"), default=0.1,
+    p.add_argument("--speed", type=positive_float("--speed"), default=0.1,
                    help="cruise speed for waypoints, m/s (0.1)")
     p.add_argument("--rrd", type=Path, default=None,
                    help="Rerun recording path (default recordings/<scenario>-<estimator>-"
