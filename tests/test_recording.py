@@ -81,6 +81,12 @@ def test_logged_true_path_equals_the_simulation_trace(recorded):
     expected = trace.true_pose[0, :, :2]
     assert strip.shape == expected.shape
     np.testing.assert_allclose(strip, expected, atol=1e-6)  # logged as float32
+    # The logged belief is 1 - sqrt(det P) of the trace's pose covariance.
+    bel_chunks = [c for c in chunks if c.entity_path == "/plots/belief/bel"]
+    logged = np.concatenate([np.ravel(np.array(_column(c, "Scalars:scalars"), dtype=float))
+                             for c in bel_chunks])
+    expected_bel = 1.0 - np.sqrt(np.linalg.det(trace.p_pose[0]))
+    np.testing.assert_allclose(np.sort(logged), np.sort(expected_bel), rtol=0, atol=1e-15)
     summary = json.loads((recorded / "s.json").read_text())
     err = np.hypot(*(expected - trace.ref_pose[:, :2]).T)
     assert summary["rms_position_error_m"] == pytest.approx(np.sqrt(np.mean(err**2)),
