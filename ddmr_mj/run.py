@@ -168,7 +168,8 @@ class _Stream:
 
 def _closed_loop(args, stream: _Stream) -> dict:
     from ddmr_mj import recording
-    from ddmr_mj.simulation import RunConfig, run, tracking_metrics
+    from ddmr_mj.robot import perturb
+    from ddmr_mj.simulation import RunConfig, prepare, run, tracking_metrics
 
     if args.scenario == "waypoints":
         if args.waypoints is None:
@@ -184,8 +185,7 @@ def _closed_loop(args, stream: _Stream) -> dict:
                        perturb=args.perturb or factors is not None, factors=factors,
                        disturbance=args.perturb or None, seed=args.seed)
     try:
-        from ddmr_mj.simulation import prepare
-        prepare(traj, config)  # validates the reference before any output
+        setup = prepare(traj, config)  # validates the reference before any output
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     n_hl = round((config.duration or traj.duration) / config.high_level_period)
@@ -204,16 +204,14 @@ def _closed_loop(args, stream: _Stream) -> dict:
         stream.output = recording.Output(stream.rrd, args.connect, args.spawn)
         rec = stream.output.rec
         if args.connect is not None or args.spawn:
-            # Live viewer: the static parts and each chunk as the loop produces it.
-            from ddmr_mj.robot import NominalParameters, load_model
-
-            model = load_model()
+            # Live viewer: the static parts and each chunk as the loop produces it, drawn
+            # with the run's own (perturbed) robot.
             live["recorder"] = recording.Recorder(
-                rec, model, NominalParameters.from_model(model),
+                rec, perturb(config.robot_factors()).model, setup.params,
                 {"scenario": args.scenario, "estimator": args.estimator, "seed": args.seed})
     t0 = time.perf_counter()
     try:
-        res = run(traj, config, progress=progress)
+        res = run(traj, config, progress=progress, setup=setup)
     finally:
         if bar is not None:
             bar.close()

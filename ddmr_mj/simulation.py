@@ -495,14 +495,15 @@ class RunResult:
 
 def run(traj: Trajectory, config: RunConfig = RunConfig(),
         progress: Callable[[int, Trace], None] | None = None,
-        calib: Calibration | None = None) -> RunResult:
+        calib: Calibration | None = None, setup: Setup | None = None) -> RunResult:
     """One closed-loop run of one robot (perturbed as the config says).
 
-    ``calib`` overrides the committed calibration (the calibration itself uses this).
+    ``calib`` overrides the committed calibration (the calibration itself uses this);
+    ``setup`` is ``prepare(traj, config)`` when the caller has already made it.
     """
     factors = config.robot_factors()
     robot = perturb(factors)
-    setup = prepare(traj, config, calib=calib)
+    setup = setup or prepare(traj, config, calib=calib)
     streams = Streams.draw(setup, config, [config.seed])
     plant = SinglePlant(robot.model)
     trace = closed_loop(setup, config, plant, streams, progress=progress)
