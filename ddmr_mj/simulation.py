@@ -31,7 +31,7 @@ import numpy as np
 
 from ddmr_mj import highlevel, lowlevel
 from ddmr_mj.estimation import ESTIMATORS, NavModel, belief, make_estimator
-from ddmr_mj.kinematics import wrap_angle
+from ddmr_mj.kinematics import wheel_speeds, wrap_angle
 from ddmr_mj.robot import (
     LEFT,
     RIGHT,
@@ -70,12 +70,6 @@ TO_WHEELS = np.array([1 if i in LEFT else 0 for i in range(4)])
 #: MuJoCo warnings that mean the simulation blew up; MuJoCo resets the state after them.
 UNSTABLE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
             mujoco.mjtWarning.mjWARN_BADQACC)
-
-
-class SimulationDiverged(RuntimeError):
-    def __init__(self, t: float, reason: str):
-        super().__init__(f"simulation diverged at t = {t:.3f} s: {reason}")
-        self.t = t
 
 
 def yaw_from_quat(q: np.ndarray) -> np.ndarray:
@@ -453,8 +447,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                 break
             cmd = highlevel.command(ref_pose[j], setup.u_d[j], setup.gains[j], est)
             tr.command[:, j] = cmd
-            v_cmd = np.stack([cmd[:, 0] + l_eff * cmd[:, 1],
-                              cmd[:, 0] - l_eff * cmd[:, 1]], axis=-1)
+            v_cmd = np.stack(wheel_speeds(cmd[:, 0], cmd[:, 1], l_eff), axis=-1)
             for _ in range(per_hl):
                 if ll_k:
                     counts = np.floor(plant.sensordata[:, enc_adr] * inv_res)

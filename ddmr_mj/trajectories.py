@@ -28,8 +28,6 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ddmr_mj.kinematics import wrap_angle
-
 SQUARE_SPEED = 0.14
 RAMP_TIME = 2.0
 
@@ -335,7 +333,3 @@ def max_wheel_speed_needed(ref: Reference, half_track_eff: float) -> tuple[float
     need = np.abs(ref.v) + half_track_eff * np.abs(ref.omega)
     k = int(np.argmax(need))
     return float(need[k]), float(ref.t[k])
-
-
-def heading_residual(ref_theta, theta):
-    return wrap_angle(np.asarray(ref_theta) - np.asarray(theta))
