@@ -41,6 +41,7 @@ from ddmr_mj.robot import (
     model_sha256,
 )
 from ddmr_mj.sensors import Encoders
+from ddmr_mj.simulation import yaw_from_quat
 
 #: Forward speeds (m/s) and commanded turn radii (m) of the arc grid: 6 x 2 = 12 arcs.
 ARC_SPEEDS = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30)
@@ -107,7 +108,7 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
             mujoco.mj_step(model, data)
             if k >= n_settle:
                 wv = data.qvel[idx.wheel_dofadr] * params.wheel_radius
-                yaw = _yaw(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7])
+                yaw = float(yaw_from_quat(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7]))
                 vx, vy = data.qvel[idx.root_dofadr: idx.root_dofadr + 2]
                 acc += (wv[list(RIGHT)].mean(), wv[list(LEFT)].mean(),
                         data.qvel[idx.root_dofadr + 5],
@@ -115,7 +116,7 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
                         -vx * math.sin(yaw) + vy * math.cos(yaw), 1.0)
         if k >= n_settle and k % IMU_TICKS == 0:
             # The integrating IMU of ddmr_mj.simulation: mean lateral specific force.
-            yaw = _yaw(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7])
+            yaw = float(yaw_from_quat(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7]))
             vel = data.qvel[idx.root_dofadr: idx.root_dofadr + 2].copy()
             if prev_v is not None:
                 mid = prev_yaw + 0.5 * math.remainder(yaw - prev_yaw, 2 * math.pi)
@@ -124,11 +125,6 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
             prev_v, prev_yaw = vel, yaw
     mean = acc[:5] / acc[5]
     return SteadyState(v_right, v_left, *map(float, mean), float(np.std(lateral)))
-
-
-def _yaw(quat: np.ndarray) -> float:
-    w, x, y, z = quat
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def manoeuvres(half_track: float) -> list[tuple[str, float, float]]:

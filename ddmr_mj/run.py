@@ -120,11 +120,7 @@ def _step(args, stream: _Stream) -> dict:
                                       NominalParameters.from_model(load_model()),
                                       {"scenario": "step", **factors.as_dict()})
         recorder.send_step(st)
-        stream.output.close()
-        for warning in stream.output.warnings:
-            print(f"warning: {' '.join(warning.split())}", file=sys.stderr)
-        stream.output = None
-        rec_path = str(stream.rrd) if stream.rrd else (args.connect or "viewer")
+        rec_path = stream.finish(args)
     worst = {
         "overshoot_percent": max(m["overshoot_percent"] for m in metrics),
         "rise_time_s": max(m["rise_time_s"] for m in metrics),
@@ -159,6 +155,14 @@ class _Stream:
             check_writable(self.rrd.parent)
         else:
             check_writable(self.rrd)
+
+    def finish(self, args) -> str:
+        """Close the output, print its warnings; returns where the recording went."""
+        self.output.close()
+        for warning in self.output.warnings:
+            print(f"warning: {' '.join(warning.split())}", file=sys.stderr)
+        self.output = None
+        return str(self.rrd) if self.rrd else (args.connect or "viewer")
 
     def discard(self) -> None:
         if self.output is not None:
@@ -234,11 +238,7 @@ def _closed_loop(args, stream: _Stream) -> dict:
         recorder = live["recorder"] or recording.Recorder(
             rec, res.model, res.setup.params, recording.metadata_for(res))
         recorder.send(res.trace, live["sent"], len(res.trace.t_hl) - 1)
-        stream.output.close()
-        for warning in stream.output.warnings:
-            print(f"warning: {' '.join(warning.split())}", file=sys.stderr)
-        stream.output = None
-        summary["recording"] = str(stream.rrd) if stream.rrd else (args.connect or "viewer")
+        summary["recording"] = stream.finish(args)
     return summary
 
 
