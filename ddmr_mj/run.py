@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ddmr_mj.estimation import ESTIMATORS
+from ddmr_mj.highlevel import METHODS, HighLevelConfig
 from ddmr_mj.io import (
     OneLineParser,
     UsageError,
@@ -59,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="seed of every random draw (0)")
     p.add_argument("--estimator", choices=ESTIMATORS, default="ekf",
                    help="pose fed back to the controller (default ekf)")
+    p.add_argument("--highlevel", choices=METHODS, default="tvlqr",
+                   help="high-level gains: tvlqr (backward Riccati recursion, default) or "
+                        "frozen (the paper's per-step DARE)")
     p.add_argument("--duration", type=positive_float("--duration"), default=None,
                    help="simulated seconds (default: one full lap)")
     p.add_argument("--waypoints", type=Path, default=None,
@@ -187,7 +191,8 @@ def _closed_loop(args, stream: _Stream) -> dict:
     factors = _factors(args)
     config = RunConfig(estimator=args.estimator, duration=args.duration,
                        perturb=args.perturb or factors is not None, factors=factors,
-                       disturbance=args.perturb or None, seed=args.seed)
+                       disturbance=args.perturb or None, seed=args.seed,
+                       highlevel=HighLevelConfig(method=args.highlevel))
     try:
         setup = prepare(traj, config)  # validates the reference before any output
     except ValueError as exc:

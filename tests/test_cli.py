@@ -36,7 +36,8 @@ def test_perturbed_eight_writes_every_key_and_is_deterministic(tmp_path):
 def test_help_lists_options_and_examples():
     p = _run("--help")
     assert p.returncode == 0
-    for opt in ("--perturb", "--mass-scale", "--seed", "--estimator", "--duration",
+    for opt in ("--perturb", "--mass-scale", "--seed", "--estimator", "--highlevel",
+                "--duration",
                 "--speed", "--waypoints", "--summary-json", "--quiet"):
         assert opt in p.stdout
     assert p.stdout.count("python -m ddmr_mj.run ") >= 3

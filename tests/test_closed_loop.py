@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from ddmr_mj.highlevel import HighLevelConfig
 from ddmr_mj.robot import PerturbationFactors
 from ddmr_mj.simulation import RunConfig, run, step_metrics, step_response, tracking_metrics
 from ddmr_mj.trajectories import BUILTIN
@@ -39,6 +40,14 @@ def test_tracking_with_true_pose_feedback(name, bound):
     assert res.trace.stopped is None
     assert m["rms_position_error_m"][0] <= bound
     assert m["max_abs_voltage_v"][0] <= 12.0
+
+
+@pytest.mark.parametrize("name, bound", [("eight", 0.010), ("square", 0.020)])
+def test_the_papers_per_step_form_tracks_too(name, bound):
+    """HighLevelConfig(method="frozen"): a DARE per step, regularised at standstill."""
+    cfg = RunConfig(estimator="truth", highlevel=HighLevelConfig(method="frozen"))
+    m = tracking_metrics(run(BUILTIN[name](), cfg).trace)
+    assert m["rms_position_error_m"][0] <= bound
 
 
 def test_recovery_from_an_initial_offset():
