@@ -42,7 +42,8 @@ def _mc(*args, cwd):
 
 def test_csv_and_summary_for_a_small_study(tmp_path):
     p = _mc("eight", "--runs", "3", "--estimators", "ekf,odometry", "--seed", "5",
-            "--duration", "6", "--out", "mc", "--threads", "2", "--quiet", cwd=tmp_path)
+            "--duration", "6", "--out", "mc", "--threads", "2", "--rrd", "--quiet",
+            cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     out = tmp_path / "mc"
     rows = list(csv.DictReader((out / "runs.csv").open()))
@@ -72,6 +73,14 @@ def test_csv_and_summary_for_a_small_study(tmp_path):
     assert "nees" not in summary["estimators"]["odometry"]
     for png in ("rms.png", "paths.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # The optional recording holds every run's true path, per estimator.
+    import rerun.chunk as rrc
+
+    chunks = list(rrc.RrdReader(str(out / "paths.rrd")).stream())
+    strips = [c for c in chunks if c.entity_path == "/map/ekf/true"]
+    rb = strips[-1].to_record_batch()
+    col = next(n for n in rb.schema.names if n.endswith("LineStrips2D:strips"))
+    assert len(rb.column(col).to_pylist()[0]) == 3
     assert not list(out.glob(".*.tmp"))
 
 
