@@ -258,6 +258,17 @@ class Estimator:
         raise NotImplementedError
 
 
+def predict(model: NavModel, x: np.ndarray, p: np.ndarray, dr, dl):
+    """Eqs. (27)-(28) for a batch: ``(x, P) -> (f(x, u), J_x P J_x' + J_u Q J_u')``.
+
+    The one prediction shared by ``odometry`` and the batched EKF (filterpy's EKF makes
+    the same products in the same order), so that the EKF without updates is odometry.
+    """
+    f, g = model.jacobians(x, dr, dl)
+    q = model.process_noise(x, dr, dl, g)
+    return model.motion(x, dr, dl), f @ p @ np.swapaxes(f, -1, -2) + q
+
+
 class TruthEstimator(Estimator):
     """The reference case: the true pose, with zero covariance (bel = 1)."""
 
@@ -278,12 +289,8 @@ class OdometryEstimator(Estimator):
     name = "odometry"
 
     def step(self, dr, dl, gyro, accel_y, true_pose):
-        m = self.model
-        f, g = m.jacobians(self.x, dr, dl)
-        q = m.process_noise(self.x, dr, dl, g)
-        self.x = m.motion(self.x, dr, dl)
+        self.x, self.p = predict(self.model, self.x, self.p, dr, dl)
         self.x[:, 2] = wrap_angle(self.x[:, 2])
-        self.p = f @ self.p @ np.swapaxes(f, -1, -2) + q
         return self.pose, self.p_pose
 
 
@@ -309,10 +316,7 @@ class BatchEKF(Estimator):
 
     def step(self, dr, dl, gyro, accel_y, true_pose):
         m = self.model
-        f, g = m.jacobians(self.x, dr, dl)
-        q = m.process_noise(self.x, dr, dl, g)
-        x = m.motion(self.x, dr, dl)
-        p = f @ self.p @ np.swapaxes(f, -1, -2) + q
+        x, p = predict(m, self.x, self.p, dr, dl)
         if self.update_enabled:
             v_enc = 0.5 * (dr + dl) / m.ts
             h = m.h_jacobian(x, v_enc)

@@ -354,7 +354,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     ``progress(j, trace)`` is called every ``progress_every`` high-level steps with the
     trace filled up to sample ``j`` (for progress bars and live streaming).
     """
-    model = plant.model if hasattr(plant, "model") else plant.models[0]
+    model = plant.model
     idx = RobotIndex.from_model(model)
     n = plant.nsim
     p = setup.params
@@ -420,15 +420,14 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                 gyro = dth / ts + streams.gyro_noise[:, j]
                 acc_y = ((-np.sin(mid) * dv[:, 0] + np.cos(mid) * dv[:, 1]) / ts
                          + streams.accel_noise[:, j])
-            else:
-                gyro = streams.gyro_noise[:, 0].copy()
-                acc_y = streams.accel_noise[:, 0].copy()
-            prev_true, prev_vel = true, vel.copy()
-            if j > 0:
                 disp = side_mean(counts - last_hl) * counts_scale
                 est, p_pose = estimator.step(disp[:, 0], disp[:, 1], gyro, acc_y, true)
                 est = est.copy()
                 tr.enc_disp[:, j] = disp
+            else:
+                gyro = streams.gyro_noise[:, 0].copy()
+                acc_y = streams.accel_noise[:, 0].copy()
+            prev_true, prev_vel = true, vel.copy()
             last_hl = counts
             tr.true_pose[:, j] = true
             tr.est_pose[:, j] = est
