@@ -2,17 +2,21 @@
 
     python benchmarks/single_run.py [--duration 120] [--reps 5]
 
-Times the closed-loop eight (EKF feedback, 120 simulated seconds) with recording off, and
-with the .rrd recording on (written to a temporary directory), against a bare loop over
-the same model and the same number of physics steps: ``mj_step(model, data, nstep=10)``
-per low-level period, as the closed loop calls it, with constant voltages (right side
-3 V, left 1 V: the robot turns on sliding contacts, as on the eight). Prints the median of
-``--reps`` repetitions of each, both numbers of each ratio, and exits 0.
+Times the closed-loop eight (EKF feedback, 120 simulated seconds of a three-lap eight, so
+the robot drives the whole time) with recording off, and with the .rrd recording on
+(written to a temporary directory), against a bare loop over the same model and the same
+number of physics steps: ``mj_step(model, data, nstep=10)`` per low-level period, as the
+closed loop calls it, with constant voltages (``bare.TURN_VOLTS``: the robot circles at
+the eight's speed and RMS yaw rate, its tyres sliding as on the eight). Prints the median
+of ``--reps`` repetitions of each, both numbers of each ratio, and exits 0. The bare loop
+rolling straight is printed for reference.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import platform
 import statistics
 import tempfile
@@ -21,41 +25,39 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from bare import ROLL_VOLTS, TURN_VOLTS, planar_speeds
 
 from ddmr_mj import recording
-from ddmr_mj.robot import load_model
+from ddmr_mj.robot import RobotIndex, load_model
 from ddmr_mj.simulation import LOW_LEVEL_PERIOD, RunConfig, initial_qpos, run
 from ddmr_mj.trajectories import eight
 
-BARE_VOLTS = np.array([1.0, 3.0, 1.0, 3.0])  # fl, fr, rl, rr
 
-
-def bare(duration: float) -> float:
+def bare(duration: float, volts: np.ndarray) -> tuple[float, tuple[float, float]]:
     model = load_model()
     data = mujoco.MjData(model)
-    from ddmr_mj.robot import RobotIndex
-
-    data.qpos[:] = initial_qpos(model.qpos0[None], RobotIndex.from_model(model),
-                                np.zeros((1, 3)))[0]
+    idx = RobotIndex.from_model(model)
+    data.qpos[:] = initial_qpos(model.qpos0[None], idx, np.zeros((1, 3)))[0]
     mujoco.mj_forward(model, data)
-    data.ctrl[:] = BARE_VOLTS
+    data.ctrl[:] = volts
     per = round(LOW_LEVEL_PERIOD / model.opt.timestep)
     n = round(duration / LOW_LEVEL_PERIOD)
     t0 = time.perf_counter()
     for _ in range(n):
         mujoco.mj_step(model, data, nstep=per)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, planar_speeds(data.qvel, idx.root_dofadr)
 
 
 def closed(duration: float, record: bool) -> float:
+    laps = max(1, math.ceil(duration / eight().duration))
+    traj = eight(laps=laps)
     cfg = RunConfig(estimator="ekf", duration=duration)
     t0 = time.perf_counter()
-    res = run(eight(), cfg)
+    res = run(traj, cfg)
     if record:
         with tempfile.TemporaryDirectory() as d:
-            path = Path(d) / "bench.rrd"
             res.scenario = "eight"
-            out = recording.Output(path)
+            out = recording.Output(Path(d) / "bench.rrd")
             recording.Recorder(out.rec, res.model, res.setup.params,
                                recording.metadata_for(res)).send(
                 res.trace, 0, len(res.trace.t_hl) - 1)
@@ -68,16 +70,22 @@ def main() -> None:
     p.add_argument("--duration", type=float, default=120.0)
     p.add_argument("--reps", type=int, default=5)
     args = p.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, "
-          f"{__import__('os').cpu_count()} CPUs, Python {platform.python_version()}, "
-          f"MuJoCo {mujoco.__version__}")
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+          f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}")
     closed(5.0, False)  # warm-up: imports, caches
-    t_bare = statistics.median(bare(args.duration) for _ in range(args.reps))
+    turn = [bare(args.duration, TURN_VOLTS) for _ in range(args.reps)]
+    roll = [bare(args.duration, ROLL_VOLTS) for _ in range(args.reps)]
+    t_bare = statistics.median(t for t, _ in turn)
+    t_roll = statistics.median(t for t, _ in roll)
     t_off = statistics.median(closed(args.duration, False) for _ in range(args.reps))
     t_on = statistics.median(closed(args.duration, True) for _ in range(args.reps))
     steps = round(args.duration / load_model().opt.timestep)
+    (v, w), (v_roll, _) = turn[0][1], roll[0][1]
     print(f"{steps} physics steps ({args.duration:g} s simulated), median of {args.reps}")
-    print(f"bare mj_step loop      {t_bare:8.3f} s  ({1e6 * t_bare / steps:.2f} us/step)")
+    print(f"bare mj_step, turning  {t_bare:8.3f} s  ({1e6 * t_bare / steps:.2f} us/step; "
+          f"{v:.3f} m/s, {w:.3f} rad/s)")
+    print(f"bare mj_step, rolling  {t_roll:8.3f} s  ({1e6 * t_roll / steps:.2f} us/step; "
+          f"{v_roll:.3f} m/s straight; reference only)")
     print(f"closed loop, no rrd    {t_off:8.3f} s  ratio {t_off / t_bare:5.2f}  (target 1.5)")
     print(f"closed loop, with rrd  {t_on:8.3f} s  ratio {t_on / t_bare:5.2f}  (target 1.8)")
 

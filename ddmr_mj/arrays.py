@@ -9,6 +9,8 @@ whatever n is. (Stacked 3-D ``matmul`` and ``inv`` are per-slice and already con
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -18,3 +20,74 @@ def rows_times(x: np.ndarray, m: np.ndarray) -> np.ndarray:
     for k in range(1, m.shape[1]):
         out = out + x[:, k, None] * m[None, :, k]
     return out
+
+
+class VectorOps:
+    """The few non-arithmetic operations of the control kernels, on arrays of n robots.
+
+    The kernels (:mod:`ddmr_mj.lowlevel`, :mod:`ddmr_mj.simulation`) are written once, per
+    component, in plain ``+ - * /``; they run on arrays of shape (n,) for a batch and on
+    Python floats for one robot (:class:`ScalarOps`), with the same result bit for bit:
+    IEEE arithmetic does not care which it is given, and every function here gives the
+    same bits on a float as on an array element (``floor`` and ``clip`` are exact, Python's
+    ``%`` is numpy's ``mod`` algorithm, and the transcendental functions are numpy's own
+    ufuncs in both). The test suite checks the two paths against each other, bit for bit.
+    """
+
+    floor = staticmethod(np.floor)
+    sin = staticmethod(np.sin)
+    cos = staticmethod(np.cos)
+    arctan2 = staticmethod(np.arctan2)
+
+    @staticmethod
+    def clip(a, limit: float):
+        return np.minimum(np.maximum(a, -limit), limit)  # np.clip, without its overhead
+
+    @staticmethod
+    def wrap(a):
+        """Angles to (-pi, pi], as :func:`ddmr_mj.kinematics.wrap_angle`."""
+        return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+    @staticmethod
+    def any(mask) -> bool:
+        return bool(mask.any())
+
+    @staticmethod
+    def where(mask, a, b):
+        return np.where(mask, a, b)
+
+    @staticmethod
+    def finite(*values) -> bool:
+        return all(bool(np.isfinite(v).all()) for v in values)
+
+
+class ScalarOps:
+    """:class:`VectorOps` for one robot, on Python floats."""
+
+    @staticmethod
+    def floor(a):
+        return float(math.floor(a))
+
+    sin = staticmethod(np.sin)  # numpy's, not math's: the same bits as the batch
+    cos = staticmethod(np.cos)
+    arctan2 = staticmethod(np.arctan2)
+
+    @staticmethod
+    def clip(a, limit: float):
+        return min(max(a, -limit), limit)
+
+    @staticmethod
+    def wrap(a):
+        return math.pi - (math.pi - a) % (2.0 * math.pi)
+
+    @staticmethod
+    def any(mask) -> bool:
+        return bool(mask)
+
+    @staticmethod
+    def where(mask, a, b):
+        return a if mask else b
+
+    @staticmethod
+    def finite(*values) -> bool:
+        return all(math.isfinite(v) for v in values)

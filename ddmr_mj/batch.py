@@ -17,6 +17,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from ddmr_mj.arrays import VectorOps
 from ddmr_mj.robot import PerturbationFactors, perturb
 from ddmr_mj.simulation import (
     UNSTABLE,
@@ -32,6 +33,8 @@ from ddmr_mj.trajectories import Trajectory
 
 class BatchPlant:
     """n robots on one ``mujoco.batch.Batch``; every array is (n, ...)."""
+
+    ops = VectorOps
 
     def __init__(self, models: Sequence[mujoco.MjModel], nthread: int = 0):
         self.models = list(models)
@@ -60,6 +63,11 @@ class BatchPlant:
     def sensordata(self) -> np.ndarray:
         return self._sens
 
+    def read(self, field: str, adr) -> list[np.ndarray]:
+        """``field`` ("qpos", "qvel" or "sensordata") at addresses ``adr``: one (n,) array
+        (a copy) per address."""
+        return list(getattr(self, "_" + {"sensordata": "sens"}.get(field, field))[:, adr].T)
+
     def set_qpos(self, qpos: np.ndarray) -> None:
         self._qpos[:] = qpos
         self._qvel[:] = 0.0
@@ -67,6 +75,10 @@ class BatchPlant:
 
     def set_ctrl(self, ctrl: np.ndarray) -> None:
         self._ctrl[:] = ctrl
+
+    def set_wheel_ctrl(self, volts: list) -> None:
+        for i, v in enumerate(volts):
+            self._ctrl[:, i] = v
 
     def set_wheel_torque(self, dofadr: np.ndarray, tau: np.ndarray) -> None:
         self._qfrc[:, dofadr] = tau

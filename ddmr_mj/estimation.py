@@ -55,12 +55,35 @@ import numpy as np
 import scipy.linalg
 from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 
+from ddmr_mj.arrays import ScalarOps
 from ddmr_mj.kinematics import chord_step, wrap_angle
 from ddmr_mj.robot import Calibration, NominalParameters, PerturbationRanges
 from ddmr_mj.sensors import SensorConfig, counts_per_wheel_rev
 
 NX = 7
 NZ = 2
+#: F's and G's constant entries; the others, at (_F_ROWS, _F_COLS) and (_G_ROWS, _G_COLS)
+#: in the order NavModel._jacobians lists them, depend on the state and the input.
+_F_TEMPLATE = np.diag([1.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0])
+_F_ROWS, _F_COLS = np.array([(0, 2), (1, 2), (0, 5), (1, 5), (0, 6), (1, 6), (2, 6),
+                             (3, 6)]).T
+_G_TEMPLATE = np.zeros((NX, 5))
+_G_TEMPLATE[2, 2] = 1.0
+_G_ROWS, _G_COLS = np.array([(0, 0), (1, 0), (2, 0), (3, 0), (0, 1), (1, 1), (2, 1), (3, 1),
+                             (0, 2), (1, 2), (0, 3), (1, 3), (0, 4), (1, 4)]).T
+
+_H_TEMPLATE = np.zeros((NZ, NX))
+_H_TEMPLATE[0, 3] = _H_TEMPLATE[0, 4] = 1.0  # the gyro sees omega + b_g
+
+
+def _components(x: np.ndarray, *inputs):
+    """The 7 state components: floats for one state ``(7,)``, (n,) rows for ``(n, 7)``;
+    followed by ``inputs`` broadcast to match (floats, or (n,) arrays)."""
+    if x.ndim == 1:
+        xs = x.tolist()
+        return (xs, *(float(u) for u in inputs)) if inputs else xs
+    xs = x.T
+    return (xs, *(np.broadcast_to(u, x.shape[:-1]) for u in inputs)) if inputs else xs
 ESTIMATORS = ("ekf", "ukf", "odometry", "truth")
 
 
@@ -125,10 +148,11 @@ class NavModel:
         return np.diag(self.p0_diag)
 
     # -- prediction --------------------------------------------------------------------
-    def _increments(self, x, dr, dl, slip, along=0.0):
-        """(dD, dtheta, lateral) of one period: distance, heading change, sideslip."""
-        dd = x[..., 5] * (0.5 * (dr + dl)) + along
-        dth = x[..., 6] * ((dr - dl) / (2.0 * self.half_track)) + slip
+    def _increments(self, xs, dr, dl, slip, along=0.0):
+        """(dD, dtheta, lateral) of one period: distance, heading change, sideslip; ``xs``
+        are the state's components (:func:`_components`)."""
+        dd = xs[5] * (0.5 * (dr + dl)) + along
+        dth = xs[6] * ((dr - dl) / (2.0 * self.half_track)) + slip
         lat = -self.sideslip * (dd * dth) / self.ts
         return dd, dth, lat
 
@@ -141,11 +165,31 @@ class NavModel:
         filters' prediction).
         """
         x = np.asarray(x, dtype=float)
-        dd, dth, lat = self._increments(x, dr, dl, slip, along_slip)
+        dd, dth, lat = self._increments(_components(x), dr, dl, slip, along_slip)
         out = x.copy()
         out[..., :3] = chord_step(x[..., :3], dd, dth, lat + lateral_slip)
         out[..., 3] = dth / self.ts
         return out
+
+    def linearise(self, x, dr, dl):
+        """``(f(x, u), F, Q)`` of eqs. (27)-(28), from one set of intermediates.
+
+        ``f(x, u)`` equals :meth:`motion` without the noise inputs, ``F`` and ``Q`` equal
+        :meth:`jacobians` and :meth:`process_noise`, bit for bit (a test checks it). The
+        arithmetic runs per component: on floats for one robot's ``x (7,)`` (filterpy's
+        state), on (n,) arrays for a batch.
+        """
+        x = np.asarray(x, dtype=float)
+        xs, dr, dl = _components(x, dr, dl)
+        parts = self._parts(xs, dr, dl)
+        dd, dth, lat, c, sn = parts
+        out = x.copy()
+        out[..., 0] = xs[0] + (dd * c - lat * sn)  # kinematics.chord_step
+        out[..., 1] = xs[1] + (dd * sn + lat * c)
+        out[..., 2] = xs[2] + dth
+        out[..., 3] = dth / self.ts
+        f, g = self._jacobians(x.shape[:-1], xs, dr, dl, parts)
+        return out, f, self._process_noise(dd, dth, g)
 
     def jacobians(self, x, dr, dl):
         """``F = df/dX (..., 7, 7)`` and ``G = df/d(dR, dL, w, w_lat, w_along) (..., 7, 5)``.
@@ -155,67 +199,78 @@ class NavModel:
         Each column follows from the derivatives of (dD, dtheta, lateral) by the chain rule.
         """
         x = np.asarray(x, dtype=float)
-        dr = np.asarray(dr, dtype=float)
-        s, kk = x[..., 5], x[..., 6]
+        xs, dr, dl = _components(x, dr, dl)
+        return self._jacobians(x.shape[:-1], xs, dr, dl, self._parts(xs, dr, dl))
+
+    def _parts(self, xs, dr, dl):
+        """The intermediates of one prediction, shared by the state, F, G and Q."""
+        dd, dth, lat = self._increments(xs, dr, dl, 0.0)
+        mid = xs[2] + 0.5 * dth
+        return dd, dth, lat, np.cos(mid), np.sin(mid)
+
+    def _jacobians(self, shape, xs, dr, dl, parts):
+        dd, dth, lat, c, sn = parts
+        s, kk = xs[5], xs[6]
         l2 = 2.0 * self.half_track
         beta_t = self.sideslip / self.ts
         d_enc = 0.5 * (dr + dl)
         th_enc = (dr - dl) / l2
-        dd, dth, lat = self._increments(x, dr, dl, 0.0)
-        mid = x[..., 2] + 0.5 * dth
-        c, sn = np.cos(mid), np.sin(mid)
 
         def column(d_dd, d_mid, d_lat):
             return (d_dd * c - dd * sn * d_mid - d_lat * sn - lat * c * d_mid,
                     d_dd * sn + dd * c * d_mid + d_lat * c - lat * sn * d_mid)
 
-        shape = x.shape[:-1]
-        f = np.zeros(shape + (NX, NX))
-        f[..., 0, 0] = f[..., 1, 1] = f[..., 2, 2] = 1.0
-        f[..., 4, 4] = f[..., 5, 5] = f[..., 6, 6] = 1.0
-        f[..., 0, 2], f[..., 1, 2] = column(0.0, 1.0, 0.0)
-        f[..., 0, 5], f[..., 1, 5] = column(d_enc, 0.0, -beta_t * d_enc * dth)
-        f[..., 0, 6], f[..., 1, 6] = column(0.0, 0.5 * th_enc, -beta_t * dd * th_enc)
-        f[..., 2, 6] = th_enc
-        f[..., 3, 6] = th_enc / self.ts
-        g = np.zeros(shape + (NX, 5))
-        for col, sign in ((0, 1.0), (1, -1.0)):
-            d_dth = sign * kk / l2
-            g[..., 0, col], g[..., 1, col] = column(
-                0.5 * s, 0.5 * d_dth, -beta_t * (0.5 * s * dth + dd * d_dth))
-            g[..., 2, col] = d_dth
-            g[..., 3, col] = d_dth / self.ts
-        g[..., 0, 2], g[..., 1, 2] = column(0.0, 0.5, -beta_t * dd)
-        g[..., 2, 2] = 1.0
+        f_val = [*column(0.0, 1.0, 0.0), *column(d_enc, 0.0, -beta_t * d_enc * dth),
+                 *column(0.0, 0.5 * th_enc, -beta_t * dd * th_enc), th_enc,
+                 th_enc / self.ts]
+        g_val = []
+        for sign in (1.0, -1.0):
+            d_dth = sign * kk / l2  # d(dtheta)/d(dR), d(dtheta)/d(dL)
+            g_val += [*column(0.5 * s, 0.5 * d_dth, -beta_t * (0.5 * s * dth + dd * d_dth)),
+                      d_dth, d_dth / self.ts]
+        g_val += [*column(0.0, 0.5, -beta_t * dd), -sn, c,
+                  *column(1.0, 0.0, -beta_t * dth)]
+        f = np.empty(shape + (NX, NX))
+        f[...] = _F_TEMPLATE
+        f[..., _F_ROWS, _F_COLS] = np.array(f_val).T
+        g = np.empty(shape + (NX, 5))
+        g[...] = _G_TEMPLATE
         g[..., 3, 2] = 1.0 / self.ts
-        g[..., 0, 3], g[..., 1, 3] = -sn, c
-        g[..., 0, 4], g[..., 1, 4] = column(1.0, 0.0, -beta_t * dth)
+        g[..., _G_ROWS, _G_COLS] = np.array(g_val).T
         return f, g
 
     def process_noise(self, x, dr, dl, g):
         """``G diag(enc, enc, slip^2, lat^2 + q_lat, q_along) G' + bias walk`` (eq. 28)."""
-        dd, dth, _ = self._increments(np.asarray(x, dtype=float), dr, dl, 0.0)
-        adth = np.abs(dth)
+        xs, dr, dl = _components(np.asarray(x, dtype=float), dr, dl)
+        dd, dth, _ = self._increments(xs, dr, dl, 0.0)
+        return self._process_noise(dd, dth, g)
+
+    def _process_noise(self, dd, dth, g):
+        adth = abs(dth)
         slip = self.slip_rel * adth + self.slip_floor
-        lat = self.sideslip_dev * (np.abs(dd) * adth) / self.ts
-        qu = np.zeros(np.shape(dth) + (5, 5))
-        qu[..., 0, 0] = qu[..., 1, 1] = self.enc_var
-        qu[..., 2, 2] = slip * slip  # not ** 2: numpy scalars square through pow()
-        qu[..., 3, 3] = lat * lat + self.dist_lateral_var
-        qu[..., 4, 4] = self.dist_along_var
-        q = g @ qu @ np.swapaxes(g, -1, -2)
+        lat = self.sideslip_dev * (abs(dd) * adth) / self.ts
+        qu = np.empty(np.shape(dth) + (5,))  # the diagonal of Q_u
+        qu[..., 0] = qu[..., 1] = self.enc_var
+        qu[..., 2] = slip * slip  # not ** 2: numpy scalars square through pow()
+        qu[..., 3] = lat * lat + self.dist_lateral_var
+        qu[..., 4] = self.dist_along_var
+        # G diag(qu) G': scaling G's columns is G @ diag(qu), exactly (the other terms are 0).
+        q = (g * qu[..., None, :]) @ np.swapaxes(g, -1, -2)
         q[..., 4, 4] += self.bias_walk_var
         return q
 
     # -- measurement -------------------------------------------------------------------
     def hx(self, x, v_enc):
         x = np.asarray(x)
-        return np.stack([x[..., 3] + x[..., 4], x[..., 5] * v_enc * x[..., 3]], axis=-1)
+        z = np.empty(x.shape[:-1] + (NZ,))
+        z[..., 0] = x[..., 3] + x[..., 4]
+        z[..., 1] = x[..., 5] * v_enc * x[..., 3]
+        return z
 
     def h_jacobian(self, x, v_enc):
         x = np.asarray(x)
-        h = np.zeros(x.shape[:-1] + (NZ, NX))
-        h[..., 0, 3] = h[..., 0, 4] = 1.0
+        h = np.empty(x.shape[:-1] + (NZ, NX))
+        h[...] = _H_TEMPLATE
         h[..., 1, 3] = x[..., 5] * v_enc
         h[..., 1, 5] = v_enc * x[..., 3]
         return h
@@ -264,9 +319,8 @@ def predict(model: NavModel, x: np.ndarray, p: np.ndarray, dr, dl):
     The one prediction shared by ``odometry`` and the batched EKF (filterpy's EKF makes
     the same products in the same order), so that the EKF without updates is odometry.
     """
-    f, g = model.jacobians(x, dr, dl)
-    q = model.process_noise(x, dr, dl, g)
-    return model.motion(x, dr, dl), f @ p @ np.swapaxes(f, -1, -2) + q
+    x_next, f, q = model.linearise(x, dr, dl)
+    return x_next, f @ p @ np.swapaxes(f, -1, -2) + q
 
 
 class TruthEstimator(Estimator):
@@ -333,15 +387,21 @@ class BatchEKF(Estimator):
         return self.pose, self.p_pose
 
 
+def _floats(*values) -> list[float]:
+    """One robot's inputs as floats, given as floats or as arrays of one element."""
+    return [v if type(v) is float else float(np.reshape(v, -1)[0]) for v in values]
+
+
 class _NavEKF(ExtendedKalmanFilter):
     """filterpy's EKF with the nonlinear prediction of eq. (27)."""
 
     def __init__(self, model: NavModel):
         super().__init__(dim_x=NX, dim_z=NZ)
         self.nav = model
+        self.prediction = None  # f(x, u), computed with F and Q by NavModel.linearise
 
     def predict_x(self, u=0):
-        self.x = self.nav.motion(self.x, u[0], u[1])
+        self.x = self.prediction
 
 
 class FilterpyEKF(Estimator):
@@ -361,16 +421,14 @@ class FilterpyEKF(Estimator):
 
     def step(self, dr, dl, gyro, accel_y, true_pose):
         m, kf = self.model, self.kf
-        dr, dl = float(dr[0]), float(dl[0])
-        f, g = m.jacobians(kf.x, dr, dl)
-        kf.F = f
-        kf.Q = m.process_noise(kf.x, dr, dl, g)
-        kf.predict(u=(dr, dl))
+        dr, dl, gyro, accel_y = _floats(dr, dl, gyro, accel_y)
+        kf.prediction, kf.F, kf.Q = m.linearise(kf.x, dr, dl)
+        kf.predict()
         if self.update_enabled:
             v_enc = 0.5 * (dr + dl) / m.ts
-            kf.update(np.array([gyro[0], accel_y[0]]), m.h_jacobian, m.hx,
+            kf.update(np.array([gyro, accel_y]), m.h_jacobian, m.hx,
                       args=(v_enc,), hx_args=(v_enc,))
-        kf.x[2] = wrap_angle(kf.x[2])
+        kf.x[2] = ScalarOps.wrap(float(kf.x[2]))
         self.x[0], self.p[0] = kf.x, kf.P
         return self.pose, self.p_pose
 
@@ -416,11 +474,11 @@ class FilterpyUKF(Estimator):
 
     def step(self, dr, dl, gyro, accel_y, true_pose):
         m, kf = self.model, self.kf
-        dr, dl = float(dr[0]), float(dl[0])
+        dr, dl, gyro, accel_y = _floats(dr, dl, gyro, accel_y)
         _, g = m.jacobians(kf.x, dr, dl)
         kf.Q = m.process_noise(kf.x, dr, dl, g)
         kf.predict(dr=dr, dl=dl)
-        kf.update(np.array([gyro[0], accel_y[0]]), v_enc=0.5 * (dr + dl) / m.ts)
+        kf.update(np.array([gyro, accel_y]), v_enc=0.5 * (dr + dl) / m.ts)
         kf.x[2] = wrap_angle(kf.x[2])
         self.x[0], self.p[0] = kf.x, kf.P
         return self.pose, self.p_pose

@@ -38,8 +38,8 @@ import dataclasses
 import numpy as np
 import scipy.linalg
 
-from ddmr_mj.arrays import rows_times
-from ddmr_mj.kinematics import guidance_jacobians, wrap_angle
+from ddmr_mj.arrays import VectorOps
+from ddmr_mj.kinematics import guidance_jacobians
 
 METHODS = ("tvlqr", "frozen")
 
@@ -115,9 +115,15 @@ def gain_schedule(ref_theta: np.ndarray, u_d: np.ndarray, ts: float, d: float,
     return gains
 
 
-def command(ref_pose: np.ndarray, u_d: np.ndarray, gain: np.ndarray,
-            pose: np.ndarray) -> np.ndarray:
-    """``(v, omega) = u_d + K e`` for poses ``(n, 3)``; returns ``(n, 2)``."""
-    e = ref_pose - pose
-    e[..., 2] = wrap_angle(e[..., 2])
-    return u_d + rows_times(e, gain)
+def command(ref_pose, u_d, gain, pose, wrap=VectorOps.wrap):
+    """``(v, omega) = u_d + K e``, with ``e = ref - pose`` and the heading error wrapped.
+
+    ``ref_pose`` (3), ``u_d`` (2) and ``gain`` (2 x 3) are one control step's values, as
+    sequences; ``pose`` is ``(x, y, theta)``, each a float (one robot, with
+    ``wrap=ScalarOps.wrap``) or an (n,) array. Returns ``(v, omega)`` the same way.
+    """
+    (rx, ry, rth), (vd, wd), (k0, k1) = ref_pose, u_d, gain
+    x, y, th = pose
+    e0, e1, e2 = rx - x, ry - y, wrap(rth - th)
+    return (vd + (e0 * k0[0] + e1 * k0[1] + e2 * k0[2]),
+            wd + (e0 * k1[0] + e1 * k1[1] + e2 * k1[2]))

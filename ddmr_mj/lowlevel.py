@@ -61,7 +61,7 @@ import dataclasses
 import control
 import numpy as np
 
-from ddmr_mj.arrays import rows_times
+from ddmr_mj.arrays import ScalarOps, VectorOps
 from ddmr_mj.robot import Calibration, NominalParameters
 
 
@@ -160,34 +160,62 @@ def design(params: NominalParameters, calib: Calibration, pole: float = 15.0,
 
 
 class LowLevelController:
-    """Discrete integral LQR over ``n`` robots at once (arrays of shape (n, 2)).
+    """Discrete integral LQR over ``n`` robots at once.
 
     ``step(v_meas, v_cmd) -> u`` takes measured and commanded side speeds ``(n, 2)`` in
     (R, L) order and returns side voltages ``(n, 2)``, clipped to the voltage limit.
+    :meth:`step_sides` is the same law per component, ``(V_R, V_L, V_R*, V_L*) -> (u_R,
+    u_L)``, on arrays of shape (n,) or, with ``ops=ScalarOps``, on the floats of one robot
+    (the closed loop's single-robot path; bit for bit the same numbers).
     """
 
-    def __init__(self, design_: LowLevelDesign, period: float, n: int = 1):
+    def __init__(self, design_: LowLevelDesign, period: float, n: int = 1, ops=VectorOps):
         self.design = design_
         self.period = float(period)
         self.k_v = design_.k_v.copy()
         self.k_xi = design_.k_xi.copy()
         self.k_xi_inv = np.linalg.inv(self.k_xi)
         self.limit = design_.voltage_limit
-        self.xi = np.zeros((n, 2))
+        self.ops = ops
+        self._kv, self._kx, self._ki = (tuple(m.ravel().tolist())
+                                        for m in (self.k_v, self.k_xi, self.k_xi_inv))
+        if ops is ScalarOps:
+            self.xi_r, self.xi_l = 0.0, 0.0
+        else:
+            self.xi_r, self.xi_l = np.zeros(n), np.zeros(n)
 
-    def reset(self, xi: np.ndarray | None = None) -> None:
-        self.xi[...] = 0.0 if xi is None else xi
+    @property
+    def xi(self) -> np.ndarray:
+        """The integrator states ``(n, 2)`` in (R, L) order."""
+        return np.stack(np.broadcast_arrays(self.xi_r, self.xi_l), axis=-1).reshape(-1, 2)
 
     def step(self, v_meas: np.ndarray, v_cmd: np.ndarray) -> np.ndarray:
-        fb = rows_times(v_meas, self.k_v)
-        u = -fb - rows_times(self.xi, self.k_xi)
-        u_sat = np.clip(u, -self.limit, self.limit)
-        self.xi += self.period * (v_meas - v_cmd)
+        u_r, u_l = self.step_sides(v_meas[:, 0], v_meas[:, 1], v_cmd[:, 0], v_cmd[:, 1])
+        return np.stack([u_r, u_l], axis=-1)
+
+    def step_sides(self, v_r, v_l, c_r, c_l):
+        """One period per component: ``u = -K_v v - K_xi xi``, clipped; then
+        ``xi += T (v - v*)`` with anti-windup."""
+        k00, k01, k10, k11 = self._kv
+        x00, x01, x10, x11 = self._kx
+        ops, lim = self.ops, self.limit
+        fb_r = v_r * k00 + v_l * k01
+        fb_l = v_r * k10 + v_l * k11
+        xr, xl = self.xi_r, self.xi_l
+        u_r = ops.clip(-fb_r - (xr * x00 + xl * x01), lim)
+        u_l = ops.clip(-fb_l - (xr * x10 + xl * x11), lim)
+        xr = xr + self.period * (v_r - c_r)
+        xl = xl + self.period * (v_l - c_l)
         # Anti-windup: if the updated integrators would ask for more than the limit at the
         # present speed, hold them where they reproduce the limit instead.
-        u_next = -fb - rows_times(self.xi, self.k_xi)
-        over = np.any(np.abs(u_next) > self.limit, axis=1)
-        if np.any(over):
-            held = np.clip(u_next[over], -self.limit, self.limit)
-            self.xi[over] = -rows_times(held + fb[over], self.k_xi_inv)
-        return u_sat
+        n_r = -fb_r - (xr * x00 + xl * x01)
+        n_l = -fb_l - (xr * x10 + xl * x11)
+        over = (abs(n_r) > lim) | (abs(n_l) > lim)
+        if ops.any(over):
+            i00, i01, i10, i11 = self._ki
+            h_r = ops.clip(n_r, lim) + fb_r
+            h_l = ops.clip(n_l, lim) + fb_l
+            xr = ops.where(over, -(h_r * i00 + h_l * i01), xr)
+            xl = ops.where(over, -(h_r * i10 + h_l * i11), xl)
+        self.xi_r, self.xi_l = xr, xl
+        return u_r, u_l

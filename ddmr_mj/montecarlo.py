@@ -82,7 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int_at_least("--threads", 0), default=0,
                    help="batch threads (default: one per CPU)")
     p.add_argument("--duration", type=positive_float("--duration"), default=None,
-                   help="simulated seconds (default one lap)")
+                   help="simulated seconds (default: every lap, to the stop)")
+    p.add_argument("--laps", type=int_at_least("--laps", 1), default=1,
+                   help="laps of the trajectory in one run (1)")
     p.add_argument("--rrd", action="store_true", help="also write paths.rrd with every path")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     return p
@@ -119,11 +121,11 @@ def _bar(total, quiet, desc):
 
 
 def study(scenario: str, runs: int, estimators: list[str], seed: int = 0, threads: int = 0,
-          duration: float | None = None, quiet: bool = True):
+          duration: float | None = None, quiet: bool = True, laps: int = 1):
     """Run every estimator; returns rows, per-estimator traces and NEES, and wall times."""
     from ddmr_mj.batch import run_batch
 
-    traj = BUILTIN[scenario]()
+    traj = BUILTIN[scenario](laps=laps)
     seeds = list(range(seed, seed + runs))
     rows, traces, walls = [], {}, {}
     for est in estimators:
@@ -272,11 +274,12 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     try:
         rows, traces, walls = study(args.scenario, args.runs, args.estimators, args.seed,
-                                    args.threads, args.duration, args.quiet)
+                                    args.threads, args.duration, args.quiet, args.laps)
     except KeyboardInterrupt:
         print("error: interrupted; nothing written", file=sys.stderr)
         return 130
-    summary = {"scenario": args.scenario, "runs": args.runs, "seed": args.seed,
+    summary = {"scenario": args.scenario, "laps": args.laps, "runs": args.runs,
+               "seed": args.seed,
                "seeds": f"{args.seed}..{args.seed + args.runs - 1}",
                "wall_time_s": {k: round(v, 3) for k, v in walls.items()},
                "estimators": summarise(rows, traces)}

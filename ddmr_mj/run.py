@@ -64,7 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="high-level gains: tvlqr (backward Riccati recursion, default) or "
                         "frozen (the paper's per-step DARE)")
     p.add_argument("--duration", type=positive_float("--duration"), default=None,
-                   help="simulated seconds (default: one full lap)")
+                   help="simulated seconds (default: every lap, to the stop)")
+    p.add_argument("--laps", type=int_at_least("--laps", 1), default=1,
+                   help="laps of the square, eight or flower in one run (1)")
     p.add_argument("--waypoints", type=Path, default=None,
                    help="CSV with header x,y (metres), for the waypoints scenario")
     p.add_argument("--speed", type=positive_float("--speed"), default=0.1,
@@ -187,7 +189,7 @@ def _closed_loop(args, stream: _Stream) -> dict:
         except WaypointError as exc:
             raise UsageError(str(exc)) from None
     else:
-        traj = BUILTIN[args.scenario]()
+        traj = BUILTIN[args.scenario](laps=args.laps)
     factors = _factors(args)
     config = RunConfig(estimator=args.estimator, duration=args.duration,
                        perturb=args.perturb or factors is not None, factors=factors,
@@ -267,6 +269,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.duration is not None and args.scenario == "step":
             raise UsageError("--duration does not apply to the step scenario")
+        if args.laps != 1 and args.scenario in ("step", "waypoints"):
+            raise UsageError(f"--laps does not apply to the {args.scenario} scenario")
         if args.summary_json is not None:
             check_writable(args.summary_json)
         stream.check()

@@ -24,12 +24,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 from collections.abc import Callable
 
 import mujoco
 import numpy as np
 
 from ddmr_mj import highlevel, lowlevel
+from ddmr_mj.arrays import ScalarOps
 from ddmr_mj.estimation import ESTIMATORS, NavModel, belief, make_estimator
 from ddmr_mj.kinematics import wheel_speeds, wrap_angle
 from ddmr_mj.robot import (
@@ -63,6 +65,14 @@ def side_mean(wheels: np.ndarray) -> np.ndarray:
     return 0.5 * (wheels[:, _FRONT] + wheels[:, _REAR])
 
 
+def side_means(now, before, scale):
+    """``(R, L)`` side means of the per-wheel increments ``now - before`` times ``scale``:
+    :func:`side_mean` per component (4 values each in WHEELS order: floats or arrays)."""
+    (fr, rr), (fl, rl) = RIGHT, LEFT
+    return (0.5 * ((now[fr] - before[fr]) + (now[rr] - before[rr])) * scale,
+            0.5 * ((now[fl] - before[fl]) + (now[rl] - before[rl])) * scale)
+
+
 #: Side voltages (n, 2) in (R, L) order -> wheels (n, 4) in WHEELS order: ``u[:, TO_WHEELS]``.
 TO_WHEELS = np.array([1 if i in LEFT else 0 for i in range(4)])
 
@@ -75,12 +85,6 @@ UNSTABLE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
 def yaw_from_quat(q: np.ndarray) -> np.ndarray:
     w, x, y, z = (q[..., i] for i in range(4))
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-def pose_from_qpos(qpos: np.ndarray, adr: int) -> np.ndarray:
-    """(x, y, yaw) of the chassis from a ``(..., nq)`` qpos array."""
-    return np.stack([qpos[..., adr], qpos[..., adr + 1],
-                     yaw_from_quat(qpos[..., adr + 3: adr + 7])], axis=-1)
 
 
 def reference_check(ref, calib: Calibration, params: NominalParameters) -> None:
@@ -98,12 +102,20 @@ def reference_check(ref, calib: Calibration, params: NominalParameters) -> None:
 
 
 class SinglePlant:
-    """One robot on one ``MjData``; arrays are (1, ...) views."""
+    """One robot on one ``MjData``; arrays are (1, ...) views, ``read`` gives floats."""
+
+    ops = ScalarOps
 
     def __init__(self, model: mujoco.MjModel):
         self.model = model
         self.data = mujoco.MjData(model)
         self.nsim = 1
+        self._unstable = [int(w) for w in UNSTABLE]
+
+    def read(self, field: str, adr) -> list[float]:
+        """``field`` ("qpos", "qvel" or "sensordata") at addresses ``adr``, as floats."""
+        values = getattr(self.data, field).tolist()
+        return [values[a] for a in adr]
 
     @property
     def qpos0(self) -> np.ndarray:
@@ -129,6 +141,10 @@ class SinglePlant:
     def set_ctrl(self, ctrl: np.ndarray) -> None:
         self.data.ctrl[:] = ctrl[0]
 
+    def set_wheel_ctrl(self, volts: list) -> None:
+        """Actuator inputs, one value per actuator."""
+        self.data.ctrl[:] = volts
+
     def set_wheel_torque(self, dofadr: np.ndarray, tau: np.ndarray) -> None:
         self.data.qfrc_applied[dofadr] = tau[0]
 
@@ -137,7 +153,8 @@ class SinglePlant:
 
     def warnings(self) -> int:
         """Count of MuJoCo's instability warnings (it resets the state when it raises one)."""
-        return int(sum(self.data.warning[w].number for w in UNSTABLE))
+        counts = self.data.warning.number.tolist()
+        return sum(counts[w] for w in self._unstable)
 
 
 # ----------------------------------------------------------------------------- settings
@@ -349,6 +366,11 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                 progress_every: int = 50) -> Trace:
     """Run the loop on ``plant`` (n robots) and return the full-length Trace.
 
+    The arithmetic is written per component (right/left side, x/y/theta) and runs on the
+    plant's ``ops``: arrays of shape (n,) on a :class:`~ddmr_mj.batch.BatchPlant`, Python
+    floats on a :class:`SinglePlant` (see :class:`ddmr_mj.arrays.VectorOps`), with the same
+    bits either way.
+
     If the simulation diverges or is interrupted (KeyboardInterrupt) the loop stops and the
     returned Trace says so in ``stopped``; call ``trace.truncated()`` for the part done.
     ``progress(j, trace)`` is called every ``progress_every`` high-level steps with the
@@ -357,6 +379,8 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     model = plant.model
     idx = RobotIndex.from_model(model)
     n = plant.nsim
+    ops = plant.ops
+    scalar = ops is ScalarOps
     p = setup.params
     enc = Encoders(p.encoder_counts_per_wheel_rev)
     r_enc = setup.calib.effective_wheel_radius  # encoder angle -> rim distance
@@ -370,7 +394,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     pose0 = np.tile(ref_pose[0] + off, (n, 1))
     plant.set_qpos(initial_qpos(plant.qpos0, idx, pose0))
     estimator = make_estimator(config.estimator, setup.nav, pose0, batch=batch)
-    ll = lowlevel.LowLevelController(setup.design, t_ll, n)
+    ll = lowlevel.LowLevelController(setup.design, t_ll, n, ops=ops)
 
     nq = model.nq
     tr = Trace(
@@ -384,58 +408,71 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
         voltage=np.zeros((n, n_ll, 4)), v_true=np.zeros((n, n_ll, 2)),
         qpos=np.zeros((n, n_ll + 1, nq)) if record_qpos else None, n_done=0,
     )
+    # Per-step inputs as sequences over time of per-robot values (floats, or (n,) rows).
+    if scalar:
+        put, unpack = _put_scalar, _unpack_scalar
+        gyro_noise, accel_noise = (a[0].tolist() for a in (streams.gyro_noise,
+                                                            streams.accel_noise))
+    else:
+        put, unpack = _put_rows, _unpack_rows
+        gyro_noise, accel_noise = streams.gyro_noise.T, streams.accel_noise.T
+    refs, u_ds, gains = ref_pose.tolist(), setup.u_d.tolist(), setup.gains.tolist()
     enc_adr = idx.encoder_adr
-    qa = idx.root_qposadr
-    qv = idx.root_dofadr
+    root_q = idx.root_qposadr + np.arange(7)  # x, y, z, quaternion w, x, y, z
+    root_v = idx.root_dofadr + np.arange(2)  # vx, vy
     wheel_dof = idx.wheel_dofadr
     wheel_q = idx.wheel_qposadr
     counts_scale = enc.resolution * r_enc  # metres of rim per count
     speed_scale = counts_scale / t_ll
+    true_scale = r_enc / t_ll
     inv_res = 1.0 / enc.resolution
+    floor, wrap = ops.floor, ops.wrap
+    to_wheels = operator.itemgetter(*TO_WHEELS)  # (u_R, u_L) -> the four wheels' voltages
+    disturbed = bool(np.any(streams.torque))  # else qfrc_applied stays at zero
 
-    sens = plant.sensordata
-    counts = np.floor(sens[:, enc_adr] * inv_res)
-    last_ll = counts.copy()
-    last_hl = counts.copy()
-    prev_wheel = plant.qpos[:, wheel_q].copy()
+    def read_counts():
+        return [floor(a * inv_res) for a in plant.read("sensordata", enc_adr)]
+
+    def read_pose():
+        x, y, _, qw, qx, qy, qz = plant.read("qpos", root_q)
+        return x, y, ops.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+
+    counts = read_counts()
+    last_ll = last_hl = counts
+    prev_wheel = plant.read("qpos", wheel_q)
     p_pose = estimator.p_pose
     est = estimator.pose.copy()
     ll_k = 0
-    prev_true = pose_from_qpos(plant.qpos, qa)
-    prev_vel = plant.qvel[:, qv: qv + 2].copy()
+    prev_true = read_pose()
+    prev_vel = plant.read("qvel", root_v)
     warn0 = plant.warnings()
     try:
         for j in range(n_hl + 1):
-            qpos = plant.qpos
-            true = pose_from_qpos(qpos, qa)
-            sens = plant.sensordata
-            counts = np.floor(sens[:, enc_adr] * inv_res)
+            true = read_pose()
+            counts = read_counts() if j else counts
             # Integrating IMU: the mean yaw rate and mean lateral specific force over the
             # last period (delta-theta / delta-v outputs), plus noise; see the module doc.
-            vel = plant.qvel[:, qv: qv + 2]
+            vel = plant.read("qvel", root_v)
+            put(tr.true_pose, j, true)
             if j > 0:
-                dth = wrap_angle(true[:, 2] - prev_true[:, 2])
-                mid = prev_true[:, 2] + 0.5 * dth
-                dv = vel - prev_vel
-                gyro = dth / ts + streams.gyro_noise[:, j]
-                acc_y = ((-np.sin(mid) * dv[:, 0] + np.cos(mid) * dv[:, 1]) / ts
-                         + streams.accel_noise[:, j])
-                disp = side_mean(counts - last_hl) * counts_scale
-                est, p_pose = estimator.step(disp[:, 0], disp[:, 1], gyro, acc_y, true)
-                est = est.copy()
-                tr.enc_disp[:, j] = disp
+                dth = wrap(true[2] - prev_true[2])
+                mid = prev_true[2] + 0.5 * dth
+                gyro = dth / ts + gyro_noise[j]
+                acc_y = ((-ops.sin(mid) * (vel[0] - prev_vel[0])
+                          + ops.cos(mid) * (vel[1] - prev_vel[1])) / ts + accel_noise[j])
+                d_r, d_l = side_means(counts, last_hl, counts_scale)
+                est, p_pose = estimator.step(d_r, d_l, gyro, acc_y, tr.true_pose[:, j])
+                put(tr.enc_disp, j, (d_r, d_l))
             else:
-                gyro = streams.gyro_noise[:, 0].copy()
-                acc_y = streams.accel_noise[:, 0].copy()
-            prev_true, prev_vel = true, vel.copy()
+                gyro, acc_y = gyro_noise[0], accel_noise[0]
+            prev_true, prev_vel = true, vel
             last_hl = counts
-            tr.true_pose[:, j] = true
             tr.est_pose[:, j] = est
             tr.p_pose[:, j] = p_pose
-            tr.gyro[:, j] = gyro
-            tr.accel_y[:, j] = acc_y
+            put(tr.gyro, j, gyro)
+            put(tr.accel_y, j, acc_y)
             tr.n_done = j
-            if not np.all(np.isfinite(true)):
+            if not ops.finite(*true):
                 tr.stopped = f"simulation diverged at t = {j * ts:.3f} s (non-finite state)"
                 break
             if plant.warnings() > warn0:
@@ -444,27 +481,28 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                 break
             if j == n_hl:
                 break
-            cmd = highlevel.command(ref_pose[j], setup.u_d[j], setup.gains[j], est)
-            tr.command[:, j] = cmd
-            v_cmd = np.stack(wheel_speeds(cmd[:, 0], cmd[:, 1], l_eff), axis=-1)
+            v, w = highlevel.command(refs[j], u_ds[j], gains[j], unpack(est), wrap)
+            put(tr.command, j, (v, w))
+            c_r, c_l = wheel_speeds(v, w, l_eff)
             for _ in range(per_hl):
                 if ll_k:
-                    counts = np.floor(plant.sensordata[:, enc_adr] * inv_res)
-                v_meas = side_mean(counts - last_ll) * speed_scale
+                    counts = read_counts()
+                v_r, v_l = side_means(counts, last_ll, speed_scale)
                 last_ll = counts
-                u = ll.step(v_meas, v_cmd)
-                volts = u[:, TO_WHEELS]
-                plant.set_ctrl(volts)
-                plant.set_wheel_torque(wheel_dof, streams.torque[:, ll_k])
+                u_r, u_l = ll.step_sides(v_r, v_l, c_r, c_l)
+                volts = to_wheels((u_r, u_l))
+                plant.set_wheel_ctrl(volts)
+                if disturbed:
+                    plant.set_wheel_torque(wheel_dof, streams.torque[:, ll_k])
                 if tr.qpos is not None:
                     tr.qpos[:, ll_k] = plant.qpos
                 plant.step(per_ll)
-                wheel = plant.qpos[:, wheel_q]
-                tr.v_true[:, ll_k] = side_mean(wheel - prev_wheel) * (r_enc / t_ll)
-                prev_wheel = wheel.copy()
-                tr.v_meas[:, ll_k] = v_meas
-                tr.v_cmd[:, ll_k] = v_cmd
-                tr.voltage[:, ll_k] = volts
+                wheel = plant.read("qpos", wheel_q)
+                put(tr.v_true, ll_k, side_means(wheel, prev_wheel, true_scale))
+                prev_wheel = wheel
+                put(tr.v_meas, ll_k, (v_r, v_l))
+                put(tr.v_cmd, ll_k, (c_r, c_l))
+                put(tr.voltage, ll_k, volts)
                 ll_k += 1
             if progress is not None and j % progress_every == 0:
                 progress(j, tr)
@@ -474,6 +512,26 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
         tr.qpos[:, ll_k] = plant.qpos
     tr.belief[:] = belief(tr.p_pose)
     return tr
+
+
+def _put_scalar(arr: np.ndarray, k: int, values) -> None:
+    arr[0, k] = values
+
+
+def _put_rows(arr: np.ndarray, k: int, values) -> None:
+    if isinstance(values, (tuple, list)):
+        for c, v in enumerate(values):
+            arr[:, k, c] = v
+    else:
+        arr[:, k] = values
+
+
+def _unpack_scalar(pose: np.ndarray):
+    return pose[0].tolist()
+
+
+def _unpack_rows(pose: np.ndarray):
+    return pose.T
 
 
 @dataclasses.dataclass

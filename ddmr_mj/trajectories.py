@@ -116,41 +116,62 @@ class PathTrajectory:
     ``curve(u)`` returns ``(p, dp, ddp)``, each ``(len(u), 2)``: the point and its first two
     derivatives in u. ``dp`` must not vanish. The curve is tabulated on a dense grid to
     invert arclength; theta_d and omega_d = kappa v_d come from the analytic derivatives.
+
+    ``laps > 1`` drives a closed curve (same point and tangent at both ends) that many times
+    in one speed profile: one ramp up, ``laps`` laps, one ramp down. The heading keeps
+    counting across laps (the flower winds by 2 pi per lap, the eight by 0).
     """
 
     def __init__(self, name: str, curve: CurveFn, u_end: float, speed: float,
-                 t_ramp: float = RAMP_TIME, n_table: int = 40001):
+                 t_ramp: float = RAMP_TIME, n_table: int = 40001, laps: int = 1):
         self.name = name
         self._curve = curve
+        self.laps = _check_laps(laps)
         u = np.linspace(0.0, u_end, n_table)
-        _, dp, _ = curve(u)
+        p, dp, _ = curve(u)
         speed_u = np.hypot(dp[:, 0], dp[:, 1])
         if np.min(speed_u) <= 1e-9 * np.max(speed_u):
             raise ValueError(f"{name}: the curve has a cusp (zero tangent)")
         s = np.concatenate([[0.0], np.cumsum(0.5 * (speed_u[1:] + speed_u[:-1]) * np.diff(u))])
         self._u, self._s = u, s
         self._theta_table = np.unwrap(np.arctan2(dp[:, 1], dp[:, 0]))
-        self.profile = SpeedProfile(float(s[-1]), speed, t_ramp)
+        self.lap_length = float(s[-1])
+        if self.laps > 1:
+            gap = float(np.hypot(*(p[-1] - p[0])))
+            turn = self._theta_table[-1] - self._theta_table[0]
+            twist = abs(turn - 2 * np.pi * round(turn / (2 * np.pi)))
+            if gap > 1e-6 * self.lap_length or twist > 1e-6:
+                raise ValueError(f"{name}: laps > 1 needs a closed curve; its ends are "
+                                 f"{gap:.3g} m and {twist:.3g} rad apart")
+        self._winding = float(self._theta_table[-1] - self._theta_table[0])
+        self.profile = SpeedProfile(self.laps * self.lap_length, speed, t_ramp)
         self.duration = self.profile.duration
-        self.length = float(s[-1])
+        self.length = self.profile.length
         self.speed = speed
 
     def sample(self, t) -> Reference:
         t = np.asarray(t, dtype=float)
         s, v = self.profile(t)
-        u = np.interp(s, self._s, self._u)
+        lap = np.clip(np.floor(s / self.lap_length), 0, self.laps - 1)
+        u = np.interp(s - lap * self.lap_length, self._s, self._u)
         p, dp, ddp = self._curve(np.atleast_1d(u).ravel())
         p, dp, ddp = (a.reshape(np.shape(u) + (2,)) for a in (p, dp, ddp))
         theta_exact = np.arctan2(dp[..., 1], dp[..., 0])
-        theta_near = np.interp(u, self._u, self._theta_table)
+        theta_near = np.interp(u, self._u, self._theta_table) + lap * self._winding
         theta = theta_exact + 2.0 * np.pi * np.round((theta_near - theta_exact) / (2 * np.pi))
         n2 = dp[..., 0] ** 2 + dp[..., 1] ** 2
         kappa = (dp[..., 0] * ddp[..., 1] - dp[..., 1] * ddp[..., 0]) / n2**1.5
         return Reference(t, p[..., 0], p[..., 1], theta, v, kappa * v)
 
 
-def eight(length: float = 6.0, speed: float = SQUARE_SPEED) -> PathTrajectory:
-    """A figure-eight whose heading is a cosine of arclength, one lap.
+def _check_laps(laps) -> int:
+    if isinstance(laps, bool) or not isinstance(laps, (int, np.integer)) or laps < 1:
+        raise ValueError(f"laps must be a whole number >= 1, got {laps!r}")
+    return int(laps)
+
+
+def eight(length: float = 6.0, speed: float = SQUARE_SPEED, laps: int = 1) -> PathTrajectory:
+    """A figure-eight whose heading is a cosine of arclength, ``laps`` laps.
 
     ``theta(s) = theta_a cos(2 pi s / S) - pi/2``: with ``theta_a`` the first zero of the
     Bessel function J0 (2.4048 rad) the curve closes on itself after one period, and
@@ -175,12 +196,12 @@ def eight(length: float = 6.0, speed: float = SQUARE_SPEED) -> PathTrajectory:
         p = np.stack([np.interp(u, grid, px), np.interp(u, grid, py)], -1)
         return p, np.stack([c, s], -1), np.stack([-kappa * s, kappa * c], -1)
 
-    return PathTrajectory("eight", curve, length, speed)
+    return PathTrajectory("eight", curve, length, speed, laps=laps)
 
 
 def flower(r0: float = 0.5, amplitude: float = 0.12, petals: int = 4,
-           speed: float = 0.10) -> PathTrajectory:
-    """The petal curve ``r = r0 + a cos(k u)`` in polar form, one lap."""
+           speed: float = 0.10, laps: int = 1) -> PathTrajectory:
+    """The petal curve ``r = r0 + a cos(k u)`` in polar form, ``laps`` laps."""
     k = petals
 
     def curve(u):
@@ -193,7 +214,7 @@ def flower(r0: float = 0.5, amplitude: float = 0.12, petals: int = 4,
         ddp = np.stack([ddr * c - 2 * dr * s - r * c, ddr * s + 2 * dr * c - r * s], -1)
         return p, dp, ddp
 
-    return PathTrajectory("flower", curve, 2 * np.pi, speed)
+    return PathTrajectory("flower", curve, 2 * np.pi, speed, laps=laps)
 
 
 class SquareTrajectory:
@@ -201,26 +222,29 @@ class SquareTrajectory:
 
     Each side: raised-cosine ramp up, cruise at ``speed``, ramp down to rest; then a 90 deg
     turn in place (v_d = 0) with a raised-cosine yaw-rate profile of ``turn_time`` s.
+    ``laps`` repeats the square, the heading counting on by 2 pi per lap.
     """
 
     name = "square"
 
     def __init__(self, side: float = 1.0, speed: float = SQUARE_SPEED,
-                 t_ramp: float = RAMP_TIME, turn_time: float = 4.0):
+                 t_ramp: float = RAMP_TIME, turn_time: float = 4.0, laps: int = 1):
         self.side, self.speed, self.turn_time = side, speed, turn_time
+        self.laps = _check_laps(laps)
         self.profile = SpeedProfile(side, speed, t_ramp)
         self.leg_time = self.profile.duration
         self.omega_max = (np.pi / 2) * 2.0 / turn_time
-        self.duration = 4 * (self.leg_time + turn_time)
+        self.duration = 4 * self.laps * (self.leg_time + turn_time)
 
     def sample(self, t) -> Reference:
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
         period = self.leg_time + self.turn_time
-        leg = np.minimum((t // period).astype(int), 3)
-        tau = t - leg * period
+        n_leg = np.minimum((t // period).astype(int), 4 * self.laps - 1)
+        tau = t - n_leg * period
+        leg = n_leg % 4
         corners = np.array([[0.0, 0.0], [self.side, 0.0], [self.side, self.side],
                             [0.0, self.side], [0.0, 0.0]])
-        heading0 = leg * (np.pi / 2)
+        heading0 = n_leg * (np.pi / 2)
         moving = tau < self.leg_time
         s, v = self.profile(np.minimum(tau, self.leg_time))
         tt = np.clip(tau - self.leg_time, 0.0, self.turn_time)
@@ -304,11 +328,11 @@ def waypoints(points_or_path, speed: float = 0.1) -> PathTrajectory:
     return PathTrajectory("waypoints", curve, float(chord[-1]), speed)
 
 
-def square() -> SquareTrajectory:
-    return SquareTrajectory()
+def square(laps: int = 1) -> SquareTrajectory:
+    return SquareTrajectory(laps=laps)
 
 
-BUILTIN: dict[str, Callable[[], Trajectory]] = {
+BUILTIN: dict[str, Callable[..., Trajectory]] = {
     "square": square,
     "eight": eight,
     "flower": flower,

@@ -1,0 +1,23 @@
+"""The bare-physics baselines shared by the benchmarks: constant voltages, no controller.
+
+``TURN_VOLTS`` drive the nominal robot round a circle at 0.134 m/s and 0.246 rad/s: the
+eight's cruise speed (0.14 m/s) and its RMS yaw rate (0.35 rad/s peak / sqrt 2). The tyres
+then slide sideways as they do on the eight, and MuJoCo's Newton solver needs about four
+iterations a step for that, as on the eight. ``ROLL_VOLTS`` roll the robot straight, where
+one iteration a step suffices; it is timed for reference only, since the eight never rolls
+straight for long.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Wheel voltages in WHEELS order (fl, fr, rl, rr): left -0.3 V, right 3.2 V.
+TURN_VOLTS = np.array([-0.3, 3.2, -0.3, 3.2])
+#: 2 V on every wheel: straight rolling at 0.25 m/s.
+ROLL_VOLTS = np.array([2.0, 2.0, 2.0, 2.0])
+
+
+def planar_speeds(qvel: np.ndarray, dofadr: int) -> tuple[float, float]:
+    """(speed, yaw rate) of the chassis from one robot's qvel (to show what bare did)."""
+    return float(np.hypot(qvel[dofadr], qvel[dofadr + 1])), float(qvel[dofadr + 5])
