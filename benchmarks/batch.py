@@ -5,8 +5,10 @@
 Times ``run_batch`` of the perturbed eight (EKF, N robots, one lap by default) against bare
 ``Batch.step`` of the same N perturbed models, the same number of physics steps (``nstep``
 = one low-level period per call, as the closed loop calls it) and the same threads, with
-constant voltages (right 3 V, left 1 V). Prints the median of ``--reps`` repetitions of
-each, both numbers, the ratio, and exits 0.
+constant voltages (``bare.TURN_VOLTS``: every robot circles at about the eight's speed and
+RMS yaw rate, its tyres sliding as on the eight). Prints the median of ``--reps``
+repetitions of each, both numbers, the ratio, and exits 0. The bare batch rolling
+straight (one run) is printed for reference.
 """
 
 from __future__ import annotations
@@ -19,24 +21,23 @@ import time
 
 import mujoco
 import numpy as np
+from bare import ROLL_VOLTS, TURN_VOLTS
 
 from ddmr_mj.batch import BatchPlant, run_batch
 from ddmr_mj.robot import RobotIndex, perturb
 from ddmr_mj.simulation import LOW_LEVEL_PERIOD, RunConfig, initial_qpos
 from ddmr_mj.trajectories import eight
 
-BARE_VOLTS = np.array([1.0, 3.0, 1.0, 3.0])
-
 
 def models(cfg: RunConfig, seeds):
     return [perturb(dataclasses.replace(cfg, seed=s).robot_factors()).model for s in seeds]
 
 
-def bare(ms, duration: float, threads: int) -> float:
+def bare(ms, duration: float, threads: int, volts: np.ndarray) -> float:
     plant = BatchPlant(ms, nthread=threads)
     plant.set_qpos(initial_qpos(plant.qpos0, RobotIndex.from_model(ms[0]),
                                 np.zeros((len(ms), 3))))
-    plant.set_ctrl(np.tile(BARE_VOLTS, (len(ms), 1)))
+    plant.set_ctrl(np.tile(volts, (len(ms), 1)))
     per = round(LOW_LEVEL_PERIOD / ms[0].opt.timestep)
     n = round(duration / LOW_LEVEL_PERIOD)
     t0 = time.perf_counter()
@@ -49,6 +50,24 @@ def closed(cfg, seeds, threads: int) -> float:
     t0 = time.perf_counter()
     run_batch(eight(), cfg, seeds, nthread=threads)
     return time.perf_counter() - t0
+
+
+def physics_share(cfg, seeds, threads: int) -> tuple[float, float]:
+    """(total, time inside Batch.step) of one Monte Carlo run, timing the plant's steps."""
+    spent = [0.0]
+    step = BatchPlant.step
+
+    def timed(self, nstep):
+        t0 = time.perf_counter()
+        step(self, nstep)
+        spent[0] += time.perf_counter() - t0
+
+    BatchPlant.step = timed
+    try:
+        total = closed(cfg, seeds, threads)
+    finally:
+        BatchPlant.step = step
+    return total, spent[0]
 
 
 def main() -> None:
@@ -66,13 +85,20 @@ def main() -> None:
           f"{__import__('os').cpu_count()} CPUs, Python {platform.python_version()}, "
           f"MuJoCo {mujoco.__version__}")
     ms = models(cfg, seeds)
-    t_bare = statistics.median(bare(ms, duration, args.threads) for _ in range(args.reps))
+    t_bare = statistics.median(bare(ms, duration, args.threads, TURN_VOLTS)
+                               for _ in range(args.reps))
+    t_roll = bare(ms, duration, args.threads, ROLL_VOLTS)  # once: a reference only
     t_mc = statistics.median(closed(cfg, seeds, args.threads) for _ in range(args.reps))
+    total, physics = physics_share(cfg, seeds, args.threads)
     steps = round(duration / ms[0].opt.timestep)
     print(f"{args.runs} robots x {steps} physics steps ({duration:g} s), {args.threads} "
           f"threads, median of {args.reps}")
-    print(f"bare Batch.step      {t_bare:8.3f} s")
-    print(f"Monte Carlo (ekf)    {t_mc:8.3f} s  ratio {t_mc / t_bare:5.2f}  (target 1.25)")
+    print(f"bare Batch.step, turning  {t_bare:8.3f} s")
+    print(f"bare Batch.step, rolling  {t_roll:8.3f} s  (one run, reference only)")
+    print(f"Monte Carlo (ekf)         {t_mc:8.3f} s  ratio {t_mc / t_bare:5.2f}  (target 1.25)")
+    print(f"one more Monte Carlo, its Batch.step calls timed: {total:.3f} s, of which physics "
+          f"{physics:.3f} s ({physics / t_bare:.2f} x bare turning), the rest "
+          f"{total - physics:.3f} s")
 
 
 if __name__ == "__main__":

@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 from bare import ROLL_VOLTS, TURN_VOLTS, planar_speeds
 
-from ddmr_mj import recording
+from ddmr_mj import recording, simulation
 from ddmr_mj.robot import RobotIndex, load_model
 from ddmr_mj.simulation import LOW_LEVEL_PERIOD, RunConfig, initial_qpos, run
 from ddmr_mj.trajectories import eight
@@ -65,6 +65,24 @@ def closed(duration: float, record: bool) -> float:
     return time.perf_counter() - t0
 
 
+def physics_share(duration: float) -> tuple[float, float]:
+    """(total, time inside mj_step) of one closed-loop run, timing the plant's steps."""
+    spent = [0.0]
+    step = simulation.SinglePlant.step
+
+    def timed(self, nstep):
+        t0 = time.perf_counter()
+        step(self, nstep)
+        spent[0] += time.perf_counter() - t0
+
+    simulation.SinglePlant.step = timed
+    try:
+        total = closed(duration, False)
+    finally:
+        simulation.SinglePlant.step = step
+    return total, spent[0]
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--duration", type=float, default=120.0)
@@ -79,6 +97,7 @@ def main() -> None:
     t_roll = statistics.median(t for t, _ in roll)
     t_off = statistics.median(closed(args.duration, False) for _ in range(args.reps))
     t_on = statistics.median(closed(args.duration, True) for _ in range(args.reps))
+    total, physics = physics_share(args.duration)
     steps = round(args.duration / load_model().opt.timestep)
     (v, w), (v_roll, _) = turn[0][1], roll[0][1]
     print(f"{steps} physics steps ({args.duration:g} s simulated), median of {args.reps}")
@@ -88,6 +107,10 @@ def main() -> None:
           f"{v_roll:.3f} m/s straight; reference only)")
     print(f"closed loop, no rrd    {t_off:8.3f} s  ratio {t_off / t_bare:5.2f}  (target 1.5)")
     print(f"closed loop, with rrd  {t_on:8.3f} s  ratio {t_on / t_bare:5.2f}  (target 1.8)")
+    print(f"one more closed loop (no rrd), its mj_step calls timed: {total:.3f} s, of which "
+          f"physics {physics:.3f} s ({physics / t_bare:.2f} x bare turning), the rest "
+          f"{total - physics:.3f} s ({1e6 * (total - physics) / (steps / 20):.0f} us per "
+          f"20 ms control step)")
 
 
 if __name__ == "__main__":

@@ -206,7 +206,10 @@ class NavModel:
         """The intermediates of one prediction, shared by the state, F, G and Q."""
         dd, dth, lat = self._increments(xs, dr, dl, 0.0)
         mid = xs[2] + 0.5 * dth
-        return dd, dth, lat, np.cos(mid), np.sin(mid)
+        c, sn = np.cos(mid), np.sin(mid)
+        if type(mid) is float:  # one robot: Python floats are cheaper than numpy scalars
+            c, sn = float(c), float(sn)
+        return dd, dth, lat, c, sn
 
     def _jacobians(self, shape, xs, dr, dl, parts):
         dd, dth, lat, c, sn = parts
@@ -230,11 +233,9 @@ class NavModel:
                       d_dth, d_dth / self.ts]
         g_val += [*column(0.0, 0.5, -beta_t * dd), -sn, c,
                   *column(1.0, 0.0, -beta_t * dth)]
-        f = np.empty(shape + (NX, NX))
-        f[...] = _F_TEMPLATE
+        f = np.broadcast_to(_F_TEMPLATE, shape + (NX, NX)).copy()
         f[..., _F_ROWS, _F_COLS] = np.array(f_val).T
-        g = np.empty(shape + (NX, 5))
-        g[...] = _G_TEMPLATE
+        g = np.broadcast_to(_G_TEMPLATE, shape + (NX, 5)).copy()
         g[..., 3, 2] = 1.0 / self.ts
         g[..., _G_ROWS, _G_COLS] = np.array(g_val).T
         return f, g
@@ -249,11 +250,16 @@ class NavModel:
         adth = abs(dth)
         slip = self.slip_rel * adth + self.slip_floor
         lat = self.sideslip_dev * (abs(dd) * adth) / self.ts
-        qu = np.empty(np.shape(dth) + (5,))  # the diagonal of Q_u
-        qu[..., 0] = qu[..., 1] = self.enc_var
-        qu[..., 2] = slip * slip  # not ** 2: numpy scalars square through pow()
-        qu[..., 3] = lat * lat + self.dist_lateral_var
-        qu[..., 4] = self.dist_along_var
+        # The diagonal of Q_u. slip * slip, not ** 2: numpy scalars square through pow().
+        if type(dth) is float:
+            qu = np.array([self.enc_var, self.enc_var, slip * slip,
+                           lat * lat + self.dist_lateral_var, self.dist_along_var])
+        else:
+            qu = np.empty(np.shape(dth) + (5,))
+            qu[..., 0] = qu[..., 1] = self.enc_var
+            qu[..., 2] = slip * slip
+            qu[..., 3] = lat * lat + self.dist_lateral_var
+            qu[..., 4] = self.dist_along_var
         # G diag(qu) G': scaling G's columns is G @ diag(qu), exactly (the other terms are 0).
         q = (g * qu[..., None, :]) @ np.swapaxes(g, -1, -2)
         q[..., 4, 4] += self.bias_walk_var
