@@ -37,7 +37,7 @@ def test_help_lists_options_and_examples():
     p = _run("--help")
     assert p.returncode == 0
     for opt in ("--perturb", "--mass-scale", "--seed", "--estimator", "--highlevel",
-                "--duration",
+                "--duration", "--laps",
                 "--speed", "--waypoints", "--summary-json", "--quiet"):
         assert opt in p.stdout
     assert p.stdout.count("python -m ddmr_mj.run ") >= 3
@@ -51,6 +51,9 @@ def test_help_lists_options_and_examples():
     ["eight", "--mass-scale", "9"],
     ["eight", "--wheel-radius-scale", "nan"],
     ["eight", "--seed", "-1"],
+    ["eight", "--laps", "0"],
+    ["eight", "--laps", "1.5"],
+    ["step", "--laps", "2"],
     ["waypoints"],
     ["waypoints", "--waypoints", "missing.csv"],
     ["waypoints", "--waypoints", "bad.csv"],

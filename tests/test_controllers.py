@@ -136,3 +136,31 @@ def test_linear_error_model_contracts(name):
     for j in range(n // 2):
         e = e @ (fx[j] - fu[j] @ k[j]).T
     assert np.all(np.linalg.norm(e, axis=1) < np.linalg.norm(e0, axis=1))
+
+
+def test_scalar_and_vector_paths_give_the_same_bits(design):
+    """The low-level law on one robot's floats equals the vectorised law, bit for bit, through
+    saturation and anti-windup; so do the other operations of the two backends."""
+    from ddmr_mj.arrays import ScalarOps, VectorOps
+
+    rng = np.random.default_rng(3)
+    n = 8
+    vec = lowlevel.LowLevelController(design, 0.01, n)
+    one = [lowlevel.LowLevelController(design, 0.01, ops=ScalarOps) for _ in range(n)]
+    saturated = 0
+    for _ in range(400):
+        v = rng.normal(0.1, 0.3, size=(n, 2))
+        c = rng.normal(0.1, 0.6, size=(n, 2))
+        u_r, u_l = vec.step_sides(v[:, 0], v[:, 1], c[:, 0], c[:, 1])
+        for i, ctl in enumerate(one):
+            assert ctl.step_sides(*v[i], *c[i]) == (u_r[i], u_l[i])
+        saturated += int(np.sum(np.abs(u_r) == 12.0))
+    assert saturated > 50  # the clip and the anti-windup were exercised
+    a = rng.uniform(-30, 30, 10000)
+    for name in ("floor", "wrap", "sin", "cos"):
+        got = np.array([getattr(ScalarOps, name)(float(v)) for v in a])
+        assert np.array_equal(got, getattr(VectorOps, name)(a)), name
+    assert np.array_equal([ScalarOps.clip(float(v), 12.0) for v in a], VectorOps.clip(a, 12.0))
+    b = rng.uniform(-1, 1, 10000)
+    assert np.array_equal([ScalarOps.arctan2(float(y), float(x)) for y, x in zip(b, a)],
+                          VectorOps.arctan2(b, a))

@@ -155,3 +155,21 @@ def test_nominal_tracking_with_the_ekf():
     for name in ("eight", "flower", "square"):
         m = tracking_metrics(run(BUILTIN[name](), RunConfig(estimator="ekf")).trace)
         assert m["rms_position_error_m"][0] <= 0.02, name
+
+
+def test_linearise_is_motion_jacobians_and_process_noise_bit_for_bit(nav):
+    """The EKFs' one-pass prediction against the separate functions the tests above check,
+    for one state (floats, filterpy's path) and for a batch (arrays)."""
+    rng = np.random.default_rng(5)
+    xs = np.column_stack([rng.normal(size=(16, 3)) * [1, 1, 3], rng.normal(size=(16, 2)) * 0.1,
+                          1 + 0.05 * rng.normal(size=(16, 2))])
+    dr, dl = rng.normal(size=(2, 16)) * 0.003
+    dr[0] = dl[0] = 0.0  # standstill
+    x_b, f_b, q_b = nav.linearise(xs, dr, dl)
+    for i in range(len(xs)):
+        x1, f1, q1 = nav.linearise(xs[i], float(dr[i]), float(dl[i]))
+        f, g = nav.jacobians(xs[i], float(dr[i]), float(dl[i]))
+        q = nav.process_noise(xs[i], float(dr[i]), float(dl[i]), g)
+        for got, want in ((x1, nav.motion(xs[i], dr[i], dl[i])), (f1, f), (q1, q),
+                          (x_b[i], x1), (f_b[i], f1), (q_b[i], q1)):
+            assert np.array_equal(got, want)

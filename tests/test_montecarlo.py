@@ -20,6 +20,8 @@ FIELDS = ("true_pose", "est_pose", "p_pose", "belief", "gyro", "accel_y", "enc_d
 
 @pytest.mark.parametrize("estimator", ["ekf", "odometry"])
 def test_batch_robot_i_is_the_single_run_with_seed_i(estimator):
+    """Also the check that the single robot's path (Python floats, filterpy's EKF) and the
+    batch's (arrays of n, the numpy EKF) compute the same bits."""
     seeds = [3, 0, 11, 7]
     cfg = RunConfig(estimator=estimator, perturb=True, duration=8.0)
     batch = run_batch(BUILTIN["eight"](), cfg, seeds, nthread=2)
@@ -93,6 +95,7 @@ def test_csv_and_summary_for_a_small_study(tmp_path):
     ["eight", "--runs", "2", "--estimators", ""],
     ["eight", "--runs", "2", "--estimators", "ekf,ekf"],
     ["circle", "--runs", "2"],
+    ["eight", "--runs", "2", "--laps", "0"],
     ["eight"],
 ])
 def test_bad_arguments_give_exit_2_and_one_line(tmp_path, args):

@@ -18,10 +18,12 @@ ALL = ["square", "eight", "flower"]
 def _make(name, tmp_path=None):
     if name == "waypoints":
         return waypoints(np.array([[0, 0], [1, 0.3], [1.5, 1.2], [0.6, 1.6], [0.0, 1.0]]), 0.1)
+    if name.endswith("x3"):
+        return BUILTIN[name[:-2]](laps=3)
     return BUILTIN[name]()
 
 
-@pytest.mark.parametrize("name", [*ALL, "waypoints"])
+@pytest.mark.parametrize("name", [*ALL, "waypoints", "eightx3", "flowerx3", "squarex3"])
 def test_integrating_eq14_reproduces_the_path(name):
     traj = _make(name)
     assert isinstance(traj, Trajectory)
@@ -111,3 +113,36 @@ def test_good_waypoint_file(tmp_path):
     r = traj.sample(np.linspace(0, traj.duration, 1001))
     assert r.v.max() == pytest.approx(0.12)
     assert (r.x[-1], r.y[-1]) == pytest.approx((3.0, 0.5), abs=1e-6)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_laps_repeat_the_closed_path(name):
+    one, three = BUILTIN[name](), BUILTIN[name](laps=3)
+    ts = 0.02
+    ref = three.sample(np.arange(round(three.duration / ts) + 1) * ts)
+    # Continuous across the lap boundaries: no step longer than the top speed allows.
+    step = np.hypot(np.diff(ref.x), np.diff(ref.y))
+    assert np.max(step) <= 1.001 * np.max(ref.v) * ts
+    # It ends where it started, heading on by a whole number of turns per lap.
+    assert np.hypot(ref.x[-1] - ref.x[0], ref.y[-1] - ref.y[0]) < 1e-6
+    winds = one.sample(np.array([one.duration])).theta[0] - one.sample(np.zeros(1)).theta[0]
+    assert abs(ref.theta[-1] - ref.theta[0] - 3 * winds) < 1e-6
+    # Before the first ramp down, the first lap is the one-lap reference.
+    t = np.arange(0.0, one.duration - 2.5, 0.5)
+    a, b = one.sample(t), three.sample(t)
+    for field in ("x", "y", "theta", "v", "omega"):
+        np.testing.assert_allclose(getattr(b, field), getattr(a, field), atol=1e-9)
+
+
+@pytest.mark.parametrize("laps", [0, -1, 1.5, True, "2"])
+def test_bad_laps_are_rejected(laps):
+    with pytest.raises(ValueError, match="laps"):
+        BUILTIN["eight"](laps=laps)
+
+
+def test_laps_need_a_closed_curve():
+    from ddmr_mj.trajectories import PathTrajectory
+
+    open_curve = _make("waypoints")
+    with pytest.raises(ValueError, match="closed curve"):
+        PathTrajectory("open", open_curve._curve, open_curve._u[-1], 0.1, laps=2)
