@@ -32,6 +32,8 @@ from ddmr_mj.robot import RobotIndex, load_model
 from ddmr_mj.simulation import LOW_LEVEL_PERIOD, RunConfig, initial_qpos, run
 from ddmr_mj.trajectories import eight
 
+LAP = eight().duration  # one lap of the eight, s
+
 
 def bare(duration: float, volts: np.ndarray) -> tuple[float, tuple[float, float]]:
     model = load_model()
@@ -49,11 +51,9 @@ def bare(duration: float, volts: np.ndarray) -> tuple[float, tuple[float, float]
 
 
 def closed(duration: float, record: bool) -> float:
-    laps = max(1, math.ceil(duration / eight().duration))
-    traj = eight(laps=laps)
-    cfg = RunConfig(estimator="ekf", duration=duration)
     t0 = time.perf_counter()
-    res = run(traj, cfg)
+    traj = eight(laps=max(1, math.ceil(duration / LAP)))
+    res = run(traj, RunConfig(estimator="ekf", duration=duration))
     if record:
         with tempfile.TemporaryDirectory() as d:
             res.scenario = "eight"
@@ -91,12 +91,16 @@ def main() -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"Python {platform.python_version()}, MuJoCo {mujoco.__version__}")
     closed(5.0, False)  # warm-up: imports, caches
-    turn = [bare(args.duration, TURN_VOLTS) for _ in range(args.reps)]
-    roll = [bare(args.duration, ROLL_VOLTS) for _ in range(args.reps)]
+    # Interleaved repetitions, so that a drift in the machine's speed hits all alike.
+    turn, roll, off, on = [], [], [], []
+    for _ in range(args.reps):
+        turn.append(bare(args.duration, TURN_VOLTS))
+        off.append(closed(args.duration, False))
+        on.append(closed(args.duration, True))
+        roll.append(bare(args.duration, ROLL_VOLTS))
     t_bare = statistics.median(t for t, _ in turn)
     t_roll = statistics.median(t for t, _ in roll)
-    t_off = statistics.median(closed(args.duration, False) for _ in range(args.reps))
-    t_on = statistics.median(closed(args.duration, True) for _ in range(args.reps))
+    t_off, t_on = statistics.median(off), statistics.median(on)
     total, physics = physics_share(args.duration)
     steps = round(args.duration / load_model().opt.timestep)
     (v, w), (v_roll, _) = turn[0][1], roll[0][1]

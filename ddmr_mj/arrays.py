@@ -68,9 +68,18 @@ class ScalarOps:
     def floor(a):
         return float(math.floor(a))
 
-    sin = staticmethod(np.sin)  # numpy's, not math's: the same bits as the batch
-    cos = staticmethod(np.cos)
-    arctan2 = staticmethod(np.arctan2)
+    # NumPy's, not math's: the same bits as the batch (math.atan2 differs in the last bit).
+    @staticmethod
+    def sin(a):
+        return float(np.sin(a))
+
+    @staticmethod
+    def cos(a):
+        return float(np.cos(a))
+
+    @staticmethod
+    def arctan2(y, x):
+        return float(np.arctan2(y, x))
 
     @staticmethod
     def clip(a, limit: float):

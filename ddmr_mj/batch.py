@@ -63,10 +63,12 @@ class BatchPlant:
     def sensordata(self) -> np.ndarray:
         return self._sens
 
-    def read(self, field: str, adr) -> list[np.ndarray]:
-        """``field`` ("qpos", "qvel" or "sensordata") at addresses ``adr``: one (n,) array
-        (a copy) per address."""
-        return list(getattr(self, "_" + {"sensordata": "sens"}.get(field, field))[:, adr].T)
+    def reader(self, field: str, adr) -> Callable[[], list[np.ndarray]]:
+        """A function that reads ``field`` ("qpos", "qvel" or "sensordata") at the
+        addresses ``adr``: one (n,) array (a copy) per address."""
+        values = getattr(self, "_" + {"sensordata": "sens"}.get(field, field))
+        adr = np.asarray(adr)
+        return lambda: list(values[:, adr].T)
 
     def set_qpos(self, qpos: np.ndarray) -> None:
         self._qpos[:] = qpos

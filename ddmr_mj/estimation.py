@@ -233,11 +233,16 @@ class NavModel:
                       d_dth, d_dth / self.ts]
         g_val += [*column(0.0, 0.5, -beta_t * dd), -sn, c,
                   *column(1.0, 0.0, -beta_t * dth)]
-        f = np.broadcast_to(_F_TEMPLATE, shape + (NX, NX)).copy()
-        f[..., _F_ROWS, _F_COLS] = np.array(f_val).T
-        g = np.broadcast_to(_G_TEMPLATE, shape + (NX, 5)).copy()
+        if not shape:  # one robot: the values are floats
+            f, g = _F_TEMPLATE.copy(), _G_TEMPLATE.copy()
+            f[_F_ROWS, _F_COLS] = f_val
+            g[_G_ROWS, _G_COLS] = g_val
+        else:
+            f = np.broadcast_to(_F_TEMPLATE, shape + (NX, NX)).copy()
+            f[..., _F_ROWS, _F_COLS] = np.array(f_val).T
+            g = np.broadcast_to(_G_TEMPLATE, shape + (NX, 5)).copy()
+            g[..., _G_ROWS, _G_COLS] = np.array(g_val).T
         g[..., 3, 2] = 1.0 / self.ts
-        g[..., _G_ROWS, _G_COLS] = np.array(g_val).T
         return f, g
 
     def process_noise(self, x, dr, dl, g):
@@ -395,7 +400,7 @@ class BatchEKF(Estimator):
 
 def _floats(*values) -> list[float]:
     """One robot's inputs as floats, given as floats or as arrays of one element."""
-    return [v if type(v) is float else float(np.reshape(v, -1)[0]) for v in values]
+    return [float(v) if isinstance(v, float) else float(np.reshape(v, -1)[0]) for v in values]
 
 
 class _NavEKF(ExtendedKalmanFilter):

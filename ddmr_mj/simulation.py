@@ -111,11 +111,13 @@ class SinglePlant:
         self.data = mujoco.MjData(model)
         self.nsim = 1
         self._unstable = [int(w) for w in UNSTABLE]
+        self._warning = self.data.warning
 
-    def read(self, field: str, adr) -> list[float]:
-        """``field`` ("qpos", "qvel" or "sensordata") at addresses ``adr``, as floats."""
-        values = getattr(self.data, field).tolist()
-        return [values[a] for a in adr]
+    def reader(self, field: str, adr) -> Callable[[], tuple]:
+        """A function that reads ``field`` ("qpos", "qvel" or "sensordata") at the
+        addresses ``adr``, as floats."""
+        values, pick = getattr(self.data, field), operator.itemgetter(*adr)
+        return lambda: pick(values.tolist())
 
     @property
     def qpos0(self) -> np.ndarray:
@@ -153,7 +155,7 @@ class SinglePlant:
 
     def warnings(self) -> int:
         """Count of MuJoCo's instability warnings (it resets the state when it raises one)."""
-        counts = self.data.warning.number.tolist()
+        counts = self._warning.number.tolist()
         return sum(counts[w] for w in self._unstable)
 
 
@@ -430,21 +432,26 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     to_wheels = operator.itemgetter(*TO_WHEELS)  # (u_R, u_L) -> the four wheels' voltages
     disturbed = bool(np.any(streams.torque))  # else qfrc_applied stays at zero
 
+    read_encoders = plant.reader("sensordata", enc_adr)
+    read_root = plant.reader("qpos", root_q)
+    read_vel = plant.reader("qvel", root_v)
+    read_wheels = plant.reader("qpos", wheel_q)
+
     def read_counts():
-        return [floor(a * inv_res) for a in plant.read("sensordata", enc_adr)]
+        return [floor(a * inv_res) for a in read_encoders()]
 
     def read_pose():
-        x, y, _, qw, qx, qy, qz = plant.read("qpos", root_q)
+        x, y, _, qw, qx, qy, qz = read_root()
         return x, y, ops.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
 
     counts = read_counts()
     last_ll = last_hl = counts
-    prev_wheel = plant.read("qpos", wheel_q)
+    prev_wheel = read_wheels()
     p_pose = estimator.p_pose
     est = estimator.pose.copy()
     ll_k = 0
     prev_true = read_pose()
-    prev_vel = plant.read("qvel", root_v)
+    prev_vel = read_vel()
     warn0 = plant.warnings()
     try:
         for j in range(n_hl + 1):
@@ -452,7 +459,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
             counts = read_counts() if j else counts
             # Integrating IMU: the mean yaw rate and mean lateral specific force over the
             # last period (delta-theta / delta-v outputs), plus noise; see the module doc.
-            vel = plant.read("qvel", root_v)
+            vel = read_vel()
             put(tr.true_pose, j, true)
             if j > 0:
                 dth = wrap(true[2] - prev_true[2])
@@ -497,7 +504,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                 if tr.qpos is not None:
                     tr.qpos[:, ll_k] = plant.qpos
                 plant.step(per_ll)
-                wheel = plant.read("qpos", wheel_q)
+                wheel = read_wheels()
                 put(tr.v_true, ll_k, side_means(wheel, prev_wheel, true_scale))
                 prev_wheel = wheel
                 put(tr.v_meas, ll_k, (v_r, v_l))

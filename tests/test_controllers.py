@@ -162,5 +162,5 @@ def test_scalar_and_vector_paths_give_the_same_bits(design):
         assert np.array_equal(got, getattr(VectorOps, name)(a)), name
     assert np.array_equal([ScalarOps.clip(float(v), 12.0) for v in a], VectorOps.clip(a, 12.0))
     b = rng.uniform(-1, 1, 10000)
-    assert np.array_equal([ScalarOps.arctan2(float(y), float(x)) for y, x in zip(b, a)],
-                          VectorOps.arctan2(b, a))
+    got = [ScalarOps.arctan2(float(y), float(x)) for y, x in zip(b, a, strict=True)]
+    assert np.array_equal(got, VectorOps.arctan2(b, a))
