@@ -404,7 +404,12 @@ def _floats(*values) -> list[float]:
 
 
 class _NavEKF(ExtendedKalmanFilter):
-    """filterpy's EKF with the nonlinear prediction of eq. (27)."""
+    """filterpy's EKF with the nonlinear prediction of eq. (27).
+
+    filterpy's ``predict`` calls ``predict_x`` for the state and then forms
+    ``F P F' + Q``; the wrapper sets ``prediction``, ``F`` and ``Q`` together from one
+    :meth:`NavModel.linearise` before calling it.
+    """
 
     def __init__(self, model: NavModel):
         super().__init__(dim_x=NX, dim_z=NZ)

@@ -266,9 +266,12 @@ def main(argv: list[str] | None = None) -> int:
         if out.exists() and not out.is_dir():
             raise UsageError(f"--out {out} exists and is not a directory")
         probe = out if out.exists() else out.parent
-        if str(probe) and not probe.exists():
+        if args.out is None:  # the default out/mc-<scenario> is made as needed
+            while not probe.exists() and probe != probe.parent:
+                probe = probe.parent
+        elif str(probe) and not probe.exists():
             raise UsageError(f"--out {out}: directory {probe} does not exist")
-        check_writable((out if out.exists() else probe) / "runs.csv")
+        check_writable(probe / "runs.csv")
     except UsageError as exc:
         fail(str(exc))
     t0 = time.perf_counter()

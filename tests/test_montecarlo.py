@@ -42,6 +42,16 @@ def _mc(*args, cwd):
                           capture_output=True, text=True, timeout=600)
 
 
+def test_default_output_directory_is_made_on_a_fresh_checkout(tmp_path):
+    p = _mc("eight", "--runs", "1", "--estimators", "odometry", "--duration", "1",
+            "--threads", "1", "--quiet", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "out" / "mc-eight" / "runs.csv").exists()
+    # An explicit --out must name an existing parent: a typo is not silently created.
+    p = _mc("eight", "--runs", "1", "--out", "no/such/mc", "--quiet", cwd=tmp_path)
+    assert p.returncode == 2 and "does not exist" in p.stderr
+
+
 def test_csv_and_summary_for_a_small_study(tmp_path):
     p = _mc("eight", "--runs", "3", "--estimators", "ekf,odometry", "--seed", "5",
             "--duration", "6", "--out", "mc", "--threads", "2", "--rrd", "--quiet",
