@@ -96,8 +96,12 @@ def _factors(args) -> PerturbationFactors | None:
         raise UsageError(str(exc)) from None
 
 
+#: Seconds a run must last before its progress bar appears (short runs show none).
+PROGRESS_DELAY = 2.0
+
+
 def _progress(total_steps: int, quiet: bool):
-    """A tqdm bar on a terminal, shown only once a run has lasted 2 s."""
+    """A tqdm bar on a terminal, shown only once a run has lasted PROGRESS_DELAY."""
     if quiet or not sys.stderr.isatty():
         return None
     from tqdm import tqdm
@@ -105,7 +109,7 @@ def _progress(total_steps: int, quiet: bool):
     # Size from shutil: a terminal that reports 0 x 0 (a pty nobody sized) makes tqdm draw
     # nothing; shutil falls back to 80 x 24.
     size = shutil.get_terminal_size()
-    return tqdm(total=total_steps, unit="step", delay=2.0, desc="simulating",
+    return tqdm(total=total_steps, unit="step", delay=PROGRESS_DELAY, desc="simulating",
                 leave=False, file=sys.stderr, ncols=size.columns, nrows=size.lines)
 
 

@@ -103,7 +103,13 @@ def test_step_scenario_writes_figures_and_a_recording(tmp_path):
     assert (tmp_path / "st.rrd").stat().st_size > 10_000
 
 
-def _on_a_terminal(args, cwd):
+#: Runs the command line with the bar's delay set to 0, so that whether a bar shows does not
+#: depend on how fast this machine finishes the run.
+_NO_DELAY = ("import sys; import ddmr_mj.run as r; r.PROGRESS_DELAY = 0.0; "
+             "sys.exit(r.main(sys.argv[1:]))")
+
+
+def _on_a_terminal(args, cwd, no_delay=True):
     """Run with stdout and stderr on a pseudo-terminal; return everything printed."""
     import os
     import pty
@@ -111,7 +117,8 @@ def _on_a_terminal(args, cwd):
     pid, fd = pty.fork()
     if pid == 0:  # child
         os.chdir(cwd)
-        os.execv(sys.executable, [sys.executable, "-m", "ddmr_mj.run", *args])
+        entry = ["-c", _NO_DELAY] if no_delay else ["-m", "ddmr_mj.run"]
+        os.execv(sys.executable, [sys.executable, *entry, *args])
     out = b""
     while True:
         try:
@@ -126,11 +133,18 @@ def _on_a_terminal(args, cwd):
 
 
 def test_progress_bar_on_a_terminal_only(tmp_path):
-    # A 120 s run takes well over 2 s of wall time: the bar shows on a terminal...
-    shown = _on_a_terminal(["eight", "--duration", "120", "--no-rrd"], tmp_path)
+    args = ["eight", "--duration", "20", "--no-rrd"]
+    shown = _on_a_terminal(args, tmp_path)
     assert "simulating" in shown and "step/s" in shown
     # ...but not with --quiet, nor when the output is not a terminal.
-    assert "simulating" not in _on_a_terminal(["eight", "--duration", "120", "--no-rrd",
-                                               "--quiet"], tmp_path)
-    p = _run("eight", "--duration", "120", "--no-rrd", cwd=tmp_path)
+    assert "simulating" not in _on_a_terminal([*args, "--quiet"], tmp_path)
+    p = subprocess.run([sys.executable, "-c", _NO_DELAY, *args], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=120)
     assert p.returncode == 0 and "simulating" not in p.stderr + p.stdout
+
+
+def test_short_runs_show_no_bar(tmp_path):
+    # With the default delay of 2 s, a 1 s run (some 30 ms of stepping) shows no bar.
+    shown = _on_a_terminal(["eight", "--duration", "1", "--no-rrd"], tmp_path,
+                           no_delay=False)
+    assert "rms_position_error_m" in shown and "simulating" not in shown
