@@ -354,8 +354,14 @@ class OdometryEstimator(Estimator):
     name = "odometry"
 
     def step(self, dr, dl, gyro, accel_y, true_pose):
-        self.x, self.p = predict(self.model, self.x, self.p, dr, dl)
-        self.x[:, 2] = wrap_angle(self.x[:, 2])
+        if len(self.x) == 1:  # one robot: the float path, the same bits
+            dr, dl = _floats(dr, dl)
+            x, p = predict(self.model, self.x[0], self.p[0], dr, dl)
+            x[2] = ScalarOps.wrap(float(x[2]))
+            self.x[0], self.p[0] = x, p
+        else:
+            self.x, self.p = predict(self.model, self.x, self.p, dr, dl)
+            self.x[:, 2] = wrap_angle(self.x[:, 2])
         return self.pose, self.p_pose
 
 
