@@ -14,9 +14,11 @@ Order at every high-level instant ``t_j = j Ts`` (sense, estimate, control, actu
    period, the integral LQR, the four voltages and the disturbance torques;
 5. ``mj_step`` for the low-level period.
 
-The loop runs ``n`` robots at once on a :class:`Plant`: one ``MjData`` (:class:`SinglePlant`)
-or a ``mujoco.batch.Batch`` (:class:`BatchPlant`, in :mod:`ddmr_mj.batch`). Controllers and
-estimators are arrays of shape (n, ...), so the batch has no Python loop over robots.
+The loop runs ``n`` robots at once on a plant: one ``MjData`` (:class:`SinglePlant`) or a
+``mujoco.batch.Batch`` (:class:`BatchPlant`, in :mod:`ddmr_mj.batch`). Its arithmetic is
+written per component and runs on the plant's ``ops``: (n,) arrays for a batch, so that the
+batch has no Python loop over robots, and Python floats for one robot, where NumPy's
+per-call overhead would cost more than the physics (:class:`ddmr_mj.arrays.VectorOps`).
 Nothing here plots, prints or logs: :mod:`ddmr_mj.recording` reads the Trace afterwards.
 """
 
