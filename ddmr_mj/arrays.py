@@ -1,4 +1,7 @@
-"""Batch-size-independent small products.
+"""Arithmetic that gives the same bits for one robot as for robot i of a batch.
+
+:func:`rows_times` for small products; :class:`VectorOps` and :class:`ScalarOps` for the
+control kernels' other operations, on arrays or on floats.
 
 ``x @ m.T`` on an (n, k) array goes to BLAS, whose kernel (and so the rounding) depends on
 n: robot i of a batch would not compute exactly what the same robot computes alone, and the
