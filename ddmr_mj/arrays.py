@@ -1,13 +1,12 @@
 """Arithmetic that gives the same bits for one robot as for robot i of a batch.
 
-:func:`rows_times` for small products; :class:`VectorOps` and :class:`ScalarOps` for the
-control kernels' other operations, on arrays or on floats.
-
 ``x @ m.T`` on an (n, k) array goes to BLAS, whose kernel (and so the rounding) depends on
 n: robot i of a batch would not compute exactly what the same robot computes alone, and the
 closed loop (encoder quantisation, contacts) amplifies a last-bit difference into a visible
-one. :func:`rows_times` sums in a fixed order, elementwise, so every row gets the same bits
-whatever n is. (Stacked 3-D ``matmul`` and ``inv`` are per-slice and already consistent.)
+one. The control kernels therefore write their small products out per component, in a fixed
+order, and take their other operations from :class:`VectorOps` (arrays) or
+:class:`ScalarOps` (floats). (Stacked 3-D ``matmul`` and ``inv`` are per-slice and already
+consistent.)
 """
 
 from __future__ import annotations
@@ -15,14 +14,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-
-def rows_times(x: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """``x @ m.T`` for ``x (n, k)`` and ``m (j, k)``, the same bits for any n."""
-    out = x[:, 0, None] * m[None, :, 0]
-    for k in range(1, m.shape[1]):
-        out = out + x[:, k, None] * m[None, :, k]
-    return out
 
 
 class VectorOps:
