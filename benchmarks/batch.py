@@ -21,7 +21,7 @@ import time
 
 import mujoco
 import numpy as np
-from bare import ROLL_VOLTS, TURN_VOLTS
+from bare import ROLL_VOLTS, TURN_VOLTS, timed_steps
 
 from ddmr_mj.batch import BatchPlant, run_batch
 from ddmr_mj.robot import RobotIndex, perturb
@@ -54,19 +54,8 @@ def closed(cfg, seeds, threads: int) -> float:
 
 def physics_share(cfg, seeds, threads: int) -> tuple[float, float]:
     """(total, time inside Batch.step) of one Monte Carlo run, timing the plant's steps."""
-    spent = [0.0]
-    step = BatchPlant.step
-
-    def timed(self, nstep):
-        t0 = time.perf_counter()
-        step(self, nstep)
-        spent[0] += time.perf_counter() - t0
-
-    BatchPlant.step = timed
-    try:
+    with timed_steps(BatchPlant) as spent:
         total = closed(cfg, seeds, threads)
-    finally:
-        BatchPlant.step = step
     return total, spent[0]
 
 

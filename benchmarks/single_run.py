@@ -25,7 +25,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-from bare import ROLL_VOLTS, TURN_VOLTS, planar_speeds
+from bare import ROLL_VOLTS, TURN_VOLTS, planar_speeds, timed_steps
 
 from ddmr_mj import recording, simulation
 from ddmr_mj.robot import RobotIndex, load_model
@@ -67,19 +67,8 @@ def closed(duration: float, record: bool) -> float:
 
 def physics_share(duration: float) -> tuple[float, float]:
     """(total, time inside mj_step) of one closed-loop run, timing the plant's steps."""
-    spent = [0.0]
-    step = simulation.SinglePlant.step
-
-    def timed(self, nstep):
-        t0 = time.perf_counter()
-        step(self, nstep)
-        spent[0] += time.perf_counter() - t0
-
-    simulation.SinglePlant.step = timed
-    try:
+    with timed_steps(simulation.SinglePlant) as spent:
         total = closed(duration, False)
-    finally:
-        simulation.SinglePlant.step = step
     return total, spent[0]
 
 

@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from ddmr_mj.kinematics import wrap_angle
+
 
 class VectorOps:
     """The few non-arithmetic operations of the control kernels, on arrays of n robots.
@@ -32,15 +34,34 @@ class VectorOps:
     sin = staticmethod(np.sin)
     cos = staticmethod(np.cos)
     arctan2 = staticmethod(np.arctan2)
+    wrap = staticmethod(wrap_angle)
+
+    @staticmethod
+    def zeros(n: int):
+        return np.zeros(n)
+
+    @staticmethod
+    def over_time(a: np.ndarray):
+        """``(n, T)`` per-robot series -> a sequence over time of (n,) rows."""
+        return a.T
+
+    @staticmethod
+    def put(arr: np.ndarray, k: int, values) -> None:
+        """Write one step's ``values`` (a value or a tuple of components) at ``arr[:, k]``."""
+        if isinstance(values, (tuple, list)):
+            for c, v in enumerate(values):
+                arr[:, k, c] = v
+        else:
+            arr[:, k] = values
+
+    @staticmethod
+    def unpack(pose: np.ndarray):
+        """``(n, 3)`` poses -> their (x, y, theta) components."""
+        return pose.T
 
     @staticmethod
     def clip(a, limit: float):
         return np.minimum(np.maximum(a, -limit), limit)  # np.clip, without its overhead
-
-    @staticmethod
-    def wrap(a):
-        """Angles to (-pi, pi], as :func:`ddmr_mj.kinematics.wrap_angle`."""
-        return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
 
     @staticmethod
     def any(mask) -> bool:
@@ -57,6 +78,22 @@ class VectorOps:
 
 class ScalarOps:
     """:class:`VectorOps` for one robot, on Python floats."""
+
+    @staticmethod
+    def zeros(n: int):
+        return 0.0
+
+    @staticmethod
+    def over_time(a: np.ndarray):
+        return a[0].tolist()
+
+    @staticmethod
+    def put(arr: np.ndarray, k: int, values) -> None:
+        arr[0, k] = values
+
+    @staticmethod
+    def unpack(pose: np.ndarray):
+        return pose[0].tolist()
 
     @staticmethod
     def floor(a):

@@ -76,6 +76,9 @@ _H_TEMPLATE = np.zeros((NZ, NX))
 _H_TEMPLATE[0, 3] = _H_TEMPLATE[0, 4] = 1.0  # the gyro sees omega + b_g
 
 
+ESTIMATORS = ("ekf", "ukf", "odometry", "truth")
+
+
 def _components(x: np.ndarray, *inputs):
     """The 7 state components: floats for one state ``(7,)``, (n,) rows for ``(n, 7)``;
     followed by ``inputs`` broadcast to match (floats, or (n,) arrays)."""
@@ -84,7 +87,6 @@ def _components(x: np.ndarray, *inputs):
         return (xs, *(float(u) for u in inputs)) if inputs else xs
     xs = x.T
     return (xs, *(np.broadcast_to(u, x.shape[:-1]) for u in inputs)) if inputs else xs
-ESTIMATORS = ("ekf", "ukf", "odometry", "truth")
 
 
 def belief(p_pose: np.ndarray) -> np.ndarray:

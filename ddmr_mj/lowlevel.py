@@ -61,7 +61,7 @@ import dataclasses
 import control
 import numpy as np
 
-from ddmr_mj.arrays import ScalarOps, VectorOps
+from ddmr_mj.arrays import VectorOps
 from ddmr_mj.robot import Calibration, NominalParameters
 
 
@@ -179,10 +179,7 @@ class LowLevelController:
         self.ops = ops
         self._kv, self._kx, self._ki = (tuple(m.ravel().tolist())
                                         for m in (self.k_v, self.k_xi, self.k_xi_inv))
-        if ops is ScalarOps:
-            self.xi_r, self.xi_l = 0.0, 0.0
-        else:
-            self.xi_r, self.xi_l = np.zeros(n), np.zeros(n)
+        self.xi_r, self.xi_l = ops.zeros(n), ops.zeros(n)
 
     @property
     def xi(self) -> np.ndarray:

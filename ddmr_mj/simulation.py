@@ -58,18 +58,9 @@ HIGH_LEVEL_PERIOD = 0.02
 #: friction torque and for the feedback's corrections.
 WHEEL_SPEED_MARGIN = 0.7
 
-_FRONT = np.array([RIGHT[0], LEFT[0]])
-_REAR = np.array([RIGHT[1], LEFT[1]])
-
-
-def side_mean(wheels: np.ndarray) -> np.ndarray:
-    """(n, 4) per-wheel values in WHEELS order -> (n, 2) side means in (R, L) order."""
-    return 0.5 * (wheels[:, _FRONT] + wheels[:, _REAR])
-
-
 def side_means(now, before, scale):
-    """``(R, L)`` side means of the per-wheel increments ``now - before`` times ``scale``:
-    :func:`side_mean` per component (4 values each in WHEELS order: floats or arrays)."""
+    """``(R, L)`` side means of the per-wheel increments ``now - before`` times ``scale``
+    (4 values each in WHEELS order: floats, or (n,) arrays)."""
     (fr, rr), (fl, rl) = RIGHT, LEFT
     return (0.5 * ((now[fr] - before[fr]) + (now[rr] - before[rr])) * scale,
             0.5 * ((now[fl] - before[fl]) + (now[rl] - before[rl])) * scale)
@@ -104,7 +95,7 @@ def reference_check(ref, calib: Calibration, params: NominalParameters) -> None:
 
 
 class SinglePlant:
-    """One robot on one ``MjData``; arrays are (1, ...) views, ``read`` gives floats."""
+    """One robot on one ``MjData``; arrays are (1, ...) views, ``reader`` gives floats."""
 
     ops = ScalarOps
 
@@ -384,7 +375,6 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     idx = RobotIndex.from_model(model)
     n = plant.nsim
     ops = plant.ops
-    scalar = ops is ScalarOps
     p = setup.params
     enc = Encoders(p.encoder_counts_per_wheel_rev)
     r_enc = setup.calib.effective_wheel_radius  # encoder angle -> rim distance
@@ -412,14 +402,9 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
         voltage=np.zeros((n, n_ll, 4)), v_true=np.zeros((n, n_ll, 2)),
         qpos=np.zeros((n, n_ll + 1, nq)) if record_qpos else None, n_done=0,
     )
-    # Per-step inputs as sequences over time of per-robot values (floats, or (n,) rows).
-    if scalar:
-        put, unpack = _put_scalar, _unpack_scalar
-        gyro_noise, accel_noise = (a[0].tolist() for a in (streams.gyro_noise,
-                                                            streams.accel_noise))
-    else:
-        put, unpack = _put_rows, _unpack_rows
-        gyro_noise, accel_noise = streams.gyro_noise.T, streams.accel_noise.T
+    put, unpack = ops.put, ops.unpack
+    gyro_noise = ops.over_time(streams.gyro_noise)  # per step: floats, or (n,) rows
+    accel_noise = ops.over_time(streams.accel_noise)
     refs, u_ds, gains = ref_pose.tolist(), setup.u_d.tolist(), setup.gains.tolist()
     enc_adr = idx.encoder_adr
     root_q = idx.root_qposadr + np.arange(7)  # x, y, z, quaternion w, x, y, z
@@ -523,26 +508,6 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     return tr
 
 
-def _put_scalar(arr: np.ndarray, k: int, values) -> None:
-    arr[0, k] = values
-
-
-def _put_rows(arr: np.ndarray, k: int, values) -> None:
-    if isinstance(values, (tuple, list)):
-        for c, v in enumerate(values):
-            arr[:, k, c] = v
-    else:
-        arr[:, k] = values
-
-
-def _unpack_scalar(pose: np.ndarray):
-    return pose[0].tolist()
-
-
-def _unpack_rows(pose: np.ndarray):
-    return pose.T
-
-
 @dataclasses.dataclass
 class RunResult:
     trace: Trace  # single robot (leading axis 1), truncated to what was done
@@ -641,14 +606,14 @@ def step_response(factors: PerturbationFactors = PerturbationFactors(),
     scale = enc.resolution * r_enc / period
     for k in range(n):
         counts = enc.counts(plant.sensordata[:, idx.encoder_adr])
-        v_meas = side_mean(counts - last) * scale
+        v_meas = np.array([side_means(counts[0], last[0], scale)])
         last = counts
         volts = ctl.step(v_meas, v_cmd[k][None])[:, TO_WHEELS]
         plant.set_ctrl(volts)
         out.qpos[k] = plant.qpos[0]
         plant.step(per)
         wheel = plant.qpos[:, idx.wheel_qposadr]
-        out.v_true[k] = (side_mean(wheel - prev) * (r_enc / period))[0]
+        out.v_true[k] = side_means(wheel[0], prev[0], r_enc / period)
         prev = wheel.copy()
         out.v_meas[k] = v_meas[0]
         out.voltage[k] = volts[0]

@@ -136,14 +136,13 @@ class PathTrajectory:
         self._u, self._s = u, s
         self._theta_table = np.unwrap(np.arctan2(dp[:, 1], dp[:, 0]))
         self.lap_length = float(s[-1])
+        self._winding = float(self._theta_table[-1] - self._theta_table[0])  # per lap
         if self.laps > 1:
             gap = float(np.hypot(*(p[-1] - p[0])))
-            turn = self._theta_table[-1] - self._theta_table[0]
-            twist = abs(turn - 2 * np.pi * round(turn / (2 * np.pi)))
+            twist = abs(self._winding - 2 * np.pi * round(self._winding / (2 * np.pi)))
             if gap > 1e-6 * self.lap_length or twist > 1e-6:
                 raise ValueError(f"{name}: laps > 1 needs a closed curve; its ends are "
                                  f"{gap:.3g} m and {twist:.3g} rad apart")
-        self._winding = float(self._theta_table[-1] - self._theta_table[0])
         self.profile = SpeedProfile(self.laps * self.lap_length, speed, t_ramp)
         self.duration = self.profile.duration
         self.length = self.profile.length
