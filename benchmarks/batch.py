@@ -23,9 +23,11 @@ import mujoco
 import numpy as np
 from bare import ROLL_VOLTS, TURN_VOLTS, timed_steps
 
-from ddmr_mj.batch import BatchPlant, run_batch
-from ddmr_mj.robot import RobotIndex, perturb
-from ddmr_mj.simulation import LOW_LEVEL_PERIOD, RunConfig, initial_qpos
+from ddmr_mj.config import LOW_LEVEL_PERIOD, RunConfig
+from ddmr_mj.perturbation import perturb
+from ddmr_mj.plant import BatchPlant, initial_qpos
+from ddmr_mj.robot import RobotIndex
+from ddmr_mj.simulation import run_batch
 from ddmr_mj.trajectories import eight
 
 
@@ -37,7 +39,7 @@ def bare(ms, duration: float, threads: int, volts: np.ndarray) -> float:
     plant = BatchPlant(ms, nthread=threads)
     plant.set_qpos(initial_qpos(plant.qpos0, RobotIndex.from_model(ms[0]),
                                 np.zeros((len(ms), 3))))
-    plant.set_ctrl(np.tile(volts, (len(ms), 1)))
+    plant.set_wheel_ctrl(list(np.asarray(volts, dtype=float)))
     per = round(LOW_LEVEL_PERIOD / ms[0].opt.timestep)
     n = round(duration / LOW_LEVEL_PERIOD)
     t0 = time.perf_counter()

@@ -27,9 +27,11 @@ import mujoco
 import numpy as np
 from bare import ROLL_VOLTS, TURN_VOLTS, planar_speeds, timed_steps
 
-from ddmr_mj import recording, simulation
+from ddmr_mj import plant, recording
+from ddmr_mj.config import LOW_LEVEL_PERIOD, RunConfig
+from ddmr_mj.plant import initial_qpos
 from ddmr_mj.robot import RobotIndex, load_model
-from ddmr_mj.simulation import LOW_LEVEL_PERIOD, RunConfig, initial_qpos, run
+from ddmr_mj.simulation import run
 from ddmr_mj.trajectories import eight
 
 LAP = eight().duration  # one lap of the eight, s
@@ -67,7 +69,7 @@ def closed(duration: float, record: bool) -> float:
 
 def physics_share(duration: float) -> tuple[float, float]:
     """(total, time inside mj_step) of one closed-loop run, timing the plant's steps."""
-    with timed_steps(simulation.SinglePlant) as spent:
+    with timed_steps(plant.SinglePlant) as spent:
         total = closed(duration, False)
     return total, spent[0]
 

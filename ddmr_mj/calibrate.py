@@ -1,6 +1,7 @@
 """Identify the skid-steer effective track width of the nominal MuJoCo robot.
 
-``python -m ddmr_mj.calibrate [--out PATH] [--check]`` drives the nominal robot through steady
+``ddmr-mj calibrate [--model PATH] [--out PATH] [--check]`` (or ``python -m
+ddmr_mj.calibrate``) drives the nominal robot through steady
 arcs and turns in place, each held by a simple PI loop on the encoder side speeds (not the
 LQR, which is designed from this file's result), and fits
 
@@ -33,20 +34,21 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import mujoco
 import numpy as np
 
-from ddmr_mj.io import OneLineParser, UsageError, atomic_write_text, check_writable
+from ddmr_mj.backend import ScalarOps
+from ddmr_mj.calibration import Calibration
+from ddmr_mj.io import OneLineParser, UsageError, atomic_write_text, check_writable, prog_name
+from ddmr_mj.kinematics import yaw_from_quat
 from ddmr_mj.robot import (
-    LEFT,
-    RIGHT,
-    Calibration,
+    SHIPPED,
     NominalParameters,
     RobotIndex,
     calibration_path,
     in_checkout,
     load_model,
+    model_path,
     model_sha256,
 )
-from ddmr_mj.sensors import Encoders
-from ddmr_mj.simulation import yaw_from_quat
+from ddmr_mj.sensors import Encoders, integrating_imu
 
 #: Forward speeds (m/s) and commanded turn radii (m) of the arc grid: 6 x 2 = 12 arcs.
 ARC_SPEEDS = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30)
@@ -85,6 +87,7 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
     """Hold side rim speeds with a PI loop on encoder speeds; average the steady state."""
     params = NominalParameters.from_model(model)
     idx = RobotIndex.from_model(model)
+    right, left, to_wheels = list(idx.right), list(idx.left), list(idx.side_of_wheel)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     enc = Encoders(params.encoder_counts_per_wheel_rev)
@@ -104,36 +107,42 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
         counts = enc.counts(data.qpos[idx.wheel_qposadr])
         rim = enc.angle(counts - last) * params.wheel_radius / CONTROL_PERIOD_S
         last = counts
-        meas = np.array([rim[list(RIGHT)].mean(), rim[list(LEFT)].mean()])
+        meas = np.array([rim[right].mean(), rim[left].mean()])
         err = target - meas
         integ += err * CONTROL_PERIOD_S
-        side_u = np.clip(k_ff * target + kp * err + ki * integ, -12, 12)
-        data.ctrl[idx.actuator] = side_u[[1, 0, 1, 0]]
+        side_u = np.clip(k_ff * target + kp * err + ki * integ, -params.voltage_limit,
+                         params.voltage_limit)
+        data.ctrl[idx.actuator] = side_u[to_wheels]
         for _ in range(nsub):
             mujoco.mj_step(model, data)
             if k >= n_settle:
                 wv = data.qvel[idx.wheel_dofadr] * params.wheel_radius
                 yaw = float(yaw_from_quat(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7]))
                 vx, vy = data.qvel[idx.root_dofadr: idx.root_dofadr + 2]
-                acc += (wv[list(RIGHT)].mean(), wv[list(LEFT)].mean(),
+                acc += (wv[right].mean(), wv[left].mean(),
                         data.qvel[idx.root_dofadr + 5],
                         vx * math.cos(yaw) + vy * math.sin(yaw),
                         -vx * math.sin(yaw) + vy * math.cos(yaw), 1.0)
         if k >= n_settle and k % IMU_TICKS == 0:
-            # The integrating IMU of ddmr_mj.simulation: mean lateral specific force.
+            # The loop's integrating IMU: mean lateral specific force over 20 ms.
             yaw = float(yaw_from_quat(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7]))
-            vel = data.qvel[idx.root_dofadr: idx.root_dofadr + 2].copy()
+            vel = data.qvel[idx.root_dofadr: idx.root_dofadr + 2].tolist()
             if prev_v is not None:
-                mid = prev_yaw + 0.5 * math.remainder(yaw - prev_yaw, 2 * math.pi)
-                dv = (vel - prev_v) / (IMU_TICKS * CONTROL_PERIOD_S)
-                lateral.append(-math.sin(mid) * dv[0] + math.cos(mid) * dv[1])
+                lateral.append(integrating_imu(ScalarOps, IMU_TICKS * CONTROL_PERIOD_S,
+                                               prev_yaw, yaw, prev_v, vel)[1])
             prev_v, prev_yaw = vel, yaw
     mean = acc[:5] / acc[5]
     return SteadyState(v_right, v_left, *map(float, mean), float(np.std(lateral)))
 
 
-def manoeuvres(half_track: float) -> list[tuple[str, float, float]]:
-    """(label, V_R, V_L) commands: 12 arcs, then the turns in place."""
+#: Share of the robot's no-load rim speed a manoeuvre may ask of a wheel (the loop's rule).
+SPEED_MARGIN = 0.7
+
+
+def manoeuvres(half_track: float, max_rim_speed: float = math.inf
+               ) -> list[tuple[str, float, float]]:
+    """(label, V_R, V_L) commands: the arcs, the turns in place and the straight drives,
+    leaving out any that asks a wheel for more than ``max_rim_speed`` (m/s)."""
     out = []
     for v in ARC_SPEEDS:
         for radius in ARC_RADII:
@@ -143,7 +152,7 @@ def manoeuvres(half_track: float) -> list[tuple[str, float, float]]:
         out.append((f"spin {s}", s, -s))
     for v in STRAIGHT_SPEEDS:
         out.append((f"straight {v}", v, v))
-    return out
+    return [m for m in out if max(abs(m[1]), abs(m[2])) <= max_rim_speed]
 
 
 #: Disturbed eights (seeds, simulated seconds) that measure the disturbance's slip.
@@ -155,7 +164,7 @@ DISTURBANCE_DURATION_S = 60.0
 DISTURBANCE_WINDOW = 50
 
 
-def disturbance_slip(calib_partial) -> dict:
+def disturbance_slip(calib_partial, model: str | None = None) -> dict:
     """Longitudinal and lateral slip per period caused by the documented disturbance.
 
     The nominal robot drives the eight under true-pose feedback with the disturbance on;
@@ -163,9 +172,10 @@ def disturbance_slip(calib_partial) -> dict:
     the encoder increments (in the robot's frame), with the disturbance off as the
     baseline. Returns white-equivalent standard deviations per period.
     """
-    from ddmr_mj.estimation import NavModel
-    from ddmr_mj.robot import DisturbanceConfig
-    from ddmr_mj.simulation import RunConfig, run
+    from ddmr_mj.config import RunConfig
+    from ddmr_mj.estimators import NavModel
+    from ddmr_mj.perturbation import DisturbanceConfig
+    from ddmr_mj.simulation import run
     from ddmr_mj.trajectories import eight
 
     out = {}
@@ -173,7 +183,7 @@ def disturbance_slip(calib_partial) -> dict:
         along, lateral = [], []
         for seed in DISTURBANCE_SEEDS:
             cfg = RunConfig(estimator="truth", disturbance=disturbed, seed=seed,
-                            duration=DISTURBANCE_DURATION_S)
+                            duration=DISTURBANCE_DURATION_S, model=model)
             res = run(eight(), cfg, calib=calib_partial)
             tr, nav = res.trace, NavModel.build(res.setup.params, calib_partial,
                                                 cfg.sensors, res.setup.ts)
@@ -201,12 +211,15 @@ def disturbance_slip(calib_partial) -> dict:
             "seeds": list(DISTURBANCE_SEEDS), "duration_s": DISTURBANCE_DURATION_S}
 
 
-def identify(model: mujoco.MjModel | None = None) -> dict:
-    """Run every manoeuvre and fit chi; returns the calibration document."""
-    model = model or load_model()
+def identify(model_file: str | None = None) -> dict:
+    """Run every manoeuvre on the robot ``model_file`` (None: the HBE-RoboCar) and fit chi;
+    returns the calibration document."""
+    model = load_model(model_file)
     params = NominalParameters.from_model(model)
+    sha = model_sha256(model_file)
     rows, x, y, rim, fwd = [], [], [], [], []
-    for label, vr, vl in manoeuvres(params.half_track):
+    limit = SPEED_MARGIN * params.no_load_wheel_speed * params.wheel_radius
+    for label, vr, vl in manoeuvres(params.half_track, limit):
         ss = drive_steady(model, vr, vl)
         row = {"manoeuvre": label, **{k: round(v, 12) for k, v in
                                       dataclasses.asdict(ss).items()}}
@@ -233,7 +246,7 @@ def identify(model: mujoco.MjModel | None = None) -> dict:
     resid = y - inv_chi * x
     ratios = np.array([r["effective_track_ratio"] for r in rows
                        if "effective_track_ratio" in r])
-    arcs = ratios[: len(ARC_SPEEDS) * len(ARC_RADII)]
+    arcs = np.array([r["effective_track_ratio"] for r in arcs_only])
     identified = {
             "effective_track_ratio": round(chi, 12),
             "effective_half_track_m": round(chi * params.half_track, 12),
@@ -247,15 +260,16 @@ def identify(model: mujoco.MjModel | None = None) -> dict:
             "sideslip_coefficient_s": round(beta, 12),
             "sideslip_coefficient_max_dev_s": round(beta_dev, 12),
     }
-    partial = Calibration.from_identified(identified, model_sha256(),
-                                          float(np.sqrt(np.mean(resid**2))))
-    identified["disturbance_slip"] = disturbance_slip(partial)
+    partial = Calibration.from_identified(identified, sha, float(np.sqrt(np.mean(resid**2))))
+    identified["disturbance_slip"] = disturbance_slip(partial, model_file)
+    path = model_path(model_file)
     return {
         "identified": identified,
         "provenance": {
-            "command": "python -m ddmr_mj.calibrate",
-            "model_file": "models/hbe_robocar.xml",
-            "model_sha256": model_sha256(),
+            "command": "ddmr-mj calibrate" + ("" if model_file is None
+                                              else f" --model {model_file}"),
+            "model_file": path.name,
+            "model_sha256": sha,
             "mujoco_version": mujoco.__version__,
             "date": _dt.date.today().isoformat(),
             "method": ("chi: least squares through the origin of omega_true on "
@@ -291,14 +305,19 @@ def _main(argv: list[str] | None) -> int:
     from ddmr_mj import __version__
 
     parser = OneLineParser(
-        prog="python -m ddmr_mj.calibrate",
-        description="Identify the effective track width of the nominal MuJoCo robot and "
-                    "write the calibration file.",
-        epilog="In a source checkout the default --out is the checkout's own\n"
-               "models/hbe_robocar.calibration.json; an installed copy needs --out.\n",
+        prog=prog_name("calibrate", "python -m ddmr_mj.calibrate"),
+        description="Identify the effective track width, rolling radius, sideslip and "
+                    "slip noise of a robot's nominal MuJoCo model and write its "
+                    "calibration file.",
+        epilog="The default --out is <model>.calibration.json beside the MJCF: for the\n"
+               "shipped robots that needs a source checkout (an installed copy needs\n"
+               "--out); for --model PATH it is beside PATH.\n",
     )
     parser.add_argument("--version", action="version", version=f"ddmr_mj {__version__}")
-    parser.add_argument("--out", type=Path, default=None,
+    parser.add_argument("--model", metavar="PATH", default=None,
+                        help="the robot: an MJCF path or a shipped robot ("
+                             + ", ".join(SHIPPED) + "; default hbe_robocar)")
+    parser.add_argument("--out", metavar="PATH", type=Path, default=None,
                         help="where to write the JSON (default, in a checkout: the "
                              "committed file next to the MJCF)")
     parser.add_argument("--check", action="store_true",
@@ -308,22 +327,27 @@ def _main(argv: list[str] | None) -> int:
     if args.check and args.out is not None:
         raise UsageError("--check compares with the committed file and writes nothing; "
                          "drop --out")
-    out = args.out
+    out, model = args.out, args.model
+    shipped = model is None or model in SHIPPED
+    if not shipped and not model_path(model).is_file():
+        raise UsageError(f"model {model} not found")
+    load_model(model)  # a model that does not follow the convention: one line, now
     if not args.check:
         if out is None:
-            if not in_checkout():
+            if shipped and not in_checkout():
                 raise UsageError("the model is an installed copy, not a source checkout: "
                                  "pass --out PATH (the installed package is not written to)")
-            out = calibration_path()
-        check_writable(out)  # before 15 s of work, not after
+            out = calibration_path(model)
+        check_writable(out)  # before the work, not after
     committed = None
     if args.check:
         try:
-            committed = dict(flatten(json.loads(calibration_path().read_text())["identified"]))
+            committed = dict(flatten(json.loads(calibration_path(model).read_text())
+                                     ["identified"]))
         except (OSError, ValueError, KeyError) as exc:
-            raise UsageError(f"calibration file {calibration_path()} cannot be read: "
+            raise UsageError(f"calibration file {calibration_path(model)} cannot be read: "
                              f"{exc}") from None
-    doc = identify()
+    doc = identify(model)
     ident = doc["identified"]
     print(f"effective track ratio chi = {ident['effective_track_ratio']:.4f}, "
           f"L_eff = {ident['effective_half_track_m']:.4f} m, "

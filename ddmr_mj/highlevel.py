@@ -38,7 +38,6 @@ import dataclasses
 import numpy as np
 import scipy.linalg
 
-from ddmr_mj.arrays import VectorOps
 from ddmr_mj.kinematics import guidance_jacobians
 
 METHODS = ("tvlqr", "frozen")
@@ -115,15 +114,15 @@ def gain_schedule(ref_theta: np.ndarray, u_d: np.ndarray, ts: float, d: float,
     return gains
 
 
-def command(ref_pose, u_d, gain, pose, wrap=VectorOps.wrap):
+def command(ops, ref_pose, u_d, gain, pose):
     """``(v, omega) = u_d + K e``, with ``e = ref - pose`` and the heading error wrapped.
 
     ``ref_pose`` (3), ``u_d`` (2) and ``gain`` (2 x 3) are one control step's values, as
-    sequences; ``pose`` is ``(x, y, theta)``, each a float (one robot, with
-    ``wrap=ScalarOps.wrap``) or an (n,) array. Returns ``(v, omega)`` the same way.
+    sequences; ``pose`` is ``(x, y, theta)``, each a float (one robot, ``ops`` =
+    ``ScalarOps``) or an (n,) array (``VectorOps``). Returns ``(v, omega)`` the same way.
     """
     (rx, ry, rth), (vd, wd), (k0, k1) = ref_pose, u_d, gain
     x, y, th = pose
-    e0, e1, e2 = rx - x, ry - y, wrap(rth - th)
+    e0, e1, e2 = rx - x, ry - y, ops.wrap(rth - th)
     return (vd + (e0 * k0[0] + e1 * k0[1] + e2 * k0[2]),
             wd + (e0 * k1[0] + e1 * k1[1] + e2 * k1[2]))

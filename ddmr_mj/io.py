@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -32,6 +33,12 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str):
         raise UsageError(message)
+
+
+def prog_name(subcommand: str, module_form: str) -> str:
+    """What ``--help`` calls the command: ``ddmr-mj SUBCOMMAND`` when run through the
+    console script, else its ``python -m`` form."""
+    return f"ddmr-mj {subcommand}" if Path(sys.argv[0]).name == "ddmr-mj" else module_form
 
 
 def positive_float(name: str):

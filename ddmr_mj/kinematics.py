@@ -16,6 +16,12 @@ def wrap_angle(a):
     return np.pi - np.mod(np.pi - np.asarray(a), 2.0 * np.pi)
 
 
+def yaw_from_quat(q: np.ndarray) -> np.ndarray:
+    """Heading (rad) of unit quaternions ``(..., 4)`` in MuJoCo's (w, x, y, z) order."""
+    w, x, y, z = (q[..., i] for i in range(4))
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
 # ------------------------------------------------------------------ guidance (eqs. 7, 14, 19)
 
 

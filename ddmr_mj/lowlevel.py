@@ -10,9 +10,10 @@ reflected through the gear,
 
 where ``J_w' = J_w + N^2 J_rotor``, ``F`` the traction force and ``b_w`` the bearing
 damping. Eq. (8) with d = 0 and the kinematics ``v = (V_R + V_L)/2``,
-``omega = (V_R - V_L)/(2 L_eff)`` give the traction forces per wheel
+``omega = (V_R - V_L)/(2 L_eff)`` give the traction forces per wheel, with ``w`` wheels on
+each side (2 on a skid-steer, 1 on a differential drive),
 
-    F_R + F_L = M (dV_R + dV_L) / 4,    F_R - F_L = J (dV_R - dV_L) / (4 L L_eff),
+    F_R + F_L = M (dV_R + dV_L) / (2 w),    F_R - F_L = J (dV_R - dV_L) / (2 w L L_eff),
 
 (L is the geometric half track, the lever arm of the wheel forces; L_eff the calibrated
 kinematic half track.) Eliminating F gives the paper's eq. (10),
@@ -20,7 +21,8 @@ kinematic half track.) Eliminating F gives the paper's eq. (10),
     dV_R/dt = 2A tau_R + 2B tau_L - eta_1 + eta_2,
     dV_L/dt = 2B tau_R + 2A tau_L + eta_1 + eta_2,
 
-with ``M_eq = (J_w'/r^2) I + [[a+b, a-b], [a-b, a+b]]``, ``a = M/8``, ``b = J/(8 L L_eff)``,
+with ``M_eq = (J_w'/r^2) I + [[a+b, a-b], [a-b, a+b]]``, ``a = M/(4w)``,
+``b = J/(4w L L_eff)`` (``M/8`` and ``J/(8 L L_eff)`` on the four-wheel robots),
 ``[[2A, 2B], [2B, 2A]] = M_eq^{-1} / r``, and ``eta_1 = eta_2 = 0`` because d = 0 (they are
 the ``M d omega^2`` and ``M d v omega`` couplings of eq. 8). Substituting the motor torque
 gives the linear model ``dV/dt = A_c V + B_c u``.
@@ -61,8 +63,9 @@ import dataclasses
 import control
 import numpy as np
 
-from ddmr_mj.arrays import VectorOps
-from ddmr_mj.robot import Calibration, NominalParameters
+from ddmr_mj.backend import VectorOps
+from ddmr_mj.calibration import Calibration
+from ddmr_mj.robot import NominalParameters
 
 
 def check_period(period: float, timestep: float, what: str) -> int:
@@ -113,8 +116,9 @@ def design_model(params: NominalParameters, calib: Calibration) -> tuple[np.ndar
     """The continuous side-velocity model ``dV/dt = a_c V + b_c u`` and eq. (10)'s A, B."""
     r, n = params.wheel_radius, params.gear
     jw = params.reflected_wheel_inertia
-    a = params.mass / 8.0
-    b = params.yaw_inertia / (8.0 * params.half_track * calib.effective_half_track)
+    w = params.wheels_per_side
+    a = params.mass / (4.0 * w)
+    b = params.yaw_inertia / ((4.0 * w) * params.half_track * calib.effective_half_track)
     m_eq = (jw / r**2) * np.eye(2) + np.array([[a + b, a - b], [a - b, a + b]])
     inv = np.linalg.inv(m_eq) / r  # (d V / d t) per unit wheel torque
     damping = (n * n * params.torque_constant * params.emf_constant / params.resistance

@@ -30,12 +30,21 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from ddmr_mj.config import as_dict, to_toml
 from ddmr_mj.io import atomic_write_bytes
 from ddmr_mj.kinematics import wrap_angle
-from ddmr_mj.robot import WHEELS, NominalParameters, RobotIndex
+from ddmr_mj.layout import (  # noqa: F401 -- the layouts, where callers look for them
+    TIMELINE,
+    blueprint,
+    oblique_eye,
+    path_bounds,
+    robot_geometry,
+    step_blueprint,
+    top_down_eye,
+)
+from ddmr_mj.robot import NominalParameters, RobotIndex
 from ddmr_mj.viewer import spawn_viewer, viewer_reachable
 
-TIMELINE = "sim_time"
 ELLIPSE_EVERY_S = 1.0
 ELLIPSE_SIGMA = 3.0
 #: The 3-D robot is posed every this many low-level samples (100 Hz / 2 = 50 Hz).
@@ -71,79 +80,6 @@ SERIES = {
 }
 
 
-def _history() -> rrb.VisibleTimeRange:
-    """Everything from the start up to the time cursor."""
-    return rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
-                                end=rrb.TimeRangeBoundary.cursor_relative())
-
-
-def top_down_eye(bounds: np.ndarray | None = None, fov_deg: float = 50.0) -> rrb.EyeControls3D:
-    """A camera straight above the centre of ``bounds`` ((2, 2): min and max of x, y),
-    looking down the z axis with +y up on the screen, high enough to see all of it."""
-    if bounds is None:
-        bounds = np.array([[-1.5, -1.0], [1.5, 1.0]])
-    centre = bounds.mean(axis=0)
-    half = 0.5 * (bounds[1] - bounds[0]) * 1.25 + 0.1
-    height = float(max(half[0] / 1.4, half[1])) / np.tan(np.radians(fov_deg) / 2)
-    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital,
-                             position=[centre[0], centre[1], height],
-                             look_target=[centre[0], centre[1], 0.0], eye_up=[0.0, 1.0, 0.0])
-
-
-def oblique_eye(bounds: np.ndarray | None = None) -> rrb.EyeControls3D:
-    """A camera behind and above the path's south side, looking at its centre."""
-    if bounds is None:
-        bounds = np.array([[-1.5, -1.0], [1.5, 1.0]])
-    centre = bounds.mean(axis=0)
-    span = float(max(bounds[1] - bounds[0]))
-    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital,
-                             position=[centre[0], centre[1] - 0.9 * span, 0.55 * span],
-                             look_target=[centre[0], centre[1], 0.0], eye_up=[0.0, 0.0, 1.0])
-
-
-def step_blueprint() -> rrb.Blueprint:
-    return rrb.Blueprint(rrb.Vertical(
-        rrb.Horizontal(rrb.TimeSeriesView(origin="plots/wheels", name="wheel speeds (m/s)"),
-                       rrb.TimeSeriesView(origin="plots/voltage", name="voltages (V)")),
-        rrb.Horizontal(rrb.Spatial3DView(origin="world", name="robot (3-D)"),
-                       rrb.TextDocumentView(origin="meta", name="run")),
-    ), collapse_panels=True)
-
-
-def blueprint(bounds: np.ndarray | None = None) -> rrb.Blueprint:
-    """The default layout; ``bounds`` ((2, 2), metres) frames the top-down map."""
-    plots = rrb.Tabs(
-        rrb.TimeSeriesView(origin="plots/error/position", name="position error (cm)"),
-        rrb.TimeSeriesView(origin="plots/error/heading", name="heading error (deg)"),
-        rrb.TimeSeriesView(origin="plots/wheels", name="wheel speeds (m/s)"),
-        rrb.TimeSeriesView(origin="plots/voltage", name="voltages (V)"),
-        rrb.TimeSeriesView(origin="plots/gyro", name="gyro (rad/s)"),
-        rrb.TimeSeriesView(origin="plots/belief", name="belief"),
-    )
-    return rrb.Blueprint(
-        rrb.Vertical(
-            rrb.Horizontal(
-                rrb.Spatial3DView(origin="world", name="robot (3-D)", time_ranges=_history(),
-                                  eye_controls=oblique_eye(bounds)),
-                rrb.Spatial3DView(origin="world", name="map (top-down, +y up)",
-                                  contents=["+ $origin/**", "- $origin/floor"],
-                                  eye_controls=top_down_eye(bounds), time_ranges=_history(),
-                                  line_grid=rrb.LineGrid3D(visible=True, spacing=0.5)),
-                rrb.TextDocumentView(origin="meta", name="run"),
-                column_shares=[2, 2, 1],
-            ),
-            plots,
-            row_shares=[3, 2],
-        ),
-        collapse_panels=True,
-    )
-
-
-def path_bounds(xy: np.ndarray) -> np.ndarray:
-    """(2, 2) min and max of the x and y of ``xy`` (n, 2)."""
-    return np.array([xy.min(axis=0), xy.max(axis=0)])
-
-
 def ellipse(center: np.ndarray, cov: np.ndarray, sigma: float = ELLIPSE_SIGMA,
             n: int = 48) -> np.ndarray:
     """Points of the ``sigma`` ellipse of a 2x2 covariance, ``(n + 1, 2)``."""
@@ -172,13 +108,7 @@ class Recorder:
         self.rec = rec
         self.idx = RobotIndex.from_model(model)
         self.params = params
-        self.geom = {
-            "chassis_half": np.array(model.geom("chassis_deck").size),
-            "chassis_pos": np.array(model.geom("chassis_deck").pos),
-            "wheel_pos": {w: np.array(model.body(f"wheel_{w}").pos) for w in WHEELS},
-            "radius": float(model.geom("wheel_fl_tyre").size[0]),
-            "width": 2.0 * float(model.geom("wheel_fl_visual").size[1]),
-        }
+        self.geom = robot_geometry(model, self.idx)
         self._static(metadata)
 
     def _static(self, metadata: dict) -> None:
@@ -189,7 +119,7 @@ class Recorder:
         rec.log("world/robot/chassis",
                 rr.Boxes3D(centers=[g["chassis_pos"]], half_sizes=[g["chassis_half"]],
                            colors=[COLORS["robot"]]), static=True)
-        for w in WHEELS:
+        for w in self.idx.wheels:
             rec.log(f"world/robot/wheel_{w}/tyre",
                     rr.Transform3D(rotation_axis_angle=rr.RotationAxisAngle(
                         axis=(1, 0, 0), angle=rr.Angle(rad=np.pi / 2))), static=True)
@@ -206,7 +136,10 @@ class Recorder:
         for path, (name, color, width) in SERIES.items():
             rec.log(f"plots/{path}", rr.SeriesLines(names=name, colors=[color], widths=width),
                     static=True)
+        config = metadata.pop("config", None)
         text = "\n".join(f"- **{k}**: {v}" for k, v in metadata.items())
+        if config is not None:  # the effective configuration, as a --config file says it
+            text += "\n\n## configuration\n\n```toml\n" + to_toml(config) + "```"
         rec.log("meta", rr.TextDocument(f"# ddmr_mj run\n\n{text}\n",
                                         media_type=rr.MediaType.MARKDOWN), static=True)
 
@@ -253,8 +186,8 @@ class Recorder:
                                   ("true", trace.v_true)):
                     self._scalars(f"wheels/{name}/{kind}_mps", t_ll, arr[0, ll, side])
             # Front and rear wheels of a side get the same voltage: one series per side.
-            self._scalars("voltage/right_v", t_ll, trace.voltage[0, ll, WHEELS.index("fr")])
-            self._scalars("voltage/left_v", t_ll, trace.voltage[0, ll, WHEELS.index("fl")])
+            self._scalars("voltage/right_v", t_ll, trace.voltage[0, ll, self.idx.right[0]])
+            self._scalars("voltage/left_v", t_ll, trace.voltage[0, ll, self.idx.left[0]])
             if trace.qpos is not None:
                 self._poses(trace, k0, k1 + (1 if k1 == len(trace.t_ll) else 0))
         self._ellipses(trace, j0, j1)
@@ -280,8 +213,8 @@ class Recorder:
             for kind, arr in (("true", st.v_true), ("command", st.v_cmd),
                               ("measured", st.v_meas)):
                 self._scalars(f"wheels/{name}/{kind}_mps", t, arr[:, side])
-        self._scalars("voltage/right_v", t, st.voltage[:, WHEELS.index("fr")])
-        self._scalars("voltage/left_v", t, st.voltage[:, WHEELS.index("fl")])
+        self._scalars("voltage/right_v", t, st.voltage[:, self.idx.right[0]])
+        self._scalars("voltage/left_v", t, st.voltage[:, self.idx.left[0]])
 
         class _Q:  # the pose sender reads qpos and the low-level clock from a trace
             qpos = st.qpos[None]
@@ -301,7 +234,7 @@ class Recorder:
         quat_xyzw = q[:, [a + 4, a + 5, a + 6, a + 3]]
         self.rec.send_columns("world/robot", indexes=[t], columns=rr.Transform3D.columns(
             translation=q[:, a: a + 3], quaternion=quat_xyzw))
-        for w, wheel in enumerate(WHEELS):
+        for w, wheel in enumerate(self.idx.wheels):
             ang = q[:, self.idx.wheel_qposadr[w]]
             half = 0.5 * ang
             quat = np.stack([np.zeros_like(half), np.sin(half), np.zeros_like(half),
@@ -422,7 +355,9 @@ def metadata_for(result) -> dict:
     f = result.factors
     return {
         "scenario": getattr(result, "scenario", ""),
+        "robot": result.setup.model_file.name,
         "estimator": cfg.estimator, "seed": cfg.seed,
+        "controllers": f"high level {cfg.controller}, low level {cfg.low_level_controller}",
         "mass": _factor(f.mass_scale), "inertia": _factor(f.inertia_scale),
         "wheel radius": _factor(f.wheel_radius_scale),
         "disturbance torque": (f"{cfg.disturbance_config.std_nm:g} N m std, "
@@ -435,4 +370,5 @@ def metadata_for(result) -> dict:
         "L_eff": f"{result.setup.calib.effective_half_track * 1e3:.1f} mm",
         "voltages": "front and rear wheels of a side get the same voltage",
         "stopped": result.trace.stopped or "no",
+        "config": as_dict(cfg),
     }

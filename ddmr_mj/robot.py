@@ -1,21 +1,37 @@
-"""The HBE-RoboCar MJCF: loading, nominal parameters, calibration, perturbation, disturbance.
+"""A robot's MJCF: where it is, the names the code relies on, and its nominal parameters.
 
-This module is the single source of truth for the robot's physical numbers. Nominal
-parameters are read from the compiled :class:`mujoco.MjModel` (never typed in again), and
-identified quantities (the effective track width) come from the committed calibration file
-``models/hbe_robocar.calibration.json`` written by ``python -m ddmr_mj.calibrate``.
+This module is the single source of truth for a robot's physical numbers. Nominal
+parameters are read from the compiled :class:`mujoco.MjModel` (never typed in again);
+identified quantities come from the calibration file beside the MJCF
+(:mod:`ddmr_mj.calibration`). The default robot is the HBE-RoboCar,
+``models/hbe_robocar.xml``; any other is given by the path of its MJCF (``--model PATH``,
+``RunConfig.model``).
 
-Wheel order everywhere in this package is ``WHEELS = ("fl", "fr", "rl", "rr")``; the left
-side is ``fl, rl`` and the right side ``fr, rr``. Side vectors are ordered ``(R, L)`` as in
-the paper's ``x = [V_R, V_L]``.
+Naming convention (docs/robots.md), looked up once per model by :class:`RobotIndex`:
+
+* body ``chassis`` with a free joint ``root``, a site ``point_A`` (the paper's point A)
+  and a site ``imu`` carrying the sensors ``imu_gyro`` and ``imu_accel``;
+* per driven wheel ``<w>``: body ``wheel_<w>``, hinge ``wheel_<w>_joint``, collision geom
+  ``wheel_<w>_tyre`` (its ``size[0]`` is the radius), optional ``wheel_<w>_visual``,
+  actuator ``motor_<w>`` (a ``<dcmotor>``) and encoder ``enc_<w>`` (``jointpos``);
+* two wheels (a differential drive) or four (a skid-steer); a wheel's side is the sign of
+  its body's y (left positive). Other bodies (casters) may hang from the chassis.
+
+A model that does not follow the convention can be adapted without editing it, by a robot
+file ``<model>.robot.toml`` beside it: ``[rename]`` maps its names to the convention's,
+missing sites and sensors are added, and ``[dcmotor]`` replaces its wheel actuators (velocity
+servos, plain motors) with ``<dcmotor>``s of stated parameters, all through ``MjSpec``.
+The encoder resolution is the MJCF's ``<numeric name="encoder_counts_per_motor_rev">`` or
+the robot file's ``[encoder] counts_per_motor_rev``.
+
+Side vectors are ordered ``(R, L)`` as in the paper's ``x = [V_R, V_L]``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
-import math
+import tomllib
 from importlib import resources
 from pathlib import Path
 
@@ -23,99 +39,203 @@ import mujoco
 import numpy as np
 
 from ddmr_mj.exits import UsageError
+from ddmr_mj.names import (
+    ACCEL,
+    CHASSIS,
+    ENCODER_NUMERIC,
+    GYRO,
+    POINT_A,
+    ROOT,
+    WHEEL_JOINT,
+)
 
-WHEELS = ("fl", "fr", "rl", "rr")
-#: Indices into WHEELS of the right and left wheels.
-RIGHT = (1, 3)
-LEFT = (0, 2)
-#: Robot bodies whose mass and inertia a perturbation scales.
-ROBOT_BODIES = ("chassis", *(f"wheel_{w}" for w in WHEELS))
-#: Encoder resolution from the HBE-RoboCar public example code (counts per motor revolution).
-ENCODER_COUNTS_PER_MOTOR_REV = 650
-
-MODEL_FILE = "hbe_robocar.xml"
-CALIBRATION_FILE = "hbe_robocar.calibration.json"
-
-
+DEFAULT_MODEL_FILE = "hbe_robocar.xml"
 #: The source checkout's model directory, if this module runs from a checkout.
 CHECKOUT_MODELS = Path(__file__).resolve().parent.parent / "models"
+#: Robots shipped with the package: name -> MJCF file in ``models/``.
+SHIPPED = {"hbe_robocar": "hbe_robocar.xml", "husky": "husky.xml",
+           "ddmr_caster": "ddmr_caster.xml"}
 
 
 def in_checkout() -> bool:
     """True when the package runs from a source checkout (its ``models/`` beside it)."""
-    return (CHECKOUT_MODELS / MODEL_FILE).is_file() and \
+    return (CHECKOUT_MODELS / DEFAULT_MODEL_FILE).is_file() and \
         (CHECKOUT_MODELS.parent / "pyproject.toml").is_file()
 
 
-def model_path() -> Path:
-    """Path of the MJCF: the checkout's ``models/`` when run from one, else the package data.
-
-    ``pip install .`` ships ``models/`` as ``ddmr_mj.models``. In a source checkout the
-    checkout's own ``models/`` is read, even when a copy is also installed, so that an edit
-    to the model is never silently ignored (``pip install -e .`` gives the same for
-    development).
-    """
+def models_dir() -> Path:
+    """The checkout's ``models/`` when run from one (so that an edit to a model is never
+    silently ignored), else the installed package data ``ddmr_mj.models``."""
     if in_checkout():
-        return CHECKOUT_MODELS / MODEL_FILE
-    return Path(str(resources.files("ddmr_mj.models").joinpath(MODEL_FILE)))
+        return CHECKOUT_MODELS
+    return Path(str(resources.files("ddmr_mj.models")))
 
 
-def calibration_path() -> Path:
-    """Path of the committed calibration file next to the MJCF."""
-    return model_path().with_name(CALIBRATION_FILE)
+def model_path(model: Path | str | None = None) -> Path:
+    """The MJCF of ``model``: None for the HBE-RoboCar, a shipped robot's name, or a path."""
+    if model is None:
+        return models_dir() / DEFAULT_MODEL_FILE
+    if str(model) in SHIPPED:
+        return models_dir() / SHIPPED[str(model)]
+    return Path(model)
 
 
-def model_sha256(path: Path | None = None) -> str:
-    """SHA-256 of the MJCF text; recorded in the calibration's provenance."""
-    return hashlib.sha256((path or model_path()).read_bytes()).hexdigest()
+def calibration_path(model: Path | str | None = None) -> Path:
+    """The calibration file beside the MJCF: ``<stem>.calibration.json``."""
+    p = model_path(model)
+    return p.with_name(p.stem + ".calibration.json")
 
 
-def load_spec() -> mujoco.MjSpec:
-    path = model_path()
+def robot_file_path(model: Path | str | None = None) -> Path:
+    """The optional robot file beside the MJCF: ``<stem>.robot.toml``."""
+    p = model_path(model)
+    return p.with_name(p.stem + ".robot.toml")
+
+
+def model_sha256(path: Path | str | None = None) -> str:
+    """SHA-256 of the MJCF text (and of its robot file, if any): the calibration's key."""
+    p = model_path(path)
+    h = hashlib.sha256(p.read_bytes())
+    extra = robot_file_path(p)
+    if extra.is_file():
+        h.update(b"\0robot.toml\0" + extra.read_bytes())
+    return h.hexdigest()
+
+
+def robot_file(model: Path | str | None = None) -> dict:
+    """The robot file's contents ({} if there is none); malformed: a UsageError."""
+    path = robot_file_path(model)
+    if not path.is_file():
+        return {}
     try:
-        return mujoco.MjSpec.from_file(str(path))
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise UsageError(f"robot file {path} cannot be read: {exc}") from None
+    unknown = set(doc) - {"rename", "dcmotor", "encoder", "source"}
+    if unknown:
+        raise UsageError(f"robot file {path}: unknown section [{sorted(unknown)[0]}]; "
+                         f"known: rename, dcmotor, encoder, source")
+    return doc
+
+
+def load_spec(model: Path | str | None = None) -> mujoco.MjSpec:
+    """The robot's MjSpec, adapted to the naming convention by its robot file."""
+    path = model_path(model)
+    if not path.is_file():
+        raise UsageError(f"model {path} not found")
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
     except ValueError as exc:
         raise UsageError(f"model {path} cannot be loaded: {exc}") from None
+    doc = robot_file(path)
+    if doc:
+        from ddmr_mj.adapt import adapt_spec
+
+        adapt_spec(spec, doc, robot_file_path(path))
+    return spec
 
 
-def load_model() -> mujoco.MjModel:
+def load_model(model: Path | str | None = None) -> mujoco.MjModel:
     """Compile the nominal robot; a missing or malformed MJCF is a UsageError naming it."""
-    path = model_path()
+    path = model_path(model)
+    if not path.is_file():
+        raise UsageError(f"model {path} not found")
+    if robot_file_path(path).is_file():
+        compiled = load_spec(path).compile()
+    else:
+        try:
+            compiled = mujoco.MjModel.from_xml_path(str(path))
+        except ValueError as exc:
+            raise UsageError(f"model {path} cannot be loaded: {exc}") from None
+    RobotIndex.from_model(compiled, path)  # the convention holds, or one clear line
+    return compiled
+
+
+def robot_bodies(model: mujoco.MjModel) -> list[str]:
+    """Names of the chassis and every body below it, in body order (what a mass or inertia
+    perturbation scales, and what the robot's mass and inertia sum over)."""
+    root = model.body(CHASSIS).id
+    return [model.body(b).name for b in range(model.nbody)
+            if b == root or _descends(model, b, root)]
+
+
+def _descends(model: mujoco.MjModel, b: int, root: int) -> bool:
+    while b > 0:
+        b = int(model.body_parentid[b])
+        if b == root:
+            return True
+    return False
+
+
+def encoder_counts_per_motor_rev(model: mujoco.MjModel) -> int:
+    """The encoder resolution, from the MJCF's (or the robot file's) numeric."""
     try:
-        return mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as exc:
-        raise UsageError(f"model {path} cannot be loaded: {exc}") from None
+        return int(round(float(model.numeric(ENCODER_NUMERIC).data[0])))
+    except KeyError:
+        raise UsageError(f"the model has no <numeric name=\"{ENCODER_NUMERIC}\">, and its "
+                         f"robot file gives no [encoder] counts_per_motor_rev") from None
 
 
 @dataclasses.dataclass(frozen=True)
 class RobotIndex:
-    """MuJoCo ids and addresses, looked up by name once per model."""
+    """MuJoCo ids and addresses, looked up by name once per model.
 
+    ``wheels`` are the wheel ids ``<w>`` in joint order; ``right`` and ``left`` index into
+    them; every per-wheel array is in ``wheels`` order.
+    """
+
+    wheels: tuple[str, ...]
+    right: tuple[int, ...]
+    left: tuple[int, ...]
     chassis_body: int
     root_qposadr: int
     root_dofadr: int
-    wheel_qposadr: np.ndarray  # (4,) in WHEELS order
-    wheel_dofadr: np.ndarray  # (4,)
-    actuator: np.ndarray  # (4,) actuator ids in WHEELS order
+    wheel_qposadr: np.ndarray
+    wheel_dofadr: np.ndarray
+    actuator: np.ndarray  # actuator ids in wheel order
     gyro_adr: int
     accel_adr: int
-    encoder_adr: np.ndarray  # (4,) sensordata addresses of the jointpos encoders
+    encoder_adr: np.ndarray  # sensordata addresses of the jointpos encoders
+
+    @property
+    def side_of_wheel(self) -> tuple[int, ...]:
+        """Per wheel, 0 if it is on the right, 1 on the left: ``(u_R, u_L)[side]``."""
+        return tuple(0 if i in self.right else 1 for i in range(len(self.wheels)))
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel) -> RobotIndex:
-        joints = [model.joint(f"wheel_{w}_joint") for w in WHEELS]
-        root = model.joint("root")
-        return cls(
-            chassis_body=model.body("chassis").id,
-            root_qposadr=int(root.qposadr[0]),
-            root_dofadr=int(root.dofadr[0]),
-            wheel_qposadr=np.array([int(j.qposadr[0]) for j in joints]),
-            wheel_dofadr=np.array([int(j.dofadr[0]) for j in joints]),
-            actuator=np.array([model.actuator(f"motor_{w}").id for w in WHEELS]),
-            gyro_adr=int(model.sensor("imu_gyro").adr[0]),
-            accel_adr=int(model.sensor("imu_accel").adr[0]),
-            encoder_adr=np.array([int(model.sensor(f"enc_{w}").adr[0]) for w in WHEELS]),
-        )
+    def from_model(cls, model: mujoco.MjModel, path: Path | str | None = None) -> RobotIndex:
+        where = f"model {path}" if path is not None else "the model"
+        try:
+            wheels = tuple(m.group(1) for j in range(model.njnt)
+                           if (m := WHEEL_JOINT.match(model.joint(j).name)))
+            joints = [model.joint(f"wheel_{w}_joint") for w in wheels]
+            ys = [float(model.body(f"wheel_{w}").pos[1]) for w in wheels]
+            root = model.joint(ROOT)
+            idx = cls(
+                wheels=wheels,
+                right=tuple(i for i, y in enumerate(ys) if y < 0),
+                left=tuple(i for i, y in enumerate(ys) if y > 0),
+                chassis_body=model.body(CHASSIS).id,
+                root_qposadr=int(root.qposadr[0]),
+                root_dofadr=int(root.dofadr[0]),
+                wheel_qposadr=np.array([int(j.qposadr[0]) for j in joints]),
+                wheel_dofadr=np.array([int(j.dofadr[0]) for j in joints]),
+                actuator=np.array([model.actuator(f"motor_{w}").id for w in wheels]),
+                gyro_adr=int(model.sensor(GYRO).adr[0]),
+                accel_adr=int(model.sensor(ACCEL).adr[0]),
+                encoder_adr=np.array([int(model.sensor(f"enc_{w}").adr[0]) for w in wheels]),
+            )
+            model.site(POINT_A)
+            for w in wheels:
+                model.geom(f"wheel_{w}_tyre")
+        except KeyError as exc:
+            raise UsageError(f"{where} does not follow the naming convention "
+                             f"(docs/robots.md): {exc}") from None
+        if len(wheels) not in (2, 4) or len(idx.right) != len(idx.left):
+            raise UsageError(f"{where} has {len(wheels)} wheel joints ({', '.join(wheels)}), "
+                             f"{len(idx.right)} on the right (y < 0) and {len(idx.left)} on "
+                             f"the left; it needs 2 or 4, half on each side")
+        return idx
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,7 +244,7 @@ class NominalParameters:
 
     Attributes
     ----------
-    mass : total robot mass M (kg), chassis plus wheels.
+    mass : total robot mass M (kg): every body of the chassis subtree (wheels, casters).
     yaw_inertia : J, robot moment of inertia about the vertical axis through the centre of
         mass C (kg m^2), wheels included.
     wheel_radius : r (m).
@@ -140,7 +260,8 @@ class NominalParameters:
     wheel_damping : viscous friction at the wheel joint (N m s / rad).
     voltage_limit : |u| bound (V), from the actuator ctrlrange.
     timestep : physics timestep (s).
-    encoder_counts_per_wheel_rev : 650 x N.
+    encoder_counts_per_wheel_rev : counts per motor revolution (the MJCF's numeric) x N.
+    wheels_per_side : 2 for a skid-steer, 1 for a differential drive.
     """
 
     mass: float
@@ -159,6 +280,7 @@ class NominalParameters:
     voltage_limit: float
     timestep: float
     encoder_counts_per_wheel_rev: int
+    wheels_per_side: int
 
     @property
     def reflected_wheel_inertia(self) -> float:
@@ -175,7 +297,7 @@ class NominalParameters:
         idx = RobotIndex.from_model(model)
         data = mujoco.MjData(model)
         mujoco.mj_forward(model, data)
-        bodies = [model.body(n).id for n in ROBOT_BODIES]
+        bodies = [model.body(n).id for n in robot_bodies(model)]
         mass = float(sum(model.body_mass[b] for b in bodies))
         com = sum(model.body_mass[b] * data.xipos[b] for b in bodies) / mass
         # Yaw inertia about the vertical axis through the robot's centre of mass.
@@ -185,16 +307,16 @@ class NominalParameters:
             inertia_world = rot @ np.diag(model.body_inertia[b]) @ rot.T
             dx, dy = data.xipos[b][:2] - com[:2]
             jz += inertia_world[2, 2] + model.body_mass[b] * (dx * dx + dy * dy)
-        wheel_pos = np.array([model.body(f"wheel_{w}").pos for w in WHEELS])
-        tyre = model.geom("wheel_fl_tyre")
+        wheel_pos = np.array([model.body(f"wheel_{w}").pos for w in idx.wheels])
+        tyre = model.geom(f"wheel_{idx.wheels[0]}_tyre")
         act = idx.actuator[0]
         gear = float(model.actuator_gear[act, 0])
         # dcmotor stores R in gainprm[0] and K in gainprm[1] (MuJoCo 4 XML reference,
         # actuator/dcmotor); with Kt == Ke the effective constant is K itself.
         resistance = float(model.actuator_gainprm[act, 0])
         k = float(model.actuator_gainprm[act, 1])
-        wheel_body = model.body("wheel_fl").id
-        point_a = data.site_xpos[model.site("point_A").id]
+        wheel_body = model.body(f"wheel_{idx.wheels[0]}").id
+        point_a = data.site_xpos[model.site(POINT_A).id]
         return cls(
             mass=mass,
             yaw_inertia=float(jz),
@@ -211,249 +333,8 @@ class NominalParameters:
             wheel_damping=float(model.dof_damping[idx.wheel_dofadr[0]]),
             voltage_limit=float(model.actuator_ctrlrange[act, 1]),
             timestep=float(model.opt.timestep),
-            encoder_counts_per_wheel_rev=int(round(ENCODER_COUNTS_PER_MOTOR_REV * gear)),
+            encoder_counts_per_wheel_rev=int(round(encoder_counts_per_motor_rev(model) * gear)),
+            wheels_per_side=len(idx.right),
         )
 
 
-@dataclasses.dataclass(frozen=True)
-class Calibration:
-    """Identified quantities, loaded from the committed calibration file.
-
-    Attributes
-    ----------
-    effective_track_ratio : chi = (V_R - V_L) / (2 L omega) in steady state (dimensionless).
-    effective_half_track : L_eff = chi * L (m); use it wherever the paper writes L in a
-        kinematic relation (eqs. 3, 23, 24, 26).
-    track_ratio_rel_std : relative spread of chi over the identification grid; the EKF uses
-        it as the yaw-rate slip noise of the odometry model.
-    yaw_rate_residual_rms : RMS residual of the chi fit (rad/s); the EKF's slip floor.
-    track_ratio_max_rel_dev : largest |chi_i / chi - 1| over the manoeuvres; the EKF's
-        relative yaw slip (odometry yaw rate is only this good).
-    accel_vibration_std : std of the integrating accelerometer's lateral reading about its
-        steady value (m/s^2), measured at ``accel_vibration_period``: chassis vibration from
-        the wheel contacts, which the EKF adds to the sensor's own noise.
-    effective_wheel_radius : rolling radius (m) identified on straight drives; encoder
-        angles are turned into rim distance with it.
-    sideslip : beta (s): steady lateral (leftward) chassis speed is ``-beta v omega``, an
-        outward drift in turns; ``sideslip_max_dev`` its largest deviation over the arcs.
-    disturbance_along, disturbance_lateral : white-equivalent standard deviation (m) per
-        ``disturbance_period`` of the longitudinal and lateral slip that the disturbance
-        torque of std ``disturbance_std`` (N m) causes, measured on disturbed eights.
-    """
-
-    effective_track_ratio: float
-    effective_half_track: float
-    track_ratio_rel_std: float
-    yaw_rate_residual_rms: float
-    track_ratio_max_rel_dev: float
-    accel_vibration_std: float
-    accel_vibration_period: float
-    effective_wheel_radius: float
-    sideslip: float
-    sideslip_max_dev: float
-    disturbance_along: float
-    disturbance_lateral: float
-    disturbance_std: float
-    disturbance_period: float
-    model_sha256: str
-
-    @classmethod
-    def from_identified(cls, ident: dict, sha256: str, residual_rms: float) -> Calibration:
-        """Build from the ``identified`` block of the file (and two provenance values).
-
-        Without a ``disturbance_slip`` block (as while the calibration is still running)
-        the filters get no disturbance slip noise.
-        """
-        slip = ident.get("disturbance_slip", {"along_m": 0.0, "lateral_m": 0.0,
-                                              "disturbance_std_nm": 1.0, "period_s": 0.02})
-        return cls(
-            effective_track_ratio=float(ident["effective_track_ratio"]),
-            effective_half_track=float(ident["effective_half_track_m"]),
-            track_ratio_rel_std=float(ident["track_ratio_rel_std"]),
-            yaw_rate_residual_rms=float(residual_rms),
-            track_ratio_max_rel_dev=float(ident["track_ratio_max_rel_dev"]),
-            accel_vibration_std=float(ident["accel_vibration_std_mps2"]),
-            accel_vibration_period=float(ident["accel_vibration_period_s"]),
-            effective_wheel_radius=float(ident["effective_wheel_radius_m"]),
-            sideslip=float(ident["sideslip_coefficient_s"]),
-            sideslip_max_dev=float(ident["sideslip_coefficient_max_dev_s"]),
-            disturbance_along=float(slip["along_m"]),
-            disturbance_lateral=float(slip["lateral_m"]),
-            disturbance_std=float(slip["disturbance_std_nm"]),
-            disturbance_period=float(slip["period_s"]),
-            model_sha256=sha256,
-        )
-
-    @classmethod
-    def load(cls, path: Path | None = None) -> Calibration:
-        path = path or calibration_path()
-        try:
-            raw = json.loads(path.read_text())
-            return cls.from_identified(raw["identified"], str(raw["provenance"]["model_sha256"]),
-                                       float(raw["provenance"]["fit"]["residual_rms_rad_s"]))
-        except FileNotFoundError:
-            raise UsageError(
-                f"calibration file {path} is missing; run `python -m ddmr_mj.calibrate`"
-            ) from None
-        except OSError as exc:
-            raise UsageError(f"calibration file {path} cannot be read: {exc.strerror}") \
-                from None
-        except (KeyError, ValueError, TypeError) as exc:
-            raise UsageError(f"calibration file {path} is malformed: {exc}") from None
-
-
-# --------------------------------------------------------------------------- perturbation
-
-#: Sane bounds for any perturbation factor; beyond them the robot is a different robot.
-FACTOR_BOUNDS = (0.5, 2.0)
-
-
-@dataclasses.dataclass(frozen=True)
-class PerturbationFactors:
-    """Multiplicative factors applied to the simulated robot (the controllers keep nominal).
-
-    mass_scale scales every robot body's mass, inertia_scale every robot body's principal
-    inertia, and wheel_radius_scale the wheel radius (collision and visual geoms), with the
-    chassis start height moved so that the wheels touch the floor.
-    """
-
-    mass_scale: float = 1.0
-    inertia_scale: float = 1.0
-    wheel_radius_scale: float = 1.0
-
-    def __post_init__(self) -> None:
-        lo, hi = FACTOR_BOUNDS
-        for name in ("mass_scale", "inertia_scale", "wheel_radius_scale"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
-                raise ValueError(f"{name} must be a number, got {value!r}")
-            if not math.isfinite(value) or value <= 0:
-                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-            if not lo <= value <= hi:
-                raise ValueError(f"{name}={value} is outside the sane range [{lo}, {hi}]")
-
-    @property
-    def is_nominal(self) -> bool:
-        return self.mass_scale == self.inertia_scale == self.wheel_radius_scale == 1.0
-
-    def as_dict(self) -> dict[str, float]:
-        return dataclasses.asdict(self)
-
-
-@dataclasses.dataclass(frozen=True)
-class PerturbationRanges:
-    """Half-widths of the uniform draw of each factor around 1 (documented defaults).
-
-    Defaults: mass and inertia +-20%, wheel radius +-5% (the issue's ranges: a payload of a
-    few hundred grams on a 1.4 kg robot, and tyre wear or pressure on a 65 mm wheel).
-    """
-
-    mass: float = 0.20
-    inertia: float = 0.20
-    wheel_radius: float = 0.05
-
-    def draw(self, rng: np.random.Generator) -> PerturbationFactors:
-        u = rng.uniform(-1.0, 1.0, size=3)
-        return PerturbationFactors(
-            mass_scale=float(1.0 + self.mass * u[0]),
-            inertia_scale=float(1.0 + self.inertia * u[1]),
-            wheel_radius_scale=float(1.0 + self.wheel_radius * u[2]),
-        )
-
-
-@dataclasses.dataclass(frozen=True)
-class PerturbedRobot:
-    model: mujoco.MjModel
-    factors: PerturbationFactors
-
-
-def perturbed_spec(factors: PerturbationFactors) -> mujoco.MjSpec:
-    """An MjSpec of the robot with ``factors`` applied (see :class:`PerturbationFactors`)."""
-    spec = load_spec()
-    for name in ROBOT_BODIES:
-        body = spec.body(name)
-        body.mass = body.mass * factors.mass_scale
-        body.inertia = np.asarray(body.inertia) * factors.inertia_scale
-    chassis = spec.body("chassis")
-    r0 = None
-    for w in WHEELS:
-        for suffix in ("tyre", "visual"):
-            geom = spec.geom(f"wheel_{w}_{suffix}")
-            size = np.array(geom.size)
-            if suffix == "tyre":
-                r0 = float(size[0])
-            size[0] *= factors.wheel_radius_scale
-            geom.size = size
-    # The wheel axles sit at the chassis origin height, so the chassis must start at the
-    # (scaled) wheel radius for the tyres to touch the floor, neither floating nor buried.
-    pos = np.array(chassis.pos)
-    pos[2] = pos[2] - r0 + r0 * factors.wheel_radius_scale
-    chassis.pos = pos
-    return spec
-
-
-def perturb(factors: PerturbationFactors) -> PerturbedRobot:
-    """Compile the robot with ``factors`` applied; returns the model with its factors."""
-    if not isinstance(factors, PerturbationFactors):
-        raise TypeError("factors must be a PerturbationFactors")
-    if factors.is_nominal:
-        return PerturbedRobot(load_model(), factors)
-    return PerturbedRobot(perturbed_spec(factors).compile(), factors)
-
-
-# ------------------------------------------------------------------- seeded random streams
-
-
-@dataclasses.dataclass(frozen=True)
-class SeedStreams:
-    """Independent generators for one run, all derived from one seed.
-
-    ``numpy.random.SeedSequence(seed).spawn(3)`` gives the perturbation, disturbance and
-    sensor streams, so that switching one off does not shift the others.
-    """
-
-    perturbation: np.random.Generator
-    disturbance: np.random.Generator
-    sensors: np.random.Generator
-
-    @classmethod
-    def from_seed(cls, seed: int) -> SeedStreams:
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-        children = np.random.SeedSequence(int(seed)).spawn(3)
-        return cls(*(np.random.Generator(np.random.PCG64(c)) for c in children))
-
-
-# -------------------------------------------------------------------- disturbance torque
-
-
-@dataclasses.dataclass(frozen=True)
-class DisturbanceConfig:
-    """The paper's random disturbance torque tau_d, applied at each wheel joint.
-
-    A first-order low-pass filtered white noise, independent per wheel, with stationary
-    standard deviation ``std_nm`` and corner frequency ``cutoff_hz``, held constant over
-    each low-level period. Defaults: 0.01 N m (about 10% of the friction-limited wheel
-    torque mu m g r / 4 = 0.9 x 1.4 x 9.81 x 0.0325 / 4 = 0.10 N m) and 1 Hz (slow floor
-    and gearbox irregularities, well inside the low-level bandwidth).
-    """
-
-    std_nm: float = 0.01
-    cutoff_hz: float = 1.0
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.std_nm) and self.std_nm >= 0):
-            raise ValueError(f"disturbance std_nm must be >= 0, got {self.std_nm}")
-        if not (math.isfinite(self.cutoff_hz) and self.cutoff_hz > 0):
-            raise ValueError(f"disturbance cutoff_hz must be > 0, got {self.cutoff_hz}")
-
-    def sample(self, rng: np.random.Generator, n: int, dt: float) -> np.ndarray:
-        """``(n, 4)`` torques (N m), one row per period ``dt``, stationary from the start."""
-        a = math.exp(-2.0 * math.pi * self.cutoff_hz * dt)
-        w = rng.standard_normal((n, 4)) * (self.std_nm * math.sqrt(1.0 - a * a))
-        out = np.empty((n, 4))
-        state = rng.standard_normal(4) * self.std_nm
-        for k in range(n):
-            state = a * state + w[k]
-            out[k] = state
-        return out

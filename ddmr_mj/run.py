@@ -1,7 +1,9 @@
-"""Command line: ``python -m ddmr_mj.run SCENARIO [options]`` (also ``ddmr-mj``).
+"""Command line: ``ddmr-mj run SCENARIO [options]`` (also ``python -m ddmr_mj.run``).
 
-Runs one closed-loop scenario on the MuJoCo HBE-RoboCar, prints a summary table, and
-optionally writes the figures as JSON. Bad input gives a one-line error and exit status 2.
+Runs one closed-loop scenario on a MuJoCo robot (the HBE-RoboCar unless ``--model``),
+prints a summary table, and optionally writes the figures as JSON. Settings come from
+``--config FILE`` (TOML, :mod:`ddmr_mj.config`) and the options, which override it. Bad input
+gives a one-line error and exit status 2.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import sys
 import time
 from pathlib import Path
 
-from ddmr_mj import exits, viewer
+from ddmr_mj import exits, report
 from ddmr_mj.io import (
     OneLineParser,
     UsageError,
@@ -25,12 +27,16 @@ from ddmr_mj.io import (
     int_at_least,
     json_safe,
     positive_float,
+    prog_name,
 )
+from ddmr_mj.sink import Sink, serve
 
 SCENARIOS = ("square", "eight", "flower", "waypoints", "step")
 
 EXAMPLES = """examples:
   python -m ddmr_mj.run eight --perturb
+  python -m ddmr_mj.run eight --model husky --estimator odometry
+  python -m ddmr_mj.run eight --config run.toml --plugin examples/pure_pursuit.py
   python -m ddmr_mj.run flower --estimator odometry --perturb --seed 4 --summary-json s.json
   python -m ddmr_mj.run waypoints --waypoints path.csv --speed 0.1 --estimator truth
   python -m ddmr_mj.run waypoints --waypoints loop.csv --closed --laps 3
@@ -41,20 +47,31 @@ DEFAULT_SPEED = 0.1
 
 def build_parser() -> argparse.ArgumentParser:
     from ddmr_mj import __version__
-    from ddmr_mj.estimation import ESTIMATORS
+    from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
+    from ddmr_mj.estimators import ESTIMATORS
     from ddmr_mj.highlevel import METHODS
+    from ddmr_mj.robot import SHIPPED
 
-    # `ddmr-mj --help` says ddmr-mj, `python -m ddmr_mj.run --help` says that.
-    prog = "ddmr-mj" if Path(sys.argv[0]).name == "ddmr-mj" else "python -m ddmr_mj.run"
+    # `ddmr-mj run --help` says ddmr-mj run, `python -m ddmr_mj.run --help` says that.
+    prog = prog_name("run", "python -m ddmr_mj.run")
     p = OneLineParser(
         prog=prog,
-        description="Run one scenario of the adaptive-LQR + EKF study on the MuJoCo "
-                    "HBE-RoboCar and print its figures.",
+        description="Run one scenario of the adaptive-LQR + EKF study on a MuJoCo robot "
+                    "and print its figures.",
         epilog=EXAMPLES.replace("python -m ddmr_mj.run", prog),
     )
     p.add_argument("--version", action="version", version=f"ddmr_mj {__version__}")
     p.add_argument("scenario", choices=SCENARIOS, metavar="SCENARIO",
                    help="one of: " + ", ".join(SCENARIOS))
+    p.add_argument("--model", metavar="PATH", default=None,
+                   help="the robot: an MJCF following docs/robots.md, or a shipped robot ("
+                        + ", ".join(SHIPPED) + "); default hbe_robocar")
+    p.add_argument("--config", metavar="FILE", type=Path, default=None,
+                   help="TOML file of run settings (examples/run.toml lists every key); "
+                        "the options here override it")
+    p.add_argument("--plugin", metavar="MODULE", action="append", default=[],
+                   help="import a module or .py file that registers estimators or "
+                        "controllers (repeatable)")
     p.add_argument("--perturb", action="store_true",
                    help="seeded random mass/inertia/wheel-radius factors plus the "
                         "disturbance torque")
@@ -65,12 +82,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="explicit inertia factor")
     p.add_argument("--wheel-radius-scale", metavar="F", type=positive_float("--wheel-radius-scale"),
                    default=None, help="explicit wheel-radius factor")
-    p.add_argument("--seed", metavar="N", type=int_at_least("--seed", 0), default=0,
+    p.add_argument("--seed", metavar="N", type=int_at_least("--seed", 0), default=None,
                    help="seed of every random draw (0)")
-    p.add_argument("--estimator", choices=ESTIMATORS, default="ekf",
+    p.add_argument("--estimator", choices=ESTIMATORS.names(), default=None,
                    help="pose fed back to the controller (default ekf)")
-    p.add_argument("--highlevel", choices=METHODS, default="tvlqr",
-                   help="high-level gains: tvlqr (backward Riccati recursion, default) or "
+    p.add_argument("--controller", choices=HIGH_LEVEL.names(), default=None,
+                   help="high-level controller (default lqr)")
+    p.add_argument("--low-level", choices=LOW_LEVEL.names(), default=None,
+                   help="low-level controller (default lqr)")
+    p.add_argument("--highlevel", choices=METHODS, default=None,
+                   help="lqr's gains: tvlqr (backward Riccati recursion, default) or "
                         "frozen (the paper's per-step DARE)")
     p.add_argument("--duration", metavar="S", type=positive_float("--duration"), default=None,
                    help="simulated seconds, a whole number of 20 ms control periods "
@@ -103,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _factors(args):
-    from ddmr_mj.robot import PerturbationFactors
+    from ddmr_mj.perturbation import PerturbationFactors
 
     given = [args.mass_scale, args.inertia_scale, args.wheel_radius_scale]
     if all(v is None for v in given):
@@ -127,70 +148,40 @@ def _progress(duration_s: float, quiet: bool):
     return Progress(duration_s, "s simulated", "simulating", delay=PROGRESS_DELAY)
 
 
-class _Stream:
-    """Where the recording goes; ``output`` is the open recording (in memory until
-    :meth:`finish` writes it)."""
+def run_config(args, factors):
+    """The run's RunConfig: the --config file's (or the defaults), with the options given
+    on the command line on top."""
+    import dataclasses
 
-    def __init__(self, args):
-        self.rrd = None if args.no_rrd else (
-            args.rrd or Path("recordings") / f"{args.scenario}-{args.estimator}-{args.seed}.rrd")
-        self.connect, self.spawn = args.connect, args.spawn
-        self.wanted = self.rrd is not None or args.connect is not None or args.spawn
-        self.output = None
-        self.default = args.rrd is None
+    from ddmr_mj import config as cfg
 
-    def check(self, other_outputs: bool) -> None:
-        """Validate the recording's destinations before any work is done."""
-        if self.rrd is not None:
-            if self.rrd.suffix != ".rrd":
-                raise UsageError(f"recording path {self.rrd} must end in .rrd")
-            if self.default and self.rrd.parent.exists() and not self.rrd.parent.is_dir():
-                raise UsageError(f"{self.rrd.parent} exists and is not a directory; the "
-                                 f"default recording goes in it (give --rrd PATH or --no-rrd)")
-            if self.default and not self.rrd.parent.exists():
-                check_writable(self.rrd.parent)  # recordings/ is made when it is written
-            else:
-                check_writable(self.rrd)
-        if self.connect is not None:
-            viewer.check_viewer_url(self.connect)
-            if self.rrd is None and not viewer.viewer_reachable(self.connect):
-                raise UsageError(f"no viewer listens at {self.connect}, and --no-rrd writes "
-                                 "no file" + ("" if other_outputs else
-                                              ": the run would produce nothing"))
-
-    def open(self, layout=None):
-        from ddmr_mj import recording
-
-        self.output = recording.Output(self.rrd, self.connect, self.spawn, layout=layout)
-        for warning in self.output.warnings:  # a live viewer not reached: warned once, early
-            print(f"warning: {exits.one_line(warning)}", file=sys.stderr)
-        self.output.warnings.clear()
-        return self.output.rec
-
-    def finish(self) -> str:
-        """Write the file, close the viewer, print its warnings; where the recording went."""
-        if self.rrd is not None and self.default:
-            self.rrd.parent.mkdir(parents=True, exist_ok=True)
-        self.output.close()
-        for warning in self.output.warnings:
-            print(f"warning: {exits.one_line(warning)}", file=sys.stderr)
-        self.output = None
-        return str(self.rrd) if self.rrd else (self.connect or "viewer")
-
-    def discard(self) -> None:
-        if self.output is not None:
-            self.output.discard()
-            self.output = None
+    base = cfg.from_toml(args.config) if args.config is not None else cfg.RunConfig()
+    over = {k: v for k, v in (("estimator", args.estimator), ("controller", args.controller),
+                              ("low_level_controller", args.low_level),
+                              ("model", args.model), ("duration", args.duration),
+                              ("seed", args.seed)) if v is not None}
+    if args.highlevel is not None:
+        over["highlevel"] = dataclasses.replace(base.highlevel, method=args.highlevel)
+    if args.perturb:
+        over["perturb"] = over["disturbance"] = True
+    if factors is not None:
+        over["factors"], over["perturb"] = factors, True
+    try:
+        return dataclasses.replace(base, **over)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
-def _step(args, stream: _Stream) -> dict:
+def _step(args, config, stream: Sink) -> dict:
     from ddmr_mj import recording
-    from ddmr_mj.robot import NominalParameters, PerturbationFactors, load_model, perturb
-    from ddmr_mj.simulation import step_metrics, step_response
+    from ddmr_mj.metrics import step_metrics
+    from ddmr_mj.perturbation import PerturbationFactors, perturb
+    from ddmr_mj.robot import NominalParameters, load_model
+    from ddmr_mj.stepresponse import step_response
 
     factors = _factors(args) or PerturbationFactors()
     t0 = time.perf_counter()
-    st = step_response(factors)
+    st = step_response(factors, pole=config.low_level_pole, model=config.model)
     metrics = step_metrics(st)
     worst = {
         "overshoot_percent": max(m["overshoot_percent"] for m in metrics),
@@ -204,8 +195,8 @@ def _step(args, stream: _Stream) -> dict:
 
     def record():
         rec = stream.open(layout=recording.step_blueprint())
-        recorder = recording.Recorder(rec, perturb(factors).model,
-                                      NominalParameters.from_model(load_model()),
+        recorder = recording.Recorder(rec, perturb(factors, config.model).model,
+                                      NominalParameters.from_model(load_model(config.model)),
                                       {"scenario": "step", **factors.as_dict()})
         recorder.send_step(st)
         return stream.finish()
@@ -230,19 +221,16 @@ def _trajectory(args):
         raise UsageError(str(exc)) from None
 
 
-def _closed_loop(args, stream: _Stream):
+def _closed_loop(args, config, stream: Sink):
     from ddmr_mj import recording
-    from ddmr_mj.highlevel import HighLevelConfig
-    from ddmr_mj.robot import perturb
-    from ddmr_mj.simulation import RunConfig, prepare, run, tracking_metrics
+    from ddmr_mj.config import as_dict
+    from ddmr_mj.metrics import tracking_metrics
+    from ddmr_mj.perturbation import perturb
+    from ddmr_mj.prepare import prepare
+    from ddmr_mj.simulation import run
 
     traj = _trajectory(args)
-    factors = _factors(args)
     try:
-        config = RunConfig(estimator=args.estimator, duration=args.duration,
-                           perturb=args.perturb or factors is not None, factors=factors,
-                           disturbance=args.perturb or None, seed=args.seed,
-                           highlevel=HighLevelConfig(method=args.highlevel))
         # Validates the reference and the run's size (its recording included) before output.
         setup = prepare(traj, config, extra_per_hl=recording.BYTES_PER_CONTROL_STEP
                         if stream.rrd is not None else 0)
@@ -264,8 +252,9 @@ def _closed_loop(args, stream: _Stream):
         # the run's own (perturbed) robot.
         rec = stream.open(layout=layout)
         live["recorder"] = recording.Recorder(
-            rec, perturb(config.robot_factors()).model, setup.params,
-            {"scenario": args.scenario, "estimator": args.estimator, "seed": args.seed})
+            rec, perturb(config.robot_factors(), config.model).model, setup.params,
+            {"scenario": args.scenario, "estimator": config.estimator, "seed": config.seed,
+             "model": setup.model_file.name})
     t0 = time.perf_counter()
     try:
         res = run(traj, config, progress=progress, setup=setup)
@@ -277,7 +266,8 @@ def _closed_loop(args, stream: _Stream):
     wall = time.perf_counter() - t0
     m = {k: float(v[0]) for k, v in tracking_metrics(res.trace).items()}
     summary = {
-        "scenario": args.scenario, "estimator": args.estimator, "seed": args.seed,
+        "scenario": args.scenario, "model": res.setup.model_file.name,
+        "estimator": config.estimator, "seed": config.seed,
         "perturbed": not res.factors.is_nominal or config.disturbed,
         **res.factors.as_dict(),
         "duration_s": float(res.trace.t_hl[-1]),
@@ -285,6 +275,7 @@ def _closed_loop(args, stream: _Stream):
         "control_dt_s": res.setup.ts,
         **m,
         "wall_time_s": wall,
+        "config": as_dict(config),
     }
     if res.trace.stopped:
         summary["stopped"] = res.trace.stopped
@@ -301,32 +292,7 @@ def _closed_loop(args, stream: _Stream):
     return summary, (record if stream.wanted else None), res.trace
 
 
-#: Units of the summary's figures, by the suffix of their key.
-_UNITS = (("_percent", "%"), ("_mps", "m/s"), ("_rad", "rad"), ("_m", "m"), ("_v", "V"),
-          ("_s", "s"))
-
-
-def _table(summary: dict) -> str:
-    """The summary as aligned rows: rounded numbers with their units; a belief, which is
-    1 - 1e-6 or closer, as ``1 - x``."""
-    rows = []
-    for key, value in summary.items():
-        if key == "steps":
-            continue
-        if isinstance(value, float):
-            if "belief" in key:
-                text = f"1 - {1.0 - value:.3g}"
-            else:
-                unit = next((u for suffix, u in _UNITS if key.endswith(suffix)), "")
-                text = f"{value:.4g} {unit}".rstrip()
-        else:
-            text = str(value)
-        rows.append((key, text))
-    width = max(len(k) for k, _ in rows)
-    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
-
-
-def _validate(args, stream: _Stream) -> None:
+def _validate(args, stream: Sink) -> None:
     """Every check that needs no simulation, before any work starts."""
     if args.no_rrd and args.rrd is not None:
         raise UsageError("--rrd and --no-rrd contradict each other")
@@ -351,14 +317,19 @@ def _validate(args, stream: _Stream) -> None:
 
 
 def _main(argv: list[str] | None) -> int:
+    from ddmr_mj.registry import load_plugins, plugin_args
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    load_plugins(plugin_args(argv))  # before the parser: plugins add choices to it
     args = build_parser().parse_args(argv)
-    stream = _Stream(args)
+    config = run_config(args, _factors(args))
+    stream = Sink(args, config.estimator, config.seed)
     try:
         _validate(args, stream)
         if args.scenario == "step":
-            (summary, record), trace = _step(args, stream), None
+            (summary, record), trace = _step(args, config, stream), None
         else:
-            summary, record, trace = _closed_loop(args, stream)
+            summary, record, trace = _closed_loop(args, config, stream)
         # The outputs are one step: a signal that arrives while they are written is held
         # until they are complete (exits.deferred), then reported.
         late = None
@@ -383,38 +354,20 @@ def _main(argv: list[str] | None) -> int:
               file=sys.stderr)
         return exits.interrupt_code(late)
     if not args.quiet:
-        print(_table(summary))
+        print(report.table(summary))
     partial = f"; wrote what was done to {files}" if files else ""
     if trace is not None and trace.interrupt is not None:
         print(f"error: {summary['stopped']}{partial}", file=sys.stderr)
         return exits.interrupt_code(trace.interrupt)
     if "stopped" in summary:
-        print(f"error: robot with seed {args.seed}: {summary['stopped']}{partial}",
+        print(f"error: robot with seed {config.seed}: {summary['stopped']}{partial}",
               file=sys.stderr)
         return exits.DIVERGED
     if args.serve:
-        return _serve(stream.rrd)
+        return serve(stream.rrd)
     if not args.quiet and "recording" in summary and stream.rrd is not None:
         print(f"\nreview it: rerun {stream.rrd}   (or in a browser: add --serve)")
     return exits.OK
-
-
-def _serve(rrd: Path) -> int:
-    """Host the web viewer for ``rrd`` until Ctrl-C or SIGTERM; exit 0 then."""
-    try:
-        proc, web, grpc = viewer.serve(rrd)
-    except (RuntimeError, OSError) as exc:
-        raise UsageError(f"cannot serve {rrd}: {exc}") from None
-    print(f"\nserving {rrd} (Ctrl-C stops it):\n  {viewer.web_viewer_url(web, grpc)}\n"
-          f"  without a GPU (headless Chromium, a software rasteriser), use:\n"
-          f"  {viewer.web_viewer_url(web, grpc, webgl=True)}", flush=True)
-    try:
-        proc.wait()
-        raise UsageError(f"the web viewer for {rrd} stopped with status {proc.returncode}")
-    except KeyboardInterrupt:
-        return exits.OK
-    finally:
-        viewer.stop(proc)
 
 
 def main(argv: list[str] | None = None) -> int:

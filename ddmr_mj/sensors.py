@@ -1,9 +1,19 @@
-"""Sensor models: quantised wheel encoders, gyro with bias random walk, accelerometer.
+"""Sensor models: quantised wheel encoders, an integrating IMU, and their noise.
 
 MuJoCo adds no sensor noise (the MJCF ``noise`` attribute is metadata only), so this module
 adds it. Every noise sample is drawn up front from an explicit ``numpy.random.Generator``
 into arrays, which keeps the control loop free of random draws and makes a run, and every
 simulation of a batch, reproducible bit for bit.
+
+The encoder quantiser (:meth:`Encoders.counts`) and the integrating IMU
+(:func:`integrating_imu`) are the only ones in the package: the closed loop, the step
+response and the calibration all read their sensors through them.
+
+The IMU integrates over its sample period Ts, as strapdown IMUs that output delta-theta and
+delta-v do: gyro = mean yaw rate, accelerometer = mean lateral specific force. (The
+instantaneous MuJoCo ``accelerometer`` carries the rigid-contact impulses of the wheels,
+0.75 m/s^2 RMS on the eight against a 0.034 m/s^2 centripetal signal; a real IMU's low-pass
+filter removes them, and so does this average.)
 """
 
 from __future__ import annotations
@@ -13,7 +23,7 @@ import math
 
 import numpy as np
 
-from ddmr_mj.robot import ENCODER_COUNTS_PER_MOTOR_REV
+from ddmr_mj.backend import VectorOps
 
 
 @dataclasses.dataclass(frozen=True)
@@ -22,8 +32,9 @@ class SensorConfig:
 
     Attributes
     ----------
-    encoder_counts_per_motor_rev : 650, from the HBE-RoboCar public example code. Counts per
-        wheel revolution are this times the gear ratio.
+    encoder_counts_per_motor_rev : None (default) for the robot's own, read from its MJCF
+        (650 for the HBE-RoboCar, from its public example code); a number overrides it.
+        Counts per wheel revolution are this times the gear ratio.
     gyro_noise_density : z-rate white noise, rad/s/sqrt(Hz). Default 1.75e-4 (0.01 deg/s/
         sqrt(Hz)), twice the MPU-6050 datasheet's 0.005 deg/s/sqrt(Hz), for a cheap IMU on
         a vibrating chassis. Per-sample std at period dt is density / sqrt(dt).
@@ -35,15 +46,18 @@ class SensorConfig:
         (400 ug/sqrt(Hz), the MPU-6050 datasheet value).
     """
 
-    encoder_counts_per_motor_rev: int = ENCODER_COUNTS_PER_MOTOR_REV
+    encoder_counts_per_motor_rev: int | None = None
     gyro_noise_density: float = 1.75e-4
     gyro_bias_walk: float = 2e-5
     gyro_bias_init_std: float = 1e-3
     accel_noise_density: float = 3.9e-3
 
     def __post_init__(self) -> None:
-        if int(self.encoder_counts_per_motor_rev) <= 0:
-            raise ValueError("encoder_counts_per_motor_rev must be positive")
+        counts = self.encoder_counts_per_motor_rev
+        if counts is not None and (isinstance(counts, bool) or not isinstance(counts, int)
+                                   or counts <= 0):
+            raise ValueError(f"encoder_counts_per_motor_rev must be a positive integer, "
+                             f"got {counts!r}")
         for name in ("gyro_noise_density", "gyro_bias_walk", "gyro_bias_init_std",
                      "accel_noise_density"):
             value = getattr(self, name)
@@ -91,7 +105,7 @@ class Encoders:
     """Incremental encoders quantised to ``counts_per_wheel_rev`` counts per wheel turn.
 
     ``counts(angle)`` returns the integer count (floor, as an incremental counter that
-    started at zero reads), and ``angle(counts)`` its angle in rad. Works on any shape.
+    started at zero reads), and ``angle(counts)`` its angle in rad.
     """
 
     def __init__(self, counts_per_wheel_rev: int):
@@ -99,13 +113,35 @@ class Encoders:
             raise ValueError("counts_per_wheel_rev must be positive")
         self.counts_per_wheel_rev = int(counts_per_wheel_rev)
         self.resolution = 2.0 * math.pi / self.counts_per_wheel_rev  # rad per count
+        self.inv_resolution = 1.0 / self.resolution
 
-    def counts(self, angle: np.ndarray) -> np.ndarray:
-        return np.floor(np.asarray(angle) / self.resolution)
+    def counts(self, angle, ops=VectorOps):
+        """``floor(angle / q)`` with q the resolution (rad), on ``ops``: any array shape
+        (:class:`~ddmr_mj.backend.VectorOps`), or one float (``ScalarOps``)."""
+        return ops.floor(angle * self.inv_resolution)
 
     def angle(self, counts: np.ndarray) -> np.ndarray:
         return np.asarray(counts) * self.resolution
 
 
-def counts_per_wheel_rev(config: SensorConfig, gear: float) -> int:
-    return int(round(config.encoder_counts_per_motor_rev * gear))
+def integrating_imu(ops, ts: float, prev_yaw, yaw, prev_vel, vel):
+    """Noise-free integrating IMU over one period ``ts`` (s): ``(gyro, accel_y)``.
+
+    ``gyro`` is the mean yaw rate, the wrapped heading change over the period divided by
+    ``ts`` (rad/s); ``accel_y`` the mean lateral specific force, the change of the world
+    velocity ``(vx, vy)`` over the period, rotated into the chassis frame at the mid-period
+    heading, divided by ``ts`` (m/s^2, positive to the left). Floats or (n,) arrays, on
+    ``ops``.
+    """
+    dth = ops.wrap(yaw - prev_yaw)
+    mid = prev_yaw + 0.5 * dth
+    return dth / ts, ((-ops.sin(mid) * (vel[0] - prev_vel[0])
+                       + ops.cos(mid) * (vel[1] - prev_vel[1])) / ts)
+
+
+def counts_per_wheel_rev(config: SensorConfig, params) -> int:
+    """Encoder counts per wheel turn: the robot's (``params``, a NominalParameters), or the
+    config's override times the gear ratio."""
+    if config.encoder_counts_per_motor_rev is None:
+        return params.encoder_counts_per_wheel_rev
+    return int(round(config.encoder_counts_per_motor_rev * params.gear))

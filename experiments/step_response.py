@@ -26,8 +26,9 @@ from ddmr_mj.io import (
     atomic_write_text,
     check_out_dir,
 )
-from ddmr_mj.robot import WHEELS, NominalParameters, load_model
-from ddmr_mj.simulation import step_metrics, step_response
+from ddmr_mj.metrics import step_metrics
+from ddmr_mj.robot import NominalParameters, RobotIndex, load_model
+from ddmr_mj.stepresponse import step_response
 
 
 def _main(argv: list[str] | None = None) -> None:
@@ -47,8 +48,9 @@ def _main(argv: list[str] | None = None) -> None:
     ax_v.set_ylabel("wheel rim speed (m/s)")
     plotting.legend_outside(ax_v)
     ax_v.set_title("Fig. 8 in MuJoCo: low-level integral LQR, nominal robot on the floor")
-    for side, name, color in ((WHEELS.index("fr"), "right", "#268bd2"),
-                              (WHEELS.index("fl"), "left", "#cb4b16")):
+    idx = RobotIndex.from_model(load_model())
+    for side, name, color in ((idx.right[0], "right", "#268bd2"),
+                              (idx.left[0], "left", "#cb4b16")):
         ax_u.plot(st.t, st.voltage[:, side], color=color, label=f"{name} side (front = rear)")
     ax_u.axhline(12, color="k", lw=0.8, ls=":", label="±12 V limit")
     ax_u.axhline(-12, color="k", lw=0.8, ls=":")

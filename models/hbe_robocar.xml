@@ -23,6 +23,12 @@
 
   <compiler angle="radian" autolimits="true"/>
 
+  <custom>
+    <!-- The one published HBE-RoboCar number: 650 encoder counts per motor revolution
+         (its public example code); ddmr_mj.robot reads it from here. -->
+    <numeric name="encoder_counts_per_motor_rev" data="650"/>
+  </custom>
+
   <visual>
     <global offwidth="1280" offheight="720"/>
   </visual>

@@ -3,7 +3,8 @@ import os
 import pytest
 
 from ddmr_mj import calibrate
-from ddmr_mj.robot import Calibration, NominalParameters, load_model
+from ddmr_mj.calibration import Calibration
+from ddmr_mj.robot import NominalParameters, load_model
 
 
 @pytest.fixture(scope="session")

@@ -100,7 +100,8 @@ def test_step_scenario_writes_figures_and_a_recording(tmp_path):
                 "steady_state_error_mps", "max_abs_voltage_v"):
         assert key in s
     # The command line reports the library's own figures (the worst step and side).
-    from ddmr_mj.simulation import step_metrics, step_response
+    from ddmr_mj.metrics import step_metrics
+    from ddmr_mj.stepresponse import step_response
 
     worst = step_metrics(step_response())
     for key in ("overshoot_percent", "settling_time_s", "max_abs_voltage_v"):
@@ -158,19 +159,32 @@ def test_short_runs_show_no_bar(tmp_path):
     assert "rms_position_error_m" in shown and "simulating" not in shown
 
 
+def _help(module) -> str:
+    if hasattr(module, "build_parser"):
+        return module.build_parser().format_help()
+    import contextlib
+    import io
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        module.main(["--help"])
+    return buf.getvalue()
+
+
 def test_the_documented_synopsis_matches_the_help():
     """Every option of docs/cli.md's synopses exists in --help with the same metavar."""
     import re
     from pathlib import Path
 
-    from ddmr_mj import montecarlo, run
+    from ddmr_mj import calibrate, montecarlo, reproduce, run
 
     doc = (Path(__file__).resolve().parent.parent / "docs" / "cli.md").read_text()
-    blocks = re.findall(r"```text\n(python -m ddmr_mj\.(\w+) .*?)```", doc, re.S)
-    assert [name for _, name in blocks] == ["run", "montecarlo"]
-    for text, name in blocks:
-        parser = {"run": run, "montecarlo": montecarlo}[name].build_parser()
-        helptext = " ".join(parser.format_help().split())
+    blocks = re.findall(r"\nddmr-mj (\w+) (.*?)(?=\nddmr-mj |```)", doc, re.S)
+    assert [name for name, _ in blocks] == ["run", "montecarlo", "calibrate", "reproduce"]
+    for name, text in blocks:
+        module = {"run": run, "montecarlo": montecarlo, "calibrate": calibrate,
+                  "reproduce": reproduce}[name]
+        helptext = " ".join(_help(module).split())
         for option, metavar in re.findall(r"(--[a-z-]+)(?: ([A-Z]+|\{[a-z,]+\}))?", text):
             assert option in helptext, (name, option)
             if metavar:

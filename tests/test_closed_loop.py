@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 
 from ddmr_mj.highlevel import HighLevelConfig
-from ddmr_mj.robot import PerturbationFactors
-from ddmr_mj.simulation import RunConfig, run, step_metrics, step_response, tracking_metrics
+from ddmr_mj.metrics import step_metrics, tracking_metrics
+from ddmr_mj.perturbation import PerturbationFactors
+from ddmr_mj.simulation import RunConfig, run
+from ddmr_mj.stepresponse import step_response
 from ddmr_mj.trajectories import BUILTIN
 
 

@@ -11,10 +11,13 @@ import pytest
 
 from ddmr_mj import io as ddmr_io
 from ddmr_mj import lowlevel, recording
-from ddmr_mj.estimation import make_estimator
-from ddmr_mj.montecarlo import nees
-from ddmr_mj.robot import ENCODER_COUNTS_PER_MOTOR_REV, PerturbationFactors
-from ddmr_mj.simulation import RunConfig, SinglePlant, Streams, closed_loop, prepare, run
+from ddmr_mj.backend import ScalarOps
+from ddmr_mj.estimators import make_estimator
+from ddmr_mj.metrics import nees
+from ddmr_mj.perturbation import PerturbationFactors
+from ddmr_mj.plant import SinglePlant
+from ddmr_mj.prepare import Streams, prepare
+from ddmr_mj.simulation import RunConfig, closed_loop, run
 from ddmr_mj.trajectories import eight
 
 
@@ -35,8 +38,8 @@ def test_the_loops_gyro_is_the_true_yaw_rate_plus_the_pre_drawn_noise(model):
 def test_the_filters_encoder_variance_is_one_count_quantisation(params, calib):
     """Bug: the encoder variance computed without the gear ratio (a factor 900)."""
     setup = prepare(eight(), RunConfig(duration=1.0))
-    counts_per_wheel_rev = ENCODER_COUNTS_PER_MOTOR_REV * params.gear  # 650 x 30 = 19500
-    assert counts_per_wheel_rev == 19500
+    counts_per_wheel_rev = 650 * params.gear  # the MJCF's 650 counts per motor turn x 30
+    assert counts_per_wheel_rev == 19500 == params.encoder_counts_per_wheel_rev
     q = 2 * math.pi / counts_per_wheel_rev  # rad of wheel per count
     assert setup.nav.enc_var == pytest.approx((calib.effective_wheel_radius * q) ** 2 / 12,
                                               rel=1e-12)
@@ -61,7 +64,7 @@ def test_a_perturbed_wheel_radius_is_learnt_only_through_the_accelerometer():
         nav = res.setup.nav
         if accel_scale != 1.0:
             nav = type(nav)(**{**vars(nav), "accel_var": nav.accel_var * accel_scale})
-        est = make_estimator("ekf", nav, tr.true_pose[:, 0])
+        est = make_estimator("ekf", nav, tr.true_pose[:, 0], ScalarOps)
         for j in range(1, len(tr.t_hl)):
             pose, _ = est.step(*tr.enc_disp[:, j].T, tr.gyro[:, j], tr.accel_y[:, j],
                                tr.true_pose[:, j])
@@ -149,7 +152,7 @@ def test_the_default_disturbance_is_a_tenth_of_the_friction_limited_wheel_torque
     """Bug: the default disturbance level doubled. The documented default is 10% of
     mu m g r / 4, the torque at which one wheel of four slips; the sampled torque has it
     as its standard deviation (measured 0.01003 over 2e5 periods; bound 3%)."""
-    from ddmr_mj.robot import DisturbanceConfig
+    from ddmr_mj.perturbation import DisturbanceConfig
 
     mu = float(model.geom("wheel_fl_tyre").friction[0])
     limit = mu * params.mass * 9.81 * params.wheel_radius / 4
@@ -167,9 +170,9 @@ def test_the_loop_applies_the_pre_drawn_torques_and_the_whole_physics_period(mod
     applied = []
 
     class Spy(SinglePlant):
-        def set_wheel_torque(self, dofadr, tau):
-            super().set_wheel_torque(dofadr, tau)
-            applied.append(self.data.qfrc_applied[dofadr].copy())
+        def set_wheel_torque(self, tau):
+            super().set_wheel_torque(tau)
+            applied.append(self.data.qfrc_applied[self.index.wheel_dofadr].copy())
 
     plant = Spy(model)
     tr = closed_loop(setup, cfg, plant, streams)

@@ -133,7 +133,7 @@ def test_linear_error_model_contracts(name):
 def test_scalar_and_vector_paths_give_the_same_bits(design):
     """The low-level law on one robot's floats equals the vectorised law, bit for bit, through
     saturation and anti-windup; so do the other operations of the two backends."""
-    from ddmr_mj.arrays import ScalarOps, VectorOps
+    from ddmr_mj.backend import ScalarOps, VectorOps
 
     rng = np.random.default_rng(3)
     n = 8

@@ -9,10 +9,14 @@ from pathlib import Path
 import numpy as np
 
 from ddmr_mj import simulation
+from ddmr_mj.config import RunConfig
+from ddmr_mj.plant import SinglePlant
+from ddmr_mj.prepare import Streams, prepare
+from ddmr_mj.robot import load_model
 from ddmr_mj.trajectories import BUILTIN
 
 
-class _NanAfter(simulation.SinglePlant):
+class _NanAfter(SinglePlant):
     def __init__(self, model, after):
         super().__init__(model)
         self.calls, self.after = 0, after
@@ -25,10 +29,10 @@ class _NanAfter(simulation.SinglePlant):
 
 
 def test_loop_stops_at_the_first_non_finite_state():
-    cfg = simulation.RunConfig(estimator="truth", duration=5.0)
-    setup = simulation.prepare(BUILTIN["eight"](), cfg)
-    streams = simulation.Streams.draw(setup, cfg, [0])
-    plant = _NanAfter(simulation.load_model(), after=101)  # 101 low-level ticks = 1.01 s
+    cfg = RunConfig(estimator="truth", duration=5.0)
+    setup = prepare(BUILTIN["eight"](), cfg)
+    streams = Streams.draw(setup, cfg, [0])
+    plant = _NanAfter(load_model(), after=101)  # 101 low-level ticks = 1.01 s
     trace = simulation.closed_loop(setup, cfg, plant, streams)
     # The NaN appears during the step ending at 1.01 s; the next high-level instant sees it.
     assert trace.stopped is not None and "diverged at t = 1.020 s" in trace.stopped

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from ddmr_mj.estimation import (
+from ddmr_mj.backend import ScalarOps, VectorOps
+from ddmr_mj.estimators import (
     BatchEKF,
     FilterpyEKF,
     FilterpyUKF,
@@ -12,8 +13,9 @@ from ddmr_mj.estimation import (
     belief,
 )
 from ddmr_mj.kinematics import navigation_jacobians, navigation_step, wrap_angle
+from ddmr_mj.metrics import tracking_metrics
 from ddmr_mj.sensors import SensorConfig
-from ddmr_mj.simulation import RunConfig, run, tracking_metrics
+from ddmr_mj.simulation import RunConfig, run
 from ddmr_mj.trajectories import BUILTIN, waypoints
 
 
@@ -55,7 +57,7 @@ def test_filter_jacobians_match_finite_differences(nav):
         x = np.concatenate([rng.normal(size=3) * [1, 1, 3], rng.normal(size=2) * 0.1,
                             1 + 0.05 * rng.normal(size=2)])
         dr, dl = rng.normal(size=2) * 0.003
-        f, g = nav.jacobians(x, dr, dl)
+        f, g = nav.jacobians(ScalarOps, x, dr, dl)
         nf = np.column_stack([(nav.motion(x + h * e, dr, dl) - nav.motion(x - h * e, dr, dl))
                               / (2 * h) for e in np.eye(7)])
         ng = np.column_stack([
@@ -87,7 +89,7 @@ def _feed(est, pose0_stream):
 def test_filterpy_wrapper_equals_the_numpy_implementation(nav, stream):
     pose0 = stream[0][None]
     x1, p1 = _feed(FilterpyEKF(nav, pose0), stream)
-    x2, p2 = _feed(BatchEKF(nav, pose0), stream)
+    x2, p2 = _feed(BatchEKF(nav, pose0, VectorOps), stream)
     assert len(x1) > 2000
     scale_x = np.maximum(np.abs(x1), 1.0)
     assert np.max(np.abs(x1 - x2) / scale_x) < 1e-9
@@ -97,10 +99,10 @@ def test_filterpy_wrapper_equals_the_numpy_implementation(nav, stream):
 def test_ekf_without_updates_is_odometry_exactly(nav, stream):
     pose0 = stream[0][None]
     x1, p1 = _feed(FilterpyEKF(nav, pose0, update=False), stream)
-    x2, p2 = _feed(OdometryEstimator(nav, pose0), stream)
+    x2, p2 = _feed(OdometryEstimator(nav, pose0, ScalarOps), stream)
     np.testing.assert_array_equal(x1[:, :3], x2[:, :3])  # the pose, bit for bit
     np.testing.assert_allclose(p1, p2, rtol=1e-12, atol=1e-18)
-    x3, _ = _feed(BatchEKF(nav, pose0, update=False), stream)
+    x3, _ = _feed(BatchEKF(nav, pose0, VectorOps, update=False), stream)
     np.testing.assert_array_equal(x3[:, :3], x2[:, :3])
 
 
@@ -132,7 +134,7 @@ def test_heading_wrap_around_does_not_disturb_the_estimate(estimator):
 def test_ukf_mean_across_pi(nav):
     """Sigma points straddling +-pi average on the circle, not to zero."""
     pose0 = np.array([[0.0, 0.0, np.pi - 0.001]])
-    ukf, ekf = FilterpyUKF(nav, pose0), BatchEKF(nav, pose0)
+    ukf, ekf = FilterpyUKF(nav, pose0), BatchEKF(nav, pose0, VectorOps)
     for _ in range(20):  # turning left in place through +pi
         for f in (ukf, ekf):
             f.step(np.array([0.002]), np.array([-0.002]), np.array([0.64]), np.array([0.0]),
@@ -165,11 +167,12 @@ def test_linearise_is_motion_jacobians_and_process_noise_bit_for_bit(nav):
                           1 + 0.05 * rng.normal(size=(16, 2))])
     dr, dl = rng.normal(size=(2, 16)) * 0.003
     dr[0] = dl[0] = 0.0  # standstill
-    x_b, f_b, q_b = nav.linearise(xs, dr, dl)
+    x_b, f_b, q_b = nav.linearise(VectorOps, xs, dr, dl)
     for i in range(len(xs)):
-        x1, f1, q1 = nav.linearise(xs[i], float(dr[i]), float(dl[i]))
-        f, g = nav.jacobians(xs[i], float(dr[i]), float(dl[i]))
-        q = nav.process_noise(xs[i], float(dr[i]), float(dl[i]), g)
-        for got, want in ((x1, nav.motion(xs[i], dr[i], dl[i])), (f1, f), (q1, q),
+        x1, f1, q1 = nav.linearise(ScalarOps, xs[i], float(dr[i]), float(dl[i]))
+        f, g = nav.jacobians(ScalarOps, xs[i], float(dr[i]), float(dl[i]))
+        q = nav.process_noise(ScalarOps, xs[i], float(dr[i]), float(dl[i]), g)
+        for got, want in ((x1, nav.motion(xs[i], dr[i], dl[i], ops=ScalarOps)), (f1, f),
+                          (q1, q),
                           (x_b[i], x1), (f_b[i], f1), (q_b[i], q1)):
             assert np.array_equal(got, want)

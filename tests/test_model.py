@@ -8,13 +8,19 @@ import numpy as np
 import pytest
 
 from ddmr_mj import robot
-from ddmr_mj.robot import (
+from ddmr_mj.perturbation import (
+    DisturbanceConfig,
     PerturbationFactors,
     PerturbationRanges,
     SeedStreams,
-    model_path,
     perturb,
 )
+from ddmr_mj.robot import model_path
+
+#: The HBE-RoboCar's wheels and bodies, as the MJCF names them (written out here, not read
+#: from the code under test).
+HBE_WHEELS = ("fl", "fr", "rl", "rr")
+HBE_BODIES = ("chassis", "wheel_fl", "wheel_fr", "wheel_rl", "wheel_rr")
 
 
 def test_model_compiles_and_every_element_is_named(model):
@@ -49,7 +55,7 @@ def test_parameters_equal_the_mjcf_text(params):
     assert params.emf_constant == float(drive.get("motorconst").split()[1])
     assert params.rotor_inertia == float(drive.get("armature"))
     chassis = root.find(".//body[@name='chassis']")
-    wheels = [root.find(f".//body[@name='wheel_{w}']") for w in robot.WHEELS]
+    wheels = [root.find(f".//body[@name='wheel_{w}']") for w in HBE_WHEELS]
     masses = [float(chassis.find("inertial").get("mass"))]
     masses += [float(w.find("inertial").get("mass")) for w in wheels]
     assert params.mass == pytest.approx(sum(masses), rel=1e-12)
@@ -101,12 +107,12 @@ def test_perturbation_changes_exactly_the_intended_fields(model):
     a, b = _fields(model), _fields(pert)
     changed = {k for k in a if a[k].shape != b[k].shape or not np.array_equal(a[k], b[k])}
     assert changed - PRIMARY - DERIVED == set(), changed - PRIMARY - DERIVED
-    bodies = [model.body(n).id for n in robot.ROBOT_BODIES]
+    bodies = [model.body(n).id for n in HBE_BODIES]
     np.testing.assert_array_equal(pert.body_mass[bodies], model.body_mass[bodies] * 1.17)
     np.testing.assert_array_equal(pert.body_inertia[bodies], model.body_inertia[bodies] * 0.86)
     others = [i for i in range(model.nbody) if i not in bodies]
     np.testing.assert_array_equal(pert.body_mass[others], model.body_mass[others])
-    wheel_geoms = [model.geom(f"wheel_{w}_{s}").id for w in robot.WHEELS
+    wheel_geoms = [model.geom(f"wheel_{w}_{s}").id for w in HBE_WHEELS
                    for s in ("tyre", "visual")]
     np.testing.assert_array_equal(pert.geom_size[wheel_geoms, 0],
                                   model.geom_size[wheel_geoms, 0] * 1.04)
@@ -133,7 +139,7 @@ def test_wheels_touch_the_ground_after_a_radius_change(scale):
     z0 = d.qpos[2]
     mujoco.mj_step(m, d, nstep=500)
     floor = m.geom("floor").id
-    tyres = {m.geom(f"wheel_{w}_tyre").id for w in robot.WHEELS}
+    tyres = {m.geom(f"wheel_{w}_tyre").id for w in HBE_WHEELS}
     touching = {c.geom1 if c.geom2 == floor else c.geom2 for c in d.contact[: d.ncon]
                 if floor in (c.geom1, c.geom2)}
     assert touching == tyres
@@ -174,7 +180,7 @@ def test_bad_factors_raise_a_clear_error(kwargs, words):
 
 
 def test_disturbance_is_seeded_band_limited_and_at_the_configured_level():
-    cfg = robot.DisturbanceConfig(std_nm=0.01, cutoff_hz=1.0)
+    cfg = DisturbanceConfig(std_nm=0.01, cutoff_hz=1.0)
     a = cfg.sample(SeedStreams.from_seed(3).disturbance, 200_000, 0.01)
     b = cfg.sample(SeedStreams.from_seed(3).disturbance, 200_000, 0.01)
     np.testing.assert_array_equal(a, b)

@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-from ddmr_mj.batch import run_batch
+from ddmr_mj.metrics import tracking_metrics
 from ddmr_mj.montecarlo import FIGURES
-from ddmr_mj.simulation import RunConfig, run, tracking_metrics
+from ddmr_mj.simulation import RunConfig, run, run_batch
 from ddmr_mj.trajectories import BUILTIN
 
 FIELDS = ("true_pose", "est_pose", "p_pose", "belief", "gyro", "accel_y", "enc_disp",

@@ -8,7 +8,8 @@ import matplotlib
 README = Path(__file__).resolve().parent.parent / "README.md"
 
 
-def test_the_python_api_example_runs(capsys):
+def test_the_python_api_example_runs(capsys, monkeypatch):
+    monkeypatch.chdir(README.parent)  # the block reads examples/run.toml
     text = README.read_text()
     section = text[text.index("## Python API"):]
     block = re.search(r"```python\n(.*?)```", section, re.S).group(1)
@@ -16,8 +17,11 @@ def test_the_python_api_example_runs(capsys):
     namespace: dict = {}
     exec(compile(block, "README.md (Python API)", "exec"), namespace)
     printed = capsys.readouterr().out.splitlines()
-    assert printed[0].startswith("PerturbationFactors(mass_scale=")
+    assert printed[0] == "1.40 kg, wheel radius 32.5 mm"  # the MJCF's 1.2 + 4 x 0.05 kg
+    assert printed[1].startswith("PerturbationFactors(mass_scale=")
     # One lap of seed 3 with the EKF, and the median of 16 robots over 10 s: centimetres.
-    assert 0.005 < float(printed[1].strip("[]")) < 0.05
-    assert 0.001 < float(printed[2]) < 0.05
+    assert 0.005 < float(printed[2].strip("[]")) < 0.05
+    assert 0.001 < float(printed[3]) < 0.05
     assert namespace["batch"].trace.true_pose.shape[0] == 16
+    assert namespace["cfg"].model == "ddmr_caster"
+    assert 0.0 < float(printed[4].strip("[]")) < 0.05

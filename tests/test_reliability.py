@@ -10,6 +10,7 @@ import errno
 import importlib.util
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -19,10 +20,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ddmr_mj import calibrate, exits, montecarlo, robot
+from ddmr_mj import calibrate, exits, montecarlo, robot, study_outputs
 from ddmr_mj import run as run_cli
-from ddmr_mj.batch import BatchPlant
-from ddmr_mj.simulation import RunConfig, SinglePlant, run, tracking_metrics
+from ddmr_mj.metrics import tracking_metrics
+from ddmr_mj.plant import BatchPlant, SinglePlant
+from ddmr_mj.simulation import RunConfig, run
 from ddmr_mj.trajectories import BUILTIN, WaypointError, read_waypoints, waypoints
 
 REPO = Path(__file__).resolve().parent.parent
@@ -131,7 +133,7 @@ def test_a_fault_while_the_outputs_are_written_leaves_the_previous_set(
         def figures(*_a, **_k):
             raise KeyboardInterrupt
 
-        monkeypatch.setattr(montecarlo, "figures", figures)
+        monkeypatch.setattr(study_outputs, "figures", figures)
         expected = exits.INTERRUPTED
     else:
         failing_writes(_disk_full, after=1)  # summary.json is written, then the disk is full
@@ -214,7 +216,7 @@ def _child(script: str, cwd: Path, **kw) -> subprocess.Popen:
 #: low-level steps: the parent signals it then, not after a guessed sleep.
 _ANNOUNCE = """
     import sys
-    from ddmr_mj import simulation, batch
+    from ddmr_mj import plant
     from ddmr_mj import {module} as cli
     cls = {plant}
     orig = cls.step
@@ -232,7 +234,7 @@ _ANNOUNCE = """
 @pytest.mark.parametrize("sig, code, word", [(signal.SIGTERM, 143, "terminated"),
                                              (signal.SIGINT, 130, "interrupted")])
 def test_a_signalled_run_writes_what_was_done_as_a_valid_file(tmp_path, sig, code, word):
-    p = _child(_ANNOUNCE.format(module="run", plant="simulation.SinglePlant",
+    p = _child(_ANNOUNCE.format(module="run", plant="plant.SinglePlant",
                                 args=["eight", "--duration", "900", "--rrd", "int.rrd",
                                       "--quiet"]), tmp_path)
     assert p.stdout.readline().strip() == "stepping"
@@ -245,7 +247,7 @@ def test_a_signalled_run_writes_what_was_done_as_a_valid_file(tmp_path, sig, cod
 
 
 def test_sigterm_to_a_study_removes_its_staging_and_exits_143(tmp_path):
-    p = _child(_ANNOUNCE.format(module="montecarlo", plant="batch.BatchPlant",
+    p = _child(_ANNOUNCE.format(module="montecarlo", plant="plant.BatchPlant",
                                 args=["eight", "--runs", "2", "--estimators", "odometry",
                                       "--duration", "60", "--out", "mc", "--quiet"]),
                tmp_path)
@@ -409,11 +411,11 @@ def test_unusable_waypoint_paths_are_waypoint_errors(tmp_path, rows, match):
 
 
 def test_an_oversized_waypoint_file_is_refused_before_it_is_read(tmp_path, monkeypatch):
-    from ddmr_mj import trajectories
+    from ddmr_mj import waypoints as waypoint_files
 
     f = tmp_path / "w.csv"
     f.write_text("x,y\n0,0\n1,0.5\n2,0\n")
-    monkeypatch.setattr(trajectories, "WAYPOINT_FILE_LIMIT_BYTES", 10)
+    monkeypatch.setattr(waypoint_files, "WAYPOINT_FILE_LIMIT_BYTES", 10)
     monkeypatch.setattr(Path, "read_text", lambda *a, **k: pytest.fail("read it"))
     with pytest.raises(WaypointError, match="the limit is"):
         read_waypoints(f)
@@ -461,17 +463,23 @@ def test_bad_or_ignored_options_are_exit_2(tmp_path, monkeypatch, capsys, args, 
 @pytest.mark.parametrize("command", ["run", "montecarlo"])
 def test_a_broken_model_or_calibration_is_one_line_naming_the_file(
         tmp_path, monkeypatch, capsys, broken, command):
-    bad = tmp_path / ("bad.json" if "calibration" in broken else "bad.xml")
-    if broken.startswith("malformed"):
-        bad.write_text("{" if "calibration" in broken else "<mujoco><body></mujoco>")
-    target = "calibration_path" if "calibration" in broken else "model_path"
-    monkeypatch.setattr(robot, target, lambda: bad)
+    model = tmp_path / "bot.xml"  # a user's robot, given by --model
+    if "calibration" in broken:
+        shutil.copy(robot.model_path(), model)
+        bad = tmp_path / "bot.calibration.json"
+        if broken.startswith("malformed"):
+            bad.write_text("{")
+    else:
+        bad = model
+        if broken.startswith("malformed"):
+            bad.write_text("<mujoco><body></mujoco>")
     monkeypatch.chdir(tmp_path)
     if command == "run":
-        code = run_cli.main(["eight", "--duration", "1", "--no-rrd", "--quiet"])
+        code = run_cli.main(["eight", "--duration", "1", "--no-rrd", "--quiet", "--model",
+                             str(model)])
     else:
         code = montecarlo.main(["eight", "--runs", "1", "--duration", "1", "--quiet",
-                                "--out", "mc"])
+                                "--out", "mc", "--model", str(model)])
     assert code == exits.USAGE
     assert str(bad) in _error_line(capsys.readouterr().err)
     assert not (tmp_path / "mc").exists()
@@ -502,7 +510,7 @@ def test_calibrate_checks_its_output_before_the_work(tmp_path, monkeypatch, caps
 def test_calibrate_check_of_a_stale_file_is_exit_4(monkeypatch, identification):
     stale = json.loads(json.dumps(identification))
     stale["identified"]["effective_track_ratio"] *= 1.001
-    monkeypatch.setattr(calibrate, "identify", lambda: stale)
+    monkeypatch.setattr(calibrate, "identify", lambda model=None: stale)
     assert calibrate.main(["--check"]) == exits.STALE
 
 
@@ -533,8 +541,8 @@ def test_the_checkout_is_the_source_and_the_package_has_a_version():
     p = subprocess.run([sys.executable, "-c", "from ddmr_mj import robot; "
                         "print(robot.model_path()); print(robot.calibration_path())"],
                        cwd=REPO, capture_output=True, text=True, timeout=60)
-    assert p.stdout.split() == [str(REPO / "models" / robot.MODEL_FILE),
-                                str(REPO / "models" / robot.CALIBRATION_FILE)], p.stderr
+    assert p.stdout.split() == [str(REPO / "models" / "hbe_robocar.xml"),
+                                str(REPO / "models" / "hbe_robocar.calibration.json")], p.stderr
     assert ddmr_mj.__version__ == importlib.metadata.version("ddmr_mj")
     assert ddmr_mj.__file__ is not None  # an ordinary package, not a namespace one
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ddmr_mj.robot import SeedStreams
+from ddmr_mj.perturbation import SeedStreams
 from ddmr_mj.sensors import Encoders, ImuNoise, SensorConfig
 
 

@@ -1,4 +1,4 @@
-"""Arithmetic that gives the same bits for one robot as for robot i of a batch.
+"""The loop's backend: one robot on Python floats, or n robots on (n,) arrays, same bits.
 
 ``x @ m.T`` on an (n, k) array goes to BLAS, whose kernel (and so the rounding) depends on
 n: robot i of a batch would not compute exactly what the same robot computes alone, and the
@@ -7,6 +7,11 @@ one. The control kernels therefore write their small products out per component,
 order, and take their other operations from :class:`VectorOps` (arrays) or
 :class:`ScalarOps` (floats). (Stacked 3-D ``matmul`` and ``inv`` are per-slice and already
 consistent.)
+
+The backend is the one mechanism for "floats for one robot, arrays for a batch": the plant
+names its backend (``plant.ops``) and the loop passes it explicitly to every stage that
+computes in the loop (the estimators, both controllers, the sensors). Nothing branches on
+the type or shape of a value.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from ddmr_mj.kinematics import wrap_angle
 class VectorOps:
     """The few non-arithmetic operations of the control kernels, on arrays of n robots.
 
-    The kernels (:mod:`ddmr_mj.lowlevel`, :mod:`ddmr_mj.simulation`) are written once, per
+    The kernels (the controllers, the estimators, :mod:`ddmr_mj.simulation`) are written once, per
     component, in plain ``+ - * /``; they run on arrays of shape (n,) for a batch and on
     Python floats for one robot (:class:`ScalarOps`), with the same result bit for bit:
     IEEE arithmetic does not care which it is given, and every function here gives the
@@ -30,6 +35,7 @@ class VectorOps:
     ufuncs in both). The test suite checks the two paths against each other, bit for bit.
     """
 
+    batched = True
     floor = staticmethod(np.floor)
     sin = staticmethod(np.sin)
     cos = staticmethod(np.cos)
@@ -39,6 +45,36 @@ class VectorOps:
     @staticmethod
     def zeros(n: int):
         return np.zeros(n)
+
+    @staticmethod
+    def columns(x: np.ndarray, *inputs):
+        """The components of ``x (n, k)`` as (n,) rows, then ``inputs`` broadcast to (n,)."""
+        xs = x.T
+        if not inputs:
+            return xs
+        return (xs, *(np.broadcast_to(u, x.shape[:-1]) for u in inputs))
+
+    @staticmethod
+    def matrix(rows, n: int) -> np.ndarray:
+        """``(n, R, C)`` from an R x C nested list of entries, each a float or an (n,) row."""
+        out = np.empty((n, len(rows), len(rows[0])))
+        for i, row in enumerate(rows):
+            for j, value in enumerate(row):
+                out[:, i, j] = value
+        return out
+
+    @staticmethod
+    def vector(values, n: int) -> np.ndarray:
+        """``(n, k)`` from k entries, each a float or an (n,) row."""
+        out = np.empty((n, len(values)))
+        for j, value in enumerate(values):
+            out[:, j] = value
+        return out
+
+    @staticmethod
+    def inputs(*values):
+        """The loop's inputs as they are: (n,) arrays."""
+        return values
 
     @staticmethod
     def over_time(a: np.ndarray):
@@ -79,9 +115,31 @@ class VectorOps:
 class ScalarOps:
     """:class:`VectorOps` for one robot, on Python floats."""
 
+    batched = False
+
     @staticmethod
     def zeros(n: int):
         return 0.0
+
+    @staticmethod
+    def columns(x: np.ndarray, *inputs):
+        """The components of one state ``x (k,)`` as floats, then ``inputs`` as floats."""
+        xs = x.tolist()
+        return (xs, *(float(u) for u in inputs)) if inputs else xs
+
+    @staticmethod
+    def matrix(rows, n: int = 1) -> np.ndarray:
+        """``(R, C)`` from an R x C nested list of floats."""
+        return np.array(rows, dtype=float)
+
+    @staticmethod
+    def vector(values, n: int = 1) -> np.ndarray:
+        return np.array(values, dtype=float)
+
+    @staticmethod
+    def inputs(*values):
+        """One robot's inputs as floats, given as floats or as arrays of one element."""
+        return [v if type(v) is float else float(np.reshape(v, -1)[0]) for v in values]
 
     @staticmethod
     def over_time(a: np.ndarray):

@@ -1,0 +1,119 @@
+"""Identified quantities of a robot, from the calibration file stored beside its MJCF.
+
+``python -m ddmr_mj.calibrate [--model PATH]`` writes ``<model>.calibration.json``; it
+records the MJCF's SHA-256, so that a calibration is never silently used with another
+model (:meth:`Calibration.check_for`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+from ddmr_mj.exits import UsageError
+from ddmr_mj.robot import calibration_path, model_path, model_sha256
+
+
+@dataclasses.dataclass(frozen=True)
+class Calibration:
+    """Identified quantities, loaded from the committed calibration file.
+
+    Attributes
+    ----------
+    effective_track_ratio : chi = (V_R - V_L) / (2 L omega) in steady state (dimensionless).
+    effective_half_track : L_eff = chi * L (m); use it wherever the paper writes L in a
+        kinematic relation (eqs. 3, 23, 24, 26).
+    track_ratio_rel_std : relative spread of chi over the identification grid; the EKF uses
+        it as the yaw-rate slip noise of the odometry model.
+    yaw_rate_residual_rms : RMS residual of the chi fit (rad/s); the EKF's slip floor.
+    track_ratio_max_rel_dev : largest |chi_i / chi - 1| over the manoeuvres; the EKF's
+        relative yaw slip (odometry yaw rate is only this good).
+    accel_vibration_std : std of the integrating accelerometer's lateral reading about its
+        steady value (m/s^2), measured at ``accel_vibration_period``: chassis vibration from
+        the wheel contacts, which the EKF adds to the sensor's own noise.
+    effective_wheel_radius : rolling radius (m) identified on straight drives; encoder
+        angles are turned into rim distance with it.
+    sideslip : beta (s): steady lateral (leftward) chassis speed is ``-beta v omega``, an
+        outward drift in turns; ``sideslip_max_dev`` its largest deviation over the arcs.
+    disturbance_along, disturbance_lateral : white-equivalent standard deviation (m) per
+        ``disturbance_period`` of the longitudinal and lateral slip that the disturbance
+        torque of std ``disturbance_std`` (N m) causes, measured on disturbed eights.
+    """
+
+    effective_track_ratio: float
+    effective_half_track: float
+    track_ratio_rel_std: float
+    yaw_rate_residual_rms: float
+    track_ratio_max_rel_dev: float
+    accel_vibration_std: float
+    accel_vibration_period: float
+    effective_wheel_radius: float
+    sideslip: float
+    sideslip_max_dev: float
+    disturbance_along: float
+    disturbance_lateral: float
+    disturbance_std: float
+    disturbance_period: float
+    model_sha256: str
+
+    @classmethod
+    def from_identified(cls, ident: dict, sha256: str, residual_rms: float) -> Calibration:
+        """Build from the ``identified`` block of the file (and two provenance values).
+
+        Without a ``disturbance_slip`` block (as while the calibration is still running)
+        the filters get no disturbance slip noise.
+        """
+        slip = ident.get("disturbance_slip", {"along_m": 0.0, "lateral_m": 0.0,
+                                              "disturbance_std_nm": 1.0, "period_s": 0.02})
+        return cls(
+            effective_track_ratio=float(ident["effective_track_ratio"]),
+            effective_half_track=float(ident["effective_half_track_m"]),
+            track_ratio_rel_std=float(ident["track_ratio_rel_std"]),
+            yaw_rate_residual_rms=float(residual_rms),
+            track_ratio_max_rel_dev=float(ident["track_ratio_max_rel_dev"]),
+            accel_vibration_std=float(ident["accel_vibration_std_mps2"]),
+            accel_vibration_period=float(ident["accel_vibration_period_s"]),
+            effective_wheel_radius=float(ident["effective_wheel_radius_m"]),
+            sideslip=float(ident["sideslip_coefficient_s"]),
+            sideslip_max_dev=float(ident["sideslip_coefficient_max_dev_s"]),
+            disturbance_along=float(slip["along_m"]),
+            disturbance_lateral=float(slip["lateral_m"]),
+            disturbance_std=float(slip["disturbance_std_nm"]),
+            disturbance_period=float(slip["period_s"]),
+            model_sha256=sha256,
+        )
+
+    @classmethod
+    def load(cls, path: Path | None = None, model: Path | str | None = None,
+             check_model: bool = False) -> Calibration:
+        """Read the calibration file ``path`` (default: the one beside ``model``'s MJCF).
+
+        With ``check_model``, a file whose recorded model hash is not the MJCF's is a
+        UsageError: the calibration belongs to another version of the robot.
+        """
+        path = path or calibration_path(model)
+        try:
+            raw = json.loads(path.read_text())
+            return cls.from_identified(raw["identified"], str(raw["provenance"]["model_sha256"]),
+                                       float(raw["provenance"]["fit"]["residual_rms_rad_s"]))
+        except FileNotFoundError:
+            raise UsageError(
+                f"calibration file {path} is missing; run `ddmr-mj calibrate"
+                f"{'' if model is None else ' --model ' + str(model)}`") from None
+        except OSError as exc:
+            raise UsageError(f"calibration file {path} cannot be read: {exc.strerror}") \
+                from None
+        except (KeyError, ValueError, TypeError) as exc:
+            raise UsageError(f"calibration file {path} is malformed: {exc}") from None
+
+    def check_for(self, model: Path | str | None = None) -> Calibration:
+        """This calibration, if it was made from ``model``'s MJCF as it is now; else a
+        UsageError saying to recalibrate (a calibration is keyed by the model's hash)."""
+        sha = model_sha256(model_path(model))
+        if self.model_sha256 != sha:
+            raise UsageError(
+                f"the calibration of {model_path(model)} was made from another version of "
+                f"the model (hash {self.model_sha256[:12]}, the file is {sha[:12]}); run "
+                f"`ddmr-mj calibrate{'' if model is None else ' --model ' + str(model)}`")
+        return self

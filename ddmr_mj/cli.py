@@ -1,0 +1,52 @@
+"""The console script ``ddmr-mj``: one command with subcommands.
+
+    ddmr-mj run SCENARIO [options]        one closed-loop run       (python -m ddmr_mj.run)
+    ddmr-mj montecarlo SCENARIO --runs N  a Monte Carlo study       (python -m ddmr_mj.montecarlo)
+    ddmr-mj calibrate [--model PATH]      identify a robot          (python -m ddmr_mj.calibrate)
+    ddmr-mj reproduce [--out DIR]         the paper's Figs. 9-19    (python -m ddmr_mj.reproduce)
+
+``ddmr-mj SUBCOMMAND --help`` gives each one's options.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+from ddmr_mj import exits
+
+SUBCOMMANDS = {
+    "run": ("ddmr_mj.run", "one scenario on one robot: tracking, estimation, a recording"),
+    "montecarlo": ("ddmr_mj.montecarlo", "a study over seeded perturbed robots"),
+    "calibrate": ("ddmr_mj.calibrate", "identify a robot's effective track and slip"),
+    "reproduce": ("ddmr_mj.reproduce", "the paper's uncertainty study, Figs. 9-19"),
+}
+
+
+def usage() -> str:
+    width = max(len(k) for k in SUBCOMMANDS)
+    rows = "\n".join(f"  {k:<{width}}  {v[1]}" for k, v in SUBCOMMANDS.items())
+    return (f"usage: ddmr-mj [--version] SUBCOMMAND [options]\n\nsubcommands:\n{rows}\n\n"
+            f"ddmr-mj SUBCOMMAND --help gives its options.\n\n{exits.HELP}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(usage())
+        return exits.OK if argv else exits.USAGE
+    if argv[0] == "--version":
+        from ddmr_mj import __version__
+
+        print(f"ddmr_mj {__version__}")
+        return exits.OK
+    if argv[0] not in SUBCOMMANDS:
+        print(f"error: unknown subcommand {argv[0]!r}; choose from "
+              f"{', '.join(SUBCOMMANDS)} (ddmr-mj --help)", file=sys.stderr)
+        return exits.USAGE
+    module = importlib.import_module(SUBCOMMANDS[argv[0]][0])
+    return module.main(argv[1:])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

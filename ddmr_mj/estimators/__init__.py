@@ -1,0 +1,82 @@
+"""Estimators: a protocol, a registry, and the degree of belief.
+
+An estimator turns each period's sensor readings into a pose estimate and its covariance.
+The loop builds it as ``factory(nav, pose0, ops)`` (``nav``: the :class:`NavModel` of the
+run, with its period ``nav.ts`` and calibrated half track; ``pose0 (n, 3)``: the start
+poses; ``ops``: the backend, :mod:`ddmr_mj.backend`) and calls, at every high-level
+instant after the first, ``step(dr, dl, gyro, accel_y, true_pose)``:
+
+* ``dr, dl``: right and left encoder rim displacements over the period (m);
+* ``gyro``: the integrating gyro's mean yaw rate (rad/s), bias and noise included;
+* ``accel_y``: the mean lateral specific force (m/s^2, positive left);
+* ``true_pose (n, 3)``: the truth, for the ``truth`` reference only;
+
+each a float for one robot (``ScalarOps``) or an (n,) array for a batch (``VectorOps``). It
+returns ``(pose (n, 3), P_pose (n, 3, 3))``. The state behind them is the estimator's own
+business (ours have 7 states, :mod:`ddmr_mj.estimators.navmodel`).
+
+:data:`ESTIMATORS` maps each name to its single and (optional) batched implementation and
+its capabilities; the command lines, the Monte Carlo and the NEES figures read it. See
+``examples/complementary_filter.py`` for one registered from outside the package.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from ddmr_mj.estimators.filters import (
+    BatchEKF,
+    FilterpyEKF,
+    FilterpyUKF,
+    NavFilter,
+    OdometryEstimator,
+    TruthEstimator,
+)
+from ddmr_mj.estimators.navmodel import NX, NZ, NavModel, initial_state, predict
+from ddmr_mj.registry import Registry
+
+__all__ = ["ESTIMATORS", "NX", "NZ", "BatchEKF", "Estimator", "FilterpyEKF", "FilterpyUKF",
+           "NavFilter", "NavModel", "OdometryEstimator", "TruthEstimator", "belief",
+           "initial_state", "make_estimator", "predict"]
+
+#: The dead-reckoning baseline that the other estimators' figures are compared against.
+BASELINE = "odometry"
+
+
+class Estimator(Protocol):
+    """What the loop needs from an estimator (see the module doc)."""
+
+    @property
+    def pose(self) -> np.ndarray:
+        """``(n, 3)`` current pose estimates (x m, y m, theta rad)."""
+
+    @property
+    def p_pose(self) -> np.ndarray:
+        """``(n, 3, 3)`` their covariance (zeros if the estimator keeps none)."""
+
+    def step(self, dr, dl, gyro, accel_y, true_pose) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+#: Capability ``nees``: a filter whose P is a covariance to be checked for consistency
+#: (the Monte Carlo reports its NEES, and its error against the baseline's).
+ESTIMATORS = Registry("estimator")
+ESTIMATORS.register("ekf", FilterpyEKF, batched=BatchEKF, nees=True,
+                    description="7-state EKF, odometry + gyro + accelerometer (filterpy)")
+ESTIMATORS.register("ukf", FilterpyUKF, nees=True,
+                    description="the same models in filterpy's UKF (one robot at a time)")
+ESTIMATORS.register("odometry", OdometryEstimator, batched=OdometryEstimator,
+                    description="dead reckoning, the EKF's prediction alone")
+ESTIMATORS.register("truth", TruthEstimator, batched=TruthEstimator,
+                    description="the true pose (a reference)")
+
+
+def make_estimator(name: str, model: NavModel, pose0: np.ndarray, ops) -> Estimator:
+    """Build the registered estimator ``name`` for ``len(pose0)`` robots on ``ops``."""
+    return ESTIMATORS[name].build(ops.batched)(model, pose0, ops)
+
+
+def belief(p_pose: np.ndarray) -> np.ndarray:
+    """Degree of belief, eq. (31): ``bel = 1 - sqrt(det P)`` of the 3x3 pose covariance."""
+    return 1.0 - np.sqrt(np.maximum(np.linalg.det(p_pose), 0.0))

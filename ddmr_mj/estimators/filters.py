@@ -1,0 +1,196 @@
+"""The filters: truth, odometry, the EKF (filterpy, and a batched twin) and the UKF.
+
+Each is built as ``cls(nav, pose0, ops)`` for ``len(pose0)`` robots on the backend ``ops``
+and stepped with ``step(dr, dl, gyro, accel_y, true_pose) -> (pose (n, 3), P_pose (n, 3,
+3))`` (floats for one robot, (n,) arrays for a batch; see :class:`ddmr_mj.estimators.
+Estimator`). ``odometry`` runs the EKF's prediction with no update (the paper's "no
+correction technique"), so with its updates switched off the EKF is odometry, exactly.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+from ddmr_mj.backend import ScalarOps
+from ddmr_mj.estimators.navmodel import NX, NZ, NavModel, initial_state, predict
+from ddmr_mj.kinematics import wrap_angle
+
+
+class NavFilter:
+    """Common state of the filters on the 7-state :class:`NavModel`: ``x (n, 7)``, ``p (n,
+    7, 7)``, and the pose views the loop reads."""
+
+    def __init__(self, model: NavModel, pose0: np.ndarray, ops):
+        self.model, self.ops = model, ops
+        self.x = initial_state(pose0)
+        self.p = np.broadcast_to(model.p0(), (len(self.x), NX, NX)).copy()
+
+    @property
+    def pose(self) -> np.ndarray:
+        return self.x[:, :3]
+
+    @property
+    def p_pose(self) -> np.ndarray:
+        return self.p[:, :3, :3]
+
+
+class TruthEstimator(NavFilter):
+    """The reference case: the true pose, with zero covariance (bel = 1)."""
+
+    def __init__(self, model: NavModel, pose0: np.ndarray, ops):
+        super().__init__(model, pose0, ops)
+        self.p[:] = 0.0
+
+    def step(self, dr, dl, gyro, accel_y, true_pose):
+        self.x[:, :3] = true_pose
+        return self.pose, self.p_pose
+
+
+class OdometryEstimator(NavFilter):
+    """Dead reckoning: the shared prediction only, with its covariance (eq. 28)."""
+
+    def step(self, dr, dl, gyro, accel_y, true_pose):
+        ops = self.ops
+        if ops.batched:
+            self.x, self.p = predict(ops, self.model, self.x, self.p, dr, dl)
+            self.x[:, 2] = ops.wrap(self.x[:, 2])
+        else:
+            dr, dl = ops.inputs(dr, dl)
+            x, p = predict(ops, self.model, self.x[0], self.p[0], dr, dl)
+            x[2] = ops.wrap(float(x[2]))
+            self.x[0], self.p[0] = x, p
+        return self.pose, self.p_pose
+
+
+class BatchEKF(NavFilter):
+    """Eqs. (27)-(30) in plain numpy, vectorised over robots (used by the batch runner).
+
+    It performs filterpy's operations in filterpy's order (``scipy.linalg.inv`` for the
+    innovation covariance, the same products and association), so that robot i of a batch
+    computes the same bits as :class:`FilterpyEKF` on robot i alone.
+
+    Eq. (30)'s covariance update is written in Joseph form,
+    ``P = (I - KH) P (I - KH)' + K R K'``, algebraically equal to ``(I - KH) P`` for the
+    optimal gain and symmetric positive by construction (filterpy uses the same form).
+    """
+
+    def __init__(self, model: NavModel, pose0: np.ndarray, ops, update: bool = True):
+        super().__init__(model, pose0, ops)
+        self.update_enabled = update
+        self._eye = np.eye(NX)
+        self._r = model.r
+
+    def step(self, dr, dl, gyro, accel_y, true_pose):
+        m = self.model
+        x, p = predict(self.ops, m, self.x, self.p, dr, dl)
+        if self.update_enabled:
+            v_enc = 0.5 * (dr + dl) / m.ts
+            h = m.h_jacobian(x, v_enc)
+            ht = np.swapaxes(h, -1, -2)
+            pht = p @ ht
+            s = h @ pht + self._r
+            k = pht @ scipy.linalg.inv(s)  # filterpy's inverse, batched per slice
+            y = np.stack([gyro, accel_y], axis=-1) - m.hx(x, v_enc)
+            x = x + (k @ y[..., None])[..., 0]
+            ikh = self._eye - k @ h
+            p = ikh @ p @ np.swapaxes(ikh, -1, -2) + k @ self._r @ np.swapaxes(k, -1, -2)
+        x[:, 2] = wrap_angle(x[:, 2])
+        self.x, self.p = x, p
+        return self.pose, self.p_pose
+
+
+class _NavEKF(ExtendedKalmanFilter):
+    """filterpy's EKF with the nonlinear prediction of eq. (27).
+
+    filterpy's ``predict`` calls ``predict_x`` for the state and then forms
+    ``F P F' + Q``; the wrapper sets ``prediction``, ``F`` and ``Q`` together from one
+    :meth:`NavModel.linearise` before calling it.
+    """
+
+    def __init__(self, model: NavModel):
+        super().__init__(dim_x=NX, dim_z=NZ)
+        self.nav = model
+        self.prediction = None  # f(x, u), computed with F and Q by NavModel.linearise
+
+    def predict_x(self, u=0):
+        self.x = self.prediction
+
+
+class FilterpyEKF(NavFilter):
+    """filterpy's ``ExtendedKalmanFilter``, wrapped thinly (one robot)."""
+
+    def __init__(self, model: NavModel, pose0: np.ndarray, ops=ScalarOps, update: bool = True):
+        super().__init__(model, pose0, ops)
+        if len(self.x) != 1:
+            raise ValueError("FilterpyEKF runs one robot; use BatchEKF for many")
+        self.kf = _NavEKF(model)
+        self.kf.x = self.x[0].copy()
+        self.kf.P = self.p[0].copy()
+        self.kf.R = model.r
+        self.update_enabled = update
+
+    def step(self, dr, dl, gyro, accel_y, true_pose):
+        m, kf = self.model, self.kf
+        dr, dl, gyro, accel_y = ScalarOps.inputs(dr, dl, gyro, accel_y)
+        kf.prediction, kf.F, kf.Q = m.linearise(ScalarOps, kf.x, dr, dl)
+        kf.predict()
+        if self.update_enabled:
+            v_enc = 0.5 * (dr + dl) / m.ts
+            kf.update(np.array([gyro, accel_y]), m.h_jacobian, m.hx,
+                      args=(v_enc,), hx_args=(v_enc,))
+        kf.x[2] = ScalarOps.wrap(float(kf.x[2]))
+        self.x[0], self.p[0] = kf.x, kf.P
+        return self.pose, self.p_pose
+
+
+def _ukf_mean(sigmas, weights):
+    x = np.dot(weights, sigmas)
+    x[2] = math.atan2(np.dot(weights, np.sin(sigmas[:, 2])), np.dot(weights, np.cos(sigmas[:, 2])))
+    return x
+
+
+def _ukf_residual(a, b):
+    y = np.subtract(a, b)
+    y[2] = wrap_angle(y[2])
+    return y
+
+
+class FilterpyUKF(NavFilter):
+    """filterpy's ``UnscentedKalmanFilter`` on the same models (one robot).
+
+    Merwe scaled sigma points (alpha 0.3, beta 2, kappa 0); the heading is averaged on the
+    circle and its residuals wrapped. The additive process noise is the same linearised
+    ``J_u Q_u J_u'`` as the EKF's, so the two differ only in how they propagate the mean
+    and covariance through the nonlinear models.
+    """
+
+    def __init__(self, model: NavModel, pose0: np.ndarray, ops=ScalarOps):
+        super().__init__(model, pose0, ops)
+        if len(self.x) != 1:
+            raise ValueError("FilterpyUKF runs one robot")
+        points = MerweScaledSigmaPoints(NX, alpha=0.3, beta=2.0, kappa=0.0,
+                                        subtract=_ukf_residual)
+        self.kf = UnscentedKalmanFilter(
+            dim_x=NX, dim_z=NZ, dt=model.ts, points=points,
+            fx=lambda x, dt, dr, dl: model.motion(x, dr, dl, ops=ScalarOps),
+            hx=lambda x, v_enc: model.hx(x, v_enc),
+            x_mean_fn=_ukf_mean, residual_x=_ukf_residual,
+        )
+        self.kf.x = self.x[0].copy()
+        self.kf.P = self.p[0].copy()
+        self.kf.R = model.r
+
+    def step(self, dr, dl, gyro, accel_y, true_pose):
+        m, kf = self.model, self.kf
+        dr, dl, gyro, accel_y = ScalarOps.inputs(dr, dl, gyro, accel_y)
+        _, g = m.jacobians(ScalarOps, kf.x, dr, dl)
+        kf.Q = m.process_noise(ScalarOps, kf.x, dr, dl, g)
+        kf.predict(dr=dr, dl=dl)
+        kf.update(np.array([gyro, accel_y]), v_enc=0.5 * (dr + dl) / m.ts)
+        kf.x[2] = wrap_angle(kf.x[2])
+        self.x[0], self.p[0] = kf.x, kf.P
+        return self.pose, self.p_pose

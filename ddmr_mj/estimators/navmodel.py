@@ -1,0 +1,290 @@
+"""The navigation model shared by every filter: motion, measurement, Jacobians, noise.
+Estimators: odometry, EKF (filterpy), UKF (filterpy), truth, and the degree of belief.
+
+State (one robot): ``X = [x, y, theta, omega, b_g, s, k]``: the pose of point A, the yaw
+rate over the last period, the gyro bias, the wheel-radius scale (true radius / nominal),
+and the yaw-rate scale ``k`` (true yaw rate / the wheels' kinematic yaw rate). ``k`` is
+there because a perturbed robot's effective track differs from the calibrated one: without
+it, that systematic yaw-rate error is absorbed into the gyro bias, which then turns into
+heading error wherever the yaw rate changes sign (the eight).
+
+Motion model (prediction, paper eqs. 24 and 27): with the encoder rim displacements
+``dR, dL`` over the period Ts (nominal radius), the true displacements are ``s dR, s dL``
+and :func:`ddmr_mj.kinematics.chord_step` moves the pose with the calibrated effective
+half track ``L_eff``: ``dD = s (dR + dL)/2``, ``dtheta = k (dR - dL)/(2 L_eff)``,
+``omega = dtheta / Ts``, and the calibrated sideslip moves it ``-beta v omega Ts`` to its
+left; ``b_g`` is a random walk, ``s`` and ``k`` are constants. Covariance (eq. 28):
+``P = J_x P J_x' + J_u Q_u J_u' + Q_w``, where the inputs are ``(dR, dL, w, w_lat,
+w_along)``: encoder quantisation noise on dR, dL, a yaw slip ``w``, and lateral and
+longitudinal slips, all of which skid-steering adds.
+
+Measurement model (eqs. 29-30): ``z = [gyro_z, accel_y]``,
+``h(X) = [omega + b_g, s v_enc omega]``: the gyro measures the yaw rate plus its bias, the
+lateral accelerometer the centripetal acceleration ``v omega`` at the IMU (at point A, so
+d = 0 adds no tangential term). The centripetal term makes the wheel-radius scale
+observable whenever the robot turns.
+
+Every noise level is derived, not tuned per trajectory:
+
+* encoder displacement: each count difference has two uniform quantisation errors, so a
+  side mean of two wheels has variance ``(r q)^2 / 12`` for resolution q rad;
+* yaw slip: standard deviation ``max_rel_dev |dtheta| + residual_rms Ts``, from the
+  calibration's largest relative deviation of chi and its fit residual;
+* lateral slip: standard deviation ``beta_max_dev |dD dtheta| / Ts``, the calibration's
+  largest deviation of the sideslip coefficient;
+* disturbance slip: when the run has the disturbance torque tau_d, longitudinal and
+  lateral slip per period as the calibration measured them under the documented
+  disturbance (unequal front and rear wheel torques push the chassis sideways), scaled by
+  the disturbance level squared;
+* gyro: white ``density / sqrt(Ts)``, bias walk ``walk sqrt(Ts)``, prior ``init_std``;
+* accelerometer: white ``density / sqrt(Ts)`` plus the chassis vibration the calibration
+  measured, scaled to Ts as white noise;
+* wheel-radius scale: prior std from the perturbation range (uniform +-5% has std
+  0.05 / sqrt 3), no walk;
+* yaw-rate scale: prior std the larger of the calibration's largest relative deviation of
+  chi and the wheel-radius range's std: a wider or narrower wheel scales the yaw rate as
+  it scales the distance. (On a skid-steer the first is the larger, 7.6% on the
+  HBE-RoboCar; on the two-wheel robot, which does not skid, chi varies by 0.003% and the
+  filter could not learn the yaw error of a perturbed wheel radius: ANEES 6809 over 64
+  robots before this rule, 1.6 over 16 after.)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ddmr_mj.backend import VectorOps
+from ddmr_mj.calibration import Calibration
+from ddmr_mj.kinematics import chord_step, wrap_angle
+from ddmr_mj.perturbation import PerturbationRanges
+from ddmr_mj.robot import NominalParameters
+from ddmr_mj.sensors import SensorConfig, counts_per_wheel_rev
+
+NX = 7
+NZ = 2
+
+
+@dataclasses.dataclass(frozen=True)
+class NavModel:
+    """The motion and measurement models with their noise, shared by every estimator."""
+
+    ts: float
+    half_track: float  # L_eff
+    enc_var: float  # variance of a side-mean rim displacement (m^2)
+    slip_rel: float
+    slip_floor: float  # rad per period
+    sideslip: float  # beta, s
+    sideslip_dev: float  # largest deviation of beta, s
+    dist_along_var: float  # disturbance-driven longitudinal slip, m^2 per period
+    dist_lateral_var: float  # disturbance-driven lateral slip, m^2 per period
+    bias_walk_var: float  # per period
+    gyro_var: float
+    accel_var: float
+    p0_diag: tuple[float, ...]
+
+    @classmethod
+    def build(cls, params: NominalParameters, calib: Calibration, sensors: SensorConfig,
+              ts: float, ranges: PerturbationRanges = PerturbationRanges(),
+              disturbance_std: float = 0.0) -> NavModel:
+        """``disturbance_std`` (N m) is the wheel disturbance the filter should expect (0 if
+        none); its slip noise scales from the calibration's measurement, as std squared,
+        and as white noise from the calibration's period to ``ts``."""
+        q = 2 * math.pi / counts_per_wheel_rev(sensors, params)
+        d = (disturbance_std / calib.disturbance_std) ** 2 * ts / calib.disturbance_period
+        return cls(
+            ts=ts,
+            half_track=calib.effective_half_track,
+            enc_var=(calib.effective_wheel_radius * q) ** 2 / 12.0,
+            slip_rel=calib.track_ratio_max_rel_dev,
+            slip_floor=calib.yaw_rate_residual_rms * ts,
+            sideslip=calib.sideslip,
+            sideslip_dev=calib.sideslip_max_dev,
+            dist_along_var=d * calib.disturbance_along**2,
+            dist_lateral_var=d * calib.disturbance_lateral**2,
+            bias_walk_var=(sensors.gyro_bias_walk**2) * ts,
+            gyro_var=max(sensors.gyro_std(ts) ** 2, 1e-12),
+            accel_var=max(sensors.accel_std(ts) ** 2
+                          + calib.accel_vibration_std**2 * calib.accel_vibration_period / ts,
+                          1e-10),
+            p0_diag=(1e-6, 1e-6, 1e-6, 1e-2,
+                     max(sensors.gyro_bias_init_std**2, 1e-10),
+                     max((ranges.wheel_radius / math.sqrt(3.0)) ** 2, 1e-8),
+                     max(calib.track_ratio_max_rel_dev**2,
+                         (ranges.wheel_radius / math.sqrt(3.0)) ** 2)),
+        )
+
+    @property
+    def r(self) -> np.ndarray:
+        return np.diag([self.gyro_var, self.accel_var])
+
+    def p0(self) -> np.ndarray:
+        return np.diag(self.p0_diag)
+
+    # -- prediction --------------------------------------------------------------------
+    def _increments(self, xs, dr, dl, slip, along=0.0):
+        """(dD, dtheta, lateral) of one period: distance, heading change, sideslip; ``xs``
+        are the state's components (``ops.columns``)."""
+        dd = xs[5] * (0.5 * (dr + dl)) + along
+        dth = xs[6] * ((dr - dl) / (2.0 * self.half_track)) + slip
+        lat = -self.sideslip * (dd * dth) / self.ts
+        return dd, dth, lat
+
+    def motion(self, x, dr, dl, slip=0.0, lateral_slip=0.0, along_slip=0.0, ops=VectorOps):
+        """Eq. (24)/(27) on a batch ``x (..., 7)``; dr, dl ``(...)`` (or, with ``ops`` =
+        ``ScalarOps``, on one state ``x (7,)`` and floats).
+
+        The distance is scaled by ``s``, the heading increment by ``k``; the calibrated
+        sideslip moves the robot ``-beta v omega Ts`` to its left. ``slip``,
+        ``lateral_slip`` and ``along_slip`` are the process-noise inputs (zero in the
+        filters' prediction).
+        """
+        x = np.asarray(x, dtype=float)
+        dd, dth, lat = self._increments(ops.columns(x), dr, dl, slip, along_slip)
+        out = x.copy()
+        out[..., :3] = chord_step(x[..., :3], dd, dth, lat + lateral_slip)
+        out[..., 3] = dth / self.ts
+        return out
+
+    def linearise(self, ops, x, dr, dl):
+        """``(f(x, u), F, Q)`` of eqs. (27)-(28), from one set of intermediates.
+
+        ``f(x, u)`` equals :meth:`motion` without the noise inputs, ``F`` and ``Q`` equal
+        :meth:`jacobians` and :meth:`process_noise`, bit for bit (a test checks it). The
+        arithmetic runs per component on the backend ``ops``: on floats for one robot's
+        ``x (7,)`` (``ScalarOps``; filterpy's state), on (n,) arrays for a batch ``x (n,
+        7)`` (``VectorOps``).
+        """
+        x = np.asarray(x, dtype=float)
+        xs, dr, dl = ops.columns(x, dr, dl)
+        parts = self._parts(ops, xs, dr, dl)
+        dd, dth, lat, c, sn = parts
+        out = x.copy()
+        out[..., 0] = xs[0] + (dd * c - lat * sn)  # kinematics.chord_step
+        out[..., 1] = xs[1] + (dd * sn + lat * c)
+        out[..., 2] = xs[2] + dth
+        out[..., 3] = dth / self.ts
+        f, g = self._jacobians(ops, len(x), xs, dr, dl, parts)
+        return out, f, self._process_noise(ops, len(x), dd, dth, g)
+
+    def jacobians(self, ops, x, dr, dl):
+        """``F = df/dX (..., 7, 7)`` and ``G = df/d(dR, dL, w, w_lat, w_along) (..., 7, 5)``.
+
+        ``w`` is the yaw slip added to the heading increment, ``w_lat`` the lateral and
+        ``w_along`` the longitudinal slip.
+        Each column follows from the derivatives of (dD, dtheta, lateral) by the chain rule.
+        """
+        x = np.asarray(x, dtype=float)
+        xs, dr, dl = ops.columns(x, dr, dl)
+        return self._jacobians(ops, len(x), xs, dr, dl,
+                               self._parts(ops, xs, dr, dl))
+
+    def _parts(self, ops, xs, dr, dl):
+        """The intermediates of one prediction, shared by the state, F, G and Q."""
+        dd, dth, lat = self._increments(xs, dr, dl, 0.0)
+        mid = xs[2] + 0.5 * dth
+        return dd, dth, lat, ops.cos(mid), ops.sin(mid)
+
+    def _jacobians(self, ops, n, xs, dr, dl, parts):
+        """F (7 x 7) and G (7 x 5), written out; entries are floats or (n,) rows."""
+        dd, dth, lat, c, sn = parts
+        s, kk = xs[5], xs[6]
+        l2 = 2.0 * self.half_track
+        ts = self.ts
+        beta_t = self.sideslip / ts
+        d_enc = 0.5 * (dr + dl)
+        th_enc = (dr - dl) / l2
+
+        def column(d_dd, d_mid, d_lat):
+            """(d x, d y) of the chord step, from the derivatives of dD, the mid-period
+            heading and the lateral slip."""
+            return (d_dd * c - dd * sn * d_mid - d_lat * sn - lat * c * d_mid,
+                    d_dd * sn + dd * c * d_mid + d_lat * c - lat * sn * d_mid)
+
+        x_th, y_th = column(0.0, 1.0, 0.0)
+        x_s, y_s = column(d_enc, 0.0, -beta_t * d_enc * dth)
+        x_k, y_k = column(0.0, 0.5 * th_enc, -beta_t * dd * th_enc)
+        f = ops.matrix([
+            # x    y    theta  omega  b_g  s     k
+            [1.0, 0.0, x_th,  0.0,   0.0, x_s,  x_k],
+            [0.0, 1.0, y_th,  0.0,   0.0, y_s,  y_k],
+            [0.0, 0.0, 1.0,   0.0,   0.0, 0.0,  th_enc],
+            [0.0, 0.0, 0.0,   0.0,   0.0, 0.0,  th_enc / ts],
+            [0.0, 0.0, 0.0,   0.0,   1.0, 0.0,  0.0],
+            [0.0, 0.0, 0.0,   0.0,   0.0, 1.0,  0.0],
+            [0.0, 0.0, 0.0,   0.0,   0.0, 0.0,  1.0],
+        ], n)
+        dth_r, dth_l = kk / l2, -1.0 * kk / l2  # d(dtheta)/d(dR), d(dtheta)/d(dL)
+        x_r, y_r = column(0.5 * s, 0.5 * dth_r, -beta_t * (0.5 * s * dth + dd * dth_r))
+        x_l, y_l = column(0.5 * s, 0.5 * dth_l, -beta_t * (0.5 * s * dth + dd * dth_l))
+        x_w, y_w = column(0.0, 0.5, -beta_t * dd)
+        x_a, y_a = column(1.0, 0.0, -beta_t * dth)
+        g = ops.matrix([
+            # dR          dL          w          w_lat  w_along
+            [x_r,         x_l,        x_w,       -sn,   x_a],
+            [y_r,         y_l,        y_w,       c,     y_a],
+            [dth_r,       dth_l,      1.0,       0.0,   0.0],
+            [dth_r / ts,  dth_l / ts, 1.0 / ts,  0.0,   0.0],
+            [0.0,         0.0,        0.0,       0.0,   0.0],
+            [0.0,         0.0,        0.0,       0.0,   0.0],
+            [0.0,         0.0,        0.0,       0.0,   0.0],
+        ], n)
+        return f, g
+
+    def process_noise(self, ops, x, dr, dl, g):
+        """``G diag(enc, enc, slip^2, lat^2 + q_lat, q_along) G' + bias walk`` (eq. 28)."""
+        x = np.asarray(x, dtype=float)
+        xs, dr, dl = ops.columns(x, dr, dl)
+        dd, dth, _ = self._increments(xs, dr, dl, 0.0)
+        return self._process_noise(ops, len(x), dd, dth, g)
+
+    def _process_noise(self, ops, n, dd, dth, g):
+        adth = abs(dth)
+        slip = self.slip_rel * adth + self.slip_floor
+        lat = self.sideslip_dev * (abs(dd) * adth) / self.ts
+        # The diagonal of Q_u. slip * slip, not ** 2: numpy scalars square through pow().
+        qu = ops.vector([self.enc_var, self.enc_var, slip * slip,
+                         lat * lat + self.dist_lateral_var, self.dist_along_var], n)
+        # G diag(qu) G': scaling G's columns is G @ diag(qu), exactly (the other terms are 0).
+        q = (g * qu[..., None, :]) @ np.swapaxes(g, -1, -2)
+        q[..., 4, 4] += self.bias_walk_var
+        return q
+
+    # -- measurement -------------------------------------------------------------------
+    def hx(self, x, v_enc):
+        x = np.asarray(x)
+        z = np.empty(x.shape[:-1] + (NZ,))
+        z[..., 0] = x[..., 3] + x[..., 4]
+        z[..., 1] = x[..., 5] * v_enc * x[..., 3]
+        return z
+
+    def h_jacobian(self, x, v_enc):
+        x = np.asarray(x)
+        h = np.zeros(x.shape[:-1] + (NZ, NX))
+        h[..., 0, 3] = h[..., 0, 4] = 1.0  # the gyro sees omega + b_g
+        h[..., 1, 3] = x[..., 5] * v_enc  # the accelerometer s v omega
+        h[..., 1, 5] = v_enc * x[..., 3]
+        return h
+
+
+def initial_state(pose0: np.ndarray) -> np.ndarray:
+    """``(n, 7)`` states at the poses ``(n, 3)``: zero rate and bias, unit scales."""
+    pose0 = np.atleast_2d(np.asarray(pose0, dtype=float))
+    x = np.zeros((len(pose0), NX))
+    x[:, :3] = pose0
+    x[:, 2] = wrap_angle(x[:, 2])
+    x[:, 5] = 1.0
+    x[:, 6] = 1.0
+    return x
+
+
+def predict(ops, model: NavModel, x: np.ndarray, p: np.ndarray, dr, dl):
+    """Eqs. (27)-(28): ``(x, P) -> (f(x, u), J_x P J_x' + J_u Q J_u')``, on ``ops``.
+
+    The one prediction shared by ``odometry`` and the batched EKF (filterpy's EKF makes
+    the same products in the same order), so that the EKF without updates is odometry.
+    """
+    x_next, f, q = model.linearise(ops, x, dr, dl)
+    return x_next, f @ p @ np.swapaxes(f, -1, -2) + q

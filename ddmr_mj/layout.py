@@ -1,0 +1,103 @@
+"""The recordings' ready layouts (Rerun blueprints): the 3-D robot beside a top-down map,
+and the plots; see :mod:`ddmr_mj.recording` for what each entity holds."""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun.blueprint as rrb
+
+TIMELINE = "sim_time"
+
+
+def _history() -> rrb.VisibleTimeRange:
+    """Everything from the start up to the time cursor."""
+    return rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
+                                end=rrb.TimeRangeBoundary.cursor_relative())
+
+
+def top_down_eye(bounds: np.ndarray | None = None, fov_deg: float = 50.0) -> rrb.EyeControls3D:
+    """A camera straight above the centre of ``bounds`` ((2, 2): min and max of x, y),
+    looking down the z axis with +y up on the screen, high enough to see all of it."""
+    if bounds is None:
+        bounds = np.array([[-1.5, -1.0], [1.5, 1.0]])
+    centre = bounds.mean(axis=0)
+    half = 0.5 * (bounds[1] - bounds[0]) * 1.25 + 0.1
+    height = float(max(half[0] / 1.4, half[1])) / np.tan(np.radians(fov_deg) / 2)
+    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital,
+                             position=[centre[0], centre[1], height],
+                             look_target=[centre[0], centre[1], 0.0], eye_up=[0.0, 1.0, 0.0])
+
+
+def oblique_eye(bounds: np.ndarray | None = None) -> rrb.EyeControls3D:
+    """A camera behind and above the path's south side, looking at its centre."""
+    if bounds is None:
+        bounds = np.array([[-1.5, -1.0], [1.5, 1.0]])
+    centre = bounds.mean(axis=0)
+    span = float(max(bounds[1] - bounds[0]))
+    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital,
+                             position=[centre[0], centre[1] - 0.9 * span, 0.55 * span],
+                             look_target=[centre[0], centre[1], 0.0], eye_up=[0.0, 0.0, 1.0])
+
+
+def step_blueprint() -> rrb.Blueprint:
+    return rrb.Blueprint(rrb.Vertical(
+        rrb.Horizontal(rrb.TimeSeriesView(origin="plots/wheels", name="wheel speeds (m/s)"),
+                       rrb.TimeSeriesView(origin="plots/voltage", name="voltages (V)")),
+        rrb.Horizontal(rrb.Spatial3DView(origin="world", name="robot (3-D)"),
+                       rrb.TextDocumentView(origin="meta", name="run")),
+    ), collapse_panels=True)
+
+
+def blueprint(bounds: np.ndarray | None = None) -> rrb.Blueprint:
+    """The default layout; ``bounds`` ((2, 2), metres) frames the top-down map."""
+    plots = rrb.Tabs(
+        rrb.TimeSeriesView(origin="plots/error/position", name="position error (cm)"),
+        rrb.TimeSeriesView(origin="plots/error/heading", name="heading error (deg)"),
+        rrb.TimeSeriesView(origin="plots/wheels", name="wheel speeds (m/s)"),
+        rrb.TimeSeriesView(origin="plots/voltage", name="voltages (V)"),
+        rrb.TimeSeriesView(origin="plots/gyro", name="gyro (rad/s)"),
+        rrb.TimeSeriesView(origin="plots/belief", name="belief"),
+    )
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Horizontal(
+                rrb.Spatial3DView(origin="world", name="robot (3-D)", time_ranges=_history(),
+                                  eye_controls=oblique_eye(bounds)),
+                rrb.Spatial3DView(origin="world", name="map (top-down, +y up)",
+                                  contents=["+ $origin/**", "- $origin/floor"],
+                                  eye_controls=top_down_eye(bounds), time_ranges=_history(),
+                                  line_grid=rrb.LineGrid3D(visible=True, spacing=0.5)),
+                rrb.TextDocumentView(origin="meta", name="run"),
+                column_shares=[2, 2, 1],
+            ),
+            plots,
+            row_shares=[3, 2],
+        ),
+        collapse_panels=True,
+    )
+
+
+def path_bounds(xy: np.ndarray) -> np.ndarray:
+    """(2, 2) min and max of the x and y of ``xy`` (n, 2)."""
+    return np.array([xy.min(axis=0), xy.max(axis=0)])
+
+
+def robot_geometry(model, idx) -> dict:
+    """What the recording draws: the chassis box (the ``chassis_deck`` geom, or a box over
+    the wheels), each wheel's position, the tyre radius and width."""
+    first = idx.wheels[0]
+    radius = float(model.geom(f"wheel_{first}_tyre").size[0])
+    try:
+        width = 2.0 * float(model.geom(f"wheel_{first}_visual").size[1])
+    except KeyError:
+        width = 0.4 * radius
+    wheel_pos = {w: np.array(model.body(f"wheel_{w}").pos) for w in idx.wheels}
+    try:
+        deck = model.geom("chassis_deck")
+        half, pos = np.array(deck.size), np.array(deck.pos)
+    except KeyError:
+        xy = np.abs(np.array(list(wheel_pos.values()))[:, :2]).max(axis=0)
+        half = np.array([xy[0] + radius, max(xy[1] - width, 0.5 * xy[1]), 0.5 * radius])
+        pos = np.array([0.0, 0.0, half[2]])
+    return {"chassis_half": half, "chassis_pos": pos, "wheel_pos": wheel_pos,
+            "radius": radius, "width": width}

@@ -1,0 +1,180 @@
+"""Everything that precedes the loop: the run's size, its reference, its shared models and
+its pre-drawn random inputs.
+
+:func:`prepare` turns a trajectory and a :class:`~ddmr_mj.config.RunConfig` into a
+:class:`Setup` shared by every robot of a run or a batch: the nominal robot and its
+calibration, the reference and feedforward at the high-level instants (checked against
+what 12 V can deliver), and the navigation model of the estimators. :class:`Streams` holds
+each robot's IMU noise and disturbance torques, drawn from its seed before the loop starts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from ddmr_mj import lowlevel
+from ddmr_mj.calibration import Calibration
+from ddmr_mj.config import RunConfig
+from ddmr_mj.estimators import NavModel
+from ddmr_mj.exits import UsageError
+from ddmr_mj.perturbation import SeedStreams
+from ddmr_mj.robot import NominalParameters, RobotIndex, load_model, model_path
+from ddmr_mj.sensors import ImuNoise
+from ddmr_mj.trajectories import Trajectory, max_wheel_speed_needed, sample_schedule
+
+#: Fraction of the 12 V no-load wheel speed a reference may ask for; the rest is left for
+#: friction torque and for the feedback's corrections.
+WHEEL_SPEED_MARGIN = 0.7
+
+
+def reference_check(ref, calib: Calibration, params: NominalParameters) -> None:
+    """Reject a reference whose wheel speeds exceed what 12 V can deliver (with margin)."""
+    need, when = max_wheel_speed_needed(ref, calib.effective_half_track)
+    limit = WHEEL_SPEED_MARGIN * params.no_load_wheel_speed * params.wheel_radius
+    if need > limit:
+        raise ValueError(
+            f"reference needs a wheel speed of {need:.3f} m/s at t = {when:.2f} s; 12 V "
+            f"delivers {limit:.3f} m/s with the {WHEEL_SPEED_MARGIN:.0%} margin"
+        )
+
+
+@dataclasses.dataclass
+class Setup:
+    """What the loop needs, precomputed before it starts (shared by all robots)."""
+
+    params: NominalParameters
+    calib: Calibration
+    nav: NavModel
+    ref: object  # trajectories.Reference at the n_hl + 1 high-level instants
+    u_d: np.ndarray  # (n_hl, 2)
+    n_hl: int
+    per_hl: int  # low-level ticks per high-level tick
+    per_ll: int  # physics steps per low-level tick
+    ts: float
+    t_ll: float
+    model: mujoco.MjModel  # the nominal robot
+    model_file: Path  # its MJCF
+
+    @property
+    def index(self) -> RobotIndex:
+        return RobotIndex.from_model(self.model)
+
+
+#: Share of this machine's available memory that one run (or one batch) may plan to use.
+MEMORY_SHARE = 0.5
+#: float64 values kept per high-level step: shared by all robots (reference, feedforward,
+#: gains, the Riccati recursion), and per robot (the Trace's high-level fields, the
+#: pre-drawn IMU noise); per low-level step and robot (the Trace's low-level fields and the
+#: disturbance torques; plus qpos when recorded). Over-counted a little, never under.
+_SHARED_PER_HL, _ROBOT_PER_HL, _ROBOT_PER_LL = 48, 32, 14
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (Linux ``MemAvailable``), or None."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def planned_bytes(n_hl: int, per_hl: int, robots: int, nq: int = 0,
+                  extra_per_hl: int = 0) -> int:
+    """Bytes a run of ``n_hl`` high-level steps of ``robots`` robots allocates (``nq``: the
+    qpos width when the state is recorded, else 0; ``extra_per_hl``: bytes per step and
+    robot that the caller keeps besides, such as a recording encoded in memory)."""
+    n_ll = n_hl * per_hl
+    return (8 * (n_hl * (_SHARED_PER_HL + robots * _ROBOT_PER_HL)
+                 + n_ll * robots * (_ROBOT_PER_LL + nq))
+            + n_hl * robots * extra_per_hl)
+
+
+def check_size(n_hl: int, per_hl: int, robots: int, nq: int = 0, extra_per_hl: int = 0,
+               what: str = "the run") -> None:
+    """Raise UsageError, before anything is allocated, if a run would not fit in memory."""
+    need = planned_bytes(n_hl, per_hl, robots, nq, extra_per_hl)
+    avail = available_memory()
+    if avail is not None and need > MEMORY_SHARE * avail:
+        raise UsageError(
+            f"{what} ({n_hl:.3g} control steps x {robots} robot(s)) needs about "
+            f"{need / 2**30:.3g} GiB; this machine has {avail / 2**30:.3g} GiB available "
+            f"and a run may plan to use {MEMORY_SHARE:.0%} of it: shorten it or use fewer "
+            f"robots")
+
+
+def control_steps(traj: Trajectory, config: RunConfig) -> int:
+    """High-level steps of a run: its duration (or the trajectory's) over the period."""
+    duration = traj.duration if config.duration is None else config.duration
+    return max(1, round(duration / config.high_level_period))
+
+
+def prepare(traj: Trajectory, config: RunConfig, calib: Calibration | None = None,
+            robots: int = 1, record_qpos: bool = True, extra_per_hl: int = 0) -> Setup:
+    """The nominal robot, its calibration, the reference schedule and the navigation
+    model: everything that precedes the loop and is shared by all robots.
+
+    The run's memory is checked first (:func:`check_size`) for ``robots`` robots, so that an
+    oversized run is refused before anything large is allocated. ``calib`` overrides the
+    calibration file beside the model (the calibration itself uses this).
+    """
+    nominal = load_model(config.model)
+    params = NominalParameters.from_model(nominal)
+    per_ll = lowlevel.check_period(config.low_level_period, params.timestep, "low-level")
+    per_hl_steps = lowlevel.check_period(config.high_level_period, params.timestep,
+                                         "high-level")
+    if per_hl_steps % per_ll:
+        raise ValueError("the high-level period must be a whole multiple of the low-level "
+                         "period")
+    ts = config.high_level_period
+    n_hl = control_steps(traj, config)
+    check_size(n_hl, per_hl_steps // per_ll, robots, nominal.nq if record_qpos else 0,
+               extra_per_hl)
+    calib = calib or Calibration.load(model=config.model).check_for(config.model)
+    ref, u_d = sample_schedule(traj, ts, n_hl)
+    reference_check(ref, calib, params)
+    return Setup(
+        params=params, calib=calib,
+        nav=NavModel.build(params, calib, config.sensors, ts, config.ranges,
+                           disturbance_std=(config.disturbance_config.std_nm
+                                            if config.disturbed else 0.0)),
+        ref=ref, u_d=u_d, n_hl=n_hl, per_hl=per_hl_steps // per_ll,
+        per_ll=per_ll, ts=ts, t_ll=config.low_level_period,
+        model=nominal, model_file=model_path(config.model),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Streams:
+    """Pre-drawn random inputs of ``n`` robots: IMU noise and disturbance torques."""
+
+    gyro_noise: np.ndarray  # (n, n_hl + 1) bias + white
+    accel_noise: np.ndarray  # (n, n_hl + 1)
+    torque: np.ndarray  # (n, n_ll, wheels)
+
+    @classmethod
+    def draw(cls, setup: Setup, config: RunConfig, seeds: list[int]) -> Streams:
+        n_ll = setup.n_hl * setup.per_hl
+        wheels = len(setup.index.wheels)
+        g, a, tq = [], [], []
+        for seed in seeds:
+            streams = SeedStreams.from_seed(seed)
+            imu = ImuNoise.draw(config.sensors, streams.sensors, setup.n_hl + 1, setup.ts)
+            g.append(imu.gyro_bias + imu.gyro_white)
+            a.append(imu.accel_white[:, 1])
+            if config.disturbed:
+                tq.append(config.disturbance_config.sample(streams.disturbance, n_ll,
+                                                           setup.t_ll, wheels))
+            else:
+                tq.append(np.zeros((n_ll, wheels)))
+        return cls(np.array(g), np.array(a), np.array(tq))

@@ -1,0 +1,42 @@
+"""How the commands print their figures: rounded, each with its unit."""
+
+from __future__ import annotations
+
+#: Units of the summary's figures, by the suffix of their key.
+_UNITS = (("_percent", "%"), ("_mps", "m/s"), ("_rad", "rad"), ("_m", "m"), ("_v", "V"),
+          ("_s", "s"))
+
+
+def table(summary: dict) -> str:
+    """The summary as aligned rows: rounded numbers with their units; a belief, which is
+    1 - 1e-6 or closer, as ``1 - x``."""
+    rows = []
+    for key, value in summary.items():
+        if key in ("steps", "config"):
+            continue
+        if isinstance(value, float):
+            if "belief" in key:
+                text = f"1 - {1.0 - value:.3g}"
+            else:
+                unit = next((u for suffix, u in _UNITS if key.endswith(suffix)), "")
+                text = f"{value:.4g} {unit}".rstrip()
+        else:
+            text = str(value)
+        rows.append((key, text))
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def study_table(summary: dict) -> None:
+    """Print a study's RMS figures and ANEES per estimator."""
+    print(f"{'estimator':>10} {'median RMS cm':>14} {'p95 cm':>8} {'max cm':>8} "
+          f"{'ANEES':>8}  bounds")
+    for e, s in summary["estimators"].items():
+        if not isinstance(s, dict) or s["figures"]["rms_position_error_m"] is None:
+            continue
+        f = s["figures"]["rms_position_error_m"]
+        n = s.get("nees")
+        tail = (f"{n['average_nees']:8.2f}  [{n['bounds_95'][0]:.2f}, "
+                f"{n['bounds_95'][1]:.2f}]") if n else ""
+        print(f"{e:>10} {100 * f['median']:14.2f} {100 * f['p95']:8.2f} "
+              f"{100 * f['max']:8.2f} {tail}")

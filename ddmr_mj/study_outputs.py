@@ -1,0 +1,187 @@
+"""The files of a Monte Carlo study: the RMS distribution per estimator and a quantile
+subset of the paths with the error over time (PNG and SVG), every path as a Rerun
+recording, runs.csv; written into a staging directory and published as one set."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ddmr_mj import exits
+from ddmr_mj.io import UsageError, atomic_write_bytes, check_writable, json_safe
+
+
+def _ok(rows: list[dict], est: str) -> list[int]:
+    """Indices, among ``est``'s rows, of the robots that did not diverge."""
+    mine = [r for r in rows if r["estimator"] == est]
+    return [i for i, r in enumerate(mine) if r["status"] == "ok"]
+
+
+#: Robots drawn in a paths panel: chosen at evenly spaced quantiles of their RMS error
+#: (the best, the worst and the median among them), so the figure shows the spread without
+#: 256 lines merging into a band.
+PATHS_SHOWN = 17
+
+
+def figures(scenario: str, rows: list[dict], traces: dict) -> dict[str, bytes]:
+    """``rms.png``/``.svg`` (the RMS distribution per estimator) and ``paths.png``/``.svg``
+    (a quantile subset of the true paths, and the error against time as a band)."""
+    from ddmr_mj import plotting
+
+    names = list(traces)
+    colors = [plotting.COLORS.get(e, "0.3") for e in names]
+    fig, ax = plotting.figure(figsize=(6.5, 3.6))
+    data = [[100 * r["rms_position_error_m"] for r in rows
+             if r["estimator"] == e and r["status"] == "ok"] for e in names]
+    box = ax.boxplot(data, showfliers=True, patch_artist=True, widths=0.5,
+                     medianprops={"color": "k", "lw": 1.5})
+    for patch, c in zip(box["boxes"], colors, strict=True):
+        patch.set(facecolor=c, alpha=0.35, edgecolor=c)
+    ax.set_xticks(range(1, len(names) + 1), names)
+    ax.set_xlabel("estimator fed back to the controller")
+    ax.set_ylabel("RMS position error over the run (cm)")
+    ax.set_title(f"{scenario}: {len(data[0])} perturbed robots per estimator (seeded)")
+    out = {f"rms.{k}": v for k, v in plotting.encode(fig).items()}
+
+    fig, axes = plotting.figure(2, len(names), figsize=(min(7.5, 2.9 * len(names) + 1.2), 5.6),
+                                squeeze=False, sharex="row", sharey="row",
+                                gridspec_kw={"height_ratios": [3, 2]})
+    for k, (e, c) in enumerate(zip(names, colors, strict=True)):
+        ok = _ok(rows, e)
+        tr = traces[e].robots(ok)
+        rms = np.array([rows_e["rms_position_error_m"] for rows_e in
+                        [r for r in rows if r["estimator"] == e]])[ok]
+        order = np.argsort(rms)
+        shown = order[np.unique(np.round(np.linspace(0, len(order) - 1,
+                                                     min(PATHS_SHOWN, len(order)))).astype(int))]
+        median = order[len(order) // 2]
+        ax = axes[0, k]
+        ax.plot(tr.ref_pose[:, 0], tr.ref_pose[:, 1], "--", color=plotting.COLORS["desired"],
+                lw=1.2, label="desired")
+        for n, i in enumerate(shown):
+            ax.plot(tr.true_pose[i, :, 0], tr.true_pose[i, :, 1], color=c, lw=0.5, alpha=0.5,
+                    label=f"true, {len(shown)} robots at RMS quantiles" if n == 0 else None)
+        ax.plot(tr.true_pose[median, :, 0], tr.true_pose[median, :, 1], color="k", lw=1.0,
+                label="true, the median-RMS robot")
+        ax.set_title(e)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel("x (m)")
+        if k == 0:
+            ax.set_ylabel("y (m)")
+        err = 100 * np.hypot(*(tr.true_pose[..., :2] - tr.ref_pose[None, :, :2])
+                             .transpose(2, 0, 1))
+        lo, mid, hi = np.percentile(err, [5, 50, 95], axis=0)
+        ax = axes[1, k]
+        ax.fill_between(tr.t_hl, lo, hi, color=c, alpha=0.3, lw=0, label="5-95% of robots")
+        ax.plot(tr.t_hl, mid, color=c, lw=1.3, label="median")
+        ax.plot(tr.t_hl, err.max(axis=0), color=c, lw=0.6, ls=":", label="worst")
+        ax.set_xlabel("time (s)")
+        if k == 0:
+            ax.set_ylabel("|true - desired| (cm)")
+    plotting.legend_below(axes[0, 0], ncol=1)
+    plotting.legend_below(axes[1, 0], ncol=3)
+    fig.suptitle(f"{scenario}: true paths and position error over time")
+    out.update({f"paths.{k}": v for k, v in plotting.encode(fig).items()})
+    return out
+
+
+def rrd_bytes(traces: dict, rows: list[dict]) -> bytes:
+    """One recording with every (non-diverged) run's true path, per estimator."""
+    import rerun as rr
+
+    rec = rr.RecordingStream("ddmr_mj_montecarlo")
+    stream = rr.binary_stream(recording=rec)
+    for e, tr in traces.items():
+        tr = tr.robots(_ok(rows, e))
+        rec.log(f"map/{e}/reference", rr.LineStrips2D([tr.ref_pose[:, :2]],
+                                                      colors=[(40, 40, 40)]), static=True)
+        strips = [tr.true_pose[i, :, :2] for i in range(tr.true_pose.shape[0])]
+        rec.log(f"map/{e}/true", rr.LineStrips2D(strips, radii=0.002), static=True)
+    rec.flush()
+    data = stream.read(flush=True)
+    rec.disconnect()
+    return data
+
+
+# --------------------------------------------------------------- outputs, as one set
+
+#: summary.json's marker: a directory holding it is a study this command may replace.
+
+
+STUDY_KIND = "ddmr_mj.montecarlo"
+
+
+def _is_study(path: Path) -> bool:
+    try:
+        doc = json.loads((path / "summary.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(doc, dict) and (doc.get("kind") == STUDY_KIND or "estimators" in doc)
+
+
+def check_out(out: Path, explicit: bool) -> None:
+    """Refuse, before any work, an output directory this study may not (re)place."""
+    for path, what in ((out, "--out"), (out.with_name(out.name + ".partial"), "the partial "
+                                        "results' directory")):
+        if path.exists() and not path.is_dir():
+            raise UsageError(f"{what} {path} exists and is not a directory")
+        if path.is_dir() and any(path.iterdir()) and not _is_study(path):
+            raise UsageError(f"{what} {path} holds files that are not a Monte Carlo study; "
+                             "choose a new or empty directory")
+    parent = out.parent
+    if explicit and str(parent) and not parent.exists():
+        raise UsageError(f"--out {out}: directory {parent} does not exist")
+    probe = parent
+    while not probe.exists() and probe != probe.parent:  # the default out/ is made
+        probe = probe.parent
+    if not probe.is_dir():
+        raise UsageError(f"--out {out}: {probe} is not a directory")
+    check_writable(probe / f".{out.name}.probe")
+
+
+def _csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows({k: ("" if isinstance(v, float) and math.isnan(v) else v)
+                      for k, v in r.items()} for r in rows)
+    return buf.getvalue()
+
+
+def write_set(staging: Path, summary: dict, rows: list[dict], traces: dict,
+              scenario: str, rrd: bool, pictures: bool = True) -> None:
+    """Write every file of a study into ``staging`` (a fresh directory)."""
+    files = {"summary.json": (json.dumps(json_safe(summary), indent=2, allow_nan=False)
+                              + "\n").encode()}
+    if rows:
+        files["runs.csv"] = _csv(rows).encode()
+    if pictures and any(_ok(rows, e) for e in traces):
+        files.update(figures(scenario, rows, traces))
+        if rrd:
+            files["paths.rrd"] = rrd_bytes(traces, rows)
+    for name, data in files.items():
+        atomic_write_bytes(staging / name, data)
+
+
+def publish_dir(staging: Path, out: Path) -> None:
+    """Put ``staging`` in the place of ``out`` (replacing a previous set), signals held.
+
+    Two renames: the old set aside, the new one in; between them, which the held signals
+    keep from being interrupted, ``out`` briefly does not exist. Then the old set goes.
+    """
+    old = None
+    with exits.deferred():
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
+            os.replace(out, old / out.name)
+        os.replace(staging, out)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)

@@ -1,0 +1,356 @@
+"""The package as a library: your own robot, estimator, controller and settings."""
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from ddmr_mj import config as cfg_mod
+from ddmr_mj import exits, registry
+from ddmr_mj import run as run_cli
+from ddmr_mj.calibration import Calibration
+from ddmr_mj.config import RunConfig
+from ddmr_mj.controllers import HIGH_LEVEL
+from ddmr_mj.estimators import ESTIMATORS
+from ddmr_mj.metrics import tracking_metrics
+from ddmr_mj.plant import SinglePlant
+from ddmr_mj.robot import SHIPPED, NominalParameters, RobotIndex, load_model, model_path
+from ddmr_mj.simulation import run, run_batch
+from ddmr_mj.trace import Trace
+from ddmr_mj.trajectories import eight
+
+REPO = Path(__file__).resolve().parent.parent
+EXAMPLES = REPO / "examples"
+
+
+def _error_line(err: str) -> str:
+    lines = [ln for ln in err.strip().splitlines() if ln]
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    return lines[0]
+
+
+# ------------------------------------------------------------------------------ robots
+
+
+def test_actuators_are_matched_to_wheels_by_name_not_by_order(tmp_path):
+    """A model that declares its motors in another order than its wheel joints still gets
+    each wheel's voltage on that wheel's motor."""
+    text = model_path().read_text()
+    block = text[text.index("  <actuator>"):text.index("  </actuator>")]
+    lines = [ln for ln in block.splitlines() if "<dcmotor name=" in ln]
+    shuffled = block.replace("\n".join(lines), "\n".join(lines[::-1]))
+    path = tmp_path / "shuffled.xml"
+    path.write_text(text.replace(block, shuffled))
+    model = load_model(path)
+    idx = RobotIndex.from_model(model)
+    assert [model.actuator(int(a)).name for a in idx.actuator] == \
+        [f"motor_{w}" for w in idx.wheels]
+    assert idx.actuator.tolist() == [3, 2, 1, 0]
+    plant = SinglePlant(model)
+    plant.set_wheel_ctrl((1.0, 2.0, 3.0, 4.0))  # in wheel order: fl, fr, rl, rr
+    assert [plant.data.ctrl[model.actuator(f"motor_{w}").id] for w in idx.wheels] == \
+        [1.0, 2.0, 3.0, 4.0]
+
+
+@pytest.mark.parametrize("name, wheels, per_side", [("hbe_robocar", 4, 2), ("husky", 4, 2),
+                                                     ("ddmr_caster", 2, 1)])
+def test_each_shipped_robot_compiles_and_follows_the_convention(name, wheels, per_side):
+    model = load_model(name)
+    idx = RobotIndex.from_model(model)
+    assert len(idx.wheels) == wheels and len(idx.right) == len(idx.left) == per_side
+    assert all(model.actuator_dyntype == mujoco.mjtDyn.mjDYN_DCMOTOR)
+    for i, w in enumerate(idx.wheels):  # right wheels at y < 0, left at y > 0
+        y = model.body(f"wheel_{w}").pos[1]
+        assert (y < 0) == (i in idx.right)
+    assert NominalParameters.from_model(model).wheels_per_side == per_side
+    Calibration.load(model=name).check_for(name)  # its calibration is of this model
+
+
+def test_the_published_servo_model_is_adapted_through_mjspec_not_edited():
+    """ddmr_caster.xml drives its wheels with velocity servos under its own names; its robot
+    file renames them and puts dcmotors of the stated parameters in their place."""
+    text = model_path("ddmr_caster").read_text()
+    assert "<velocity" in text and "<dcmotor" not in text and 'name="chassis"' not in text
+    model = load_model("ddmr_caster")
+    assert model.nu == 2
+    for w in ("l", "r"):
+        a = model.actuator(f"motor_{w}")
+        assert model.actuator_dyntype[a.id] == mujoco.mjtDyn.mjDYN_DCMOTOR
+        assert a.gear[0] == 30.0 and model.actuator_gainprm[a.id, 0] == 7.5
+        assert model.actuator_gainprm[a.id, 1] == 0.0116
+        assert model.actuator_armature[a.id] == 1e-6
+        np.testing.assert_array_equal(model.actuator_ctrlrange[a.id], [-12.0, 12.0])
+        assert model.joint(int(model.actuator_trnid[a.id, 0])).name == f"wheel_{w}_joint"
+    assert NominalParameters.from_model(model).encoder_counts_per_wheel_rev == 650 * 30
+
+
+@pytest.mark.parametrize("name, measured", [("hbe_robocar", 1.95e-3), ("husky", 3.51e-3),
+                                            ("ddmr_caster", 1.11e-3)])
+def test_each_shipped_robot_tracks_the_eight_with_truth_feedback(name, measured):
+    """The issue's bar: within 1 cm RMS. Measured (nominal robot, 1 lap): 1.95, 3.51 and
+    1.11 mm; the bound is the measurement x 1.5, well inside 1 cm."""
+    res = run(eight(), RunConfig(estimator="truth", model=name))
+    rms = tracking_metrics(res.trace)["rms_position_error_m"][0]
+    assert rms <= 1.5 * measured < 0.01
+
+
+def test_husky_chi_is_compared_with_its_ros_driver():
+    """Identified chi of the Husky model against the wheel_separation_multiplier of 1.875
+    in its ROS driver: the recorded number, and the sign of the difference, in the docs."""
+    chi = Calibration.load(model="husky").effective_track_ratio
+    assert 2.0 < chi < 2.8  # measured 2.43: the one-point tyres skid more than a Husky's
+    ddmr = Calibration.load(model="ddmr_caster").effective_track_ratio
+    assert ddmr == pytest.approx(1.0, abs=0.01)  # a differential drive does not skid
+
+
+def test_a_model_off_the_convention_is_one_line_naming_the_element(tmp_path, capsys):
+    path = tmp_path / "odd.xml"
+    path.write_text(model_path().read_text().replace('name="point_A"', 'name="pointA"'))
+    assert run_cli.main(["eight", "--model", str(path), "--no-rrd", "--quiet"]) == exits.USAGE
+    line = _error_line(capsys.readouterr().err)
+    assert "naming convention" in line and "point_A" in line and str(path) in line
+
+
+def test_a_calibration_of_another_model_is_refused(tmp_path, capsys):
+    path = tmp_path / "bot.xml"
+    path.write_text(model_path().read_text().replace('mass="1.2"', 'mass="1.3"'))
+    (tmp_path / "bot.calibration.json").write_text(
+        model_path().with_name("hbe_robocar.calibration.json").read_text())
+    assert run_cli.main(["eight", "--model", str(path), "--no-rrd", "--quiet"]) == exits.USAGE
+    assert "another version of the model" in _error_line(capsys.readouterr().err)
+
+
+# --------------------------------------------------------------------- registries, plugins
+
+
+@pytest.fixture
+def plugins():
+    yield
+    ESTIMATORS.unregister("complementary")
+    HIGH_LEVEL.unregister("pursuit")
+    registry._loaded.clear()
+
+
+def _git_status() -> str:
+    return subprocess.run(["git", "status", "--porcelain", "ddmr_mj"], cwd=REPO,
+                          capture_output=True, text=True).stdout
+
+
+def test_the_examples_are_short_and_run_from_the_cli_without_touching_the_package(
+        tmp_path, capsys, plugins):
+    for f in ("complementary_filter.py", "pure_pursuit.py"):
+        assert len((EXAMPLES / f).read_text().splitlines()) < 60
+    before = _git_status()
+    out = tmp_path / "s.json"
+    code = run_cli.main(["eight", "--plugin", str(EXAMPLES / "complementary_filter.py"),
+                         "--plugin", str(EXAMPLES / "pure_pursuit.py"),
+                         "--estimator", "complementary", "--controller", "pursuit",
+                         "--no-rrd", "--quiet", "--summary-json", str(out)])
+    assert code == exits.OK, capsys.readouterr().err
+    summary = json.loads(out.read_text())
+    assert summary["config"]["estimator"] == "complementary"
+    assert summary["config"]["controller"] == "pursuit"
+    # Measured: 2.61 cm RMS tracking, 2.58 cm estimation (the filter has no accelerometer
+    # and no slip model); bound x 1.5.
+    assert summary["rms_position_error_m"] < 1.5 * 0.0261
+    assert _git_status() == before
+
+
+def test_a_plugin_estimator_runs_in_the_monte_carlo_batched_equal_to_single(tmp_path,
+                                                                            plugins):
+    registry.load_plugin(str(EXAMPLES / "complementary_filter.py"))
+    cfg = RunConfig(estimator="complementary", perturb=True, duration=6.0)
+    batch = run_batch(eight(), cfg, [0, 3])
+    for i, s in enumerate((0, 3)):
+        single = run(eight(), dataclasses.replace(cfg, seed=s)).trace
+        for f in ("true_pose", "est_pose", "voltage"):
+            np.testing.assert_array_equal(getattr(batch.trace, f)[i], getattr(single, f)[0])
+    from ddmr_mj import montecarlo
+
+    out = tmp_path / "mc"
+    assert montecarlo.main(["eight", "--runs", "2", "--duration", "4", "--quiet", "--out",
+                            str(out), "--estimators", "complementary,odometry", "--plugin",
+                            str(EXAMPLES / "complementary_filter.py")]) == exits.OK
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["estimators"]) >= {"complementary", "odometry"}
+    assert "nees" not in summary["estimators"]["complementary"]  # no covariance claimed
+
+
+def test_a_registry_derives_the_choices_and_rejects_unknown_names():
+    assert ESTIMATORS.names() == ("ekf", "ukf", "odometry", "truth")
+    assert ESTIMATORS.batched() == ("ekf", "odometry", "truth")
+    assert ESTIMATORS.having("nees") == ("ekf", "ukf")
+    with pytest.raises(ValueError, match="unknown estimator 'kalman'; choose from ekf"):
+        RunConfig(estimator="kalman")
+    with pytest.raises(ValueError, match="no batched implementation"):
+        run_batch(eight(), RunConfig(estimator="ukf", duration=1.0), [0])
+    with pytest.raises(ValueError, match="already registered"):
+        ESTIMATORS.register("ekf", object)
+
+
+@pytest.mark.parametrize("spec, words", [("no_such_module_x", "No module named"),
+                                         ("missing.py", "not found")])
+def test_a_bad_plugin_is_one_line_and_exit_2(capsys, spec, words):
+    assert run_cli.main(["eight", "--plugin", spec, "--no-rrd"]) == exits.USAGE
+    assert words in _error_line(capsys.readouterr().err)
+
+
+def test_a_plugin_that_fails_to_import_is_named(tmp_path, capsys):
+    bad = tmp_path / "broken_plugin.py"
+    bad.write_text("raise RuntimeError('boom')\n")
+    assert run_cli.main(["eight", "--plugin", str(bad), "--no-rrd"]) == exits.USAGE
+    line = _error_line(capsys.readouterr().err)
+    assert "broken_plugin.py failed to import: RuntimeError: boom" in line
+
+
+# ----------------------------------------------------------------------------- config
+
+
+def test_the_example_config_lists_every_key_with_its_default():
+    assert cfg_mod.from_toml(EXAMPLES / "run.toml") == RunConfig()
+    text = (EXAMPLES / "run.toml").read_text()
+    fields = cfg_mod.as_dict(RunConfig())
+    for key, value in fields.items():
+        if isinstance(value, dict):
+            assert f"[{key}]" in text
+            for sub in value:
+                assert sub in text, (key, sub)
+        else:
+            assert key in text, key
+    assert "[factors]" in text
+
+
+def test_a_config_file_sets_nested_values_and_the_cli_overrides_it(tmp_path):
+    path = tmp_path / "r.toml"
+    path.write_text('[run]\nseed = 7\nestimator = "odometry"\nduration = 2.0\n'
+                    '[sensors]\ngyro_noise_density = 3e-4\n[highlevel]\nmethod = "frozen"\n'
+                    '[factors]\nmass_scale = 1.1\n')
+    c = cfg_mod.from_toml(path)
+    assert (c.seed, c.estimator, c.duration) == (7, "odometry", 2.0)
+    assert c.sensors.gyro_noise_density == 3e-4 and c.highlevel.method == "frozen"
+    assert c.factors.mass_scale == 1.1 and c.factors.inertia_scale == 1.0
+    assert c.sensors.gyro_bias_walk == RunConfig().sensors.gyro_bias_walk
+    args = run_cli.build_parser().parse_args(["eight", "--config", str(path), "--seed", "3"])
+    merged = run_cli.run_config(args, None)
+    assert merged.seed == 3 and merged.estimator == "odometry"
+    assert cfg_mod.from_toml(tmp_path / "r.toml") == c  # a round trip through to_toml:
+    again = tmp_path / "again.toml"
+    again.write_text(cfg_mod.to_toml(cfg_mod.as_dict(c)))
+    assert cfg_mod.from_toml(again) == c
+
+
+@pytest.mark.parametrize("text, words", [
+    ('[run]\nestimatr = "ekf"\n', "[run]: unknown key 'estimatr'; known: estimator"),
+    ('[sensor]\ngyro_noise_density = 1e-4\n', "unknown table [sensor]"),
+    ('[sensors]\ngyro_noise_density = -1.0\n', "gyro_noise_density must be finite and >= 0"),
+    ('[sensors]\ngyro_noise_density = "big"\n', "gyro_noise_density: expected a number"),
+    ('[run]\nseed = 1.5\n', "seed: expected an integer"),
+    ('[run]\nperturb = 1\n', "perturb: expected true or false"),
+    ('[run]\ninitial_offset = [0.0, 1.0]\n', "expected a list of 3 numbers"),
+    ('[run]\nestimator = "nope"\n', "unknown estimator 'nope'"),
+    ('[run]\nduration = 1.005\n', "not a whole number of 20 ms"),
+    ('[highlevel]\nmethod = "lqg"\n', "method must be one of"),
+    ('[ranges]\nmass = 0.2\nsize = 3\n', "[ranges]: unknown key 'size'"),
+    ('[run\n', "is not valid TOML"),
+])
+def test_a_bad_config_file_is_one_line_and_exit_2(tmp_path, capsys, text, words):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert run_cli.main(["eight", "--config", str(path), "--no-rrd", "--quiet"]) == \
+        exits.USAGE
+    line = _error_line(capsys.readouterr().err)
+    assert words in line and str(path) in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+def test_the_effective_config_is_in_the_summary_and_the_recording(tmp_path):
+    import rerun.chunk as rrc
+
+    path = tmp_path / "r.toml"
+    path.write_text('[sensors]\ngyro_noise_density = 3e-4\n')
+    rrd, js = tmp_path / "r.rrd", tmp_path / "s.json"
+    assert run_cli.main(["eight", "--config", str(path), "--duration", "1", "--rrd", str(rrd),
+                         "--summary-json", str(js), "--quiet"]) == exits.OK
+    summary = json.loads(js.read_text())
+    assert summary["config"]["sensors"]["gyro_noise_density"] == 3e-4
+    assert summary["config"]["duration"] == 1.0
+    text = ""
+    for chunk in rrc.RrdReader(str(rrd)).stream():
+        if chunk.entity_path == "/meta":
+            text += str(chunk.to_record_batch().to_pylist())
+    assert "gyro_noise_density = 0.0003" in text and "[highlevel]" in text
+
+
+# ------------------------------------------------------------------------------ trace
+
+
+def test_every_trace_array_declares_its_time_axis_and_truncation_follows_it():
+    res = run(eight(), RunConfig(estimator="odometry", duration=2.0), truncate=False)
+    tr = res.trace
+    assert {f.name for f in Trace.arrays()} >= {"true_pose", "voltage", "qpos", "command"}
+    tr.n_done = 30
+    cut = tr.truncated()
+    per = tr.per
+    for f in Trace.arrays():
+        v = getattr(cut, f.name)
+        if v is None or f.metadata["axis"] is None:
+            continue
+        n = {"hl": 31, "command": 30, "ll": 30 * per, "ll_end": 30 * per + 1}
+        assert (v.shape[1] if f.metadata["per_robot"] else v.shape[0]) == \
+            n[f.metadata["axis"]], f.name
+
+
+def test_ddmr_mj_console_script_has_the_subcommands():
+    exe = Path(sys.executable).with_name("ddmr-mj")
+    p = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0
+    for sub in ("run", "montecarlo", "calibrate", "reproduce"):
+        assert f"  {sub} " in p.stdout
+    p = subprocess.run([str(exe), "frobnicate"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "unknown subcommand 'frobnicate'" in _error_line(p.stderr)
+    p = subprocess.run([str(exe), "run", "--help"], capture_output=True, text=True,
+                       timeout=60)
+    assert p.returncode == 0 and p.stdout.startswith("usage: ddmr-mj run ")
+    p = subprocess.run([str(exe), "--version"], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and p.stdout.startswith("ddmr_mj ")
+
+
+def test_shipped_robots_are_the_documented_three():
+    assert set(SHIPPED) == {"hbe_robocar", "husky", "ddmr_caster"}
+    for name in SHIPPED:
+        assert model_path(name).is_file()
+
+
+@pytest.mark.parametrize("name", ["hbe_robocar", "husky", "ddmr_caster"])
+def test_the_low_level_design_model_predicts_each_robots_voltage_step(name):
+    """Physics, not the design's own inverse: from rest, a quarter of the voltage limit on
+    every wheel; the design model's common mode (its mass share M / (4 w) with w wheels a
+    side, the reflected inertia, the back-EMF) against MuJoCo's side speed over 0.5 s.
+    Measured: at most 0.2% of the final speed on each robot (0.1% on the Husky); the
+    two-wheel robot designed as if it had two wheels a side is 7.1% off. Bound 0.6%."""
+    import scipy.linalg
+
+    from ddmr_mj.lowlevel import design_model
+    from ddmr_mj.plant import initial_qpos
+
+    model = load_model(name)
+    p, c = NominalParameters.from_model(model), Calibration.load(model=name)
+    a_c, b_c, *_ = design_model(p, c)
+    plant = SinglePlant(model)
+    plant.set_qpos(initial_qpos(plant.qpos0, plant.index, np.zeros((1, 3))))
+    u = 0.25 * p.voltage_limit
+    plant.set_wheel_ctrl([u] * len(plant.index.wheels))
+    t = 0.01 * np.arange(1, 51)
+    measured = []
+    for _ in t:
+        plant.step(round(0.01 / model.opt.timestep))
+        measured.append(np.mean(plant.data.qvel[plant.index.wheel_dofadr]) * p.wheel_radius)
+    steady = np.linalg.solve(a_c, b_c @ [u, u])
+    predicted = [((scipy.linalg.expm(a_c * tk) - np.eye(2)) @ steady)[0] for tk in t]
+    err = np.max(np.abs(np.array(predicted) - measured)) / np.max(np.abs(measured))
+    assert err < 0.006
