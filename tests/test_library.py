@@ -354,3 +354,40 @@ def test_the_low_level_design_model_predicts_each_robots_voltage_step(name):
     predicted = [((scipy.linalg.expm(a_c * tk) - np.eye(2)) @ steady)[0] for tk in t]
     err = np.max(np.abs(np.array(predicted) - measured)) / np.max(np.abs(measured))
     assert err < 0.006
+
+
+def test_an_installed_entry_point_plugin_is_loaded_at_startup(monkeypatch, tmp_path, capsys,
+                                                              plugins):
+    """A package that declares ``[project.entry-points."ddmr_mj.plugins"]`` registers its
+    components when a command starts, with no --plugin."""
+    import importlib.metadata
+
+    monkeypatch.syspath_prepend(str(EXAMPLES))
+    ep = importlib.metadata.EntryPoint(name="pursuit", value="pure_pursuit",
+                                       group=registry.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(importlib.metadata, "entry_points",
+                        lambda group=None: [ep] if group == registry.ENTRY_POINT_GROUP else [])
+    assert "pursuit" not in HIGH_LEVEL
+    assert run_cli.main(["eight", "--controller", "pursuit", "--estimator", "truth",
+                         "--duration", "2", "--no-rrd", "--quiet"]) == exits.OK
+    assert "pursuit" in HIGH_LEVEL
+
+
+def test_the_two_wheel_robots_ekf_learns_a_perturbed_wheels_yaw_rate_scale():
+    """Bug (0.2.0): k's prior std was the calibration's chi deviation alone, 0.003% on a
+    robot that does not skid, so a 4% larger wheel's yaw-rate error stayed unexplained
+    (ANEES 6809). Measured: k = 1.0416 after one lap, for a rolling radius of 1.0384 x the
+    nominal. Bound: k within 1.5 x the measured 0.0032 of the truth."""
+    from ddmr_mj.backend import ScalarOps
+    from ddmr_mj.estimators import make_estimator
+    from ddmr_mj.perturbation import PerturbationFactors
+
+    res = run(eight(), RunConfig(model="ddmr_caster", perturb=True, disturbance=False,
+                                 factors=PerturbationFactors(wheel_radius_scale=1.04)))
+    tr = res.trace
+    est = make_estimator("ekf", res.setup.nav, tr.true_pose[:, 0], ScalarOps)
+    for j in range(1, len(tr.t_hl)):
+        est.step(*tr.enc_disp[:, j].T, tr.gyro[:, j], tr.accel_y[:, j], tr.true_pose[:, j])
+    rolling = 1.04 * Calibration.load(model="ddmr_caster").effective_wheel_radius / \
+        NominalParameters.from_model(load_model("ddmr_caster")).wheel_radius
+    assert abs(est.x[0, 6] - rolling) < 1.5 * 0.0032
