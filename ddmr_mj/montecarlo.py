@@ -41,6 +41,7 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj.config import RunConfig
+from ddmr_mj.engines import StudyInterrupted, chunked, study_engine
 from ddmr_mj.io import (
     OneLineParser,
     UsageError,
@@ -50,12 +51,15 @@ from ddmr_mj.io import (
 )
 from ddmr_mj.metrics import nees, nees_summary, tracking_metrics
 from ddmr_mj.prepare import control_steps
+from ddmr_mj.progress import progress_bar
 from ddmr_mj.simulation import run
 from ddmr_mj.study_outputs import STUDY_KIND, _ok, check_out, publish_dir, write_set
 from ddmr_mj.trace import Trace
 from ddmr_mj.trajectories import BUILTIN
 
 SCENARIOS = ("square", "eight", "flower")
+#: Robots per task of a chunked study when --chunk is not given.
+DEFAULT_CHUNK = 32
 
 FIGURES = ("rms_position_error_m", "max_position_error_m", "final_position_error_m",
            "rms_heading_error_rad", "rms_estimation_error_m", "mean_belief", "min_belief",
@@ -114,6 +118,19 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: every lap, to the stop)")
     p.add_argument("--laps", metavar="N", type=int_at_least("--laps", 1), default=1,
                    help="laps of the trajectory in one run (1)")
+    p.add_argument("--engine", choices=("local", "dask"), default="local",
+                   help="where the robots run: local (this process, default) or dask (a "
+                        "LocalCluster on 127.0.0.1, or --scheduler)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--workers", metavar="W", type=int_at_least("--workers", 1), default=2,
+                   help="workers of the LocalCluster (default 2)")
+    p.add_argument("--chunk", metavar="N", type=int_at_least("--chunk", 1), default=None,
+                   help=f"robots per task (default: all at once locally, {DEFAULT_CHUNK} "
+                        "with dask); each finished chunk is kept in OUT.chunks/")
+    p.add_argument("--resume", action="store_true",
+                   help="finish an interrupted chunked study from OUT.chunks/ (the same "
+                        "options, or a one-line refusal)")
     p.add_argument("--rrd", action="store_true", help="also write paths.rrd with every path")
     p.add_argument("--allow-diverged", action="store_true",
                    help="exit 0 even if some robots diverged (they stay marked in runs.csv "
@@ -123,24 +140,6 @@ def build_parser() -> argparse.ArgumentParser:
                         "previous complete set in OUT is never touched)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     return p
-
-
-def _bar(total, quiet, desc, unit):
-    if quiet:
-        return None
-    from ddmr_mj.progress import Progress
-
-    return Progress(total, unit, desc, delay=0.0)
-
-
-class StudyInterrupted(Exception):
-    """A study cut short by Ctrl-C or SIGTERM; holds what was finished."""
-
-    def __init__(self, interrupt: BaseException, where: str, rows: list[dict],
-                 traces: dict, walls: dict):
-        super().__init__(where)
-        self.interrupt, self.where = interrupt, where
-        self.rows, self.traces, self.walls = rows, traces, walls
 
 
 def _status(trace: Trace, i: int) -> str:
@@ -162,13 +161,16 @@ def _rows(est: str, seeds: list[int], factors: list, trace: Trace) -> list[dict]
 
 def study(scenario: str, runs: int, estimators: list[str], seed: int = 0, threads: int = 0,
           duration: float | None = None, quiet: bool = True, laps: int = 1,
-          base: RunConfig = RunConfig()):
+          base: RunConfig = RunConfig(), engine=None, chunk: int | None = None,
+          store=None):
     """Run every estimator; returns rows, per-estimator traces, and wall times.
 
     A robot that diverges is kept, with ``status`` saying when, and NaN figures. An
     interrupt raises :class:`StudyInterrupted` with the rows and traces that finished
     (the single-run path keeps the robots it completed). ``base`` holds every other
-    setting (the robot, the controllers, the noise; from ``--config``).
+    setting (the robot, the controllers, the noise; from ``--config``). With an ``engine``
+    (:mod:`ddmr_mj.engines`) the robots run in chunks of ``chunk``, finished chunks kept
+    in ``store``; the results are the same bits.
     """
     from ddmr_mj.estimators import ESTIMATORS
     from ddmr_mj.simulation import run_batch
@@ -179,8 +181,11 @@ def study(scenario: str, runs: int, estimators: list[str], seed: int = 0, thread
     for est in estimators:
         cfg = dataclasses.replace(base, estimator=est, perturb=True, duration=duration)
         t0 = time.perf_counter()
-        if ESTIMATORS[est].batched is not None:
-            bar = _bar(control_steps(traj, cfg) * cfg.high_level_period, quiet,
+        if engine is not None:
+            trace, factors = chunked(est, cfg, seeds, scenario, laps, threads, engine,
+                                      store, chunk or runs, quiet, (rows, traces, walls))
+        elif ESTIMATORS[est].batched is not None:
+            bar = progress_bar(control_steps(traj, cfg) * cfg.high_level_period, quiet,
                        f"{est}: {runs} robots at once", "s simulated")
 
             def advance(j, _trace, bar=bar, ts=cfg.high_level_period):
@@ -199,7 +204,7 @@ def study(scenario: str, runs: int, estimators: list[str], seed: int = 0, thread
                 raise StudyInterrupted(trace.interrupt, f"{est}, {trace.stopped}", rows,
                                        traces, walls)
         else:
-            bar = _bar(runs, quiet, f"{est}: one robot after another", "runs")
+            bar = progress_bar(runs, quiet, f"{est}: one robot after another", "runs")
             singles = []
             try:
                 for s in seeds:
@@ -260,7 +265,6 @@ def _summary(args, rows, traces, walls, complete: bool = True, where: str | None
            "laps": args.laps, "runs": args.runs, "seed": args.seed,
            "seeds": f"{args.seed}..{args.seed + args.runs - 1}",
            "duration_s": args.duration,
-           "wall_time_s": {k: round(v, 3) for k, v in walls.items()},
            "diverged": [{"estimator": r["estimator"], "seed": r["seed"], "status": r["status"]}
                         for r in rows if r["status"] != "ok"],
            "estimators": summarise(rows, traces)}
@@ -301,13 +305,14 @@ def _main(argv: list[str] | None) -> int:
                args.runs * len(args.estimators), what="the study")
     t0 = time.perf_counter()
     out.parent.mkdir(parents=True, exist_ok=True)
+    engine, chunk, store = study_engine(args, out, base, DEFAULT_CHUNK)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".staging",
                                     dir=out.parent))
     try:
         try:
             rows, traces, walls = study(args.scenario, args.runs, args.estimators, args.seed,
                                         args.threads, args.duration, args.quiet, args.laps,
-                                        base)
+                                        base, engine, chunk, store)
         except StudyInterrupted as stop:
             word = exits.interrupt_word(stop.interrupt)
             kept = ""
@@ -322,14 +327,20 @@ def _main(argv: list[str] | None) -> int:
                   file=sys.stderr)
             return exits.interrupt_code(stop.interrupt)
         summary = _summary(args, rows, traces, walls)
+        timing = {"wall_time_s": {k: round(v, 3) for k, v in walls.items()},
+                  "engine": args.engine, "chunk": args.chunk}
         try:
-            write_set(staging, summary, rows, traces, args.scenario, args.rrd)
+            write_set(staging, summary, rows, traces, args.scenario, args.rrd, timing=timing)
         except UsageError as exc:  # a full disk: name the destination, not the staging
             raise UsageError(f"{exc}; the study was not written and {out} was not "
                              "changed") from None
         publish_dir(staging, out)
+        if store is not None:  # the set is whole: its chunks are no longer needed
+            shutil.rmtree(store.root, ignore_errors=True)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+        if engine is not None:
+            engine.close()
     if not args.quiet:
         report.study_table(summary)
         print(f"wrote {out}/ in {time.perf_counter() - t0:.1f} s")

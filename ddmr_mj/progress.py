@@ -52,3 +52,10 @@ class Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def progress_bar(total, quiet: bool, desc: str, unit: str):
+    """A :class:`Progress` shown at once, or None when ``quiet``."""
+    if quiet:
+        return None
+    return Progress(total, unit, desc, delay=0.0)

@@ -157,10 +157,17 @@ def _csv(rows: list[dict]) -> str:
 
 
 def write_set(staging: Path, summary: dict, rows: list[dict], traces: dict,
-              scenario: str, rrd: bool, pictures: bool = True) -> None:
-    """Write every file of a study into ``staging`` (a fresh directory)."""
+              scenario: str, rrd: bool, pictures: bool = True,
+              timing: dict | None = None) -> None:
+    """Write every file of a study into ``staging`` (a fresh directory).
+
+    ``summary.json`` and ``runs.csv`` hold results only, so that the same seeds give the
+    same bytes on any engine; the wall times go to ``timing.json``.
+    """
     files = {"summary.json": (json.dumps(json_safe(summary), indent=2, allow_nan=False)
                               + "\n").encode()}
+    if timing is not None:
+        files["timing.json"] = (json.dumps(json_safe(timing), indent=2) + "\n").encode()
     if rows:
         files["runs.csv"] = _csv(rows).encode()
     if pictures and any(_ok(rows, e) for e in traces):

@@ -363,6 +363,7 @@ def test_an_installed_entry_point_plugin_is_loaded_at_startup(monkeypatch, tmp_p
     import importlib.metadata
 
     monkeypatch.syspath_prepend(str(EXAMPLES))
+    monkeypatch.delitem(sys.modules, "pure_pursuit", raising=False)  # imported afresh
     ep = importlib.metadata.EntryPoint(name="pursuit", value="pure_pursuit",
                                        group=registry.ENTRY_POINT_GROUP)
     monkeypatch.setattr(importlib.metadata, "entry_points",

@@ -17,7 +17,7 @@ STAGES = [
     {"config"},
     {"prepare", "plant", "metrics"},
     {"simulation", "recording"},
-    {"stepresponse", "study_outputs", "sink", "calibrate"},
+    {"stepresponse", "study_outputs", "sink", "calibrate", "engines"},
     {"run", "montecarlo", "reproduce", "cli"},
 ]
 

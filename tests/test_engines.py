@@ -1,0 +1,92 @@
+"""Chunked studies: local and Dask give the same bytes; an interrupted study resumes."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from ddmr_mj import engines, exits, montecarlo
+
+ARGS = ["eight", "--runs", "7", "--duration", "2", "--quiet", "--estimators", "ekf,odometry"]
+
+
+def _files(out: Path) -> dict[str, bytes]:
+    return {n: (out / n).read_bytes() for n in ("runs.csv", "summary.json")}
+
+
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory):
+    """The study run the default way: every robot of an estimator in one batch."""
+    out = tmp_path_factory.mktemp("whole") / "mc"
+    assert montecarlo.main([*ARGS, "--out", str(out)]) == exits.OK
+    return _files(out)
+
+
+def test_chunks_on_dask_give_the_bytes_of_one_local_batch(tmp_path, whole):
+    pytest.importorskip("dask.distributed")
+    out = tmp_path / "mc"
+    assert montecarlo.main([*ARGS, "--out", str(out), "--engine", "dask", "--workers", "2",
+                            "--chunk", "3"]) == exits.OK
+    assert _files(out) == whole
+    timing = json.loads((out / "timing.json").read_text())
+    assert timing["engine"] == "dask" and timing["chunk"] == 3
+    assert not (tmp_path / "mc.chunks").exists()  # removed once the set is whole
+
+
+def test_an_interrupted_chunked_study_resumes_with_the_same_bytes(tmp_path, monkeypatch,
+                                                                  whole, capsys):
+    out = tmp_path / "mc"
+    real, calls = engines.run_chunk, []
+
+    def first_only(*task):
+        calls.append(task[3])
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*task)
+
+    monkeypatch.setattr(engines, "run_chunk", first_only)
+    assert montecarlo.main([*ARGS, "--out", str(out), "--chunk", "3"]) == exits.INTERRUPTED
+    assert not out.exists()
+    stored = sorted(p.name for p in (tmp_path / "mc.chunks").iterdir())
+    assert stored == ["ekf-0-2.json", "ekf-0-2.npz", "manifest.json"]
+    calls.clear()
+    monkeypatch.setattr(engines, "run_chunk", lambda *t: calls.append(t[3]) or real(*t))
+    capsys.readouterr()
+    assert montecarlo.main([*ARGS, "--out", str(out), "--chunk", "3", "--resume"]) == \
+        exits.OK
+    assert calls == [[3, 4, 5], [6], [0, 1, 2], [3, 4, 5], [6]]  # ekf's first is loaded
+    assert _files(out) == whole
+
+
+def test_a_study_with_unfinished_chunks_refuses_to_start_over_or_to_resume_changed(
+        tmp_path, monkeypatch, capsys):
+    out = tmp_path / "mc"
+    real = engines.run_chunk
+    n = []
+
+    def stop_second(*task):
+        n.append(1)
+        if len(n) == 2:
+            raise KeyboardInterrupt
+        return real(*task)
+
+    monkeypatch.setattr(engines, "run_chunk", stop_second)
+    montecarlo.main([*ARGS, "--out", str(out), "--chunk", "3"])
+    capsys.readouterr()
+    assert montecarlo.main([*ARGS, "--out", str(out), "--chunk", "3"]) == exits.USAGE
+    assert "--resume to finish it" in capsys.readouterr().err
+    changed = [*ARGS[:4], "3", *ARGS[5:]]  # --duration 3, not 2
+    assert montecarlo.main([*changed, "--out", str(out), "--chunk", "3", "--resume"]) == \
+        exits.USAGE
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: cannot resume from") and "config_sha256" in err
+    assert len(err.splitlines()) == 1
+    assert montecarlo.main([*ARGS, "--out", str(out), "--chunk", "2", "--resume"]) == \
+        exits.USAGE
+    assert "chunk" in capsys.readouterr().err
+
+
+def test_a_scheduler_without_dask_is_refused(tmp_path, capsys):
+    assert montecarlo.main([*ARGS, "--out", str(tmp_path / "mc"), "--scheduler",
+                            "tcp://127.0.0.1:1"]) == exits.USAGE
+    assert "--scheduler is for --engine dask" in capsys.readouterr().err

@@ -1,0 +1,161 @@
+"""The command lines' helpers, in process: argument types, output checks, atomic writes."""
+
+import argparse
+import math
+import os
+import stat
+import sys
+
+import numpy as np
+import pytest
+
+from ddmr_mj import io
+from ddmr_mj.exits import UsageError
+
+
+@pytest.mark.parametrize("text, value", [("0.5", 0.5), ("1e-3", 1e-3), ("7", 7.0)])
+def test_positive_float_accepts_finite_positive_numbers(text, value):
+    got = io.positive_float("--x")(text)
+    assert got == value and type(got) is float
+
+
+@pytest.mark.parametrize("text, words", [("abc", "--x must be a number, got 'abc'"),
+                                         ("0", "--x must be positive, got '0'"),
+                                         ("-1", "--x must be positive, got '-1'"),
+                                         ("inf", "--x must be positive, got 'inf'"),
+                                         ("nan", "--x must be positive, got 'nan'")])
+def test_positive_float_names_the_option_in_its_error(text, words):
+    with pytest.raises(argparse.ArgumentTypeError) as info:
+        io.positive_float("--x")(text)
+    assert str(info.value) == words
+
+
+def test_int_at_least_accepts_the_minimum_and_names_the_option():
+    parse = io.int_at_least("--runs", 1)
+    assert parse("1") == 1 and parse("12") == 12 and type(parse("3")) is int
+    with pytest.raises(argparse.ArgumentTypeError) as info:
+        parse("0")
+    assert str(info.value) == "--runs must be >= 1, got '0'"
+    with pytest.raises(argparse.ArgumentTypeError) as info:
+        parse("1.5")
+    assert str(info.value) == "--runs must be a whole number, got '1.5'"
+    assert io.int_at_least("--seed", 0)("0") == 0
+
+
+def test_the_parser_raises_one_line_and_ends_its_help_with_the_exit_codes():
+    p = io.OneLineParser(prog="x", epilog="example: x 1")
+    p.add_argument("n", type=int)
+    with pytest.raises(UsageError, match="invalid int value"):
+        p.parse_args(["one"])
+    text = p.format_help()
+    assert "example: x 1\n" in text and text.rstrip().endswith(io.EXIT_HELP.rstrip())
+    assert io.OneLineParser(prog="y").epilog == io.EXIT_HELP
+    # The raw formatter keeps a description's own line breaks.
+    assert "a\n  x" in io.OneLineParser(prog="y", description="a\n  x").format_help()
+
+
+def test_prog_name_follows_the_console_script(monkeypatch):
+    monkeypatch.setattr(sys, "argv", ["/usr/bin/ddmr-mj", "run"])
+    assert io.prog_name("run", "python -m ddmr_mj.run") == "ddmr-mj run"
+    monkeypatch.setattr(sys, "argv", ["/x/ddmr_mj/run.py"])
+    assert io.prog_name("run", "python -m ddmr_mj.run") == "python -m ddmr_mj.run"
+
+
+def test_check_writable_leaves_nothing_and_names_each_problem(tmp_path):
+    io.check_writable(tmp_path / "a.json")
+    assert os.listdir(tmp_path) == []
+    (tmp_path / "file").write_text("")
+    with pytest.raises(UsageError) as info:
+        io.check_writable(tmp_path / "file" / "a.json")
+    assert str(info.value) == (f"output path {tmp_path / 'file' / 'a.json'}: "
+                               f"{tmp_path / 'file'} exists and is not a directory")
+    with pytest.raises(UsageError) as info:
+        io.check_writable(tmp_path)
+    assert str(info.value) == f"output path {tmp_path} is a directory"
+    with pytest.raises(UsageError) as info:
+        io.check_writable(tmp_path / "no" / "a.json")
+    assert str(info.value) == (f"output path {tmp_path / 'no' / 'a.json'}: directory "
+                               f"{tmp_path / 'no'} does not exist")
+
+
+def test_check_writable_probes_by_writing(tmp_path, monkeypatch):
+    def refuse(*_a, **_k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(io.tempfile, "mkstemp", refuse)
+    with pytest.raises(UsageError) as info:
+        io.check_writable(tmp_path / "a.json")
+    assert str(info.value) == f"output path {tmp_path / 'a.json'} is not writable: " \
+                              "Permission denied"
+
+
+def test_check_out_dir_accepts_a_new_or_existing_directory_and_leaves_nothing(tmp_path):
+    io.check_out_dir(tmp_path / "new")
+    assert not (tmp_path / "new").exists()
+    (tmp_path / "old").mkdir()
+    io.check_out_dir(tmp_path / "old")
+    assert os.listdir(tmp_path / "old") == []
+    (tmp_path / "f").write_text("")
+    with pytest.raises(UsageError) as info:
+        io.check_out_dir(tmp_path / "f", "--dir")
+    assert str(info.value) == f"--dir {tmp_path / 'f'} exists and is not a directory"
+    with pytest.raises(UsageError) as info:
+        io.check_out_dir(tmp_path / "a" / "b")
+    assert str(info.value) == f"--out {tmp_path / 'a' / 'b'}: directory {tmp_path / 'a'} " \
+                              "does not exist"
+
+
+def test_check_distinct_compares_resolved_paths(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    io.check_distinct(**{"--a": tmp_path / "x", "--b": tmp_path / "y", "--c": None})
+    with pytest.raises(UsageError) as info:
+        io.check_distinct(**{"--a": tmp_path / "x", "--c": None, "--b": "./x"})
+    assert str(info.value) == "--a and --b name the same file ./x"
+
+
+def test_json_safe_replaces_non_finite_floats_and_numpy_scalars():
+    value = {"a": [1.0, math.nan, (math.inf, -math.inf)], "b": np.float64(2.5),
+             "c": np.int64(3), "d": "nan", "e": b"x", "f": None, "g": True}
+    out = io.json_safe(value)
+    assert out == {"a": [1.0, None, [None, None]], "b": 2.5, "c": 3, "d": "nan", "e": b"x",
+                   "f": None, "g": True}
+    assert type(out["b"]) is float and type(out["c"]) is int
+    assert io.json_safe(np.float64("nan")) is None
+
+
+def test_an_atomic_write_replaces_the_file_whole_with_plain_permissions(tmp_path):
+    path = tmp_path / "out.json"
+    path.write_text("old")
+    io.atomic_write_text(path, "new ü")
+    assert path.read_bytes() == "new ü".encode()
+    assert os.listdir(tmp_path) == ["out.json"]
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask
+
+
+def test_a_failed_atomic_write_removes_its_temporary_and_names_the_path(tmp_path,
+                                                                       monkeypatch):
+    path = tmp_path / "out.json"
+    path.write_text("old")
+
+    def full(_fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(io.os, "fsync", full)
+    with pytest.raises(UsageError) as info:
+        io.atomic_write_bytes(path, b"new")
+    assert str(info.value) == f"cannot write {path}: No space left on device"
+    assert path.read_text() == "old" and os.listdir(tmp_path) == ["out.json"]
+
+
+def test_an_interrupted_atomic_write_is_re_raised_as_it_was(tmp_path, monkeypatch):
+    path = tmp_path / "out.json"
+
+    def interrupt(_fd):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(io.os, "fsync", interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        io.atomic_write_bytes(path, b"new")
+    assert os.listdir(tmp_path) == []
