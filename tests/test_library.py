@@ -183,12 +183,18 @@ def test_a_plugin_estimator_runs_in_the_monte_carlo_batched_equal_to_single(tmp_
 
 def test_a_registry_derives_the_choices_and_rejects_unknown_names():
     assert ESTIMATORS.names() == ("ekf", "ukf", "odometry", "truth")
-    assert ESTIMATORS.batched() == ("ekf", "odometry", "truth")
+    assert ESTIMATORS.batched() == ("ekf", "ukf", "odometry", "truth")
     assert ESTIMATORS.having("nees") == ("ekf", "ukf")
     with pytest.raises(ValueError, match="unknown estimator 'kalman'; choose from ekf"):
         RunConfig(estimator="kalman")
-    with pytest.raises(ValueError, match="no batched implementation"):
-        run_batch(eight(), RunConfig(estimator="ukf", duration=1.0), [0])
+    from ddmr_mj.estimators import FilterpyUKF
+
+    ESTIMATORS.register("single-only", FilterpyUKF)
+    try:
+        with pytest.raises(ValueError, match="no batched implementation"):
+            run_batch(eight(), RunConfig(estimator="single-only", duration=1.0), [0])
+    finally:
+        ESTIMATORS.unregister("single-only")
     with pytest.raises(ValueError, match="already registered"):
         ESTIMATORS.register("ekf", object)
 

@@ -130,3 +130,14 @@ def test_batch_equals_single_over_a_whole_lap():
     for f in FIELDS:
         np.testing.assert_array_equal(getattr(batch.trace, f)[0],
                                       getattr(single.trace, f)[0], err_msg=f)
+
+
+def test_the_batched_ukf_is_the_single_ukf_bit_for_bit():
+    """Four seeds, 8 s of the perturbed eight: robot i of the batched UKF equals filterpy's
+    UKF on seed i alone, in the estimate, its covariance and the physics it steered."""
+    cfg = RunConfig(estimator="ukf", perturb=True, duration=8.0)
+    batch = run_batch(BUILTIN["eight"](), cfg, [0, 1, 2, 3])
+    for i in range(4):
+        single = run(BUILTIN["eight"](), dataclasses.replace(cfg, seed=i)).trace
+        for f in ("est_pose", "p_pose", "true_pose", "voltage", "gyro"):
+            np.testing.assert_array_equal(getattr(batch.trace, f)[i], getattr(single, f)[0])

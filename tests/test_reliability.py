@@ -110,16 +110,28 @@ def test_sigterm_in_a_study_exits_143_and_keep_partial_keeps_what_finished(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mc.partial"]
 
 
+@pytest.fixture
+def one_by_one():
+    """An estimator registered without a batched implementation: the UKF, one robot at a
+    time (the study's single-run path)."""
+    from ddmr_mj.estimators import ESTIMATORS, FilterpyUKF
+
+    ESTIMATORS.register("one-by-one", FilterpyUKF, nees=True)
+    yield "one-by-one"
+    ESTIMATORS.unregister("one-by-one")
+
+
 def test_interrupted_single_run_study_keeps_the_robots_it_finished(tmp_path, monkeypatch,
-                                                                   capsys):
+                                                                   capsys, one_by_one):
     out = tmp_path / "mc"
-    _raise_at_call(monkeypatch, SinglePlant, 300)  # the second ukf robot, 100 steps in
+    _raise_at_call(monkeypatch, SinglePlant, 300)  # the second robot, 100 steps in
     args = _mc_args(out, "--keep-partial")
-    args[args.index("odometry")] = "ukf"
+    args[args.index("odometry")] = one_by_one
     assert montecarlo.main(args) == exits.INTERRUPTED
-    assert "ukf, seed 1" in _error_line(capsys.readouterr().err)
+    assert f"{one_by_one}, seed 1" in _error_line(capsys.readouterr().err)
     rows = list(csv.DictReader((tmp_path / "mc.partial" / "runs.csv").open()))
-    assert [(r["estimator"], r["seed"], r["status"]) for r in rows] == [("ukf", "0", "ok")]
+    assert [(r["estimator"], r["seed"], r["status"]) for r in rows] == \
+        [(one_by_one, "0", "ok")]
 
 
 @pytest.mark.parametrize("fault", ["interrupt", "full disk"])

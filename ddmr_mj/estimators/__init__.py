@@ -29,15 +29,16 @@ import numpy as np
 from ddmr_mj.estimators.filters import (
     BatchEKF,
     FilterpyEKF,
-    FilterpyUKF,
     NavFilter,
     OdometryEstimator,
     TruthEstimator,
 )
 from ddmr_mj.estimators.navmodel import NX, NZ, NavModel, initial_state, predict
+from ddmr_mj.estimators.ukf import BatchUKF, FilterpyUKF
 from ddmr_mj.registry import Registry
 
-__all__ = ["ESTIMATORS", "NX", "NZ", "BatchEKF", "Estimator", "FilterpyEKF", "FilterpyUKF",
+__all__ = ["ESTIMATORS", "NX", "NZ", "BatchEKF", "BatchUKF", "Estimator", "FilterpyEKF",
+           "FilterpyUKF",
            "NavFilter", "NavModel", "OdometryEstimator", "TruthEstimator", "belief",
            "initial_state", "make_estimator", "predict"]
 
@@ -64,8 +65,8 @@ class Estimator(Protocol):
 ESTIMATORS = Registry("estimator")
 ESTIMATORS.register("ekf", FilterpyEKF, batched=BatchEKF, nees=True,
                     description="7-state EKF, odometry + gyro + accelerometer (filterpy)")
-ESTIMATORS.register("ukf", FilterpyUKF, nees=True,
-                    description="the same models in filterpy's UKF (one robot at a time)")
+ESTIMATORS.register("ukf", FilterpyUKF, batched=BatchUKF, nees=True,
+                    description="the same models in filterpy's UKF")
 ESTIMATORS.register("odometry", OdometryEstimator, batched=OdometryEstimator,
                     description="dead reckoning, the EKF's prediction alone")
 ESTIMATORS.register("truth", TruthEstimator, batched=TruthEstimator,

@@ -1,4 +1,5 @@
-"""The filters: truth, odometry, the EKF (filterpy, and a batched twin) and the UKF.
+"""The filters: truth, odometry, and the EKF (filterpy, and a batched twin); the UKF is in
+:mod:`ddmr_mj.estimators.ukf`.
 
 Each is built as ``cls(nav, pose0, ops)`` for ``len(pose0)`` robots on the backend ``ops``
 and stepped with ``step(dr, dl, gyro, accel_y, true_pose) -> (pose (n, 3), P_pose (n, 3,
@@ -9,11 +10,9 @@ correction technique"), so with its updates switched off the EKF is odometry, ex
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import scipy.linalg
-from filterpy.kalman import ExtendedKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
+from filterpy.kalman import ExtendedKalmanFilter
 
 from ddmr_mj.backend import ScalarOps
 from ddmr_mj.estimators.navmodel import NX, NZ, NavModel, initial_state, predict
@@ -143,54 +142,5 @@ class FilterpyEKF(NavFilter):
             kf.update(np.array([gyro, accel_y]), m.h_jacobian, m.hx,
                       args=(v_enc,), hx_args=(v_enc,))
         kf.x[2] = ScalarOps.wrap(float(kf.x[2]))
-        self.x[0], self.p[0] = kf.x, kf.P
-        return self.pose, self.p_pose
-
-
-def _ukf_mean(sigmas, weights):
-    x = np.dot(weights, sigmas)
-    x[2] = math.atan2(np.dot(weights, np.sin(sigmas[:, 2])), np.dot(weights, np.cos(sigmas[:, 2])))
-    return x
-
-
-def _ukf_residual(a, b):
-    y = np.subtract(a, b)
-    y[2] = wrap_angle(y[2])
-    return y
-
-
-class FilterpyUKF(NavFilter):
-    """filterpy's ``UnscentedKalmanFilter`` on the same models (one robot).
-
-    Merwe scaled sigma points (alpha 0.3, beta 2, kappa 0); the heading is averaged on the
-    circle and its residuals wrapped. The additive process noise is the same linearised
-    ``J_u Q_u J_u'`` as the EKF's, so the two differ only in how they propagate the mean
-    and covariance through the nonlinear models.
-    """
-
-    def __init__(self, model: NavModel, pose0: np.ndarray, ops=ScalarOps):
-        super().__init__(model, pose0, ops)
-        if len(self.x) != 1:
-            raise ValueError("FilterpyUKF runs one robot")
-        points = MerweScaledSigmaPoints(NX, alpha=0.3, beta=2.0, kappa=0.0,
-                                        subtract=_ukf_residual)
-        self.kf = UnscentedKalmanFilter(
-            dim_x=NX, dim_z=NZ, dt=model.ts, points=points,
-            fx=lambda x, dt, dr, dl: model.motion(x, dr, dl, ops=ScalarOps),
-            hx=lambda x, v_enc: model.hx(x, v_enc),
-            x_mean_fn=_ukf_mean, residual_x=_ukf_residual,
-        )
-        self.kf.x = self.x[0].copy()
-        self.kf.P = self.p[0].copy()
-        self.kf.R = model.r
-
-    def step(self, dr, dl, gyro, accel_y, true_pose):
-        m, kf = self.model, self.kf
-        dr, dl, gyro, accel_y = ScalarOps.inputs(dr, dl, gyro, accel_y)
-        _, g = m.jacobians(ScalarOps, kf.x, dr, dl)
-        kf.Q = m.process_noise(ScalarOps, kf.x, dr, dl, g)
-        kf.predict(dr=dr, dl=dl)
-        kf.update(np.array([gyro, accel_y]), v_enc=0.5 * (dr + dl) / m.ts)
-        kf.x[2] = wrap_angle(kf.x[2])
         self.x[0], self.p[0] = kf.x, kf.P
         return self.pose, self.p_pose

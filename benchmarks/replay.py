@@ -1,0 +1,128 @@
+"""The strictest baseline: the closed loop against a bare ``mj_step`` replay of the very
+voltages and disturbance torques it applied, same model, same ``nstep``, same start.
+
+    python benchmarks/replay.py [--duration 120] [--reps 5] [--runs 64]
+
+Single run (the eight, EKF, perturbed seed 0, three laps by default): the closed loop with
+the recording off and with the ``.rrd`` encoded, each against ``mj_step`` replaying its
+voltages and torques on a fresh ``MjData`` (the replay ends at the loop's final pose, bit
+for bit: checked). Batched Monte Carlo (``--runs`` robots, one lap): ``run_batch`` against
+``Batch.step`` replaying every robot's inputs. Prints medians of ``--reps`` in one process,
+the ratios and the real-time factor, and exits 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import platform
+import statistics
+import time
+
+import mujoco
+import numpy as np
+
+from ddmr_mj import recording
+from ddmr_mj.config import RunConfig
+from ddmr_mj.perturbation import perturb
+from ddmr_mj.plant import BatchPlant, SinglePlant, initial_qpos
+from ddmr_mj.simulation import run, run_batch
+from ddmr_mj.trajectories import eight
+
+
+def replay_single(res) -> tuple[float, np.ndarray]:
+    """Seconds of bare ``mj_step`` replaying ``res``'s inputs, and the final qpos."""
+    model = res.model
+    plant = SinglePlant(model)
+    idx = plant.index
+    tr, setup = res.trace, res.setup
+    pose0 = tr.ref_pose[:1] + np.asarray(res.config.initial_offset)
+    plant.set_qpos(initial_qpos(plant.qpos0, idx, pose0))
+    data, per = plant.data, setup.per_ll
+    volts = tr.voltage[0]
+    torque = res_torque(res)
+    act, dof = idx.actuator, idx.wheel_dofadr
+    t0 = time.perf_counter()
+    for k in range(len(volts)):
+        data.ctrl[act] = volts[k]
+        if torque is not None:
+            data.qfrc_applied[dof] = torque[k]
+        mujoco.mj_step(model, data, nstep=per)
+    return time.perf_counter() - t0, data.qpos.copy()
+
+
+def res_torque(res):
+    from ddmr_mj.prepare import Streams
+
+    streams = Streams.draw(res.setup, res.config, [res.config.seed])
+    return streams.torque[0] if np.any(streams.torque) else None
+
+
+def replay_batch(res, cfg, seeds, nthread) -> float:
+    from ddmr_mj.prepare import Streams
+
+    models = [perturb(f).model for f in res.factors]
+    plant = BatchPlant(models, nthread=nthread)
+    idx = plant.index
+    pose0 = np.tile(res.trace.ref_pose[0], (len(seeds), 1))
+    plant.set_qpos(initial_qpos(plant.qpos0, idx, pose0))
+    torque = Streams.draw(res.setup, cfg, seeds).torque
+    volts = res.trace.voltage
+    per = res.setup.per_ll
+    t0 = time.perf_counter()
+    for k in range(volts.shape[1]):
+        plant.set_wheel_ctrl([volts[:, k, w] for w in range(volts.shape[2])])
+        plant.set_wheel_torque(torque[:, k])
+        plant.step(per)
+    return time.perf_counter() - t0
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--duration", type=float, default=120.0)
+    p.add_argument("--reps", type=int, default=5)
+    p.add_argument("--runs", type=int, default=64)
+    p.add_argument("--threads", type=int, default=2)
+    args = p.parse_args()
+    cfg = RunConfig(estimator="ekf", perturb=True, seed=0, duration=args.duration)
+    traj = eight(laps=3)
+    loop, loop_rrd, bare = [], [], []
+    for _ in range(args.reps):
+        t0 = time.perf_counter()
+        res = run(traj, cfg)
+        loop.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        res2 = run(traj, cfg)
+        rec = recording.Recorder(recording.Output(None).rec, res2.model, res2.setup.params,
+                                 recording.metadata_for(res2))
+        rec.send(res2.trace, 0, len(res2.trace.t_hl) - 1)
+        loop_rrd.append(time.perf_counter() - t0)
+        wall, qpos = replay_single(res)
+        bare.append(wall)
+    assert np.array_equal(qpos, res.trace.qpos[0, -1]), "the replay is not the loop"
+    m_loop, m_rrd, m_bare = (statistics.median(v) for v in (loop, loop_rrd, bare))
+    steps = round(args.duration / res.model.opt.timestep)
+    print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"MuJoCo {mujoco.__version__}; medians of {args.reps}")
+    print(f"single run, eight x3, EKF, {args.duration:g} s simulated ({steps} physics steps):")
+    print(f"  replay {m_bare:.3f} s ({1e6 * m_bare / steps:.1f} us/step), loop {m_loop:.3f} s "
+          f"-> ratio {m_loop / m_bare:.2f} (recording off), {m_rrd / m_bare:.2f} (with the "
+          f"recording encoded); real-time factor {args.duration / m_loop:.1f}")
+    seeds = list(range(args.runs))
+    one = eight()
+    bcfg = dataclasses.replace(cfg, duration=None)
+    batch, bare_b = [], []
+    for _ in range(max(1, args.reps // 2)):
+        t0 = time.perf_counter()
+        bres = run_batch(one, bcfg, seeds, nthread=args.threads)
+        batch.append(time.perf_counter() - t0)
+        bare_b.append(replay_batch(bres, bcfg, seeds, args.threads))
+    mb, mbb = statistics.median(batch), statistics.median(bare_b)
+    print(f"batched Monte Carlo, {args.runs} robots x one lap, EKF, {args.threads} threads:")
+    print(f"  replay {mbb:.2f} s, run_batch {mb:.2f} s -> ratio {mb / mbb:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
