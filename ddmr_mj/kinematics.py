@@ -87,50 +87,6 @@ def chord_step(pose, dD, dth, lateral=None):
     return out
 
 
-def navigation_step(pose, dr, dl, half_track: float):
-    """Paper eqs. (5)/(24): dead-reckoning update from wheel displacements.
-
-    ``dr``, ``dl`` are the right and left wheel-rim displacements over one period
-    (``V_R Ts``, ``V_L Ts``), ``half_track`` the (effective) L. With
-    ``dD = (dr + dl)/2`` and ``dth = (dr - dl)/(2L)`` the pose moves along the chord at the
-    mid-step heading, as in eq. (5):
-    ``x += dD cos(th + dth/2)``, ``y += dD sin(th + dth/2)``, ``th += dth``.
-
-    (Eq. (24) prints the heading as ``theta``; its Jacobian eq. (26) carries the
-    ``v/(2L) sin(theta)`` terms that only the mid-step form produces, so this is the form
-    the paper's EKF linearises. Eq. (5) also prints ``th_{-1} + dth/2`` for the new heading,
-    where the geometry of its Fig. 3 gives ``th_{-1} + dth``.)
-    """
-    return chord_step(pose, 0.5 * (dr + dl), (dr - dl) / (2.0 * half_track))
-
-
-def navigation_jacobians(pose, dr, dl, half_track: float):
-    """Paper eq. (26): ``J_x = d f / d pose`` and ``J_u = d f / d(dr, dl)`` of eq. (24).
-
-    ``J_u`` here is with respect to wheel displacements; the paper's ``J_u`` (with respect
-    to wheel speeds) is this times ``Ts``. Shapes ``(..., 3, 3)`` and ``(..., 3, 2)``.
-    """
-    pose = np.asarray(pose, dtype=float)
-    dD = 0.5 * (np.asarray(dr, dtype=float) + dl)
-    dth = (np.asarray(dr, dtype=float) - dl) / (2.0 * half_track)
-    mid = pose[..., 2] + 0.5 * dth
-    c, s = np.cos(mid), np.sin(mid)
-    shape = np.broadcast_shapes(pose.shape[:-1], np.shape(dD))
-    jx = np.zeros(shape + (3, 3))
-    jx[..., 0, 0] = jx[..., 1, 1] = jx[..., 2, 2] = 1.0
-    jx[..., 0, 2] = -dD * s
-    jx[..., 1, 2] = dD * c
-    k = 1.0 / (4.0 * half_track)  # d(mid)/d(dr) = +k, d(mid)/d(dl) = -k
-    ju = np.zeros(shape + (3, 2))
-    ju[..., 0, 0] = 0.5 * c - dD * s * k
-    ju[..., 0, 1] = 0.5 * c + dD * s * k
-    ju[..., 1, 0] = 0.5 * s + dD * c * k
-    ju[..., 1, 1] = 0.5 * s - dD * c * k
-    ju[..., 2, 0] = 2.0 * k
-    ju[..., 2, 1] = -2.0 * k
-    return jx, ju
-
-
 def wheel_speeds(v, w, half_track: float):
     """Paper eq. (23) without corrections: ``V_R = v + L w``, ``V_L = v - L w``."""
     return v + half_track * w, v - half_track * w

@@ -12,7 +12,7 @@ from ddmr_mj.estimators import (
     OdometryEstimator,
     belief,
 )
-from ddmr_mj.kinematics import navigation_jacobians, navigation_step, wrap_angle
+from ddmr_mj.kinematics import wrap_angle
 from ddmr_mj.metrics import tracking_metrics
 from ddmr_mj.sensors import SensorConfig
 from ddmr_mj.simulation import RunConfig, run
@@ -30,24 +30,6 @@ def stream():
     res = run(BUILTIN["eight"](), RunConfig(estimator="ekf", perturb=True, seed=2))
     tr = res.trace
     return tr.true_pose[0, 0], tr.enc_disp[0, 1:], tr.gyro[0, 1:], tr.accel_y[0, 1:]
-
-
-def test_eq26_jacobians_match_finite_differences_of_eq24():
-    rng = np.random.default_rng(0)
-    h = 1e-7
-    for _ in range(50):
-        pose = rng.normal(size=3) * [1, 1, 3]
-        dr, dl = rng.normal(size=2) * 0.01
-        jx, ju = navigation_jacobians(pose, dr, dl, 0.156)
-        njx = np.column_stack([(navigation_step(pose + h * e, dr, dl, 0.156)
-                                - navigation_step(pose - h * e, dr, dl, 0.156)) / (2 * h)
-                               for e in np.eye(3)])
-        nju = np.column_stack([
-            (navigation_step(pose, dr + h, dl, 0.156) - navigation_step(pose, dr - h, dl, 0.156)),
-            (navigation_step(pose, dr, dl + h, 0.156) - navigation_step(pose, dr, dl - h, 0.156)),
-        ]) / (2 * h)
-        np.testing.assert_allclose(jx, njx, atol=1e-8)
-        np.testing.assert_allclose(ju, nju, atol=1e-8)
 
 
 def test_filter_jacobians_match_finite_differences(nav):

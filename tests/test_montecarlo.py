@@ -96,7 +96,11 @@ def test_csv_and_summary_for_a_small_study(tmp_path):
     assert len(rb.column(col).to_pylist()[0]) == 3
     assert sorted(p.name for p in out.iterdir()) == ["paths.png", "paths.rrd", "paths.svg",
                                                      "rms.png", "rms.svg", "runs.csv",
-                                                     "summary.json"]
+                                                     "summary.json", "timing.json"]
+    # Results only in summary.json (the same bytes anywhere); the wall times beside it.
+    assert "wall_time_s" not in json.loads((out / "summary.json").read_text())
+    timing = json.loads((out / "timing.json").read_text())
+    assert set(timing["wall_time_s"]) == {"ekf", "odometry"} and timing["engine"] == "local"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mc"]  # no staging left
 
 
@@ -141,3 +145,26 @@ def test_the_batched_ukf_is_the_single_ukf_bit_for_bit():
         single = run(BUILTIN["eight"](), dataclasses.replace(cfg, seed=i)).trace
         for f in ("est_pose", "p_pose", "true_pose", "voltage", "gyro"):
             np.testing.assert_array_equal(getattr(batch.trace, f)[i], getattr(single, f)[0])
+
+
+def test_run_batch_checks_its_seeds_and_passes_its_options_on(monkeypatch):
+    from ddmr_mj import simulation
+
+    with pytest.raises(ValueError) as info:
+        run_batch(BUILTIN["eight"](), RunConfig(duration=1.0), [])
+    assert str(info.value) == "run_batch needs at least one seed"
+    made = []
+
+    class Spy(simulation.BatchPlant):
+        def __init__(self, models, nthread=0):
+            made.append(nthread)
+            super().__init__(models, nthread=nthread)
+
+    monkeypatch.setattr(simulation, "BatchPlant", Spy)
+    cfg = RunConfig(estimator="odometry", perturb=True, duration=0.4)
+    res = run_batch(BUILTIN["eight"](), cfg, [2, 5], nthread=1, record_qpos=True)
+    assert made == [1]
+    assert res.trace.qpos.shape == (2, 41, res.setup.model.nq)  # 40 ticks and the end
+    assert res.seeds == [2, 5] and res.config == cfg
+    np.testing.assert_array_equal(res.trace.qpos[:, 0, :2], np.zeros((2, 2)))
+    assert run_batch(BUILTIN["eight"](), cfg, [2]).trace.qpos is None  # not by default

@@ -62,3 +62,39 @@ def test_bad_sensor_config_is_rejected():
         SensorConfig(gyro_noise_density=-1.0)
     with pytest.raises(ValueError, match="seed"):
         SeedStreams.from_seed(-3)
+
+
+@pytest.mark.parametrize("counts", [0, -650, True, 650.0, "650"])
+def test_an_encoder_resolution_that_is_not_a_positive_integer_is_rejected(counts):
+    with pytest.raises(ValueError) as info:
+        SensorConfig(encoder_counts_per_motor_rev=counts)
+    assert str(info.value) == ("encoder_counts_per_motor_rev must be a positive integer, "
+                               f"got {counts!r}")
+    assert SensorConfig(encoder_counts_per_motor_rev=650).encoder_counts_per_motor_rev == 650
+
+
+@pytest.mark.parametrize("name", ["gyro_noise_density", "gyro_bias_walk", "gyro_bias_init_std",
+                                  "accel_noise_density"])
+@pytest.mark.parametrize("value", [-1e-9, math.inf, math.nan])
+def test_every_noise_level_must_be_finite_and_non_negative(name, value):
+    with pytest.raises(ValueError) as info:
+        SensorConfig(**{name: value})
+    assert str(info.value) == f"{name} must be finite and >= 0, got {value}"
+    SensorConfig(**{name: 0.0})  # zero is allowed: a perfect sensor
+
+
+def test_noiseless_sensors_are_exactly_zero_noise_with_the_robots_encoders():
+    quiet = SensorConfig.noiseless()
+    assert (quiet.gyro_noise_density, quiet.gyro_bias_walk, quiet.gyro_bias_init_std,
+            quiet.accel_noise_density) == (0.0, 0.0, 0.0, 0.0)
+    assert quiet.encoder_counts_per_motor_rev is None  # the robot's own resolution
+    imu = ImuNoise.draw(quiet, SeedStreams.from_seed(1).sensors, 100, 0.02)
+    assert not np.any(imu.gyro_bias) and not np.any(imu.gyro_white)
+    assert not np.any(imu.accel_white)
+
+
+def test_the_encoder_override_multiplies_by_the_gear(params):
+    from ddmr_mj.sensors import counts_per_wheel_rev
+
+    assert counts_per_wheel_rev(SensorConfig(), params) == 650 * 30
+    assert counts_per_wheel_rev(SensorConfig(encoder_counts_per_motor_rev=100), params) == 3000
