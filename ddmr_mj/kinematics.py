@@ -70,19 +70,15 @@ def guidance_jacobians(theta, v, w, ts: float, d: float):
 # ----------------------------------------------------------- navigation (eqs. 5, 24, 26)
 
 
-def chord_step(pose, dD, dth, lateral=None):
+def chord_step(pose, dD, dth, lateral):
     """Move ``pose (..., 3)`` a distance ``dD`` along the chord at the mid-step heading, and
-    ``lateral`` to its left (sideslip; omitted in the paper's eq. 5)."""
+    ``lateral`` to its left (sideslip; zero in the paper's eq. 5)."""
     pose = np.asarray(pose, dtype=float)
     mid = pose[..., 2] + 0.5 * dth
     c, s = np.cos(mid), np.sin(mid)
     out = np.empty(np.broadcast_shapes(pose.shape, np.shape(dD) + (3,)))
-    if lateral is None:
-        out[..., 0] = pose[..., 0] + dD * c
-        out[..., 1] = pose[..., 1] + dD * s
-    else:
-        out[..., 0] = pose[..., 0] + (dD * c - lateral * s)
-        out[..., 1] = pose[..., 1] + (dD * s + lateral * c)
+    out[..., 0] = pose[..., 0] + (dD * c - lateral * s)
+    out[..., 1] = pose[..., 1] + (dD * s + lateral * c)
     out[..., 2] = pose[..., 2] + dth
     return out
 

@@ -158,3 +158,15 @@ def test_linearise_is_motion_jacobians_and_process_noise_bit_for_bit(nav):
                           (q1, q),
                           (x_b[i], x1), (f_b[i], f1), (q_b[i], q1)):
             assert np.array_equal(got, want)
+
+
+def test_the_filterpy_wrappers_run_one_robot_and_say_so(nav):
+    from ddmr_mj.backend import ScalarOps
+
+    two = np.zeros((2, 3))
+    with pytest.raises(ValueError) as info:
+        FilterpyUKF(nav, two)
+    assert str(info.value) == "FilterpyUKF runs one robot; use BatchUKF for many"
+    with pytest.raises(ValueError) as info:
+        FilterpyEKF(nav, two, ScalarOps)
+    assert str(info.value) == "FilterpyEKF runs one robot; use BatchEKF for many"

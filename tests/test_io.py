@@ -159,3 +159,27 @@ def test_an_interrupted_atomic_write_is_re_raised_as_it_was(tmp_path, monkeypatc
     with pytest.raises(KeyboardInterrupt):
         io.atomic_write_bytes(path, b"new")
     assert os.listdir(tmp_path) == []
+
+
+def test_temporary_files_are_hidden_beside_their_destination(tmp_path, monkeypatch):
+    """Probes and atomic writes create ``.NAME.*`` files in the destination's own directory
+    (hidden, and on its file system, so the rename is atomic), never elsewhere."""
+    made = []
+    real = io.tempfile.mkstemp
+
+    def spy(**kw):
+        made.append(kw)
+        return real(**kw)
+
+    monkeypatch.setattr(io.tempfile, "mkstemp", spy)
+    io.check_writable(tmp_path / "a.json")
+    io.atomic_write_text(tmp_path / "b.json", "x")
+    io.check_out_dir(tmp_path)
+    assert made == [{"prefix": ".a.json.", "suffix": ".probe", "dir": tmp_path},
+                    {"prefix": ".b.json.", "suffix": ".tmp", "dir": tmp_path},
+                    {"prefix": "..probe.", "suffix": ".probe", "dir": tmp_path}]
+    assert sorted(os.listdir(tmp_path)) == ["b.json"]
+
+
+def test_the_parser_takes_argparses_positional_arguments():
+    assert io.OneLineParser("tool").prog == "tool"

@@ -398,3 +398,14 @@ def test_the_two_wheel_robots_ekf_learns_a_perturbed_wheels_yaw_rate_scale():
     rolling = 1.04 * Calibration.load(model="ddmr_caster").effective_wheel_radius / \
         NominalParameters.from_model(load_model("ddmr_caster")).wheel_radius
     assert abs(est.x[0, 6] - rolling) < 1.5 * 0.0032
+
+
+@pytest.mark.parametrize("name", ["husky", "ddmr_caster"])
+def test_each_added_robot_recalibrates_to_its_committed_file(name, capsys):
+    """The identification run afresh (about 15 s) reproduces the committed calibration to
+    1e-6 relative (`calibrate --check`, exit 4 if stale); the HBE-RoboCar's is checked in
+    test_skidsteer_and_calibration."""
+    from ddmr_mj import calibrate
+
+    assert calibrate.main(["--check", "--model", name]) == exits.OK
+    assert "largest relative difference to the committed file" in capsys.readouterr().out

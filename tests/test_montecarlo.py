@@ -153,18 +153,30 @@ def test_run_batch_checks_its_seeds_and_passes_its_options_on(monkeypatch):
     with pytest.raises(ValueError) as info:
         run_batch(BUILTIN["eight"](), RunConfig(duration=1.0), [])
     assert str(info.value) == "run_batch needs at least one seed"
-    made = []
+    made, prepared, seen = [], [], []
 
     class Spy(simulation.BatchPlant):
         def __init__(self, models, nthread=0):
-            made.append(nthread)
+            made.append((nthread, models[0].nu))
             super().__init__(models, nthread=nthread)
 
+    real_prepare = simulation.prepare
+
+    def spy_prepare(traj, config, **kw):
+        prepared.append(kw)
+        return real_prepare(traj, config, **kw)
+
     monkeypatch.setattr(simulation, "BatchPlant", Spy)
+    monkeypatch.setattr(simulation, "prepare", spy_prepare)
     cfg = RunConfig(estimator="odometry", perturb=True, duration=0.4)
-    res = run_batch(BUILTIN["eight"](), cfg, [2, 5], nthread=1, record_qpos=True)
-    assert made == [1]
+    res = run_batch(BUILTIN["eight"](), cfg, [2, 5], nthread=1, record_qpos=True,
+                    progress=lambda j, tr: seen.append(j))
+    assert made == [(1, 4)] and seen == [0]  # progress every 50 steps: at 0 of 20
+    assert prepared == [{"robots": 2, "record_qpos": True}]  # sized for the whole batch
     assert res.trace.qpos.shape == (2, 41, res.setup.model.nq)  # 40 ticks and the end
     assert res.seeds == [2, 5] and res.config == cfg
     np.testing.assert_array_equal(res.trace.qpos[:, 0, :2], np.zeros((2, 2)))
-    assert run_batch(BUILTIN["eight"](), cfg, [2]).trace.qpos is None  # not by default
+    two_wheels = run_batch(BUILTIN["eight"](), dataclasses.replace(cfg, model="ddmr_caster"),
+                           [2])
+    assert made[-1] == (0, 2)  # the default: one thread per CPU; the robot of the config
+    assert two_wheels.trace.qpos is None and two_wheels.trace.voltage.shape[-1] == 2

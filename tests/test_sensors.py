@@ -70,7 +70,8 @@ def test_an_encoder_resolution_that_is_not_a_positive_integer_is_rejected(counts
         SensorConfig(encoder_counts_per_motor_rev=counts)
     assert str(info.value) == ("encoder_counts_per_motor_rev must be a positive integer, "
                                f"got {counts!r}")
-    assert SensorConfig(encoder_counts_per_motor_rev=650).encoder_counts_per_motor_rev == 650
+    for ok in (1, 650):  # any positive integer, down to one count a turn
+        assert SensorConfig(encoder_counts_per_motor_rev=ok).encoder_counts_per_motor_rev == ok
 
 
 @pytest.mark.parametrize("name", ["gyro_noise_density", "gyro_bias_walk", "gyro_bias_init_std",

@@ -1,0 +1,72 @@
+"""Kinematics helpers against independent references: shapes, integer input, quaternions."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from ddmr_mj.backend import ScalarOps
+from ddmr_mj.estimators import NavModel
+from ddmr_mj.kinematics import chord_step, guidance_step, yaw_from_quat
+from ddmr_mj.sensors import SensorConfig
+
+
+@pytest.fixture(scope="module")
+def nav(params, calib):
+    return NavModel.build(params, calib, SensorConfig(), 0.02)
+
+
+def test_yaw_from_quat_is_the_zyx_yaw_of_any_rotation():
+    """Against scipy's Euler angles (ZYX: yaw, then pitch, then roll), for rotations with
+    roll and pitch too, whose yaw the loop reads from MuJoCo's (w, x, y, z) quaternion."""
+    rng = np.random.default_rng(0)
+    angles = np.column_stack([rng.uniform(-np.pi, np.pi, 200), rng.uniform(-1.2, 1.2, 200),
+                              rng.uniform(-np.pi, np.pi, 200)])
+    rot = Rotation.from_euler("ZYX", angles)
+    xyzw = rot.as_quat()
+    wxyz = xyzw[:, [3, 0, 1, 2]]
+    np.testing.assert_allclose(yaw_from_quat(wxyz), angles[:, 0], atol=1e-12)
+    half = np.array([[math.cos(0.3), 0.0, 0.0, math.sin(0.3)]])  # a pure yaw of 0.6 rad
+    assert yaw_from_quat(half)[0] == pytest.approx(0.6, abs=1e-15)
+    assert yaw_from_quat(wxyz[0]) == pytest.approx(angles[0, 0], abs=1e-12)  # one (4,)
+
+
+def test_chord_step_moves_along_the_mid_heading_and_sideways():
+    out = chord_step(np.array([1.0, 2.0, 0.1]), 0.5, 0.2, 0.01)
+    mid = 0.2
+    np.testing.assert_allclose(out, [1.0 + 0.5 * math.cos(mid) - 0.01 * math.sin(mid),
+                                     2.0 + 0.5 * math.sin(mid) + 0.01 * math.cos(mid), 0.3],
+                               rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("pose_shape, d_shape, out_shape", [((3,), (5,), (5, 3)),
+                                                            ((5, 3), (), (5, 3)),
+                                                            ((4, 3), (4,), (4, 3))])
+def test_chord_step_broadcasts_poses_against_increments(pose_shape, d_shape, out_shape):
+    pose = np.full(pose_shape, 0.25)
+    d = np.full(d_shape, 0.1)
+    out = chord_step(pose, d, 0.5 * d, 0.0 * d)
+    assert out.shape == out_shape
+    np.testing.assert_allclose(out[..., 2], 0.25 + 0.05)
+
+
+@pytest.mark.parametrize("pose_shape, u_shape, out_shape", [((3,), (5, 2), (5, 3)),
+                                                            ((5, 3), (2,), (5, 3)),
+                                                            ((4, 3), (4, 2), (4, 3))])
+def test_guidance_step_broadcasts_poses_against_inputs(pose_shape, u_shape, out_shape):
+    out = guidance_step(np.full(pose_shape, 0.1), np.full(u_shape, 0.2), 0.02, 0.0)
+    assert out.shape == out_shape
+    np.testing.assert_allclose(out[..., 2], 0.1 + 0.2 * 0.02)
+
+
+def test_integer_states_and_inputs_are_computed_in_floating_point(nav):
+    """A state or input given as integers (a user's unit pose, say) must not be truncated."""
+    x_int = np.array([0, 0, 0, 0, 0, 1, 1])
+    moved = nav.motion(x_int, 0.01, 0.005)
+    np.testing.assert_array_equal(moved, nav.motion(x_int.astype(float), 0.01, 0.005))
+    assert moved.dtype == float and moved[0] > 0.0
+    scalar = nav.motion(x_int, 0.01, 0.005, ops=ScalarOps)
+    np.testing.assert_array_equal(scalar, moved)
+    out = guidance_step(np.array([0, 0, 1]), np.array([1, 1]), 0.02, 0.0)
+    np.testing.assert_allclose(out, [0.02 * math.cos(1.0), 0.02 * math.sin(1.0), 1.02])
