@@ -156,3 +156,12 @@ def test_scalar_and_vector_paths_give_the_same_bits(design):
     b = rng.uniform(-1, 1, 10000)
     got = [ScalarOps.arctan2(float(y), float(x)) for y, x in zip(b, a, strict=True)]
     assert np.array_equal(got, VectorOps.arctan2(b, a))
+
+
+@pytest.mark.parametrize("name", ["pos_error", "heading_error", "speed_correction",
+                                  "rate_correction", "v_reg"])
+@pytest.mark.parametrize("value", [0.0, -0.1])
+def test_every_high_level_weight_must_be_positive(name, value):
+    with pytest.raises(ValueError) as info:
+        highlevel.HighLevelConfig(**{name: value})
+    assert str(info.value) == f"{name} must be positive"

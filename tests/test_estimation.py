@@ -170,3 +170,42 @@ def test_the_filterpy_wrappers_run_one_robot_and_say_so(nav):
     with pytest.raises(ValueError) as info:
         FilterpyEKF(nav, two, ScalarOps)
     assert str(info.value) == "FilterpyEKF runs one robot; use BatchEKF for many"
+
+
+def test_the_truth_reference_claims_no_uncertainty():
+    res = run(BUILTIN["eight"](), RunConfig(estimator="truth", duration=2.0))
+    tr = res.trace
+    assert not np.any(tr.p_pose) and np.all(tr.belief == 1.0)
+    np.testing.assert_array_equal(tr.est_pose[0, 1:], tr.true_pose[0, 1:])
+
+
+def test_the_initial_state_wraps_the_heading_and_starts_at_rest_with_unit_scales():
+    from ddmr_mj.estimators import initial_state
+
+    x = initial_state(np.array([[1.0, 2.0, 4.0], [0, 0, -3.5]]))
+    np.testing.assert_allclose(x[:, 2], [4.0 - 2 * np.pi, -3.5 + 2 * np.pi], rtol=0,
+                               atol=1e-15)
+    np.testing.assert_array_equal(x[:, [0, 1]], [[1.0, 2.0], [0.0, 0.0]])
+    np.testing.assert_array_equal(x[:, 3:], [[0.0, 0.0, 1.0, 1.0]] * 2)
+    assert x.dtype == float
+
+
+def test_the_process_noise_is_the_documented_sum(nav):
+    """Eq. (28)'s Q by hand: G diag(enc, enc, slip^2, lat^2 + q_lat, q_along) G' plus the
+    bias walk, with slip = max_rel_dev |dth| + floor and lat = beta_dev |dD dth| / Ts."""
+    from ddmr_mj.backend import ScalarOps
+
+    x = np.array([0.1, -0.2, 0.7, 0.3, 1e-3, 1.02, 0.98])
+    dr, dl = 0.004, 0.0015
+    _, g = nav.jacobians(ScalarOps, x, dr, dl)
+    q = nav.process_noise(ScalarOps, x, dr, dl, g)
+    dd = x[5] * 0.5 * (dr + dl)
+    dth = x[6] * (dr - dl) / (2 * nav.half_track)
+    slip = nav.slip_rel * abs(dth) + nav.slip_floor
+    lat = nav.sideslip_dev * abs(dd * dth) / nav.ts
+    qu = np.diag([nav.enc_var, nav.enc_var, slip**2, lat**2 + nav.dist_lateral_var,
+                  nav.dist_along_var])
+    want = g @ qu @ g.T
+    want[4, 4] += nav.bias_walk_var
+    np.testing.assert_allclose(q, want, rtol=1e-12, atol=1e-30)
+    assert lat > 0 and nav.sideslip_dev > 0  # the lateral term is there to be checked

@@ -110,9 +110,8 @@ class _NavEKF(ExtendedKalmanFilter):
     :meth:`NavModel.linearise` before calling it.
     """
 
-    def __init__(self, model: NavModel):
+    def __init__(self):
         super().__init__(dim_x=NX, dim_z=NZ)
-        self.nav = model
         self.prediction = None  # f(x, u), computed with F and Q by NavModel.linearise
 
     def predict_x(self, u=0):
@@ -126,7 +125,7 @@ class FilterpyEKF(NavFilter):
         super().__init__(model, pose0, ops)
         if len(self.x) != 1:
             raise ValueError("FilterpyEKF runs one robot; use BatchEKF for many")
-        self.kf = _NavEKF(model)
+        self.kf = _NavEKF()
         self.kf.x = self.x[0].copy()
         self.kf.P = self.p[0].copy()
         self.kf.R = model.r
