@@ -259,3 +259,15 @@ def test_the_design_model_reflects_yaw_inertia_through_the_effective_track(param
     np.testing.assert_allclose(np.diag(modes), [1 / (r * m_common), 1 / (r * m_diff)],
                                rtol=1e-12)
     assert abs(modes[0, 1]) < 1e-12 * abs(modes[0, 0])
+
+
+def test_the_loop_starts_at_the_offset_pose_and_reports_progress_every_50_steps():
+    """The robot starts at the reference's first pose plus ``initial_offset``; progress comes
+    at high-level steps 0, 50, 100, ... (and not at the end, which the caller reports)."""
+    seen = []
+    off = (0.05, -0.02, 0.1)
+    res = run(eight(), RunConfig(estimator="truth", duration=2.2, initial_offset=off),
+              progress=lambda j, _tr: seen.append(j))
+    np.testing.assert_allclose(res.trace.true_pose[0, 0],
+                               res.trace.ref_pose[0] + np.array(off), rtol=0, atol=1e-12)
+    assert seen == [0, 50, 100]

@@ -409,3 +409,63 @@ def test_each_added_robot_recalibrates_to_its_committed_file(name, capsys):
 
     assert calibrate.main(["--check", "--model", name]) == exits.OK
     assert "largest relative difference to the committed file" in capsys.readouterr().out
+
+
+def test_a_users_robot_is_calibrated_beside_it_and_then_runs(tmp_path, capsys):
+    """The whole path for a new MJCF: no calibration yet (a run says how to make one),
+    ``calibrate --model`` writes it beside the model, keyed by its hash, then it runs."""
+    from ddmr_mj import calibrate
+
+    path = tmp_path / "bot.xml"
+    path.write_text(model_path().read_text().replace("<mujoco model=", "<!-- mine -->\n"
+                                                                       "<mujoco model="))
+    assert run_cli.main(["eight", "--model", str(path), "--no-rrd", "--quiet"]) == exits.USAGE
+    assert f"ddmr-mj calibrate --model {path}" in _error_line(capsys.readouterr().err)
+    assert calibrate.main(["--model", str(path)]) == exits.OK
+    doc = json.loads((tmp_path / "bot.calibration.json").read_text())
+    from ddmr_mj.robot import model_sha256
+
+    assert doc["provenance"]["model_sha256"] == model_sha256(path)
+    assert doc["provenance"]["command"] == f"ddmr-mj calibrate --model {path}"
+    assert run_cli.main(["eight", "--model", str(path), "--duration", "2", "--no-rrd",
+                         "--quiet"]) == exits.OK
+
+
+def test_a_run_that_diverges_is_cut_at_the_divergence(monkeypatch):
+    """run() returns the part done (its default), not the zeros after it."""
+    from ddmr_mj import simulation
+
+    class NanAfter(SinglePlant):
+        n = 0
+
+        def step(self, nstep):
+            super().step(nstep)
+            NanAfter.n += 1
+            if NanAfter.n == 101:
+                self.data.qpos[0] = np.nan
+
+    monkeypatch.setattr(simulation, "SinglePlant", NanAfter)
+    tr = run(eight(), RunConfig(estimator="truth", duration=4.0)).trace
+    assert tr.stopped.startswith("simulation diverged at t = 1.020 s")
+    assert len(tr.t_hl) == tr.true_pose.shape[1] == 52 and tr.voltage.shape[1] == 102
+
+
+def test_a_batch_whose_every_robot_diverges_is_cut_there(monkeypatch):
+    from ddmr_mj import simulation
+    from ddmr_mj.plant import BatchPlant
+
+    class NanAfter(BatchPlant):
+        n = 0
+
+        def step(self, nstep):
+            super().step(nstep)
+            NanAfter.n += 1
+            if NanAfter.n == 101:
+                self._qpos[:, 0] = np.nan
+
+    monkeypatch.setattr(simulation, "BatchPlant", NanAfter)
+    res = run_batch(eight(), RunConfig(estimator="odometry", duration=4.0), [0, 1])
+    tr = res.trace
+    assert tr.stopped.startswith("simulation diverged at t = 1.020 s")
+    assert tr.true_pose.shape[:2] == (2, 52) and tr.voltage.shape[1] == 102
+    np.testing.assert_array_equal(tr.diverged_at, [51, 51])
