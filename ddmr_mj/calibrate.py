@@ -36,7 +36,14 @@ import numpy as np
 
 from ddmr_mj.backend import ScalarOps
 from ddmr_mj.calibration import Calibration
-from ddmr_mj.io import OneLineParser, UsageError, atomic_write_text, check_writable, prog_name
+from ddmr_mj.io import (
+    OneLineParser,
+    UsageError,
+    add_robot_options,
+    atomic_write_text,
+    check_writable,
+    prog_name,
+)
 from ddmr_mj.kinematics import yaw_from_quat
 from ddmr_mj.robot import (
     SHIPPED,
@@ -314,9 +321,7 @@ def _main(argv: list[str] | None) -> int:
                "--out); for --model PATH it is beside PATH.\n",
     )
     parser.add_argument("--version", action="version", version=f"ddmr_mj {__version__}")
-    parser.add_argument("--model", metavar="PATH", default=None,
-                        help="the robot: an MJCF path or a shipped robot ("
-                             + ", ".join(SHIPPED) + "; default hbe_robocar)")
+    add_robot_options(parser, SHIPPED, plugins=False)
     parser.add_argument("--out", metavar="PATH", type=Path, default=None,
                         help="where to write the JSON (default, in a checkout: the "
                              "committed file next to the MJCF)")

@@ -35,6 +35,22 @@ class OneLineParser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
+def add_robot_options(parser: argparse.ArgumentParser, shipped, config_help: str | None = None,
+                      plugins: bool = True) -> None:
+    """The options that choose the robot (``--model``), the settings file (``--config``, if
+    ``config_help`` is given) and plugins (``--plugin``), the same on every command."""
+    parser.add_argument("--model", metavar="PATH", default=None,
+                        help="the robot: an MJCF following docs/robots.md, or a shipped "
+                             "robot (" + ", ".join(shipped) + "); default hbe_robocar")
+    if config_help is not None:
+        parser.add_argument("--config", metavar="FILE", type=Path, default=None,
+                            help=config_help)
+    if plugins:
+        parser.add_argument("--plugin", metavar="MODULE", action="append", default=[],
+                            help="import a module or .py file that registers estimators "
+                                 "or controllers (repeatable)")
+
+
 def prog_name(subcommand: str, module_form: str) -> str:
     """What ``--help`` calls the command: ``ddmr-mj SUBCOMMAND`` when run through the
     console script, else its ``python -m`` form."""

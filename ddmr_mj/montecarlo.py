@@ -45,6 +45,7 @@ from ddmr_mj.engines import StudyInterrupted, chunked, study_engine
 from ddmr_mj.io import (
     OneLineParser,
     UsageError,
+    add_robot_options,
     int_at_least,
     positive_float,
     prog_name,
@@ -93,15 +94,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"ddmr_mj {__version__}")
     p.add_argument("scenario", choices=SCENARIOS, metavar="SCENARIO",
                    help="one of: " + ", ".join(SCENARIOS))
-    p.add_argument("--model", metavar="PATH", default=None,
-                   help="the robot: an MJCF following docs/robots.md, or a shipped robot "
-                        "(default hbe_robocar)")
-    p.add_argument("--config", metavar="FILE", type=Path, default=None,
-                   help="TOML file of run settings (every robot's; the estimator and the "
-                        "perturbation come from this command)")
-    p.add_argument("--plugin", metavar="MODULE", action="append", default=[],
-                   help="import a module or .py file that registers estimators or "
-                        "controllers (repeatable)")
+    from ddmr_mj.robot import SHIPPED
+
+    add_robot_options(p, SHIPPED, "TOML file of run settings (every robot's; the estimator "
+                                  "and the perturbation come from this command)")
     p.add_argument("--runs", metavar="N", type=int_at_least("--runs", 1), required=True,
                    help="perturbed robots per estimator")
     p.add_argument("--estimators", metavar="LIST", type=_estimators, default=["ekf", "odometry"],

@@ -21,6 +21,7 @@ from ddmr_mj import exits, report
 from ddmr_mj.io import (
     OneLineParser,
     UsageError,
+    add_robot_options,
     atomic_write_text,
     check_distinct,
     check_writable,
@@ -63,15 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"ddmr_mj {__version__}")
     p.add_argument("scenario", choices=SCENARIOS, metavar="SCENARIO",
                    help="one of: " + ", ".join(SCENARIOS))
-    p.add_argument("--model", metavar="PATH", default=None,
-                   help="the robot: an MJCF following docs/robots.md, or a shipped robot ("
-                        + ", ".join(SHIPPED) + "); default hbe_robocar")
-    p.add_argument("--config", metavar="FILE", type=Path, default=None,
-                   help="TOML file of run settings (examples/run.toml lists every key); "
-                        "the options here override it")
-    p.add_argument("--plugin", metavar="MODULE", action="append", default=[],
-                   help="import a module or .py file that registers estimators or "
-                        "controllers (repeatable)")
+    add_robot_options(p, SHIPPED, "TOML file of run settings (examples/run.toml lists every "
+                                  "key); the options here override it")
     p.add_argument("--perturb", action="store_true",
                    help="seeded random mass/inertia/wheel-radius factors plus the "
                         "disturbance torque")
