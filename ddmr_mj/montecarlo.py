@@ -2,9 +2,9 @@
 
 Run i uses seed ``S + i``: the same perturbation (mass, inertia, wheel radius), disturbance
 torque and sensor noise as ``python -m ddmr_mj.run SCENARIO --perturb --seed S+i``, and the
-same figures, bit for bit (tested). ``ekf``, ``odometry`` and ``truth`` run as one
-``mujoco.batch.Batch`` of N robots with a thread pool; ``ukf`` has no batched filter yet, so
-its N runs go one after another.
+same figures, bit for bit (tested). An estimator with a batched implementation in its
+registry (``ekf``, ``ukf``, ``odometry``, ``truth``) runs as one ``mujoco.batch.Batch`` of
+N robots with a thread pool; one without runs its N robots one after another.
 
 Outputs in ``--out``: ``runs.csv`` (one row per run and estimator, with its ``status``),
 ``summary.json`` (median, mean, p95 and max of every figure per estimator over the robots
