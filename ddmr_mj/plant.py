@@ -28,6 +28,7 @@ class Plant(Protocol):
     """What the loop needs from the physics (n robots; arrays are (n, ...))."""
 
     model: mujoco.MjModel  # the first (or only) robot's model
+    index: RobotIndex  # its names and addresses, looked up once
     nsim: int
     ops: type  # ScalarOps or VectorOps
 

@@ -68,7 +68,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     trace filled up to sample ``j`` (for progress bars and live streaming).
     """
     model, ops, n = plant.model, plant.ops, plant.nsim
-    idx = RobotIndex.from_model(model)
+    idx = plant.index
     enc = Encoders(counts_per_wheel_rev(config.sensors, setup.params))
     r_enc = setup.calib.effective_wheel_radius  # encoder angle -> rim distance
     ts, t_ll = setup.ts, setup.t_ll

@@ -431,39 +431,36 @@ def test_a_users_robot_is_calibrated_beside_it_and_then_runs(tmp_path, capsys):
                          "--quiet"]) == exits.OK
 
 
-def test_a_run_that_diverges_is_cut_at_the_divergence(monkeypatch):
-    """run() returns the part done (its default), not the zeros after it."""
+def _nan_after(monkeypatch, plant: str, steps: int) -> None:
+    """Make the loop's ``plant`` class (SinglePlant or BatchPlant) set every robot's x to
+    NaN after ``steps`` low-level steps."""
+    from ddmr_mj import plant as plants
     from ddmr_mj import simulation
 
-    class NanAfter(SinglePlant):
+    base = getattr(plants, plant)
+
+    class NanAfter(base):
         n = 0
 
         def step(self, nstep):
             super().step(nstep)
             NanAfter.n += 1
-            if NanAfter.n == 101:
-                self.data.qpos[0] = np.nan
+            if NanAfter.n == steps:
+                self.qpos[:, 0] = np.nan
 
-    monkeypatch.setattr(simulation, "SinglePlant", NanAfter)
+    monkeypatch.setattr(simulation, plant, NanAfter)
+
+
+def test_a_run_that_diverges_is_cut_at_the_divergence(monkeypatch):
+    """run() returns the part done (its default), not the zeros after it."""
+    _nan_after(monkeypatch, "SinglePlant", 101)
     tr = run(eight(), RunConfig(estimator="truth", duration=4.0)).trace
     assert tr.stopped.startswith("simulation diverged at t = 1.020 s")
     assert len(tr.t_hl) == tr.true_pose.shape[1] == 52 and tr.voltage.shape[1] == 102
 
 
 def test_a_batch_whose_every_robot_diverges_is_cut_there(monkeypatch):
-    from ddmr_mj import simulation
-    from ddmr_mj.plant import BatchPlant
-
-    class NanAfter(BatchPlant):
-        n = 0
-
-        def step(self, nstep):
-            super().step(nstep)
-            NanAfter.n += 1
-            if NanAfter.n == 101:
-                self._qpos[:, 0] = np.nan
-
-    monkeypatch.setattr(simulation, "BatchPlant", NanAfter)
+    _nan_after(monkeypatch, "BatchPlant", 101)
     res = run_batch(eight(), RunConfig(estimator="odometry", duration=4.0), [0, 1])
     tr = res.trace
     assert tr.stopped.startswith("simulation diverged at t = 1.020 s")
