@@ -39,9 +39,11 @@ from ddmr_mj.calibration import Calibration
 from ddmr_mj.io import (
     OneLineParser,
     UsageError,
+    add_physics_dt_option,
     add_robot_options,
     atomic_write_text,
     check_writable,
+    checked_physics_dt,
     prog_name,
 )
 from ddmr_mj.kinematics import yaw_from_quat
@@ -171,7 +173,8 @@ DISTURBANCE_DURATION_S = 60.0
 DISTURBANCE_WINDOW = 50
 
 
-def disturbance_slip(calib_partial, model: str | None = None) -> dict:
+def disturbance_slip(calib_partial, model: str | None = None,
+                     timestep: float | None = None) -> dict:
     """Longitudinal and lateral slip per period caused by the documented disturbance.
 
     The nominal robot drives the eight under true-pose feedback with the disturbance on;
@@ -190,7 +193,8 @@ def disturbance_slip(calib_partial, model: str | None = None) -> dict:
         along, lateral = [], []
         for seed in DISTURBANCE_SEEDS:
             cfg = RunConfig(estimator="truth", disturbance=disturbed, seed=seed,
-                            duration=DISTURBANCE_DURATION_S, model=model)
+                            duration=DISTURBANCE_DURATION_S, model=model,
+                            physics_dt=timestep)
             res = run(eight(), cfg, calib=calib_partial)
             tr, nav = res.trace, NavModel.build(res.setup.params, calib_partial,
                                                 cfg.sensors, res.setup.ts)
@@ -218,10 +222,10 @@ def disturbance_slip(calib_partial, model: str | None = None) -> dict:
             "seeds": list(DISTURBANCE_SEEDS), "duration_s": DISTURBANCE_DURATION_S}
 
 
-def identify(model_file: str | None = None) -> dict:
-    """Run every manoeuvre on the robot ``model_file`` (None: the HBE-RoboCar) and fit chi;
-    returns the calibration document."""
-    model = load_model(model_file)
+def identify(model_file: str | None = None, timestep: float | None = None) -> dict:
+    """Run every manoeuvre on the robot ``model_file`` (None: the HBE-RoboCar) at physics
+    step ``timestep`` (None: the MJCF's) and fit chi; returns the calibration document."""
+    model = load_model(model_file, timestep)
     params = NominalParameters.from_model(model)
     sha = model_sha256(model_file)
     rows, x, y, rim, fwd = [], [], [], [], []
@@ -268,16 +272,18 @@ def identify(model_file: str | None = None) -> dict:
             "sideslip_coefficient_max_dev_s": round(beta_dev, 12),
     }
     partial = Calibration.from_identified(identified, sha, float(np.sqrt(np.mean(resid**2))))
-    identified["disturbance_slip"] = disturbance_slip(partial, model_file)
+    identified["disturbance_slip"] = disturbance_slip(partial, model_file, timestep)
     path = model_path(model_file)
     return {
         "identified": identified,
         "provenance": {
             "command": "ddmr-mj calibrate" + ("" if model_file is None
-                                              else f" --model {model_file}"),
+                                              else f" --model {model_file}")
+                       + ("" if timestep is None else f" --physics-dt {timestep:g}"),
             "model_file": path.name,
             "model_sha256": sha,
             "mujoco_version": mujoco.__version__,
+            "timestep_s": float(model.opt.timestep),
             "date": _dt.date.today().isoformat(),
             "method": ("chi: least squares through the origin of omega_true on "
                        "(V_R - V_L)/(2L) over the arcs and spins; rolling radius: least "
@@ -325,6 +331,7 @@ def _main(argv: list[str] | None) -> int:
     parser.add_argument("--out", metavar="PATH", type=Path, default=None,
                         help="where to write the JSON (default, in a checkout: the "
                              "committed file next to the MJCF)")
+    add_physics_dt_option(parser)
     parser.add_argument("--check", action="store_true",
                         help="compare against the committed file instead of writing "
                              "(exit 4 if they differ by more than 1e-6 relative)")
@@ -336,23 +343,23 @@ def _main(argv: list[str] | None) -> int:
     shipped = model is None or model in SHIPPED
     if not shipped and not model_path(model).is_file():
         raise UsageError(f"model {model} not found")
-    load_model(model)  # a model that does not follow the convention: one line, now
+    own = float(load_model(model).opt.timestep)  # a model off the convention: one line, now
+    step = checked_physics_dt(args.physics_dt, own)
+    cal_path = calibration_path(model, step)
     if not args.check:
         if out is None:
             if shipped and not in_checkout():
                 raise UsageError("the model is an installed copy, not a source checkout: "
                                  "pass --out PATH (the installed package is not written to)")
-            out = calibration_path(model)
+            out = cal_path
         check_writable(out)  # before the work, not after
     committed = None
     if args.check:
         try:
-            committed = dict(flatten(json.loads(calibration_path(model).read_text())
-                                     ["identified"]))
+            committed = dict(flatten(json.loads(cal_path.read_text())["identified"]))
         except (OSError, ValueError, KeyError) as exc:
-            raise UsageError(f"calibration file {calibration_path(model)} cannot be read: "
-                             f"{exc}") from None
-    doc = identify(model)
+            raise UsageError(f"calibration file {cal_path} cannot be read: {exc}") from None
+    doc = identify(model, step)
     ident = doc["identified"]
     print(f"effective track ratio chi = {ident['effective_track_ratio']:.4f}, "
           f"L_eff = {ident['effective_half_track_m']:.4f} m, "

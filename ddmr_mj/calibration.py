@@ -12,7 +12,7 @@ import json
 from pathlib import Path
 
 from ddmr_mj.exits import UsageError
-from ddmr_mj.robot import calibration_path, model_path, model_sha256
+from ddmr_mj.robot import calibration_path, load_model, model_path, model_sha256
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,21 +86,32 @@ class Calibration:
 
     @classmethod
     def load(cls, path: Path | None = None, model: Path | str | None = None,
-             check_model: bool = False) -> Calibration:
-        """Read the calibration file ``path`` (default: the one beside ``model``'s MJCF).
+             check_model: bool = False, timestep: float | None = None) -> Calibration:
+        """Read the calibration file ``path`` (default: the one beside ``model``'s MJCF for
+        the physics step ``timestep``, None for the MJCF's own).
 
-        With ``check_model``, a file whose recorded model hash is not the MJCF's is a
-        UsageError: the calibration belongs to another version of the robot.
+        A calibration is made at one physics step and is never used at another: a file
+        that records another step is a UsageError, and so is a missing one (with the
+        command that makes it). With ``check_model``, a file whose recorded model hash is
+        not the MJCF's is a UsageError: the calibration belongs to another version of the
+        robot.
         """
-        path = path or calibration_path(model)
+        own = float(load_model(model).opt.timestep)
+        step = own if timestep is None else float(timestep)
+        path = path or calibration_path(model, None if step == own else step)
         try:
             raw = json.loads(path.read_text())
+            made_at = float(raw["provenance"].get("timestep_s", own))
+            if made_at != step:
+                raise UsageError(f"calibration file {path} was made at a physics step of "
+                                 f"{made_at * 1e3:g} ms, not {step * 1e3:g} ms")
             return cls.from_identified(raw["identified"], str(raw["provenance"]["model_sha256"]),
                                        float(raw["provenance"]["fit"]["residual_rms_rad_s"]))
         except FileNotFoundError:
+            dt = "" if step == own else f" --physics-dt {step:g}"
             raise UsageError(
                 f"calibration file {path} is missing; run `ddmr-mj calibrate"
-                f"{'' if model is None else ' --model ' + str(model)}`") from None
+                f"{'' if model is None else ' --model ' + str(model)}{dt}`") from None
         except OSError as exc:
             raise UsageError(f"calibration file {path} cannot be read: {exc.strerror}") \
                 from None

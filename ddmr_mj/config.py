@@ -24,13 +24,14 @@ from pathlib import Path
 
 from ddmr_mj import highlevel
 from ddmr_mj.exits import UsageError
+from ddmr_mj.io import fraction
 from ddmr_mj.perturbation import (
     DisturbanceConfig,
     PerturbationFactors,
     PerturbationRanges,
     SeedStreams,
 )
-from ddmr_mj.sensors import SensorConfig
+from ddmr_mj.sensors import DEFAULT_IMU, IMU_PROFILES, SensorConfig
 
 LOW_LEVEL_PERIOD = 0.01
 HIGH_LEVEL_PERIOD = 0.02
@@ -64,6 +65,7 @@ class RunConfig:
     high_level_period: float = HIGH_LEVEL_PERIOD
     low_level_pole: float = 15.0
     initial_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # (dx, dy, dtheta)
+    physics_dt: float | None = None  # the physics step (s); None: the MJCF's own
 
     def __post_init__(self) -> None:
         from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
@@ -84,6 +86,11 @@ class RunConfig:
                     f"{round(steps) * self.high_level_period:.6g} s)")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {self.seed!r}")
+        dt = self.physics_dt
+        if dt is not None and (isinstance(dt, bool) or not isinstance(dt, (int, float))
+                               or not (math.isfinite(dt) and 0 < dt <= self.low_level_period)):
+            raise ValueError(f"physics_dt must be a step in seconds, > 0 and at most the "
+                             f"low-level period, got {self.physics_dt!r}")
         if not (math.isfinite(self.low_level_pole) and self.low_level_pole > 0):
             raise ValueError(f"low_level_pole must be positive, got {self.low_level_pole}")
         if len(self.initial_offset) != 3 or not all(math.isfinite(v)
@@ -113,6 +120,28 @@ def as_dict(config: RunConfig) -> dict:
         return v
 
     return plain(config)
+
+
+# ------------------------------------------------------------------ IMU options
+
+def add_imu_options(parser) -> None:
+    """``--imu`` and ``--gyro-scale-error``, for every command that runs robots."""
+    parser.add_argument("--imu", choices=tuple(IMU_PROFILES), default=None,
+                        help=f"IMU error model (default {DEFAULT_IMU}; ideal: white noise "
+                             "and bias only)")
+    parser.add_argument("--gyro-scale-error", metavar="F", type=fraction("--gyro-scale-error"),
+                        default=None,
+                        help="the gyro's scale-factor error for every robot, a fraction "
+                             "(0.01 for +1%%), in place of the profile's draw")
+
+
+def sensors_with(sensors, imu: str | None, gyro_scale_error: float | None):
+    """``sensors`` (a SensorConfig) with the ``--imu`` profile's error terms and the
+    ``--gyro-scale-error`` override applied (each only if given)."""
+    over = dict(IMU_PROFILES[imu]) if imu is not None else {}  # every error field
+    if gyro_scale_error is not None:
+        over["gyro_scale_error"] = gyro_scale_error
+    return dataclasses.replace(sensors, **over) if over else sensors
 
 
 # ------------------------------------------------------------------------------- TOML

@@ -51,6 +51,72 @@ def add_robot_options(parser: argparse.ArgumentParser, shipped, config_help: str
                                  "or controllers (repeatable)")
 
 
+#: The periods a physics step must divide: the low-level (and so the high-level) period.
+BASE_PERIOD_S = 0.01
+
+
+def add_physics_dt_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--physics-dt", metavar="S", type=positive_float("--physics-dt"),
+                        default=None,
+                        help="physics step in seconds instead of the MJCF's (e.g. 0.0005); "
+                             "a whole fraction of 10 ms, with its own calibration file")
+
+
+def checked_physics_dt(value: float | None, own: float) -> float | None:
+    """``--physics-dt``: None if not given or equal to the MJCF's step ``own``, else the
+    step; a UsageError if it is not a whole fraction of the 10 ms low-level period."""
+    if value is None or value == own:
+        return None
+    ratio = BASE_PERIOD_S / value
+    if value > BASE_PERIOD_S or abs(ratio - round(ratio)) > 1e-9 * ratio:
+        raise UsageError(f"--physics-dt {value:g} s is not a whole fraction of the "
+                         f"{BASE_PERIOD_S * 1e3:g} ms control period")
+    return value
+
+
+def add_actuator_options(parser: argparse.ArgumentParser) -> None:
+    """Explicit left/right asymmetry and motor factors of one run (like ``--mass-scale``)."""
+    parser.add_argument("--wheel-radius-asymmetry", metavar="A", default=None,
+                        type=fraction("--wheel-radius-asymmetry"),
+                        help="right wheels' radius (1 + A) times the left ones' (0.01 for 1%%)")
+    parser.add_argument("--motor-constant-scale", metavar="F[,L]", default=None,
+                        type=side_factors("--motor-constant-scale"),
+                        help="explicit dcmotor K factor: both sides, or right,left")
+    parser.add_argument("--resistance-scale", metavar="F[,L]", default=None,
+                        type=side_factors("--resistance-scale"),
+                        help="explicit dcmotor resistance factor: both sides, or right,left")
+
+
+def side_factors(name: str):
+    """An argparse ``type`` for ``F`` (both sides) or ``R,L``: positive factors."""
+    one = positive_float(name)
+
+    def parse(text: str) -> tuple[float, float]:
+        parts = text.split(",")
+        if len(parts) not in (1, 2):
+            raise argparse.ArgumentTypeError(f"{name} takes F or RIGHT,LEFT, got {text!r}")
+        values = [one(p.strip()) for p in parts]
+        return (values[0], values[-1])
+
+    return parse
+
+
+def fraction(name: str):
+    """An argparse ``type`` for a signed fraction, |F| < 0.5, naming ``name``."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not math.isfinite(value) or abs(value) >= 0.5:
+            raise argparse.ArgumentTypeError(f"{name} must be a fraction with |F| < 0.5 "
+                                             f"(0.01 for 1%), got {text!r}")
+        return value
+
+    return parse
+
+
 def prog_name(subcommand: str, module_form: str) -> str:
     """What ``--help`` calls the command: ``ddmr-mj SUBCOMMAND`` when run through the
     console script, else its ``python -m`` form."""

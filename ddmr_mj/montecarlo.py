@@ -40,12 +40,14 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 
 import numpy as np
 
-from ddmr_mj.config import RunConfig
+from ddmr_mj.config import RunConfig, add_imu_options, sensors_with
 from ddmr_mj.engines import StudyInterrupted, chunked, study_engine
 from ddmr_mj.io import (
     OneLineParser,
     UsageError,
+    add_physics_dt_option,
     add_robot_options,
+    checked_physics_dt,
     int_at_least,
     positive_float,
     prog_name,
@@ -98,6 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_robot_options(p, SHIPPED, "TOML file of run settings (every robot's; the estimator "
                                   "and the perturbation come from this command)")
+    add_imu_options(p)
+    add_physics_dt_option(p)
     p.add_argument("--runs", metavar="N", type=int_at_least("--runs", 1), required=True,
                    help="perturbed robots per estimator")
     p.add_argument("--estimators", metavar="LIST", type=_estimators, default=["ekf", "odometry"],
@@ -289,6 +293,13 @@ def _main(argv: list[str] | None) -> int:
     try:
         if args.model is not None:
             base = dataclasses.replace(base, model=args.model)
+        base = dataclasses.replace(base, sensors=sensors_with(base.sensors, args.imu,
+                                                              args.gyro_scale_error))
+        if args.physics_dt is not None:
+            from ddmr_mj.robot import load_model
+
+            own = float(load_model(base.model).opt.timestep)
+            base = dataclasses.replace(base, physics_dt=checked_physics_dt(args.physics_dt, own))
         if args.duration is None and base.duration is not None:
             args.duration = base.duration
         cfg = dataclasses.replace(base, perturb=True, duration=args.duration)

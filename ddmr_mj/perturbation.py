@@ -18,6 +18,11 @@ from ddmr_mj.robot import CHASSIS, RobotIndex, load_model, load_spec, robot_bodi
 
 #: Sane bounds for any perturbation factor; beyond them the robot is a different robot.
 FACTOR_BOUNDS = (0.5, 2.0)
+#: Largest left/right wheel-radius asymmetry accepted (a fraction).
+MAX_ASYMMETRY = 0.1
+#: The multiplicative factors of PerturbationFactors.
+SCALES = ("mass_scale", "inertia_scale", "wheel_radius_scale", "motor_constant_right_scale",
+          "motor_constant_left_scale", "resistance_right_scale", "resistance_left_scale")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -27,15 +32,24 @@ class PerturbationFactors:
     mass_scale scales every robot body's mass, inertia_scale every robot body's principal
     inertia, and wheel_radius_scale the wheel radius (collision and visual geoms), with the
     chassis start height moved so that the wheels touch the floor.
+    wheel_radius_asymmetry a makes the right wheels' radius (1 + a) times the left ones'
+    (Borenstein and Feng's E_d = D_R / D_L = 1 + a); the left side keeps its radius.
+    The motor factors scale each side's dcmotor constant K (torque and back-EMF alike) and
+    terminal resistance R (``actuator_gainprm`` columns 1 and 0).
     """
 
     mass_scale: float = 1.0
     inertia_scale: float = 1.0
     wheel_radius_scale: float = 1.0
+    wheel_radius_asymmetry: float = 0.0
+    motor_constant_right_scale: float = 1.0
+    motor_constant_left_scale: float = 1.0
+    resistance_right_scale: float = 1.0
+    resistance_left_scale: float = 1.0
 
     def __post_init__(self) -> None:
         lo, hi = FACTOR_BOUNDS
-        for name in ("mass_scale", "inertia_scale", "wheel_radius_scale"):
+        for name in SCALES:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
                 raise ValueError(f"{name} must be a number, got {value!r}")
@@ -43,10 +57,16 @@ class PerturbationFactors:
                 raise ValueError(f"{name} must be a positive finite number, got {value!r}")
             if not lo <= value <= hi:
                 raise ValueError(f"{name}={value} is outside the sane range [{lo}, {hi}]")
+        a = self.wheel_radius_asymmetry
+        if isinstance(a, bool) or not isinstance(a, (int, float, np.floating)) \
+                or not math.isfinite(a) or abs(a) > MAX_ASYMMETRY:
+            raise ValueError(f"wheel_radius_asymmetry must be a fraction within "
+                             f"+-{MAX_ASYMMETRY} (0.01 for 1%), got {a!r}")
 
     @property
     def is_nominal(self) -> bool:
-        return self.mass_scale == self.inertia_scale == self.wheel_radius_scale == 1.0
+        return self.wheel_radius_asymmetry == 0.0 and all(getattr(self, n) == 1.0
+                                                          for n in SCALES)
 
     def as_dict(self) -> dict[str, float]:
         return dataclasses.asdict(self)
@@ -56,20 +76,49 @@ class PerturbationFactors:
 class PerturbationRanges:
     """Half-widths of the uniform draw of each factor around 1 (documented defaults).
 
-    Defaults: mass and inertia +-20%, wheel radius +-5% (the issue's ranges: a payload of a
-    few hundred grams on a 1.4 kg robot, and tyre wear or pressure on a 65 mm wheel).
+    Defaults: mass and inertia +-20%, wheel radius +-5% (a payload of a few hundred grams
+    on a 1.4 kg robot, and tyre wear or pressure on a 65 mm wheel). The left/right radius
+    asymmetry and the per-side motor constant and resistance are off by default until the
+    committed studies are re-run with them (CHANGELOG); :meth:`extended` turns them on at
+    +-0.5% asymmetry (assumed: Borenstein and Feng's uncalibrated robots had E_d of 1.001
+    to 1.01) and +-10% per side for K and R (assumed: the winding tolerance of small brushed
+    gearmotors, and the copper's +0.39%/K over a 20 K warm-up). The new factors are drawn
+    after the first three, so that a seed's mass, inertia and radius are the same whatever
+    the other ranges.
     """
 
     mass: float = 0.20
     inertia: float = 0.20
     wheel_radius: float = 0.05
+    wheel_radius_asymmetry: float = 0.0
+    motor_constant: float = 0.0
+    resistance: float = 0.0
+
+    @classmethod
+    def extended(cls) -> PerturbationRanges:
+        """The defaults plus asymmetry (+-0.5%) and per-side motor K and R (+-10%)."""
+        return cls(wheel_radius_asymmetry=0.005, motor_constant=0.10, resistance=0.10)
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                    math.isfinite(value) and 0 <= value < 0.5):
+                raise ValueError(f"range {f.name} must be a half-width in [0, 0.5), "
+                                 f"got {value!r}")
 
     def draw(self, rng: np.random.Generator) -> PerturbationFactors:
         u = rng.uniform(-1.0, 1.0, size=3)
+        v = rng.uniform(-1.0, 1.0, size=5)
         return PerturbationFactors(
             mass_scale=float(1.0 + self.mass * u[0]),
             inertia_scale=float(1.0 + self.inertia * u[1]),
             wheel_radius_scale=float(1.0 + self.wheel_radius * u[2]),
+            wheel_radius_asymmetry=float(self.wheel_radius_asymmetry * v[0]),
+            motor_constant_right_scale=float(1.0 + self.motor_constant * v[1]),
+            motor_constant_left_scale=float(1.0 + self.motor_constant * v[2]),
+            resistance_right_scale=float(1.0 + self.resistance * v[3]),
+            resistance_left_scale=float(1.0 + self.resistance * v[4]),
         )
 
 
@@ -79,10 +128,11 @@ class PerturbedRobot:
     factors: PerturbationFactors
 
 
-def perturbed_spec(factors: PerturbationFactors, model: Path | str | None = None
-                   ) -> mujoco.MjSpec:
-    """An MjSpec of the robot with ``factors`` applied (see :class:`PerturbationFactors`)."""
-    spec = load_spec(model)
+def perturbed_spec(factors: PerturbationFactors, model: Path | str | None = None,
+                   timestep: float | None = None) -> mujoco.MjSpec:
+    """An MjSpec of the robot with ``factors`` applied (see :class:`PerturbationFactors`),
+    at physics step ``timestep`` (None: the MJCF's)."""
+    spec = load_spec(model, timestep)
     nominal = load_model(model)
     idx = RobotIndex.from_model(nominal)
     for name in robot_bodies(nominal):
@@ -91,7 +141,10 @@ def perturbed_spec(factors: PerturbationFactors, model: Path | str | None = None
         body.inertia = np.asarray(body.inertia) * factors.inertia_scale
     chassis = spec.body(CHASSIS)
     r0 = None
+    right = {idx.wheels[i] for i in idx.right}
     for w in idx.wheels:
+        scale = factors.wheel_radius_scale * ((1.0 + factors.wheel_radius_asymmetry)
+                                              if w in right else 1.0)
         for suffix in ("tyre", "visual"):
             geom = spec.geom(f"wheel_{w}_{suffix}")
             if geom is None:  # the visual geom is optional
@@ -99,24 +152,47 @@ def perturbed_spec(factors: PerturbationFactors, model: Path | str | None = None
             size = np.array(geom.size)
             if suffix == "tyre":
                 r0 = float(size[0])
-            size[0] *= factors.wheel_radius_scale
+            size[0] *= scale
             geom.size = size
     # The wheel axles sit at the chassis origin height, so the chassis must start at the
-    # (scaled) wheel radius for the tyres to touch the floor, neither floating nor buried.
+    # (scaled) wheel radius for the tyres to touch the floor, neither floating nor buried;
+    # with an asymmetry, at the mean of the two sides' radii.
     pos = np.array(chassis.pos)
-    pos[2] = pos[2] - r0 + r0 * factors.wheel_radius_scale
+    pos[2] = pos[2] - r0 + r0 * factors.wheel_radius_scale * (
+        1.0 + 0.5 * factors.wheel_radius_asymmetry)
     chassis.pos = pos
+    _scale_motors(spec, nominal, idx, factors)
     return spec
 
 
-def perturb(factors: PerturbationFactors, model: Path | str | None = None) -> PerturbedRobot:
+def _scale_motors(spec: mujoco.MjSpec, nominal: mujoco.MjModel, idx: RobotIndex,
+                  factors: PerturbationFactors) -> None:
+    sides = ((idx.right, factors.motor_constant_right_scale, factors.resistance_right_scale),
+             (idx.left, factors.motor_constant_left_scale, factors.resistance_left_scale))
+    for wheels, k_scale, r_scale in sides:
+        if k_scale == 1.0 and r_scale == 1.0:
+            continue
+        for i in wheels:
+            act = spec.actuator(nominal.actuator(int(idx.actuator[i])).name)
+            if act.gaintype != mujoco.mjtGain.mjGAIN_DCMOTOR:
+                raise ValueError(f"actuator {act.name} is not a dcmotor: the motor constant "
+                                 f"and resistance factors need one")
+            gain = np.array(act.gainprm)
+            gain[0] *= r_scale  # dcmotor: R in gainprm[0], K in gainprm[1]
+            gain[1] *= k_scale
+            act.gainprm = gain
+
+
+def perturb(factors: PerturbationFactors, model: Path | str | None = None,
+            timestep: float | None = None) -> PerturbedRobot:
     """Compile the robot (``model``: its MJCF, default the HBE-RoboCar) with ``factors``
-    applied; returns the model with its factors."""
+    applied, at physics step ``timestep`` (None: the MJCF's); returns the model with its
+    factors."""
     if not isinstance(factors, PerturbationFactors):
         raise TypeError("factors must be a PerturbationFactors")
     if factors.is_nominal:
-        return PerturbedRobot(load_model(model), factors)
-    return PerturbedRobot(perturbed_spec(factors, model).compile(), factors)
+        return PerturbedRobot(load_model(model, timestep), factors)
+    return PerturbedRobot(perturbed_spec(factors, model, timestep).compile(), factors)
 
 
 # ------------------------------------------------------------------- seeded random streams

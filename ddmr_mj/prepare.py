@@ -128,7 +128,7 @@ def prepare(traj: Trajectory, config: RunConfig, calib: Calibration | None = Non
     oversized run is refused before anything large is allocated. ``calib`` overrides the
     calibration file beside the model (the calibration itself uses this).
     """
-    nominal = load_model(config.model)
+    nominal = load_model(config.model, config.physics_dt)
     params = NominalParameters.from_model(nominal)
     per_ll = lowlevel.check_period(config.low_level_period, params.timestep, "low-level")
     per_hl_steps = lowlevel.check_period(config.high_level_period, params.timestep,
@@ -140,7 +140,8 @@ def prepare(traj: Trajectory, config: RunConfig, calib: Calibration | None = Non
     n_hl = control_steps(traj, config)
     check_size(n_hl, per_hl_steps // per_ll, robots, nominal.nq if record_qpos else 0,
                extra_per_hl)
-    calib = calib or Calibration.load(model=config.model).check_for(config.model)
+    calib = calib or Calibration.load(model=config.model, timestep=config.physics_dt
+                                      ).check_for(config.model)
     ref, u_d = sample_schedule(traj, ts, n_hl)
     reference_check(ref, calib, params)
     return Setup(
@@ -161,15 +162,21 @@ class Streams:
     gyro_noise: np.ndarray  # (n, n_hl + 1) bias + white
     accel_noise: np.ndarray  # (n, n_hl + 1)
     torque: np.ndarray  # (n, n_ll, wheels)
+    # Each robot's constant IMU errors (zeros in the ideal profile): (n,), (n, 2), (n,), (n,)
+    gyro_scale: np.ndarray | None = None
+    gyro_misalignment: np.ndarray | None = None
+    accel_scale: np.ndarray | None = None
+    accel_bias: np.ndarray | None = None
 
     @classmethod
     def draw(cls, setup: Setup, config: RunConfig, seeds: list[int]) -> Streams:
         n_ll = setup.n_hl * setup.per_hl
         wheels = len(setup.index.wheels)
-        g, a, tq = [], [], []
+        g, a, tq, imus = [], [], [], []
         for seed in seeds:
             streams = SeedStreams.from_seed(seed)
             imu = ImuNoise.draw(config.sensors, streams.sensors, setup.n_hl + 1, setup.ts)
+            imus.append(imu)
             g.append(imu.gyro_bias + imu.gyro_white)
             a.append(imu.accel_white[:, 1])
             if config.disturbed:
@@ -177,4 +184,8 @@ class Streams:
                                                            setup.t_ll, wheels))
             else:
                 tq.append(np.zeros((n_ll, wheels)))
-        return cls(np.array(g), np.array(a), np.array(tq))
+        return cls(np.array(g), np.array(a), np.array(tq),
+                   gyro_scale=np.array([i.gyro_scale for i in imus]),
+                   gyro_misalignment=np.array([i.gyro_misalignment for i in imus]),
+                   accel_scale=np.array([i.accel_scale[1] for i in imus]),
+                   accel_bias=np.array([i.accel_bias[1] for i in imus]))

@@ -80,10 +80,13 @@ def model_path(model: Path | str | None = None) -> Path:
     return Path(model)
 
 
-def calibration_path(model: Path | str | None = None) -> Path:
-    """The calibration file beside the MJCF: ``<stem>.calibration.json``."""
+def calibration_path(model: Path | str | None = None, timestep: float | None = None) -> Path:
+    """The calibration file beside the MJCF: ``<stem>.calibration.json`` at the MJCF's own
+    physics step (``timestep`` None), ``<stem>.dt<T>ms.calibration.json`` at another."""
     p = model_path(model)
-    return p.with_name(p.stem + ".calibration.json")
+    if timestep is None:
+        return p.with_name(p.stem + ".calibration.json")
+    return p.with_name(f"{p.stem}.dt{timestep * 1e3:g}ms.calibration.json")
 
 
 def robot_file_path(model: Path | str | None = None) -> Path:
@@ -118,8 +121,9 @@ def robot_file(model: Path | str | None = None) -> dict:
     return doc
 
 
-def load_spec(model: Path | str | None = None) -> mujoco.MjSpec:
-    """The robot's MjSpec, adapted to the naming convention by its robot file."""
+def load_spec(model: Path | str | None = None, timestep: float | None = None) -> mujoco.MjSpec:
+    """The robot's MjSpec, adapted to the naming convention by its robot file; with
+    ``timestep``, at that physics step (s) instead of the MJCF's."""
     path = model_path(model)
     if not path.is_file():
         raise UsageError(f"model {path} not found")
@@ -132,16 +136,20 @@ def load_spec(model: Path | str | None = None) -> mujoco.MjSpec:
         from ddmr_mj.adapt import adapt_spec
 
         adapt_spec(spec, doc, robot_file_path(path))
+    if timestep is not None:
+        spec.option.timestep = timestep
     return spec
 
 
-def load_model(model: Path | str | None = None) -> mujoco.MjModel:
-    """Compile the nominal robot; a missing or malformed MJCF is a UsageError naming it."""
+def load_model(model: Path | str | None = None, timestep: float | None = None
+               ) -> mujoco.MjModel:
+    """Compile the nominal robot (at ``timestep``, if given, instead of the MJCF's step);
+    a missing or malformed MJCF is a UsageError naming it."""
     path = model_path(model)
     if not path.is_file():
         raise UsageError(f"model {path} not found")
-    if robot_file_path(path).is_file():
-        compiled = load_spec(path).compile()
+    if robot_file_path(path).is_file() or timestep is not None:
+        compiled = load_spec(path, timestep).compile()
     else:
         try:
             compiled = mujoco.MjModel.from_xml_path(str(path))

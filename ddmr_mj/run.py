@@ -21,10 +21,13 @@ from ddmr_mj import exits, report
 from ddmr_mj.io import (
     OneLineParser,
     UsageError,
+    add_actuator_options,
+    add_physics_dt_option,
     add_robot_options,
     atomic_write_text,
     check_distinct,
     check_writable,
+    checked_physics_dt,
     int_at_least,
     json_safe,
     positive_float,
@@ -48,6 +51,7 @@ DEFAULT_SPEED = 0.1
 
 def build_parser() -> argparse.ArgumentParser:
     from ddmr_mj import __version__
+    from ddmr_mj.config import add_imu_options
     from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
     from ddmr_mj.estimators import ESTIMATORS
     from ddmr_mj.highlevel import METHODS
@@ -76,6 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="explicit inertia factor")
     p.add_argument("--wheel-radius-scale", metavar="F", type=positive_float("--wheel-radius-scale"),
                    default=None, help="explicit wheel-radius factor")
+    add_actuator_options(p)
+    add_imu_options(p)
+    add_physics_dt_option(p)
     p.add_argument("--seed", metavar="N", type=int_at_least("--seed", 0), default=None,
                    help="seed of every random draw (0)")
     p.add_argument("--estimator", choices=ESTIMATORS.names(), default=None,
@@ -120,11 +127,18 @@ def build_parser() -> argparse.ArgumentParser:
 def _factors(args):
     from ddmr_mj.perturbation import PerturbationFactors
 
-    given = [args.mass_scale, args.inertia_scale, args.wheel_radius_scale]
-    if all(v is None for v in given):
+    given = {"mass_scale": args.mass_scale, "inertia_scale": args.inertia_scale,
+             "wheel_radius_scale": args.wheel_radius_scale,
+             "wheel_radius_asymmetry": args.wheel_radius_asymmetry}
+    for option, name in ((args.motor_constant_scale, "motor_constant"),
+                         (args.resistance_scale, "resistance")):
+        if option is not None:
+            given[f"{name}_right_scale"], given[f"{name}_left_scale"] = option
+    given = {k: v for k, v in given.items() if v is not None}
+    if not given:
         return None
     try:
-        return PerturbationFactors(*(1.0 if v is None else v for v in given))
+        return PerturbationFactors(**given)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 
@@ -156,6 +170,12 @@ def run_config(args, factors):
                               ("seed", args.seed)) if v is not None}
     if args.highlevel is not None:
         over["highlevel"] = dataclasses.replace(base.highlevel, method=args.highlevel)
+    over["sensors"] = cfg.sensors_with(base.sensors, args.imu, args.gyro_scale_error)
+    if args.physics_dt is not None:
+        from ddmr_mj.robot import load_model
+
+        own = float(load_model(over.get("model", base.model)).opt.timestep)
+        over["physics_dt"] = checked_physics_dt(args.physics_dt, own)
     if args.perturb:
         over["perturb"] = over["disturbance"] = True
     if factors is not None:
@@ -246,7 +266,8 @@ def _closed_loop(args, config, stream: Sink):
         # the run's own (perturbed) robot.
         rec = stream.open(layout=layout)
         live["recorder"] = recording.Recorder(
-            rec, perturb(config.robot_factors(), config.model).model, setup.params,
+            rec, perturb(config.robot_factors(), config.model, config.physics_dt).model,
+            setup.params,
             {"scenario": args.scenario, "estimator": config.estimator, "seed": config.seed,
              "model": setup.model_file.name})
     t0 = time.perf_counter()
@@ -266,6 +287,7 @@ def _closed_loop(args, config, stream: Sink):
         **res.factors.as_dict(),
         "duration_s": float(res.trace.t_hl[-1]),
         "physics_dt_s": res.setup.params.timestep,
+        "imu": config.sensors.imu_profile,
         "control_dt_s": res.setup.ts,
         **m,
         "wall_time_s": wall,

@@ -22,6 +22,7 @@ import dataclasses
 import math
 
 import numpy as np
+from scipy.signal import lfilter
 
 from ddmr_mj.backend import VectorOps
 
@@ -44,6 +45,24 @@ class SensorConfig:
         Default 1e-3 (0.06 deg/s).
     accel_noise_density : white noise on each axis, m/s^2/sqrt(Hz). Default 3.9e-3
         (400 ug/sqrt(Hz), the MPU-6050 datasheet value).
+
+    The error terms below are zero in the ``ideal`` profile (the white noise and bias
+    above only) and set to datasheet-based values by :meth:`profile` ``("mpu6050")``
+    (docs/assumptions.md lists the reasoning). Every robot draws its own from its sensor
+    stream, after the noise above, so that the ideal profile's draws are unchanged.
+
+    gyro_scale_std : std of the gyro's scale-factor error (a fraction; the gyro reads
+        ``(1 + s)`` times the true rate).
+    gyro_scale_error : a fixed scale-factor error for every robot (sweeps), in place of
+        the draw; None (default) draws it.
+    gyro_misalignment_std : std of each of the two fractions of the roll and pitch rates
+        that leak into the z gyro (sensor axis misalignment and cross-axis sensitivity).
+    gyro_bias_instability : stationary std (rad/s) of a first-order Gauss-Markov bias
+        term, correlation time ``gyro_bias_tau`` (s), added to the random-walk bias.
+    gyro_quantum : output resolution (rad/s per LSB); 0 for none.
+    accel_bias_std, accel_scale_std : residual bias (m/s^2) and scale-factor error std
+        of each horizontal axis.
+    accel_quantum : output resolution (m/s^2 per LSB); 0 for none.
     """
 
     encoder_counts_per_motor_rev: int | None = None
@@ -51,6 +70,15 @@ class SensorConfig:
     gyro_bias_walk: float = 2e-5
     gyro_bias_init_std: float = 1e-3
     accel_noise_density: float = 3.9e-3
+    gyro_scale_std: float = 0.0
+    gyro_scale_error: float | None = None
+    gyro_misalignment_std: float = 0.0
+    gyro_bias_instability: float = 0.0
+    gyro_bias_tau: float = 100.0
+    gyro_quantum: float = 0.0
+    accel_bias_std: float = 0.0
+    accel_scale_std: float = 0.0
+    accel_quantum: float = 0.0
 
     def __post_init__(self) -> None:
         counts = self.encoder_counts_per_motor_rev
@@ -59,16 +87,51 @@ class SensorConfig:
             raise ValueError(f"encoder_counts_per_motor_rev must be a positive integer, "
                              f"got {counts!r}")
         for name in ("gyro_noise_density", "gyro_bias_walk", "gyro_bias_init_std",
-                     "accel_noise_density"):
+                     "accel_noise_density", "gyro_scale_std", "gyro_misalignment_std",
+                     "gyro_bias_instability", "gyro_quantum", "accel_bias_std",
+                     "accel_scale_std", "accel_quantum"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                    math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {value}")
+        if not (math.isfinite(self.gyro_bias_tau) and self.gyro_bias_tau > 0):
+            raise ValueError(f"gyro_bias_tau must be > 0 s, got {self.gyro_bias_tau}")
+        scale = self.gyro_scale_error
+        if scale is not None and (isinstance(scale, bool) or not isinstance(scale, (int, float))
+                                  or not math.isfinite(scale) or abs(scale) >= 0.5):
+            raise ValueError(f"gyro_scale_error must be a fraction with |s| < 0.5 "
+                             f"(0.01 for 1%), got {scale!r}")
+
+    @classmethod
+    def profile(cls, name: str, **overrides) -> SensorConfig:
+        """The sensors of an IMU profile (see :data:`IMU_PROFILES`), with ``overrides``."""
+        try:
+            values = IMU_PROFILES[name]
+        except KeyError:
+            raise ValueError(f"unknown IMU profile {name!r}; choose from "
+                             f"{', '.join(IMU_PROFILES)}") from None
+        return cls(**{**values, **overrides})
+
+    @property
+    def imu_profile(self) -> str:
+        """The name of the IMU profile whose error terms these are, or ``custom``."""
+        for name, values in IMU_PROFILES.items():
+            if all(getattr(self, k) == v for k, v in values.items()):
+                return name
+        return "custom"
+
+    @property
+    def imu_errors(self) -> bool:
+        """True if any error beyond white noise and bias is modelled."""
+        return bool(self.gyro_scale_std or self.gyro_scale_error or self.gyro_misalignment_std
+                    or self.gyro_quantum or self.accel_bias_std or self.accel_scale_std
+                    or self.accel_quantum)
 
     @classmethod
     def noiseless(cls) -> SensorConfig:
         """Quantised encoders, and a perfect IMU."""
         return cls(gyro_noise_density=0.0, gyro_bias_walk=0.0, gyro_bias_init_std=0.0,
-                   accel_noise_density=0.0)
+                   accel_noise_density=0.0, **IMU_PROFILES["ideal"])
 
     def gyro_std(self, dt: float) -> float:
         return self.gyro_noise_density / math.sqrt(dt)
@@ -77,18 +140,57 @@ class SensorConfig:
         return self.accel_noise_density / math.sqrt(dt)
 
 
+#: IMU profiles for ``--imu`` (values of :class:`SensorConfig`'s fields; the rest default).
+#: ``ideal``: white noise, turn-on bias and bias random walk only. ``mpu6050``: adds the
+#: InvenSense MPU-6050 datasheet's (PS-MPU-6000A-00 rev. 3.4) tolerances, read as below
+#: (docs/assumptions.md):
+#: gyro scale +-3% (sensitivity scale factor tolerance) as 3 sigma; cross-axis
+#: sensitivity +-2% as 2 sigma; bias instability 10 deg/h (Allan-deviation measurements of
+#: the part report 5 to 20 deg/h; the datasheet gives none), correlation time 100 s;
+#: output 131 LSB/(deg/s) at +-250 deg/s full scale; accelerometer 16384 LSB/g at +-2 g,
+#: scale +-3% as 3 sigma, and a residual zero-g bias of 1 mg per axis after a level
+#: standstill calibration (the datasheet's +-35 mg over 0 to 70 C, for a drift of 2 C).
+IMU_PROFILES: dict[str, dict] = {
+    "ideal": {"gyro_scale_std": 0.0, "gyro_scale_error": None, "gyro_misalignment_std": 0.0,
+              "gyro_bias_instability": 0.0, "gyro_bias_tau": 100.0, "gyro_quantum": 0.0,
+              "accel_bias_std": 0.0, "accel_scale_std": 0.0, "accel_quantum": 0.0},
+    "mpu6050": {
+        "gyro_scale_error": None,
+        "gyro_scale_std": 0.01,
+        "gyro_misalignment_std": 0.01,
+        "gyro_bias_instability": math.radians(10.0) / 3600.0,
+        "gyro_bias_tau": 100.0,
+        "gyro_quantum": math.radians(1.0) / 131.0,
+        "accel_bias_std": 9.80665e-3,
+        "accel_scale_std": 0.01,
+        "accel_quantum": 9.80665 / 16384.0,
+    },
+}
+#: The profile of SensorConfig's defaults. Still ``ideal`` in 0.3.x, so that the committed
+#: studies and the README's figures stay what they are until they are re-run with the
+#: realistic IMU (CHANGELOG); ``--imu mpu6050`` selects it.
+DEFAULT_IMU = "ideal"
+
+
 @dataclasses.dataclass(frozen=True)
 class ImuNoise:
-    """Pre-drawn IMU noise for ``n`` samples at period ``dt``.
+    """Pre-drawn IMU noise and errors for ``n`` samples at period ``dt``.
 
-    ``gyro_bias[k]`` is the bias at sample k, ``gyro_white[k]`` the white noise, and
-    ``accel_white[k]`` the (x, y, z) accelerometer white noise.
+    ``gyro_bias[k]`` is the bias at sample k (turn-on, random walk and Gauss-Markov
+    instability), ``gyro_white[k]`` the white noise, and ``accel_white[k]`` the (x, y, z)
+    accelerometer white noise. The constant errors of this robot's IMU: ``gyro_scale``
+    (fraction), ``gyro_misalignment`` (the roll- and pitch-rate fractions that leak into
+    z), ``accel_bias`` and ``accel_scale`` (x, y).
     """
 
     dt: float
     gyro_bias: np.ndarray
     gyro_white: np.ndarray
     accel_white: np.ndarray
+    gyro_scale: float = 0.0
+    gyro_misalignment: tuple[float, float] = (0.0, 0.0)
+    accel_bias: tuple[float, float] = (0.0, 0.0)
+    accel_scale: tuple[float, float] = (0.0, 0.0)
 
     @classmethod
     def draw(cls, config: SensorConfig, rng: np.random.Generator, n: int, dt: float) -> ImuNoise:
@@ -98,7 +200,26 @@ class ImuNoise:
         bias = b0 + np.cumsum(steps)
         white = rng.standard_normal(n) * config.gyro_std(dt)
         accel = rng.standard_normal((n, 3)) * config.accel_std(dt)
-        return cls(dt=dt, gyro_bias=bias, gyro_white=white, accel_white=accel)
+        # The errors beyond the ideal profile, drawn after it (so its draws are unchanged),
+        # and drawn whatever their size (so a seed's noise is the same under every profile).
+        u = rng.standard_normal(7)
+        gm = rng.standard_normal(n)
+        if config.gyro_bias_instability:
+            a = math.exp(-dt / config.gyro_bias_tau)
+            sigma = config.gyro_bias_instability
+            drive = gm * (sigma * math.sqrt(1.0 - a * a))
+            drive[0] = gm[0] * sigma  # stationary from the start
+            bias = bias + lfilter([1.0], [1.0, -a], drive)
+        scale = (config.gyro_scale_error if config.gyro_scale_error is not None
+                 else u[0] * config.gyro_scale_std)
+        m = config.gyro_misalignment_std
+        return cls(dt=dt, gyro_bias=bias, gyro_white=white, accel_white=accel,
+                   gyro_scale=float(scale),
+                   gyro_misalignment=(float(u[1] * m), float(u[2] * m)),
+                   accel_bias=(float(u[3] * config.accel_bias_std),
+                               float(u[4] * config.accel_bias_std)),
+                   accel_scale=(float(u[5] * config.accel_scale_std),
+                                float(u[6] * config.accel_scale_std)))
 
 
 class Encoders:
@@ -137,6 +258,11 @@ def integrating_imu(ops, ts: float, prev_yaw, yaw, prev_vel, vel):
     mid = prev_yaw + 0.5 * dth
     return dth / ts, ((-ops.sin(mid) * (vel[0] - prev_vel[0])
                        + ops.cos(mid) * (vel[1] - prev_vel[1])) / ts)
+
+
+def quantise(ops, value, quantum: float):
+    """``value`` rounded to the nearest multiple of ``quantum`` (an ADC's output)."""
+    return ops.floor(value / quantum + 0.5) * quantum
 
 
 def counts_per_wheel_rev(config: SensorConfig, params) -> int:

@@ -38,7 +38,7 @@ from ddmr_mj.perturbation import PerturbationFactors, perturb
 from ddmr_mj.plant import BatchPlant, SinglePlant, initial_qpos
 from ddmr_mj.prepare import Setup, Streams, prepare
 from ddmr_mj.robot import RobotIndex
-from ddmr_mj.sensors import Encoders, counts_per_wheel_rev, integrating_imu
+from ddmr_mj.sensors import Encoders, counts_per_wheel_rev, integrating_imu, quantise
 from ddmr_mj.trace import Trace
 from ddmr_mj.trajectories import Trajectory
 
@@ -93,6 +93,13 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     put = ops.put
     gyro_noise = ops.over_time(streams.gyro_noise)  # per step: floats, or (n,) rows
     accel_noise = ops.over_time(streams.accel_noise)
+    sensors = config.sensors
+    imu_errors = sensors.imu_errors
+    if imu_errors:  # each robot's constant IMU errors (floats, or (n,) rows)
+        g_gain, a_gain, a_bias, m_roll, m_pitch = ops.inputs(
+            1.0 + streams.gyro_scale, 1.0 + streams.accel_scale, streams.accel_bias,
+            *streams.gyro_misalignment.T)
+        g_q, a_q = sensors.gyro_quantum, sensors.accel_quantum
     root_q = idx.root_qposadr + np.arange(7)  # x, y, z, quaternion w, x, y, z
     root_v = idx.root_dofadr + np.arange(2)  # vx, vy
     counts_scale = enc.resolution * r_enc  # metres of rim per count
@@ -114,6 +121,10 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
         x, y, _, qw, qx, qy, qz = read_root()
         return x, y, ops.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
 
+    def read_tilt():  # the sines of roll and pitch, to first order in the tilt
+        _, _, _, qw, qx, qy, qz = read_root()
+        return 2.0 * (qw * qx + qy * qz), 2.0 * (qw * qy - qz * qx)
+
     counts = read_counts()
     last_ll = last_hl = counts
     prev_wheel = read_wheels()
@@ -122,6 +133,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     ll_k = 0
     prev_true = read_pose()
     prev_vel = read_vel()
+    prev_tilt = read_tilt()
     warn0 = plant.warnings()
     unstable0 = plant.unstable()
     dead = np.zeros(n, dtype=bool)  # robots found diverged
@@ -146,8 +158,20 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                     break
             if j > 0:
                 rate, lateral = integrating_imu(ops, ts, prev_true[2], true[2], prev_vel, vel)
-                gyro = rate + gyro_noise[j]
-                acc_y = lateral + accel_noise[j]
+                if imu_errors:  # scale, misalignment (roll/pitch rates leak in), bias, ADC
+                    tilt = read_tilt()
+                    gyro = (g_gain * rate + (m_roll * (tilt[0] - prev_tilt[0])
+                                             + m_pitch * (tilt[1] - prev_tilt[1])) / ts
+                            + gyro_noise[j])
+                    acc_y = a_gain * lateral + a_bias + accel_noise[j]
+                    prev_tilt = tilt
+                    if g_q:
+                        gyro = quantise(ops, gyro, g_q)
+                    if a_q:
+                        acc_y = quantise(ops, acc_y, a_q)
+                else:
+                    gyro = rate + gyro_noise[j]
+                    acc_y = lateral + accel_noise[j]
                 d_r, d_l = means(counts, last_hl, counts_scale)
                 pose_in = tr.true_pose[:, j]
                 if any_dead:  # a diverged robot of a batch is fed zeros: it disturbs nothing
@@ -223,7 +247,7 @@ def run(traj: Trajectory, config: RunConfig = RunConfig(),
     rest zeros, for stacking with other runs).
     """
     factors = config.robot_factors()
-    robot = perturb(factors, config.model)
+    robot = perturb(factors, config.model, config.physics_dt)
     setup = setup or prepare(traj, config, calib=calib)
     streams = Streams.draw(setup, config, [config.seed])
     trace = closed_loop(setup, config, SinglePlant(robot.model), streams, progress=progress)
@@ -257,7 +281,7 @@ def run_batch(traj: Trajectory, config: RunConfig, seeds: Sequence[int], nthread
         registry[name].build(batched=True)  # ValueError if it cannot run batched
     setup = prepare(traj, config, robots=len(seeds), record_qpos=record_qpos)
     factors = [dataclasses.replace(config, seed=s).robot_factors() for s in seeds]
-    models = [perturb(f, config.model).model for f in factors]
+    models = [perturb(f, config.model, config.physics_dt).model for f in factors]
     streams = Streams.draw(setup, config, seeds)
     plant = BatchPlant(models, nthread=nthread)
     trace = closed_loop(setup, config, plant, streams, record_qpos=record_qpos,

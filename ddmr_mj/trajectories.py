@@ -218,7 +218,8 @@ def flower(r0: float = 0.5, amplitude: float = 0.12, petals: int = 4,
 
 
 class SquareTrajectory:
-    """Square of side ``side`` (m) starting at the origin heading +x, counter-clockwise.
+    """Square of side ``side`` (m) starting at the origin heading +x, counter-clockwise
+    (``clockwise``: its mirror image in the x axis, turning right at every corner).
 
     Each side: raised-cosine ramp up, cruise at ``speed``, ramp down to rest; then a 90 deg
     turn in place (v_d = 0) with a raised-cosine yaw-rate profile of ``turn_time`` s.
@@ -228,8 +229,10 @@ class SquareTrajectory:
     name = "square"
 
     def __init__(self, side: float = 1.0, speed: float = SQUARE_SPEED,
-                 t_ramp: float = RAMP_TIME, turn_time: float = 4.0, laps: int = 1):
+                 t_ramp: float = RAMP_TIME, turn_time: float = 4.0, laps: int = 1,
+                 clockwise: bool = False):
         self.side, self.speed, self.turn_time = side, speed, turn_time
+        self.clockwise = bool(clockwise)
         self.laps = _check_laps(laps)
         self.profile = SpeedProfile(side, speed, t_ramp)
         self.leg_time = self.profile.duration
@@ -259,6 +262,8 @@ class SquareTrajectory:
         omega = np.where(moving, 0.0, w)
         at_end = t >= self.duration
         omega = np.where(at_end, 0.0, omega)
+        if self.clockwise:
+            return Reference(t, x, -y, -theta, v, -omega)
         return Reference(t, x, y, theta, v, omega)
 
 

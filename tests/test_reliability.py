@@ -522,7 +522,7 @@ def test_calibrate_checks_its_output_before_the_work(tmp_path, monkeypatch, caps
 def test_calibrate_check_of_a_stale_file_is_exit_4(monkeypatch, identification):
     stale = json.loads(json.dumps(identification))
     stale["identified"]["effective_track_ratio"] *= 1.001
-    monkeypatch.setattr(calibrate, "identify", lambda model=None: stale)
+    monkeypatch.setattr(calibrate, "identify", lambda model=None, timestep=None: stale)
     assert calibrate.main(["--check"]) == exits.STALE
 
 

@@ -54,6 +54,6 @@ def test_recalibration_reproduces_the_committed_file(identification):
 
 
 def test_calibrate_check_mode_passes(capsys, monkeypatch, identification):
-    monkeypatch.setattr(calibrate, "identify", lambda model=None: identification)
+    monkeypatch.setattr(calibrate, "identify", lambda model=None, timestep=None: identification)
     assert calibrate.main(["--check"]) == 0
     assert "largest relative difference" in capsys.readouterr().out

@@ -18,7 +18,7 @@ STAGES = [
     {"config"},
     {"prepare", "plant", "metrics"},
     {"simulation", "recording"},
-    {"stepresponse", "study_outputs", "sink", "calibrate", "engines"},
+    {"stepresponse", "study_outputs", "sink", "calibrate", "engines", "umbmark"},
     {"run", "montecarlo", "reproduce", "cli"},
 ]
 

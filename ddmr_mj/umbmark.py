@@ -1,0 +1,71 @@
+"""Borenstein and Feng's UMBmark: the bidirectional square test of systematic odometry error.
+
+J. Borenstein, L. Feng, "Measurement and correction of systematic odometry errors in mobile
+robots", IEEE Trans. Robotics and Automation 12(6), 1996. The robot drives a square of side
+4 m clockwise and counter-clockwise, ``runs`` times each, and returns to its start. For each
+run the return-position error is ``eps = true - calculated``: the true final position minus
+the one its estimator (in the paper, its odometry) computed. Each direction's errors form a
+cluster with centre of gravity ``(x_cg, y_cg)``, ``r_cg = hypot(x_cg, y_cg)``, and the
+measure of systematic odometry error is ``E_max,syst = max(r_cg,cw, r_cg,ccw)``.
+
+Here the runs of one direction are the same robot with different seeds: each has its own
+disturbance torque (the paper's tau_d, on for every run, standing in for the floor's
+irregularities) and its own sensor noise. The robot is followed by feedback from its
+estimator, as a real robot is, so the estimator is also what it believes it has done.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ddmr_mj.config import RunConfig
+from ddmr_mj.simulation import run_batch
+from ddmr_mj.trajectories import SquareTrajectory
+
+#: Borenstein and Feng's square side (m) and runs per direction.
+SIDE_M = 4.0
+RUNS = 5
+
+
+@dataclasses.dataclass(frozen=True)
+class Direction:
+    """One direction's runs: ``eps`` (runs, 2) true minus estimated final position (m),
+    ``returned`` (runs, 2) true final minus start position (m)."""
+
+    name: str
+    eps: np.ndarray
+    returned: np.ndarray
+
+    @property
+    def centre(self) -> np.ndarray:
+        return self.eps.mean(axis=0)
+
+    @property
+    def r_cg(self) -> float:
+        return float(np.hypot(*self.centre))
+
+
+def bidirectional_square(config: RunConfig = RunConfig(estimator="odometry"),
+                         runs: int = RUNS, side: float = SIDE_M, seed: int = 0,
+                         nthread: int = 0) -> dict[str, Direction]:
+    """Drive the square both ways, ``runs`` robots each (seeds ``seed .. seed+runs-1``),
+    with ``config``'s robot and estimator and the disturbance torque on."""
+    if runs < 1:
+        raise ValueError(f"runs must be at least 1, got {runs}")
+    cfg = dataclasses.replace(config, disturbance=True)
+    out = {}
+    for name, clockwise in (("cw", True), ("ccw", False)):
+        traj = SquareTrajectory(side=side, clockwise=clockwise)
+        tr = run_batch(traj, cfg, list(range(seed, seed + runs)), nthread=nthread).trace
+        if tr.stopped is not None:
+            raise RuntimeError(f"UMBmark {name}: {tr.stopped}")
+        true_end, est_end = tr.true_pose[:, -1, :2], tr.est_pose[:, -1, :2]
+        out[name] = Direction(name, true_end - est_end, true_end - tr.true_pose[:, 0, :2])
+    return out
+
+
+def e_max_syst(result: dict[str, Direction]) -> float:
+    """Borenstein and Feng's measure of systematic odometry error (m)."""
+    return max(d.r_cg for d in result.values())

@@ -1,0 +1,81 @@
+"""The EKF against odometry as the gyro's scale-factor error grows (issue 11, item 5).
+
+    python experiments/gyro_scale.py [--runs 64] [--out experiments/figures/gyro_scale]
+
+Perturbed robots (seeds 0..runs-1) on the eight, the ideal IMU but for one gyro scale error
+s applied to every robot, s = 0, 0.5, 1, 2 and 3% (the MPU-6050's tolerance is +-3%).
+Odometry does not read the gyro: its row is one run. Writes gyro_scale.json and
+gyro_scale.png (median and p95 RMS tracking error against s) and prints the table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+from ddmr_mj import exits
+
+if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
+    exits.quit_on_signal_while_starting()
+
+import numpy as np
+
+from ddmr_mj import plotting
+from ddmr_mj.config import RunConfig
+from ddmr_mj.io import OneLineParser, atomic_write_text, check_out_dir, int_at_least
+from ddmr_mj.metrics import tracking_metrics
+from ddmr_mj.simulation import run_batch
+from ddmr_mj.trajectories import eight
+
+SCALES = (0.0, 0.005, 0.01, 0.02, 0.03)
+
+
+def _rms(estimator: str, scale: float, runs: int) -> np.ndarray:
+    base = RunConfig(estimator=estimator, perturb=True)
+    cfg = dataclasses.replace(base, sensors=dataclasses.replace(base.sensors,
+                                                                gyro_scale_error=scale))
+    trace = run_batch(eight(), cfg, list(range(runs))).trace
+    return tracking_metrics(trace)["rms_position_error_m"]
+
+
+def _main(argv: list[str] | None = None) -> None:
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("experiments/figures/gyro_scale"))
+    parser.add_argument("--runs", type=int_at_least("--runs", 1), default=64)
+    args = parser.parse_args(argv)
+    check_out_dir(args.out)
+    odo = _rms("odometry", 0.0, args.runs)
+    rows = []
+    for s in SCALES:
+        ekf = _rms("ekf", s, args.runs)
+        rows.append({"gyro_scale_error": s, "ekf_median_m": float(np.median(ekf)),
+                     "ekf_p95_m": float(np.percentile(ekf, 95)),
+                     "odometry_median_m": float(np.median(odo)),
+                     "odometry_p95_m": float(np.percentile(odo, 95))})
+    fig, ax = plotting.figure(figsize=(7, 4.5))
+    pct = [100 * r["gyro_scale_error"] for r in rows]
+    for key, label, color in (("ekf", "EKF", "#268bd2"), ("odometry", "odometry", "#cb4b16")):
+        ax.plot(pct, [100 * r[f"{key}_median_m"] for r in rows], "o-", color=color,
+                label=f"{label}, median")
+        ax.plot(pct, [100 * r[f"{key}_p95_m"] for r in rows], "s--", color=color,
+                label=f"{label}, p95")
+    ax.set_xlabel("gyro scale-factor error (%)")
+    ax.set_ylabel("RMS tracking error (cm)")
+    ax.set_title(f"Eight, {args.runs} perturbed robots: the EKF trusts its gyro's scale")
+    plotting.legend_outside(ax)
+    args.out.mkdir(parents=True, exist_ok=True)
+    plotting.save(fig, args.out / "gyro_scale.png")
+    atomic_write_text(args.out / "gyro_scale.json",
+                      json.dumps({"runs": args.runs, "rows": rows}, indent=2) + "\n")
+    print(f"{'gyro scale %':>12} {'ekf median cm':>14} {'ekf p95 cm':>11} "
+          f"{'odometry median cm':>19} {'odometry p95 cm':>16}")
+    for r in rows:
+        print(f"{100 * r['gyro_scale_error']:>12.1f} {100 * r['ekf_median_m']:>14.2f} "
+              f"{100 * r['ekf_p95_m']:>11.2f} {100 * r['odometry_median_m']:>19.2f} "
+              f"{100 * r['odometry_p95_m']:>16.2f}")
+
+
+if __name__ == "__main__":
+    sys.exit(exits.run_main(lambda: _main(None)))

@@ -1,0 +1,88 @@
+"""UMBmark (Borenstein and Feng, 1996): systematic odometry error of the simulated robot.
+
+    python experiments/umbmark.py [--out experiments/figures/umbmark] [--runs 5]
+        [--estimators odometry,ekf,truth] [--imu ideal|mpu6050]
+
+A 4 m square, clockwise and counter-clockwise, ``--runs`` robots each (seeds 0..runs-1, the
+disturbance torque on), for the nominal HBE-RoboCar and for one with a 1% left/right wheel
+radius asymmetry (right wheels 1% larger), each followed by feedback from each estimator.
+Writes umbmark.json (every run's return error, the centres of gravity, E_max,syst),
+umbmark.png (the error clusters) and prints the table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+from ddmr_mj import exits
+
+if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
+    exits.quit_on_signal_while_starting()
+
+from ddmr_mj import plotting
+from ddmr_mj.config import RunConfig, add_imu_options, sensors_with
+from ddmr_mj.io import (
+    OneLineParser,
+    atomic_write_text,
+    check_out_dir,
+    int_at_least,
+)
+from ddmr_mj.perturbation import PerturbationFactors
+from ddmr_mj.umbmark import RUNS, SIDE_M, bidirectional_square, e_max_syst
+
+ROBOTS = {"nominal": PerturbationFactors(),
+          "asymmetry 1%": PerturbationFactors(wheel_radius_asymmetry=0.01)}
+
+
+def _main(argv: list[str] | None = None) -> None:
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("experiments/figures/umbmark"))
+    parser.add_argument("--runs", type=int_at_least("--runs", 1), default=RUNS)
+    parser.add_argument("--estimators", default="odometry,ekf,truth")
+    add_imu_options(parser)
+    args = parser.parse_args(argv)
+    check_out_dir(args.out)  # before the work, not after it
+    sensors = sensors_with(RunConfig().sensors, args.imu, args.gyro_scale_error)
+    rows, doc = [], {"side_m": SIDE_M, "runs": args.runs, "imu": sensors.imu_profile,
+                     "results": []}
+    fig, axes = plotting.figure(1, len(ROBOTS), figsize=(11, 5))
+    colors = {"odometry": "#cb4b16", "ekf": "#268bd2", "ukf": "#6c71c4", "truth": "#2aa198"}
+    for ax, (robot, factors) in zip(axes, ROBOTS.items(), strict=True):
+        for est in args.estimators.split(","):
+            cfg = RunConfig(estimator=est, factors=factors, perturb=not factors.is_nominal,
+                            sensors=sensors)
+            res = bidirectional_square(cfg, runs=args.runs)
+            e_max = e_max_syst(res)
+            entry = {"robot": robot, "estimator": est, "e_max_syst_m": e_max,
+                     **dataclasses.asdict(factors)}
+            for d in res.values():
+                entry[d.name] = {"eps_m": d.eps.tolist(), "centre_m": d.centre.tolist(),
+                                 "r_cg_m": d.r_cg, "returned_m": d.returned.tolist()}
+                marker = "o" if d.name == "cw" else "s"
+                ax.scatter(*(1e3 * d.eps.T), marker=marker, facecolors="none",
+                           edgecolors=colors.get(est, "k"), label=f"{est} {d.name}")
+                ax.scatter(*(1e3 * d.centre), marker="+", s=120, color=colors.get(est, "k"))
+            doc["results"].append(entry)
+            rows.append((robot, est, 1e3 * res["cw"].r_cg, 1e3 * res["ccw"].r_cg, 1e3 * e_max))
+        ax.axhline(0, color="k", lw=0.5)
+        ax.axvline(0, color="k", lw=0.5)
+        ax.set_title(f"{robot}: return error, {args.runs} runs each way (+ = centre)")
+        ax.set_xlabel("x error, true - estimated (mm)")
+        ax.set_ylabel("y error (mm)")
+        ax.set_aspect("equal", adjustable="datalim")
+    plotting.legend_outside(axes[-1])
+    args.out.mkdir(parents=True, exist_ok=True)
+    plotting.save(fig, args.out / "umbmark.png")
+    atomic_write_text(args.out / "umbmark.json", json.dumps(doc, indent=2) + "\n")
+    print(f"UMBmark, {SIDE_M:g} m square, {args.runs} runs each way, IMU {sensors.imu_profile}")
+    print(f"{'robot':<14} {'estimator':<10} {'r_cg cw mm':>11} {'r_cg ccw mm':>12} "
+          f"{'E_max,syst mm':>14}")
+    for robot, est, cw, ccw, e in rows:
+        print(f"{robot:<14} {est:<10} {cw:>11.1f} {ccw:>12.1f} {e:>14.1f}")
+
+
+if __name__ == "__main__":
+    sys.exit(exits.run_main(lambda: _main(None)))

@@ -1,0 +1,244 @@
+"""The IMU error model in the loop, the actuator and asymmetry perturbations, --physics-dt
+with its own calibration, and UMBmark (issue 11)."""
+
+import dataclasses
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ddmr_mj.config import RunConfig
+from ddmr_mj.perturbation import PerturbationFactors, PerturbationRanges, SeedStreams, perturb
+from ddmr_mj.prepare import Streams, prepare
+from ddmr_mj.robot import RobotIndex, load_model
+from ddmr_mj.sensors import IMU_PROFILES, ImuNoise, SensorConfig
+from ddmr_mj.simulation import run, run_batch
+from ddmr_mj.trajectories import eight
+
+QUIET = SensorConfig.noiseless()
+TS = RunConfig().high_level_period
+
+
+def _run(sensors, seed=3, estimator="truth", duration=4.0):
+    # The truth estimator ignores the IMU: every run below drives the same path, bit for bit.
+    return run(eight(), RunConfig(estimator=estimator, sensors=sensors, seed=seed,
+                                  duration=duration)).trace
+
+
+@pytest.fixture(scope="module")
+def ideal_trace():
+    return _run(QUIET)
+
+
+def test_a_gyro_scale_error_s_makes_the_integrated_heading_1_plus_s_times_the_true_one(
+        ideal_trace):
+    s = 0.03
+    tr = _run(dataclasses.replace(QUIET, gyro_scale_error=s))
+    assert np.array_equal(tr.true_pose, ideal_trace.true_pose)  # the same path
+    assert np.array_equal(tr.gyro[0, 1:], (1.0 + s) * ideal_trace.gyro[0, 1:])
+    true_turn = np.diff(np.unwrap(tr.true_pose[0, :, 2])).sum()
+    gyro_turn = tr.gyro[0, 1:].sum() * TS
+    assert abs(true_turn) > 0.2  # the eight's first 4 s turn by 0.23 rad
+    assert gyro_turn == pytest.approx((1.0 + s) * true_turn, rel=1e-12)
+
+
+def test_misalignment_leaks_the_drawn_fractions_of_the_roll_and_pitch_rates(ideal_trace):
+    cfg = RunConfig(estimator="truth", seed=3, duration=4.0,
+                    sensors=dataclasses.replace(QUIET, gyro_misalignment_std=0.05))
+    res = run(eight(), cfg)
+    tr = res.trace
+    m = Streams.draw(res.setup, cfg, [3]).gyro_misalignment[0]
+    idx = RobotIndex.from_model(res.model)
+    q = tr.qpos[0, :: res.setup.per_hl, idx.root_qposadr + 3: idx.root_qposadr + 7]
+    qw, qx, qy, qz = q.T
+    tilt = np.stack([2 * (qw * qx + qy * qz), 2 * (qw * qy - qz * qx)], axis=1)
+    rates = np.diff(tilt, axis=0) / TS  # mean roll and pitch rates per period
+    leak = tr.gyro[0, 1:] - ideal_trace.gyro[0, 1:]
+    assert np.max(np.abs(leak)) > 1e-5  # the chassis does pitch and roll
+    np.testing.assert_allclose(leak, rates @ m, rtol=0, atol=1e-15)
+    fitted = np.linalg.lstsq(rates, leak, rcond=None)[0]
+    np.testing.assert_allclose(fitted, m, rtol=1e-9)
+
+
+def test_the_mpu6050_outputs_are_whole_multiples_of_their_resolution():
+    tr = _run(SensorConfig.profile("mpu6050"), estimator="ekf")
+    for values, quantum in ((tr.gyro[0], IMU_PROFILES["mpu6050"]["gyro_quantum"]),
+                            (tr.accel_y[0], IMU_PROFILES["mpu6050"]["accel_quantum"])):
+        lsb = values[1:] / quantum
+        np.testing.assert_allclose(lsb, np.round(lsb), rtol=0, atol=1e-6)
+        assert len(np.unique(np.round(lsb))) > 10
+
+
+def test_the_accelerometer_reads_its_drawn_scale_and_bias(ideal_trace):
+    cfg = RunConfig(estimator="truth", seed=3, duration=4.0,
+                    sensors=dataclasses.replace(QUIET, accel_bias_std=0.01,
+                                                accel_scale_std=0.02))
+    res = run(eight(), cfg)
+    streams = Streams.draw(res.setup, cfg, [3])
+    scale, bias = streams.accel_scale[0], streams.accel_bias[0]
+    assert abs(scale) > 1e-4 and abs(bias) > 1e-4
+    np.testing.assert_allclose(res.trace.accel_y[0, 1:],
+                               (1 + scale) * ideal_trace.accel_y[0, 1:] + bias,
+                               rtol=0, atol=1e-15)
+
+
+def test_each_robot_draws_its_own_imu_errors_and_batched_equals_single():
+    cfg = RunConfig(estimator="ekf", sensors=SensorConfig.profile("mpu6050"), perturb=True,
+                    duration=2.0)
+    batch = run_batch(eight(), cfg, [5, 6])
+    streams = Streams.draw(prepare(eight(), cfg), cfg, [5, 6])
+    assert streams.gyro_scale[0] != streams.gyro_scale[1]
+    for i, seed in enumerate((5, 6)):
+        single = run(eight(), dataclasses.replace(cfg, seed=seed)).trace
+        for name in ("gyro", "accel_y", "est_pose", "true_pose", "p_pose"):
+            assert np.array_equal(getattr(batch.trace, name)[i], getattr(single, name)[0]), name
+
+
+def test_a_seed_has_the_same_white_noise_under_every_profile():
+    n, dt = 500, 0.02
+    ideal = ImuNoise.draw(SensorConfig(), SeedStreams.from_seed(9).sensors, n, dt)
+    real = ImuNoise.draw(SensorConfig.profile("mpu6050"), SeedStreams.from_seed(9).sensors, n, dt)
+    assert np.array_equal(ideal.gyro_white, real.gyro_white)
+    assert np.array_equal(ideal.accel_white, real.accel_white)
+    assert not np.array_equal(ideal.gyro_bias, real.gyro_bias)  # the instability term
+    assert ideal.gyro_scale == 0.0 and real.gyro_scale != 0.0
+
+
+def test_the_bias_instability_is_a_gauss_markov_process_of_the_stated_std_and_time():
+    sigma, tau, dt, n = 1e-3, 0.2, 0.02, 200_000
+    cfg = dataclasses.replace(SensorConfig.noiseless(), gyro_bias_instability=sigma,
+                              gyro_bias_tau=tau)
+    b = ImuNoise.draw(cfg, SeedStreams.from_seed(2).sensors, n, dt).gyro_bias
+    independent = n * dt / (2 * tau)  # effective samples of a correlated series
+    assert np.std(b) == pytest.approx(sigma, rel=5 / math.sqrt(2 * independent))
+    rho = np.corrcoef(b[:-1], b[1:])[0, 1]
+    assert rho == pytest.approx(math.exp(-dt / tau), abs=5 / math.sqrt(independent))
+
+
+@pytest.mark.parametrize("field,value", [("gyro_scale_std", -0.01), ("gyro_quantum", -1.0),
+                                         ("accel_bias_std", math.nan),
+                                         ("gyro_scale_error", 0.6), ("gyro_bias_tau", 0.0)])
+def test_a_negative_or_absurd_imu_error_is_rejected(field, value):
+    with pytest.raises(ValueError, match=field):
+        SensorConfig(**{field: value})
+
+
+def test_an_unknown_imu_profile_is_rejected():
+    with pytest.raises(ValueError, match="unknown IMU profile 'bmi088'"):
+        SensorConfig.profile("bmi088")
+
+
+# ------------------------------------------------------------ actuators and asymmetry
+
+
+def _changed(a, b):
+    return {name for name in dir(a) if not name.startswith("_")
+            and isinstance(getattr(a, name), np.ndarray)
+            and not np.array_equal(getattr(a, name), getattr(b, name))}
+
+
+@pytest.mark.parametrize("field,column,side", [
+    ("motor_constant_right_scale", 1, "right"), ("motor_constant_left_scale", 1, "left"),
+    ("resistance_right_scale", 0, "right"), ("resistance_left_scale", 0, "left")])
+def test_a_motor_factor_scales_its_sides_dcmotor_parameter_and_nothing_else(field, column, side):
+    nominal = load_model()
+    idx = RobotIndex.from_model(nominal)
+    m = perturb(PerturbationFactors(**{field: 1.1})).model
+    assert _changed(nominal, m) == {"actuator_gainprm"}
+    acts = idx.actuator[list(getattr(idx, side))]
+    others = idx.actuator[list(idx.left if side == "right" else idx.right)]
+    np.testing.assert_allclose(m.actuator_gainprm[acts, column],
+                               1.1 * nominal.actuator_gainprm[acts, column], rtol=1e-15)
+    gain = m.actuator_gainprm.copy()
+    gain[acts, column] = nominal.actuator_gainprm[acts, column]
+    assert np.array_equal(gain, nominal.actuator_gainprm)  # one column of one side only
+    assert np.array_equal(m.actuator_gainprm[others], nominal.actuator_gainprm[others])
+
+
+def test_the_asymmetry_enlarges_the_right_wheels_only():
+    nominal = load_model()
+    idx = RobotIndex.from_model(nominal)
+    m = perturb(PerturbationFactors(wheel_radius_asymmetry=0.01)).model
+    for i, w in enumerate(idx.wheels):
+        for suffix in ("tyre", "visual"):
+            g = nominal.geom(f"wheel_{w}_{suffix}").id
+            factor = 1.01 if i in idx.right else 1.0
+            assert m.geom_size[g, 0] == pytest.approx(factor * nominal.geom_size[g, 0],
+                                                      rel=1e-15)
+            assert m.geom_size[g, 1] == nominal.geom_size[g, 1]
+
+
+def test_the_new_factors_are_drawn_after_the_old_ones_each_within_its_range():
+    ranges = PerturbationRanges.extended()
+    old = PerturbationRanges()
+    for seed in range(20):
+        f = ranges.draw(SeedStreams.from_seed(seed).perturbation)
+        g = old.draw(SeedStreams.from_seed(seed).perturbation)
+        assert (f.mass_scale, f.inertia_scale, f.wheel_radius_scale) == (
+            g.mass_scale, g.inertia_scale, g.wheel_radius_scale)
+        assert abs(f.wheel_radius_asymmetry) <= ranges.wheel_radius_asymmetry
+        for name in ("motor_constant_right_scale", "motor_constant_left_scale"):
+            assert abs(getattr(f, name) - 1) <= ranges.motor_constant
+        assert f.motor_constant_right_scale != f.motor_constant_left_scale
+
+
+# ------------------------------------------------------------------ --physics-dt
+
+
+def test_a_run_at_half_a_millisecond_uses_the_half_millisecond_calibration():
+    from ddmr_mj.calibration import Calibration
+    from ddmr_mj.robot import calibration_path
+
+    path = calibration_path(None, 0.0005)
+    doc = json.loads(path.read_text())
+    assert doc["provenance"]["timestep_s"] == 0.0005
+    setup = prepare(eight(), RunConfig(physics_dt=0.0005))
+    assert setup.params.timestep == 0.0005 and setup.per_ll == 20
+    assert setup.calib.effective_track_ratio == doc["identified"]["effective_track_ratio"]
+    assert setup.calib.effective_track_ratio != Calibration.load().effective_track_ratio
+
+
+def test_a_calibration_made_at_another_step_is_refused(tmp_path):
+    from ddmr_mj.calibration import Calibration
+    from ddmr_mj.exits import UsageError
+    from ddmr_mj.robot import calibration_path
+
+    doc = json.loads(calibration_path().read_text())
+    doc["provenance"]["timestep_s"] = 0.0005
+    bad = tmp_path / "c.json"
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(UsageError, match=r"made at a physics step of 0\.5 ms, not 1 ms"):
+        Calibration.load(bad)
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--physics-dt", "0.0003"], "not a whole fraction of the 10 ms"),
+    (["--physics-dt", "0.0025"], "calibrate --physics-dt 0.0025"),
+    (["--imu", "bmi088"], "invalid choice: 'bmi088'"),
+    (["--gyro-scale-error", "-0.7"], "--gyro-scale-error must be a fraction"),
+    (["--motor-constant-scale", "1,2,3"], "takes F or RIGHT,LEFT"),
+    (["--resistance-scale", "-1"], "--resistance-scale must be positive"),
+    (["--wheel-radius-asymmetry", "0.2"], "within +-0.1"),
+])
+def test_bad_imu_dt_and_actuator_options_get_one_line_and_exit_2(argv, message):
+    p = subprocess.run([sys.executable, "-m", "ddmr_mj.run", "eight", "--no-rrd",
+                        "--duration", "0.2", *argv], capture_output=True, text=True)
+    assert p.returncode == 2, p.stderr
+    assert message in p.stderr and len(p.stderr.strip().splitlines()) == 1, p.stderr
+
+
+# ------------------------------------------------------------------------ UMBmark
+
+
+def test_umbmark_with_perfect_estimates_finds_no_error_and_odometry_finds_its_drift():
+    from ddmr_mj.umbmark import bidirectional_square, e_max_syst
+
+    truth = bidirectional_square(RunConfig(estimator="truth", sensors=QUIET), runs=2, side=1.0)
+    assert e_max_syst(truth) < 1e-3
+    for d in truth.values():
+        assert np.all(np.abs(d.eps) < 1e-3)
+    odo = bidirectional_square(RunConfig(estimator="odometry", sensors=QUIET), runs=2, side=1.0)
+    assert e_max_syst(odo) > 5e-3
