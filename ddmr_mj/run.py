@@ -195,7 +195,8 @@ def _step(args, config, stream: Sink) -> dict:
 
     factors = _factors(args) or PerturbationFactors()
     t0 = time.perf_counter()
-    st = step_response(factors, pole=config.low_level_pole, model=config.model)
+    st = step_response(factors, pole=config.low_level_pole, model=config.model,
+                       timestep=config.physics_dt)
     metrics = step_metrics(st)
     worst = {
         "overshoot_percent": max(m["overshoot_percent"] for m in metrics),

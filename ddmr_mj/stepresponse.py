@@ -39,15 +39,16 @@ class StepTrace:
 def step_response(factors: PerturbationFactors = PerturbationFactors(),
                   schedule=STEP_SCHEDULE, duration: float = STEP_DURATION,
                   period: float = LOW_LEVEL_PERIOD, pole: float = 15.0,
-                  model: str | None = None) -> StepTrace:
+                  model: str | None = None, timestep: float | None = None) -> StepTrace:
     """Drive the robot on the floor with the low-level LQR alone through a step schedule.
 
     The same sensing as the closed loop: the encoder quantiser of :mod:`ddmr_mj.sensors`,
-    read through the plant; voltages go to every wheel of a side.
+    read through the plant; voltages go to every wheel of a side. ``timestep``: the physics
+    step (s), None for the MJCF's, with the calibration made at it.
     """
-    robot = perturb(factors, model)
-    params = NominalParameters.from_model(load_model(model))
-    calib = Calibration.load(model=model).check_for(model)
+    robot = perturb(factors, model, timestep)
+    params = NominalParameters.from_model(load_model(model, timestep))
+    calib = Calibration.load(model=model, timestep=timestep).check_for(model)
     per = lowlevel.check_period(period, params.timestep, "low-level")
     design = lowlevel.design(params, calib, pole=pole)
     ctl = lowlevel.LowLevelController(design, period, 1)

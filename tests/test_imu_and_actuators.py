@@ -116,6 +116,10 @@ def test_the_bias_instability_is_a_gauss_markov_process_of_the_stated_std_and_ti
     assert np.std(b) == pytest.approx(sigma, rel=5 / math.sqrt(2 * independent))
     rho = np.corrcoef(b[:-1], b[1:])[0, 1]
     assert rho == pytest.approx(math.exp(-dt / tau), abs=5 / math.sqrt(independent))
+    # Stationary from the first sample, as a bias that has run since power-up.
+    rng = SeedStreams.from_seed(4).sensors
+    starts = np.array([ImuNoise.draw(cfg, rng, 2, dt).gyro_bias[0] for _ in range(4000)])
+    assert np.std(starts) == pytest.approx(sigma, rel=5 / math.sqrt(2 * 4000))
 
 
 @pytest.mark.parametrize("field,value", [("gyro_scale_std", -0.01), ("gyro_quantum", -1.0),

@@ -34,12 +34,13 @@ from ddmr_mj.estimators.filters import (
     TruthEstimator,
 )
 from ddmr_mj.estimators.navmodel import NX, NZ, NavModel, initial_state, predict
+from ddmr_mj.estimators.paper import PaperEKF
 from ddmr_mj.estimators.ukf import BatchUKF, FilterpyUKF
 from ddmr_mj.registry import Registry
 
 __all__ = ["ESTIMATORS", "NX", "NZ", "BatchEKF", "BatchUKF", "Estimator", "FilterpyEKF",
            "FilterpyUKF",
-           "NavFilter", "NavModel", "OdometryEstimator", "TruthEstimator", "belief",
+           "NavFilter", "NavModel", "OdometryEstimator", "PaperEKF", "TruthEstimator", "belief",
            "initial_state", "make_estimator", "predict"]
 
 #: The dead-reckoning baseline that the other estimators' figures are compared against.
@@ -65,6 +66,8 @@ class Estimator(Protocol):
 ESTIMATORS = Registry("estimator")
 ESTIMATORS.register("ekf", FilterpyEKF, batched=BatchEKF, nees=True,
                     description="7-state EKF, odometry + gyro + accelerometer (filterpy)")
+ESTIMATORS.register("ekf-paper", PaperEKF, batched=PaperEKF, nees=True,
+                    description="the paper's 3-state EKF, eqs. 24-30, gyro heading update")
 ESTIMATORS.register("ukf", FilterpyUKF, batched=BatchUKF, nees=True,
                     description="the same models in filterpy's UKF")
 ESTIMATORS.register("odometry", OdometryEstimator, batched=OdometryEstimator,

@@ -1,0 +1,150 @@
+"""Timestep convergence of the ground truth (issue 11, item 1).
+
+    python experiments/convergence.py [--steps 0.002,0.001,0.0005,0.00025] [--robots 32]
+        [--realisations 8] [--out experiments/figures/convergence]
+
+At each physics step, with the calibration made at that step (committed beside the MJCF,
+``models/<robot>.dt<T>ms.calibration.json``; a missing one is one line naming the command
+that makes it): the identified chi, rolling radius and sideslip; the Fig. 8 step figures;
+and the RMS tracking error of truth, odometry and EKF feedback on the eight and the flower,
+for the nominal robot and for ``--robots`` perturbed robots (seeds 0..robots-1).
+
+The closed loop is sensitive to its initial state: moving the start by 1e-12 m changes
+the nominal odometry figure by 9% and 1e-9 m by 140% (docs/ground_truth.md), because the
+encoders quantise (a count that flips changes the speed feedback by a whole count). A
+single nominal run is one sample of that spread, so the nominal figures here are the
+median over ``--realisations`` starts, offset along x by k nanometres (k = 0 .. R-1), with
+their range.
+
+Writes convergence.json, convergence.md (the table) and convergence.png, and prints the
+table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from ddmr_mj import exits
+
+if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
+    exits.quit_on_signal_while_starting()
+
+import numpy as np
+
+from ddmr_mj import plotting
+from ddmr_mj.calibration import Calibration
+from ddmr_mj.config import RunConfig
+from ddmr_mj.io import OneLineParser, atomic_write_text, check_out_dir, int_at_least
+from ddmr_mj.metrics import step_metrics, tracking_metrics
+from ddmr_mj.robot import load_model
+from ddmr_mj.simulation import run, run_batch
+from ddmr_mj.stepresponse import step_response
+from ddmr_mj.trajectories import BUILTIN
+
+SCENARIOS = ("eight", "flower")
+ESTIMATORS = ("truth", "odometry", "ekf")
+NANOMETRE = 1e-9
+#: The HBE-RoboCar MJCF's own step: at it, the calibration file without a step in its name.
+OWN_STEP = float(load_model().opt.timestep)
+
+
+def _steps(text: str) -> list[float]:
+    try:
+        steps = [float(s) for s in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--steps must be comma-separated seconds, "
+                                         f"got {text!r}") from None
+    return steps
+
+
+def measure(step: float, robots: int, realisations: int) -> dict:
+    """Every figure of one physics step."""
+    dt = None if step == OWN_STEP else step
+    calib = Calibration.load(timestep=dt)
+    st = step_metrics(step_response(timestep=dt))
+    out = {"physics_dt_s": step, "chi": calib.effective_track_ratio,
+           "rolling_radius_m": calib.effective_wheel_radius, "sideslip_s": calib.sideslip,
+           "step_overshoot_percent": max(m["overshoot_percent"] for m in st),
+           "step_settling_time_s": max(m["settling_time_s"] for m in st),
+           "step_rise_time_s": max(m["rise_time_s"] for m in st)}
+    for scenario in SCENARIOS:
+        traj = BUILTIN[scenario]()
+        for est in ESTIMATORS:
+            values = [float(tracking_metrics(run(traj, RunConfig(
+                estimator=est, physics_dt=dt, initial_offset=(k * NANOMETRE, 0.0, 0.0))
+            ).trace)["rms_position_error_m"][0]) for k in range(realisations)]
+            out[f"{scenario} nominal {est}"] = {"median_m": float(np.median(values)),
+                                                "min_m": min(values), "max_m": max(values)}
+        for est in ("odometry", "ekf"):
+            trace = run_batch(traj, RunConfig(estimator=est, perturb=True, physics_dt=dt),
+                              list(range(robots))).trace
+            rms = tracking_metrics(trace)["rms_position_error_m"]
+            out[f"{scenario} perturbed {est}"] = {"median_m": float(np.median(rms)),
+                                                  "p95_m": float(np.percentile(rms, 95))}
+    return out
+
+
+def table(rows: list[dict]) -> str:
+    keys = [k for k in rows[0] if isinstance(rows[0][k], dict)]
+    head = "| figure | " + " | ".join(f"{1e3 * r['physics_dt_s']:g} ms" for r in rows) + " |"
+    lines = [head, "| --- |" + " --- |" * len(rows)]
+    for name, unit, scale in (("chi", "", 1), ("rolling_radius_m", " (mm)", 1e3),
+                              ("sideslip_s", " (s)", 1),
+                              ("step_overshoot_percent", " (%)", 1),
+                              ("step_settling_time_s", " (s)", 1)):
+        lines.append(f"| {name}{unit} | " + " | ".join(f"{scale * r[name]:.4g}" for r in rows)
+                     + " |")
+    for k in keys:
+        cells = []
+        for r in rows:
+            v = r[k]
+            extra = (f" [{100 * v['min_m']:.2f}, {100 * v['max_m']:.2f}]" if "min_m" in v
+                     else f" (p95 {100 * v['p95_m']:.2f})")
+            cells.append(f"{100 * v['median_m']:.2f}{extra}")
+        lines.append(f"| {k} RMS (cm) | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _main(argv: list[str] | None = None) -> None:
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=_steps, default=[0.002, 0.001, 0.0005, 0.00025])
+    parser.add_argument("--robots", type=int_at_least("--robots", 1), default=32)
+    parser.add_argument("--realisations", type=int_at_least("--realisations", 1), default=8)
+    parser.add_argument("--out", type=Path, default=Path("experiments/figures/convergence"))
+    args = parser.parse_args(argv)
+    check_out_dir(args.out)
+    for step in args.steps:  # every calibration exists, or one line now, not after hours
+        Calibration.load(timestep=None if step == OWN_STEP else step)
+    rows, walls = [], []
+    for step in args.steps:
+        t0 = time.perf_counter()
+        rows.append(measure(step, args.robots, args.realisations))
+        walls.append(time.perf_counter() - t0)
+        print(f"{1e3 * step:g} ms done in {walls[-1]:.0f} s", file=sys.stderr, flush=True)
+    fig, axes = plotting.figure(1, 2, figsize=(12, 4.5))
+    ms = [1e3 * r["physics_dt_s"] for r in rows]
+    for ax, kind in zip(axes, ("nominal", "perturbed"), strict=True):
+        for key in rows[0]:
+            if isinstance(rows[0][key], dict) and f" {kind} " in key:
+                ax.plot(ms, [100 * r[key]["median_m"] for r in rows], "o-", label=key)
+        ax.set_xscale("log")
+        ax.set_xlabel("physics step (ms)")
+        ax.set_ylabel("RMS tracking error (cm), median")
+        ax.set_title(f"{kind}: recalibrated at each step")
+    plotting.legend_outside(axes[-1])
+    args.out.mkdir(parents=True, exist_ok=True)
+    plotting.save(fig, args.out / "convergence.png")
+    text = table(rows)
+    atomic_write_text(args.out / "convergence.md", text)
+    atomic_write_text(args.out / "convergence.json", json.dumps(
+        {"robots": args.robots, "realisations": args.realisations, "rows": rows,
+         "wall_time_s": walls}, indent=2) + "\n")
+    print(text, end="")
+
+
+if __name__ == "__main__":
+    sys.exit(exits.run_main(lambda: _main(None)))

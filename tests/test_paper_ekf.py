@@ -1,0 +1,103 @@
+"""The paper's 3-state EKF (``ekf-paper``): its Jacobians, its update, its batch."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ddmr_mj.backend import ScalarOps, VectorOps
+from ddmr_mj.config import RunConfig
+from ddmr_mj.estimators import ESTIMATORS, PaperEKF
+from ddmr_mj.prepare import prepare
+from ddmr_mj.sensors import SensorConfig
+from ddmr_mj.simulation import run, run_batch
+from ddmr_mj.trajectories import eight
+
+
+@pytest.fixture(scope="module")
+def nav():
+    return prepare(eight(), RunConfig(estimator="ekf-paper")).nav
+
+
+def _motion(pose, u, half_track):
+    """Eq. (24) read with the mid-period heading (the module's reading)."""
+    dd, dth = 0.5 * (u[0] + u[1]), (u[0] - u[1]) / (2 * half_track)
+    mid = pose[2] + 0.5 * dth
+    return np.array([pose[0] + dd * np.cos(mid), pose[1] + dd * np.sin(mid), pose[2] + dth])
+
+
+def test_the_prediction_is_eq_24_and_its_covariance_uses_the_exact_jacobians(nav):
+    # With an infinitely uncertain gyro the update does nothing, so one step is eq. (24) and
+    # eq. (28); compare with central differences of eq. (24).
+    nav = dataclasses.replace(nav, gyro_var=1e30)
+    pose0 = np.array([[0.3, -0.2, 0.7]])
+    f = PaperEKF(nav, pose0, VectorOps)
+    f.p[:] = np.diag([1e-4, 2e-4, 3e-3])
+    u = np.array([0.004, 0.0025])
+    pose, p = f.step(u[0], u[1], 0.0, 0.0, None)
+    np.testing.assert_allclose(pose[0], _motion(pose0[0], u, nav.half_track), rtol=0,
+                               atol=1e-15)
+    h = 1e-7
+    jx = np.column_stack([(_motion(pose0[0] + h * e, u, nav.half_track)
+                           - _motion(pose0[0] - h * e, u, nav.half_track)) / (2 * h)
+                          for e in np.eye(3)])
+    ju = np.column_stack([(_motion(pose0[0], u + h * e, nav.half_track)
+                           - _motion(pose0[0], u - h * e, nav.half_track)) / (2 * h)
+                          for e in np.eye(2)])
+    dth = (u[0] - u[1]) / (2 * nav.half_track)
+    side = (nav.enc_var + 0.5 * (nav.half_track * (nav.slip_rel * abs(dth) + nav.slip_floor))
+            ** 2 + nav.dist_along_var)
+    expected = jx @ np.diag([1e-4, 2e-4, 3e-3]) @ jx.T + side * ju @ ju.T
+    np.testing.assert_allclose(p[0], expected, rtol=1e-6, atol=1e-18)
+
+
+def test_a_near_perfect_gyro_pins_the_heading_to_its_integral(nav):
+    nav = dataclasses.replace(nav, gyro_var=1e-16, p0_diag=(1e-6, 1e-6, 1e-6, 1e-2, 0.0,
+                                                            1e-3, 1e-3), bias_walk_var=0.0)
+    f = PaperEKF(nav, np.array([[0.0, 0.0, 0.2]]), VectorOps)
+    gyro = 0.3
+    for _ in range(50):
+        pose, p = f.step(0.003, 0.001, gyro, 0.0, None)
+    assert pose[0, 2] == pytest.approx(0.2 + 50 * nav.ts * gyro, abs=1e-6)
+    assert p[0, 2, 2] < 1e-10
+
+
+def test_the_gyro_heading_variance_grows_as_its_integral_does(nav):
+    f = PaperEKF(nav, np.zeros((1, 3)), VectorOps)
+    k, ts = 500, nav.ts
+    t = k * ts
+    expected = k * ts**2 * nav.gyro_var + nav.p0_diag[4] * t**2 + nav.bias_walk_var / ts * t**3 / 3
+    assert f.gyro_heading_var(k) == pytest.approx(expected, rel=1e-12)
+
+
+def test_ekf_paper_batched_equals_each_single_run_bit_for_bit():
+    cfg = RunConfig(estimator="ekf-paper", perturb=True, duration=6.0)
+    batch = run_batch(eight(), cfg, [0, 1, 2, 3])
+    for i in range(4):
+        single = run(eight(), dataclasses.replace(cfg, seed=i)).trace
+        for name in ("est_pose", "p_pose", "true_pose"):
+            assert np.array_equal(getattr(batch.trace, name)[i], getattr(single, name)[0]), name
+
+
+def test_ekf_paper_is_registered_as_a_consistency_checked_batched_filter():
+    entry = ESTIMATORS["ekf-paper"]
+    assert entry.build(batched=True) is PaperEKF and entry.build(batched=False) is PaperEKF
+    assert entry.capabilities.get("nees")
+    # It runs one robot on floats too, as the single loop feeds it.
+    f = PaperEKF(prepare(eight(), RunConfig()).nav, np.zeros((1, 3)), ScalarOps)
+    pose, _ = f.step(0.001, 0.001, 0.0, 0.0, None)
+    assert pose.shape == (1, 3)
+
+
+def _estimation_rms(estimator, sensors):
+    tr = run(eight(), RunConfig(estimator=estimator, sensors=sensors)).trace
+    return float(np.sqrt(np.mean(np.sum((tr.est_pose[0, :, :2] - tr.true_pose[0, :, :2]) ** 2,
+                                        axis=1))))
+
+
+def test_the_gyro_update_is_what_makes_ekf_paper_better_than_odometry():
+    # A noiseless gyro (turn-on bias and walk zero too) integrates the true heading, so the
+    # paper's filter must beat dead reckoning; measured 0.85 cm against 3.13 cm (nominal
+    # eight), asserted with a factor 2 of margin.
+    quiet = SensorConfig.noiseless()
+    assert _estimation_rms("ekf-paper", quiet) < 0.5 * _estimation_rms("odometry", quiet)
