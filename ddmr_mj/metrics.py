@@ -30,7 +30,34 @@ def tracking_metrics(trace: Trace) -> dict[str, np.ndarray]:
         "min_belief": np.min(trace.belief, axis=1),
         "max_abs_voltage_v": (np.max(np.abs(trace.voltage), axis=(1, 2))
                               if trace.voltage.shape[1] else np.zeros(len(err))),
+        **position_belief(trace),
     }
+
+
+#: Probability that a 2-D Gaussian error lies inside its 3-sigma (Mahalanobis 3) ellipse.
+COVERAGE_3SIGMA_EXPECTED = 1.0 - float(np.exp(-4.5))
+
+
+def position_belief(trace: Trace) -> dict[str, np.ndarray]:
+    """What the filter's position covariance says, per robot, over samples 1..n:
+
+    ``mean_position_std_mm``, the mean of the largest standard deviation of the position
+    (the square root of the position block's larger eigenvalue) in mm, and ``coverage_3sigma``,
+    the fraction of samples whose true position lies inside the 3-sigma ellipse (for a
+    consistent filter, :data:`COVERAGE_3SIGMA_EXPECTED` = 0.989). Where the covariance is
+    zero (the truth estimator), a sample is covered if its error is zero.
+    """
+    e = trace.est_pose[:, 1:, :2] - trace.true_pose[:, 1:, :2]
+    p = trace.p_pose[:, 1:, :2, :2]
+    a, b, c = p[..., 0, 0], p[..., 0, 1], p[..., 1, 1]
+    lam = 0.5 * (a + c) + np.sqrt((0.5 * (a - c)) ** 2 + b * b)
+    det = a * c - b * b
+    ex, ey = e[..., 0], e[..., 1]
+    quad = c * ex * ex - 2.0 * b * ex * ey + a * ey * ey  # e' adj(P) e = det * e' P^-1 e
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inside = np.where(det > 0, quad <= 9.0 * det, (ex == 0) & (ey == 0))
+    return {"mean_position_std_mm": 1e3 * np.mean(np.sqrt(np.maximum(lam, 0.0)), axis=1),
+            "coverage_3sigma": np.mean(inside, axis=1)}
 
 
 def nees(trace: Trace) -> np.ndarray:

@@ -101,3 +101,27 @@ def test_the_gyro_update_is_what_makes_ekf_paper_better_than_odometry():
     # eight), asserted with a factor 2 of margin.
     quiet = SensorConfig.noiseless()
     assert _estimation_rms("ekf-paper", quiet) < 0.5 * _estimation_rms("odometry", quiet)
+
+
+def test_the_belief_figures_of_a_hand_built_case():
+    # Two samples after the first: P_pos = diag(4, 1) mm^2 rotated by nothing; errors of
+    # (5.9, 0) mm (Mahalanobis 2.95, inside 3 sigma) and (0, 3.1) mm (3.1, outside).
+    from types import SimpleNamespace
+
+    from ddmr_mj.metrics import COVERAGE_3SIGMA_EXPECTED, position_belief
+
+    mm = 1e-3
+    p = np.zeros((1, 3, 3, 3))
+    p[0, 1:, 0, 0], p[0, 1:, 1, 1] = 4 * mm**2, 1 * mm**2
+    true = np.zeros((1, 3, 3))
+    est = true.copy()
+    est[0, 1, 0], est[0, 2, 1] = 5.9 * mm, 3.1 * mm
+    out = position_belief(SimpleNamespace(est_pose=est, true_pose=true, p_pose=p))
+    assert out["mean_position_std_mm"][0] == pytest.approx(2.0, rel=1e-12)
+    assert out["coverage_3sigma"][0] == 0.5
+    assert COVERAGE_3SIGMA_EXPECTED == pytest.approx(0.98889, abs=1e-5)
+    # A zero covariance covers only a zero error (the truth estimator).
+    zero = position_belief(SimpleNamespace(est_pose=true, true_pose=true, p_pose=0 * p))
+    assert zero["coverage_3sigma"][0] == 1.0
+    wrong = position_belief(SimpleNamespace(est_pose=est, true_pose=true, p_pose=0 * p))
+    assert wrong["coverage_3sigma"][0] == 0.0
