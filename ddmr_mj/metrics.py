@@ -45,7 +45,9 @@ def position_belief(trace: Trace) -> dict[str, np.ndarray]:
     (the square root of the position block's larger eigenvalue) in mm, and ``coverage_3sigma``,
     the fraction of samples whose true position lies inside the 3-sigma ellipse (for a
     consistent filter, :data:`COVERAGE_3SIGMA_EXPECTED` = 0.989). Where the covariance is
-    zero (the truth estimator), a sample is covered if its error is zero.
+    zero (the truth estimator), a sample is covered if its error is zero. And
+    ``mean_one_minus_belief``, the mean of ``1 - bel = sqrt(det P)`` (eq. 31), computed as
+    such rather than as one minus a number that rounds to 1.
     """
     e = trace.est_pose[:, 1:, :2] - trace.true_pose[:, 1:, :2]
     p = trace.p_pose[:, 1:, :2, :2]
@@ -56,8 +58,10 @@ def position_belief(trace: Trace) -> dict[str, np.ndarray]:
     quad = c * ex * ex - 2.0 * b * ex * ey + a * ey * ey  # e' adj(P) e = det * e' P^-1 e
     with np.errstate(divide="ignore", invalid="ignore"):
         inside = np.where(det > 0, quad <= 9.0 * det, (ex == 0) & (ey == 0))
+    root_det = np.sqrt(np.maximum(np.linalg.det(trace.p_pose[:, 1:]), 0.0))
     return {"mean_position_std_mm": 1e3 * np.mean(np.sqrt(np.maximum(lam, 0.0)), axis=1),
-            "coverage_3sigma": np.mean(inside, axis=1)}
+            "coverage_3sigma": np.mean(inside, axis=1),
+            "mean_one_minus_belief": np.mean(root_det, axis=1)}
 
 
 def nees(trace: Trace) -> np.ndarray:

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 #: Units of the summary's figures, by the suffix of their key.
-_UNITS = (("_percent", "%"), ("_mps", "m/s"), ("_rad", "rad"), ("_m", "m"), ("_v", "V"),
-          ("_s", "s"))
+_UNITS = (("_percent", "%"), ("_mps", "m/s"), ("_rad", "rad"), ("_mm", "mm"), ("_m", "m"),
+          ("_v", "V"), ("_s", "s"))
 
 
 def table(summary: dict) -> str:
@@ -15,7 +15,7 @@ def table(summary: dict) -> str:
         if key in ("steps", "config"):
             continue
         if isinstance(value, float):
-            if "belief" in key:
+            if key.endswith("_belief") and "one_minus" not in key:
                 text = f"1 - {1.0 - value:.3g}"
             else:
                 unit = next((u for suffix, u in _UNITS if key.endswith(suffix)), "")

@@ -115,8 +115,14 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--robots", type=int_at_least("--robots", 1), default=32)
     parser.add_argument("--realisations", type=int_at_least("--realisations", 1), default=8)
     parser.add_argument("--out", type=Path, default=Path("experiments/figures/convergence"))
+    parser.add_argument("--replot", action="store_true",
+                        help="redraw the PNG and the table from OUT/convergence.json, "
+                             "running nothing")
     args = parser.parse_args(argv)
     check_out_dir(args.out)
+    if args.replot:
+        write_figures(json.loads((args.out / "convergence.json").read_text()), args.out)
+        return
     for step in args.steps:  # every calibration exists, or one line now, not after hours
         Calibration.load(timestep=None if step == OWN_STEP else step)
     rows, walls = [], []
@@ -125,24 +131,35 @@ def _main(argv: list[str] | None = None) -> None:
         rows.append(measure(step, args.robots, args.realisations))
         walls.append(time.perf_counter() - t0)
         print(f"{1e3 * step:g} ms done in {walls[-1]:.0f} s", file=sys.stderr, flush=True)
-    fig, axes = plotting.figure(1, 2, figsize=(12, 4.5))
+    doc = {"robots": args.robots, "realisations": args.realisations, "rows": rows,
+           "wall_time_s": walls}
+    args.out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.out / "convergence.json", json.dumps(doc, indent=2) + "\n")
+    write_figures(doc, args.out)
+
+
+def write_figures(doc: dict, out: Path) -> None:
+    """convergence.png and convergence.md from the JSON document; prints the table."""
+    rows = doc["rows"]
+    fig, axes = plotting.figure(1, 2, figsize=(13, 4.8))
     ms = [1e3 * r["physics_dt_s"] for r in rows]
+    titles = {"nominal": f"nominal robot: median of {doc['realisations']} starts",
+              "perturbed": f"{doc['robots']} perturbed robots: median"}
     for ax, kind in zip(axes, ("nominal", "perturbed"), strict=True):
         for key in rows[0]:
             if isinstance(rows[0][key], dict) and f" {kind} " in key:
-                ax.plot(ms, [100 * r[key]["median_m"] for r in rows], "o-", label=key)
+                ax.plot(ms, [100 * r[key]["median_m"] for r in rows], "o-",
+                        label=key.replace(f" {kind}", ""))
         ax.set_xscale("log")
-        ax.set_xlabel("physics step (ms)")
-        ax.set_ylabel("RMS tracking error (cm), median")
-        ax.set_title(f"{kind}: recalibrated at each step")
-    plotting.legend_outside(axes[-1])
-    args.out.mkdir(parents=True, exist_ok=True)
-    plotting.save(fig, args.out / "convergence.png")
+        ax.set_xticks(ms, [f"{m:g}" for m in ms])
+        ax.minorticks_off()
+        ax.set_xlabel("physics step (ms), recalibrated at each")
+        ax.set_ylabel("RMS tracking error (cm)")
+        ax.set_title(titles[kind])
+        ax.legend(fontsize=8, frameon=False)
+    plotting.save(fig, out / "convergence.png")
     text = table(rows)
-    atomic_write_text(args.out / "convergence.md", text)
-    atomic_write_text(args.out / "convergence.json", json.dumps(
-        {"robots": args.robots, "realisations": args.realisations, "rows": rows,
-         "wall_time_s": walls}, indent=2) + "\n")
+    atomic_write_text(out / "convergence.md", text)
     print(text, end="")
 
 

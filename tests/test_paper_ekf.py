@@ -119,6 +119,7 @@ def test_the_belief_figures_of_a_hand_built_case():
     out = position_belief(SimpleNamespace(est_pose=est, true_pose=true, p_pose=p))
     assert out["mean_position_std_mm"][0] == pytest.approx(2.0, rel=1e-12)
     assert out["coverage_3sigma"][0] == 0.5
+    assert out["mean_one_minus_belief"][0] == 0.0  # the heading variance is zero here
     assert COVERAGE_3SIGMA_EXPECTED == pytest.approx(0.98889, abs=1e-5)
     # A zero covariance covers only a zero error (the truth estimator).
     zero = position_belief(SimpleNamespace(est_pose=true, true_pose=true, p_pose=0 * p))
