@@ -105,10 +105,7 @@ def fraction(name: str):
     """An argparse ``type`` for a signed fraction, |F| < 0.5, naming ``name``."""
 
     def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        value = _number(name, text)
         if not math.isfinite(value) or abs(value) >= 0.5:
             raise argparse.ArgumentTypeError(f"{name} must be a fraction with |F| < 0.5 "
                                              f"(0.01 for 1%), got {text!r}")
@@ -123,14 +120,18 @@ def prog_name(subcommand: str, module_form: str) -> str:
     return f"ddmr-mj {subcommand}" if Path(sys.argv[0]).name == "ddmr-mj" else module_form
 
 
+def _number(name: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+
+
 def positive_float(name: str):
     """An argparse ``type`` for a finite number > 0, naming ``name`` in its error."""
 
     def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        value = _number(name, text)
         if not math.isfinite(value) or value <= 0:
             raise argparse.ArgumentTypeError(f"{name} must be positive, got {text!r}")
         return value
