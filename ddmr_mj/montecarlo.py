@@ -66,7 +66,8 @@ DEFAULT_CHUNK = 32
 
 FIGURES = ("rms_position_error_m", "max_position_error_m", "final_position_error_m",
            "rms_heading_error_rad", "rms_estimation_error_m", "mean_belief", "min_belief",
-           "max_abs_voltage_v")
+           "max_abs_voltage_v", "mean_position_std_mm", "coverage_3sigma",
+           "mean_one_minus_belief")
 
 
 def _estimators(text: str) -> list[str]:
