@@ -73,12 +73,25 @@ def nees(trace: Trace) -> np.ndarray:
     return np.einsum("...i,...i->...", e, sol)
 
 
-def nees_summary(values: np.ndarray) -> dict:
-    """Average NEES over runs and time with 95% chi-square bounds for ``n`` runs, 3 dof."""
+def nees_components(trace: Trace) -> tuple[np.ndarray, np.ndarray]:
+    """Position-only (2 dof, the position block of P) and heading-only (1 dof) NEES,
+    each ``(n, n_hl)``: the two halves the pose NEES can hide by cancelling."""
+    e = trace.est_pose[:, 1:] - trace.true_pose[:, 1:]
+    e[..., 2] = wrap_angle(e[..., 2])
+    p = trace.p_pose[:, 1:]
+    exy = e[..., :2]
+    sol = np.linalg.solve(p[..., :2, :2], exy[..., None])[..., 0]
+    return np.einsum("...i,...i->...", exy, sol), e[..., 2] ** 2 / p[..., 2, 2]
+
+
+def nees_summary(values: np.ndarray, dof: int = 3) -> dict:
+    """Average NEES over runs and time with 95% chi-square bounds for ``n`` runs, ``dof``
+    degrees of freedom, and the fraction of time steps whose average over the runs is
+    inside them."""
     n = values.shape[0]
     per_time = values.mean(axis=0)
-    lo, hi = stats.chi2.ppf([0.025, 0.975], 3 * n) / n
-    return {"average_nees": float(per_time.mean()), "dof": 3, "runs": n,
+    lo, hi = stats.chi2.ppf([0.025, 0.975], dof * n) / n
+    return {"average_nees": float(per_time.mean()), "dof": dof, "runs": n,
             "bounds_95": [float(lo), float(hi)],
             "fraction_of_time_within_bounds": float(np.mean((per_time >= lo) &
                                                             (per_time <= hi)))}

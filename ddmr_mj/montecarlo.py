@@ -52,7 +52,7 @@ from ddmr_mj.io import (
     positive_float,
     prog_name,
 )
-from ddmr_mj.metrics import nees, nees_summary, tracking_metrics
+from ddmr_mj.metrics import nees, nees_components, nees_summary, tracking_metrics
 from ddmr_mj.prepare import control_steps
 from ddmr_mj.progress import progress_bar
 from ddmr_mj.simulation import run
@@ -251,6 +251,10 @@ def summarise(rows: list[dict], traces: dict) -> dict:
         entry = {"runs": len(mine), "diverged": len(mine) - len(ok), "figures": fig}
         if ESTIMATORS[est].capabilities.get("nees"):
             entry["nees"] = nees_summary(nees(trace.robots(ok))) if ok else None
+            if ok:
+                pos, head = nees_components(trace.robots(ok))
+                entry["nees_position"] = nees_summary(pos, 2)
+                entry["nees_heading"] = nees_summary(head, 1)
         out[est] = entry
     for est in ESTIMATORS.having("nees"):
         if est in out and BASELINE in out:

@@ -82,6 +82,8 @@ def test_csv_and_summary_for_a_small_study(tmp_path):
     assert nees["dof"] == 3 and nees["runs"] == 3
     lo, hi = nees["bounds_95"]
     assert 0 < lo < 3 < hi
+    assert (ekf["nees_position"]["dof"], ekf["nees_heading"]["dof"]) == (2, 1)
+    assert ekf["nees_position"]["bounds_95"][0] < 2 < ekf["nees_position"]["bounds_95"][1]
     assert "nees" not in summary["estimators"]["odometry"]
     for png in ("rms.png", "paths.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -126,3 +126,28 @@ def test_the_belief_figures_of_a_hand_built_case():
     assert zero["coverage_3sigma"][0] == 1.0
     wrong = position_belief(SimpleNamespace(est_pose=est, true_pose=true, p_pose=0 * p))
     assert wrong["coverage_3sigma"][0] == 0.0
+
+
+def test_the_nees_components_of_a_hand_built_case_and_their_bands():
+    # Block-diagonal P: the position and heading NEES add up to the pose NEES; a heading
+    # error of 2 sigma is 4, a position error of (1, 1) sigma is 2.
+    from types import SimpleNamespace
+
+    from ddmr_mj.metrics import nees, nees_components, nees_summary
+
+    p = np.zeros((2, 2, 3, 3))
+    p[..., 0, 0], p[..., 1, 1], p[..., 2, 2] = 1e-4, 4e-4, 1e-2
+    true = np.zeros((2, 2, 3))
+    est = true.copy()
+    est[:, 1] = [0.01, 0.02, 0.2]
+    tr = SimpleNamespace(est_pose=est, true_pose=true, p_pose=p)
+    pos, head = nees_components(tr)
+    np.testing.assert_allclose(pos, 2.0, rtol=1e-12)
+    np.testing.assert_allclose(head, 4.0, rtol=1e-12)
+    np.testing.assert_allclose(pos + head, nees(tr), rtol=1e-12)
+    s = nees_summary(head, 1)
+    assert s["dof"] == 1 and s["average_nees"] == pytest.approx(4.0)
+    from scipy import stats
+
+    assert s["bounds_95"][1] == pytest.approx(stats.chi2.ppf(0.975, 2) / 2)
+    assert s["fraction_of_time_within_bounds"] == 0.0  # 4 is above the 1-dof band for 2 runs
