@@ -343,8 +343,8 @@ def _main(argv: list[str] | None) -> int:
     shipped = model is None or model in SHIPPED
     if not shipped and not model_path(model).is_file():
         raise UsageError(f"model {model} not found")
-    own = float(load_model(model).opt.timestep)  # a model off the convention: one line, now
-    step = checked_physics_dt(args.physics_dt, own)
+    load_model(model)  # a model that does not follow the convention: one line, now
+    step = checked_physics_dt(args.physics_dt)
     cal_path = calibration_path(model, step)
     if not args.check:
         if out is None:

@@ -96,19 +96,23 @@ class Calibration:
         not the MJCF's is a UsageError: the calibration belongs to another version of the
         robot.
         """
-        own = float(load_model(model).opt.timestep)
-        step = own if timestep is None else float(timestep)
-        path = path or calibration_path(model, None if step == own else step)
+        def own() -> float:  # the MJCF's step, compiled only when a step is in question
+            return float(load_model(model).opt.timestep)
+
+        path = path or calibration_path(model, timestep)
         try:
             raw = json.loads(path.read_text())
-            made_at = float(raw["provenance"].get("timestep_s", own))
-            if made_at != step:
-                raise UsageError(f"calibration file {path} was made at a physics step of "
-                                 f"{made_at * 1e3:g} ms, not {step * 1e3:g} ms")
+            made = raw["provenance"].get("timestep_s")  # older files: the MJCF's own step
+            if made is not None or timestep is not None:
+                step = own() if timestep is None else float(timestep)
+                made_at = own() if made is None else float(made)
+                if made_at != step:
+                    raise UsageError(f"calibration file {path} was made at a physics step "
+                                     f"of {made_at * 1e3:g} ms, not {step * 1e3:g} ms")
             return cls.from_identified(raw["identified"], str(raw["provenance"]["model_sha256"]),
                                        float(raw["provenance"]["fit"]["residual_rms_rad_s"]))
         except FileNotFoundError:
-            dt = "" if step == own else f" --physics-dt {step:g}"
+            dt = "" if timestep is None else f" --physics-dt {timestep:g}"
             raise UsageError(
                 f"calibration file {path} is missing; run `ddmr-mj calibrate"
                 f"{'' if model is None else ' --model ' + str(model)}{dt}`") from None

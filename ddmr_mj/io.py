@@ -62,10 +62,11 @@ def add_physics_dt_option(parser: argparse.ArgumentParser) -> None:
                              "a whole fraction of 10 ms, with its own calibration file")
 
 
-def checked_physics_dt(value: float | None, own: float) -> float | None:
-    """``--physics-dt``: None if not given or equal to the MJCF's step ``own``, else the
-    step; a UsageError if it is not a whole fraction of the 10 ms low-level period."""
-    if value is None or value == own:
+def checked_physics_dt(value: float | None) -> float | None:
+    """``--physics-dt``: the step (None if not given); a UsageError if it is not a whole
+    fraction of the 10 ms low-level period. (The MJCF's own step, given explicitly, reads
+    its usual calibration file: :func:`ddmr_mj.robot.calibration_path`.)"""
+    if value is None:
         return None
     ratio = BASE_PERIOD_S / value
     if value > BASE_PERIOD_S or abs(ratio - round(ratio)) > 1e-9 * ratio:

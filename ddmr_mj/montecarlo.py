@@ -301,10 +301,7 @@ def _main(argv: list[str] | None) -> int:
         base = dataclasses.replace(base, sensors=sensors_with(base.sensors, args.imu,
                                                               args.gyro_scale_error))
         if args.physics_dt is not None:
-            from ddmr_mj.robot import load_model
-
-            own = float(load_model(base.model).opt.timestep)
-            base = dataclasses.replace(base, physics_dt=checked_physics_dt(args.physics_dt, own))
+            base = dataclasses.replace(base, physics_dt=checked_physics_dt(args.physics_dt))
         if args.duration is None and base.duration is not None:
             args.duration = base.duration
         cfg = dataclasses.replace(base, perturb=True, duration=args.duration)

@@ -82,9 +82,10 @@ def model_path(model: Path | str | None = None) -> Path:
 
 def calibration_path(model: Path | str | None = None, timestep: float | None = None) -> Path:
     """The calibration file beside the MJCF: ``<stem>.calibration.json`` at the MJCF's own
-    physics step (``timestep`` None), ``<stem>.dt<T>ms.calibration.json`` at another."""
+    physics step (``timestep`` None, or equal to it), ``<stem>.dt<T>ms.calibration.json`` at
+    another."""
     p = model_path(model)
-    if timestep is None:
+    if timestep is None or timestep == load_model(model).opt.timestep:
         return p.with_name(p.stem + ".calibration.json")
     return p.with_name(f"{p.stem}.dt{timestep * 1e3:g}ms.calibration.json")
 

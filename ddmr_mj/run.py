@@ -172,10 +172,7 @@ def run_config(args, factors):
         over["highlevel"] = dataclasses.replace(base.highlevel, method=args.highlevel)
     over["sensors"] = cfg.sensors_with(base.sensors, args.imu, args.gyro_scale_error)
     if args.physics_dt is not None:
-        from ddmr_mj.robot import load_model
-
-        own = float(load_model(over.get("model", base.model)).opt.timestep)
-        over["physics_dt"] = checked_physics_dt(args.physics_dt, own)
+        over["physics_dt"] = checked_physics_dt(args.physics_dt)
     if args.perturb:
         over["perturb"] = over["disturbance"] = True
     if factors is not None:

@@ -151,9 +151,6 @@ class SensorConfig:
 #: scale +-3% as 3 sigma, and a residual zero-g bias of 1 mg per axis after a level
 #: standstill calibration (the datasheet's +-35 mg over 0 to 70 C, for a drift of 2 C).
 IMU_PROFILES: dict[str, dict] = {
-    "ideal": {"gyro_scale_std": 0.0, "gyro_scale_error": None, "gyro_misalignment_std": 0.0,
-              "gyro_bias_instability": 0.0, "gyro_bias_tau": 100.0, "gyro_quantum": 0.0,
-              "accel_bias_std": 0.0, "accel_scale_std": 0.0, "accel_quantum": 0.0},
     "mpu6050": {
         "gyro_scale_error": None,
         "gyro_scale_std": 0.01,
@@ -166,7 +163,10 @@ IMU_PROFILES: dict[str, dict] = {
         "accel_quantum": 9.80665 / 16384.0,
     },
 }
-#: The profile of SensorConfig's defaults. Still ``ideal`` in 0.3.x, so that the committed
+#: ``ideal``: the same fields at SensorConfig's defaults (no errors).
+IMU_PROFILES = {"ideal": {f.name: f.default for f in dataclasses.fields(SensorConfig)
+                          if f.name in IMU_PROFILES["mpu6050"]}, **IMU_PROFILES}
+#: The profile of SensorConfig's defaults. Still ``ideal`` in 0.4, so that the committed
 #: studies and the README's figures stay what they are until they are re-run with the
 #: realistic IMU (CHANGELOG); ``--imu mpu6050`` selects it.
 DEFAULT_IMU = "ideal"

@@ -117,12 +117,12 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     def read_counts():
         return [enc.counts(a, ops) for a in read_encoders()]
 
-    def read_pose():
-        x, y, _, qw, qx, qy, qz = read_root()
+    def pose_of(root):
+        x, y, _, qw, qx, qy, qz = root
         return x, y, ops.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
 
-    def read_tilt():  # the sines of roll and pitch, to first order in the tilt
-        _, _, _, qw, qx, qy, qz = read_root()
+    def tilt_of(root):  # the sines of roll and pitch, to first order in the tilt
+        _, _, _, qw, qx, qy, qz = root
         return 2.0 * (qw * qx + qy * qz), 2.0 * (qw * qy - qz * qx)
 
     counts = read_counts()
@@ -131,16 +131,18 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     p_pose = estimator.p_pose
     est = estimator.pose.copy()
     ll_k = 0
-    prev_true = read_pose()
+    root = read_root()
+    prev_true = pose_of(root)
     prev_vel = read_vel()
-    prev_tilt = read_tilt()
+    prev_tilt = tilt_of(root)
     warn0 = plant.warnings()
     unstable0 = plant.unstable()
     dead = np.zeros(n, dtype=bool)  # robots found diverged
     any_dead = False
     try:
         for j in range(n_hl + 1):
-            true = read_pose()
+            root = read_root()
+            true = pose_of(root)
             counts = read_counts() if j else counts
             vel = read_vel()
             put(tr.true_pose, j, true)
@@ -159,7 +161,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
             if j > 0:
                 rate, lateral = integrating_imu(ops, ts, prev_true[2], true[2], prev_vel, vel)
                 if imu_errors:  # scale, misalignment (roll/pitch rates leak in), bias, ADC
-                    tilt = read_tilt()
+                    tilt = tilt_of(root)
                     gyro = (g_gain * rate + (m_roll * (tilt[0] - prev_tilt[0])
                                              + m_pitch * (tilt[1] - prev_tilt[1])) / ts
                             + gyro_noise[j])

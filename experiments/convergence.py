@@ -40,7 +40,6 @@ from ddmr_mj.calibration import Calibration
 from ddmr_mj.config import RunConfig
 from ddmr_mj.io import OneLineParser, atomic_write_text, check_out_dir, int_at_least
 from ddmr_mj.metrics import step_metrics, tracking_metrics
-from ddmr_mj.robot import load_model
 from ddmr_mj.simulation import run, run_batch
 from ddmr_mj.stepresponse import step_response
 from ddmr_mj.trajectories import BUILTIN
@@ -48,8 +47,6 @@ from ddmr_mj.trajectories import BUILTIN
 SCENARIOS = ("eight", "flower")
 ESTIMATORS = ("truth", "odometry", "ekf")
 NANOMETRE = 1e-9
-#: The HBE-RoboCar MJCF's own step: at it, the calibration file without a step in its name.
-OWN_STEP = float(load_model().opt.timestep)
 
 
 def _steps(text: str) -> list[float]:
@@ -63,9 +60,8 @@ def _steps(text: str) -> list[float]:
 
 def measure(step: float, robots: int, realisations: int) -> dict:
     """Every figure of one physics step."""
-    dt = None if step == OWN_STEP else step
-    calib = Calibration.load(timestep=dt)
-    st = step_metrics(step_response(timestep=dt))
+    calib = Calibration.load(timestep=step)
+    st = step_metrics(step_response(timestep=step))
     out = {"physics_dt_s": step, "chi": calib.effective_track_ratio,
            "rolling_radius_m": calib.effective_wheel_radius, "sideslip_s": calib.sideslip,
            "step_overshoot_percent": max(m["overshoot_percent"] for m in st),
@@ -75,12 +71,12 @@ def measure(step: float, robots: int, realisations: int) -> dict:
         traj = BUILTIN[scenario]()
         for est in ESTIMATORS:
             values = [float(tracking_metrics(run(traj, RunConfig(
-                estimator=est, physics_dt=dt, initial_offset=(k * NANOMETRE, 0.0, 0.0))
+                estimator=est, physics_dt=step, initial_offset=(k * NANOMETRE, 0.0, 0.0))
             ).trace)["rms_position_error_m"][0]) for k in range(realisations)]
             out[f"{scenario} nominal {est}"] = {"median_m": float(np.median(values)),
                                                 "min_m": min(values), "max_m": max(values)}
         for est in ("odometry", "ekf"):
-            trace = run_batch(traj, RunConfig(estimator=est, perturb=True, physics_dt=dt),
+            trace = run_batch(traj, RunConfig(estimator=est, perturb=True, physics_dt=step),
                               list(range(robots))).trace
             rms = tracking_metrics(trace)["rms_position_error_m"]
             out[f"{scenario} perturbed {est}"] = {"median_m": float(np.median(rms)),
@@ -124,7 +120,7 @@ def _main(argv: list[str] | None = None) -> None:
         write_figures(json.loads((args.out / "convergence.json").read_text()), args.out)
         return
     for step in args.steps:  # every calibration exists, or one line now, not after hours
-        Calibration.load(timestep=None if step == OWN_STEP else step)
+        Calibration.load(timestep=step)
     rows, walls = [], []
     for step in args.steps:
         t0 = time.perf_counter()
