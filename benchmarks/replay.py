@@ -4,10 +4,12 @@ voltages and disturbance torques it applied, same model, same ``nstep``, same st
     python benchmarks/replay.py [--duration 120] [--reps 5] [--runs 64]
 
 Single run (the eight, EKF, perturbed seed 0, three laps by default): the closed loop with
-the recording off and with the ``.rrd`` encoded, each against ``mj_step`` replaying its
-voltages and torques on a fresh ``MjData`` (the replay ends at the loop's final pose, bit
-for bit: checked). Batched Monte Carlo (``--runs`` robots, one lap): ``run_batch`` against
-``Batch.step`` replaying every robot's inputs. Prints medians of ``--reps`` in one process,
+the recording off and with the ``.rrd`` encoded, both cold (the gain schedule computed, as
+in a fresh process), and warm (a second run on the reference, its schedule remembered);
+each against ``mj_step`` replaying its voltages and torques on a fresh ``MjData`` (the
+replay ends at the loop's final pose, bit for bit: checked). Batched Monte Carlo
+(``--runs`` robots, one lap): ``run_batch`` against ``Batch.step`` replaying every robot's
+inputs. Prints medians of ``--reps`` in one process,
 the ratios and the real-time factor, and exits 0.
 """
 
@@ -23,7 +25,7 @@ import time
 import mujoco
 import numpy as np
 
-from ddmr_mj import recording
+from ddmr_mj import highlevel, recording
 from ddmr_mj.config import RunConfig
 from ddmr_mj.perturbation import perturb
 from ddmr_mj.plant import BatchPlant, SinglePlant, initial_qpos
@@ -87,11 +89,16 @@ def main() -> int:
     args = p.parse_args()
     cfg = RunConfig(estimator="ekf", perturb=True, seed=0, duration=args.duration)
     traj = eight(laps=3)
-    loop, loop_rrd, bare = [], [], []
+    loop, warm, loop_rrd, bare = [], [], [], []
     for _ in range(args.reps):
+        highlevel._SCHEDULES.clear()  # a cold run, as a fresh process's first run is
         t0 = time.perf_counter()
         res = run(traj, cfg)
         loop.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        run(traj, cfg)  # warm: the gain schedule of this reference is remembered
+        warm.append(time.perf_counter() - t0)
+        highlevel._SCHEDULES.clear()
         t0 = time.perf_counter()
         res2 = run(traj, cfg)
         rec = recording.Recorder(recording.Output(None).rec, res2.model, res2.setup.params,
@@ -101,7 +108,8 @@ def main() -> int:
         wall, qpos = replay_single(res)
         bare.append(wall)
     assert np.array_equal(qpos, res.trace.qpos[0, -1]), "the replay is not the loop"
-    m_loop, m_rrd, m_bare = (statistics.median(v) for v in (loop, loop_rrd, bare))
+    m_loop, m_warm, m_rrd, m_bare = (statistics.median(v)
+                                     for v in (loop, warm, loop_rrd, bare))
     steps = round(args.duration / res.model.opt.timestep)
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"MuJoCo {mujoco.__version__}; medians of {args.reps}")
@@ -109,6 +117,10 @@ def main() -> int:
     print(f"  replay {m_bare:.3f} s ({1e6 * m_bare / steps:.1f} us/step), loop {m_loop:.3f} s "
           f"-> ratio {m_loop / m_bare:.2f} (recording off), {m_rrd / m_bare:.2f} (with the "
           f"recording encoded); real-time factor {args.duration / m_loop:.1f}")
+    print(f"  a second run on the same reference in the process (gain schedule remembered): "
+          f"{m_warm:.3f} s -> ratio {m_warm / m_bare:.2f}, real-time factor "
+          f"{args.duration / m_warm:.1f}; the replay's own real-time factor "
+          f"{args.duration / m_bare:.1f}")
     seeds = list(range(args.runs))
     one = eight()
     bcfg = dataclasses.replace(cfg, duration=None)

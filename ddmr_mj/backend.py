@@ -55,12 +55,12 @@ class VectorOps:
         return (xs, *(np.broadcast_to(u, x.shape[:-1]) for u in inputs))
 
     @staticmethod
-    def matrix(rows, n: int) -> np.ndarray:
-        """``(n, R, C)`` from an R x C nested list of entries, each a float or an (n,) row."""
-        out = np.empty((n, len(rows), len(rows[0])))
-        for i, row in enumerate(rows):
-            for j, value in enumerate(row):
-                out[:, i, j] = value
+    def fill(template: np.ndarray, entries, values, n: int) -> np.ndarray:
+        """``(n, R, C)`` copies of ``template (R, C)`` with ``values[m]`` (a float or an
+        (n,) row) at ``entries[m] = (i, j)``."""
+        out = np.repeat(template[None], n, axis=0)
+        for (i, j), value in zip(entries, values, strict=True):
+            out[:, i, j] = value
         return out
 
     @staticmethod
@@ -128,9 +128,12 @@ class ScalarOps:
         return (xs, *(float(u) for u in inputs)) if inputs else xs
 
     @staticmethod
-    def matrix(rows, n: int = 1) -> np.ndarray:
-        """``(R, C)`` from an R x C nested list of floats."""
-        return np.array(rows, dtype=float)
+    def fill(template: np.ndarray, entries, values, n: int = 1) -> np.ndarray:
+        """A copy of ``template (R, C)`` with the float ``values[m]`` at ``entries[m]``."""
+        out = template.copy()
+        for ij, value in zip(entries, values, strict=True):
+            out[ij] = value
+        return out
 
     @staticmethod
     def vector(values, n: int = 1) -> np.ndarray:

@@ -40,8 +40,8 @@ class AdaptiveLqr:
 
     def __init__(self, setup, config, n: int, ops):
         self.ops = ops
-        self.gains = highlevel.gain_schedule(setup.ref.theta, setup.u_d, setup.ts,
-                                             setup.params.d, config.highlevel)
+        self.gains = highlevel.cached_gain_schedule(setup.ref.theta, setup.u_d, setup.ts,
+                                                    setup.params.d, config.highlevel)
         self._refs = setup.ref.pose.tolist()
         self._u_d = setup.u_d.tolist()
         self._k = self.gains.tolist()

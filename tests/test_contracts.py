@@ -3,6 +3,7 @@
 Each test names the bug it is there to catch; each was seen to fail with that bug put in.
 """
 
+import dataclasses
 import math
 import types
 
@@ -203,6 +204,33 @@ def test_the_feedforward_is_taken_at_the_middle_of_each_interval():
     mid = traj.sample(np.arange(100) * ts + ts / 2)
     np.testing.assert_array_equal(u_d, np.stack([mid.v, mid.omega], axis=-1))
     assert ref.t[1] == ts
+
+
+def test_a_remembered_gain_schedule_is_the_computed_one_and_cannot_be_altered():
+    """The loop takes its gains from cached_gain_schedule: the same bits as the recursion,
+    a new reference (or design) computed anew, the array read-only, old ones dropped."""
+    from ddmr_mj import highlevel
+    from ddmr_mj.trajectories import sample_schedule
+
+    cfg, ts = highlevel.HighLevelConfig(), 0.02
+    ref, u_d = sample_schedule(eight(), ts, 200)
+    highlevel._SCHEDULES.clear()
+    first = highlevel.cached_gain_schedule(ref.theta, u_d, ts, 0.0, cfg)
+    np.testing.assert_array_equal(first, highlevel.gain_schedule(ref.theta, u_d, ts, 0.0, cfg))
+    assert highlevel.cached_gain_schedule(ref.theta, u_d, ts, 0.0, cfg) is first
+    with pytest.raises(ValueError, match="read-only"):
+        first[0, 0, 0] = 1.0
+    shifted = u_d.copy()
+    shifted[100, 0] += 1e-3  # one feedforward speed changed: other gains up to it
+    other = highlevel.cached_gain_schedule(ref.theta, shifted, ts, 0.0, cfg)
+    assert not np.array_equal(other[:100], first[:100])
+    slower = dataclasses.replace(cfg, speed_correction=0.5 * cfg.speed_correction)
+    assert not np.array_equal(highlevel.cached_gain_schedule(ref.theta, u_d, ts, 0.0, slower),
+                              first)
+    for k in range(highlevel._SCHEDULES_KEPT):  # fill the cache with other references
+        highlevel.cached_gain_schedule(ref.theta + 1e-3 * (k + 1), u_d, ts, 0.0, cfg)
+    assert len(highlevel._SCHEDULES) == highlevel._SCHEDULES_KEPT
+    assert highlevel.cached_gain_schedule(ref.theta, u_d, ts, 0.0, cfg) is not first
 
 
 def test_the_gain_schedule_is_optimal_for_its_own_cost():

@@ -33,6 +33,36 @@ def test_chunks_on_dask_give_the_bytes_of_one_local_batch(tmp_path, whole):
     assert not (tmp_path / "mc.chunks").exists()  # removed once the set is whole
 
 
+def test_a_worker_killed_mid_chunk_is_replaced_and_the_bytes_do_not_change(
+        tmp_path, monkeypatch, whole):
+    """The worker running ekf's second chunk dies (SIGKILL, from inside the chunk, so not
+    a race); Dask reschedules the chunk on a live worker and the study is unchanged."""
+    pytest.importorskip("dask.distributed")
+    attempts = tmp_path / "attempts"
+    attempts.mkdir()
+    real = engines.run_chunk
+
+    def dies_once(*task):  # pickled by value into the workers (a closure)
+        import os
+        import signal
+
+        if task[2].estimator == "ekf" and task[3] == [3, 4, 5]:
+            mark = attempts / f"{len(list(attempts.iterdir()))}-{os.getpid()}"
+            mark.touch()
+            if mark.name.startswith("0-"):
+                os.kill(os.getpid(), signal.SIGKILL)
+        return real(*task)
+
+    monkeypatch.setattr(engines, "run_chunk", dies_once)
+    out = tmp_path / "mc"
+    assert montecarlo.main([*ARGS, "--out", str(out), "--engine", "dask", "--workers", "2",
+                            "--chunk", "3"]) == exits.OK
+    tries = sorted(p.name for p in attempts.iterdir())
+    assert len(tries) == 2 and tries[0].startswith("0-")  # killed once, run once more
+    assert tries[0].split("-")[1] != tries[1].split("-")[1]  # by another worker process
+    assert _files(out) == whole
+
+
 def test_an_interrupted_chunked_study_resumes_with_the_same_bytes(tmp_path, monkeypatch,
                                                                   whole, capsys):
     out = tmp_path / "mc"

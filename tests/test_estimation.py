@@ -5,6 +5,7 @@ import pytest
 
 from ddmr_mj.backend import ScalarOps, VectorOps
 from ddmr_mj.estimators import (
+    EKF,
     BatchEKF,
     FilterpyEKF,
     FilterpyUKF,
@@ -76,6 +77,46 @@ def test_filterpy_wrapper_equals_the_numpy_implementation(nav, stream):
     scale_x = np.maximum(np.abs(x1), 1.0)
     assert np.max(np.abs(x1 - x2) / scale_x) < 1e-9
     assert np.max(np.abs(p1 - p2)) < 1e-9 * np.max(np.abs(p1))
+
+
+def test_the_loops_ekf_is_filterpys_bit_for_bit(nav, stream):
+    # EKF does filterpy's operations without filterpy's bookkeeping; the same stream must
+    # give the same bits, state and covariance, at every one of its 2000-odd steps.
+    pose0 = stream[0][None]
+    x1, p1 = _feed(FilterpyEKF(nav, pose0), stream)
+    x2, p2 = _feed(EKF(nav, pose0), stream)
+    np.testing.assert_array_equal(x2, x1)
+    np.testing.assert_array_equal(p2, p1)
+    x3, p3 = _feed(EKF(nav, pose0, update=False), stream)
+    x4, p4 = _feed(FilterpyEKF(nav, pose0, update=False), stream)
+    np.testing.assert_array_equal(x3, x4)
+    np.testing.assert_array_equal(p3, p4)
+    with pytest.raises(ValueError, match="EKF runs one robot"):
+        EKF(nav, np.zeros((2, 3)))
+
+
+def test_inv2_is_scipys_inverse_bit_for_bit():
+    # scipy inverts a symmetric positive definite 2 x 2 matrix by Cholesky and any other by
+    # LU; inv2 writes both out. Thousands of matrices of each kind, over ten decades, the
+    # same bits (the sign of zero too); the special structures go to scipy itself.
+    import scipy.linalg
+
+    from ddmr_mj.estimators.filters import inv2
+    rng = np.random.default_rng(7)
+    n = 4000
+    a = rng.normal(size=(n, 2, 2))
+    spd = (a @ a.transpose(0, 2, 1) + 1e-3 * np.eye(2)) * 10.0 ** rng.uniform(-8, 2, (n, 1, 1))
+    general = rng.normal(size=(n, 2, 2)) * 10.0 ** rng.uniform(-4, 4, (n, 1, 1))
+    indefinite = general.copy()
+    indefinite[:, 1, 0] = indefinite[:, 0, 1]
+    upper = general.copy()
+    upper[:, 1, 0] = 0.0
+    diagonal = upper.copy()
+    diagonal[:, 0, 1] = 0.0
+    for kind in (spd, general, indefinite, upper, diagonal):
+        ref = scipy.linalg.inv(kind)
+        ours = np.array([inv2(m) for m in kind])
+        np.testing.assert_array_equal(ours.view(np.int64), ref.view(np.int64))
 
 
 def test_ekf_without_updates_is_odometry_exactly(nav, stream):

@@ -27,6 +27,7 @@ from typing import Protocol
 import numpy as np
 
 from ddmr_mj.estimators.filters import (
+    EKF,
     BatchEKF,
     FilterpyEKF,
     NavFilter,
@@ -38,7 +39,7 @@ from ddmr_mj.estimators.paper import PaperEKF
 from ddmr_mj.estimators.ukf import BatchUKF, FilterpyUKF
 from ddmr_mj.registry import Registry
 
-__all__ = ["ESTIMATORS", "NX", "NZ", "BatchEKF", "BatchUKF", "Estimator", "FilterpyEKF",
+__all__ = ["EKF", "ESTIMATORS", "NX", "NZ", "BatchEKF", "BatchUKF", "Estimator", "FilterpyEKF",
            "FilterpyUKF",
            "NavFilter", "NavModel", "OdometryEstimator", "PaperEKF", "TruthEstimator", "belief",
            "initial_state", "make_estimator", "predict"]
@@ -64,8 +65,8 @@ class Estimator(Protocol):
 #: Capability ``nees``: a filter whose P is a covariance to be checked for consistency
 #: (the Monte Carlo reports its NEES, and its error against the baseline's).
 ESTIMATORS = Registry("estimator")
-ESTIMATORS.register("ekf", FilterpyEKF, batched=BatchEKF, nees=True,
-                    description="7-state EKF, odometry + gyro + accelerometer (filterpy)")
+ESTIMATORS.register("ekf", EKF, batched=BatchEKF, nees=True,
+                    description="7-state EKF, odometry + gyro + accelerometer")
 ESTIMATORS.register("ekf-paper", PaperEKF, batched=PaperEKF, nees=True,
                     description="the paper's 3-state EKF, eqs. 24-30, gyro heading update")
 ESTIMATORS.register("ukf", FilterpyUKF, batched=BatchUKF, nees=True,

@@ -1,5 +1,5 @@
-"""The filters: truth, odometry, and the EKF (filterpy, and a batched twin); the UKF is in
-:mod:`ddmr_mj.estimators.ukf`.
+"""The filters: truth, odometry, and the EKF (one robot, a batched twin, and filterpy's own
+as the reference); the UKF is in :mod:`ddmr_mj.estimators.ukf`.
 
 Each is built as ``cls(nav, pose0, ops)`` for ``len(pose0)`` robots on the backend ``ops``
 and stepped with ``step(dr, dl, gyro, accel_y, true_pose) -> (pose (n, 3), P_pose (n, 3,
@@ -9,6 +9,8 @@ correction technique"), so with its updates switched off the EKF is odometry, ex
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import scipy.linalg
@@ -142,4 +144,88 @@ class FilterpyEKF(NavFilter):
                       args=(v_enc,), hx_args=(v_enc,))
         kf.x[2] = ScalarOps.wrap(float(kf.x[2]))
         self.x[0], self.p[0] = kf.x, kf.P
+        return self.pose, self.p_pose
+
+
+def inv2(s: np.ndarray) -> np.ndarray:
+    """``scipy.linalg.inv(s)`` of one 2 x 2 matrix, the same bits, in a tenth of the time.
+
+    scipy (1.15 and later) inverts a symmetric positive definite matrix by Cholesky
+    (LAPACK potrf, potri) and any other by LU with partial pivoting (getrf, getri); for a
+    2 x 2 matrix each is a handful of IEEE operations, written out here in LAPACK's order
+    (OpenBLAS scales by a reciprocal where it divides). A test checks the bits against
+    scipy on thousands of matrices of both kinds. A matrix with a zero off-diagonal entry
+    (scipy then takes a diagonal or triangular path), or a symmetric one that is not
+    positive definite, goes to scipy itself.
+    """
+    (a, b), (c, d) = s.tolist()
+    if b == 0.0 or c == 0.0:
+        return scipy.linalg.inv(s)
+    if b == c:
+        if not a > 0.0:
+            return scipy.linalg.inv(s)
+        u11 = math.sqrt(a)
+        u12 = b * (1.0 / u11)
+        rest = d - u12 * u12
+        if not rest > 0.0:
+            return scipy.linalg.inv(s)
+        i11, i22 = 1.0 / u11, 1.0 / math.sqrt(rest)
+        i12 = (i11 * u12) * (-i22)
+        off = i12 * i22
+        return np.array([[i11 * i11 + i12 * i12, off], [off, i22 * i22]])
+    swap = abs(c) > abs(a)
+    if swap:
+        a, b, c, d = c, d, a, b
+    lower = c * (1.0 / a)
+    i11, i22 = 1.0 / a, 1.0 / (d - lower * b)
+    i12 = (i11 * b) * (-i22)
+    m11, m21 = i11 - i12 * lower, -(i22 * lower)
+    if swap:
+        return np.array([[i12, m11], [i22, m21]])
+    return np.array([[m11, i12], [m21, i22]])
+
+
+class EKF(NavFilter):
+    """The EKF of one robot: filterpy's ``ExtendedKalmanFilter`` operations, in its order
+    and with its products (``numpy.dot``), without its bookkeeping.
+
+    filterpy's predict and update cost about 60 µs a step, most of it copies of the prior
+    and the posterior, argument checks and ``scipy.linalg.inv``'s dispatch for a 2 x 2
+    matrix (:func:`inv2` does it in floats, with the same bits). This class computes what
+    :class:`FilterpyEKF` computes, bit for bit (a test feeds both the same stream), and so
+    what robot i of :class:`BatchEKF` computes. It is what ``--estimator ekf`` runs for one
+    robot; :class:`FilterpyEKF` stays as the reference.
+    """
+
+    def __init__(self, model: NavModel, pose0: np.ndarray, ops=ScalarOps, update: bool = True):
+        super().__init__(model, pose0, ops)
+        if len(self.x) != 1:
+            raise ValueError("EKF runs one robot; use BatchEKF for many")
+        self._xv, self._pv = self.x[0].copy(), self.p[0].copy()
+        self._r = model.r
+        self._eye = np.eye(NX)
+        self._h = np.zeros((NZ, NX))
+        self._h[0, 3] = self._h[0, 4] = 1.0
+        self.update_enabled = update
+
+    def step(self, dr, dl, gyro, accel_y, true_pose):
+        m = self.model
+        dr, dl, gyro, accel_y = ScalarOps.inputs(dr, dl, gyro, accel_y)
+        x, f, q = m.linearise(ScalarOps, self._xv, dr, dl)
+        p = np.dot(f, self._pv).dot(f.T) + q  # filterpy's predict
+        if self.update_enabled:  # filterpy's update, with h and hx written out
+            v_enc = 0.5 * (dr + dl) / m.ts
+            xs = x.tolist()
+            h = self._h.copy()  # NavModel.h_jacobian
+            h[1, 3] = xs[5] * v_enc
+            h[1, 5] = v_enc * xs[3]
+            pht = np.dot(p, h.T)
+            k = pht.dot(inv2(np.dot(h, pht) + self._r))
+            y = np.array([gyro - (xs[3] + xs[4]), accel_y - xs[5] * v_enc * xs[3]])
+            x = x + np.dot(k, y)
+            ikh = self._eye - np.dot(k, h)
+            p = np.dot(ikh, p).dot(ikh.T) + np.dot(k, self._r).dot(k.T)
+        x[2] = ScalarOps.wrap(float(x[2]))
+        self._xv, self._pv = x, p
+        self.x[0], self.p[0] = x, p
         return self.pose, self.p_pose

@@ -52,6 +52,7 @@ Every noise level is derived, not tuned per trajectory:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -65,6 +66,24 @@ from ddmr_mj.sensors import SensorConfig, counts_per_wheel_rev
 
 NX = 7
 NZ = 2
+# The entries of F and G that depend on the state and the inputs, in the order
+# NavModel._jacobians gives them; the rest are the templates' constants.
+_F_ENTRIES = ((0, 2), (0, 5), (0, 6), (1, 2), (1, 5), (1, 6), (2, 6), (3, 6))
+_G_ENTRIES = ((0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (1, 0), (1, 1), (1, 2), (1, 3), (1, 4),
+              (2, 0), (2, 1), (3, 0), (3, 1))
+_F_TEMPLATE = np.eye(NX)
+_F_TEMPLATE[3, 3] = 0.0
+_F_TEMPLATE.flags.writeable = False
+
+
+@functools.lru_cache(maxsize=16)
+def _g_template(ts: float) -> np.ndarray:
+    """G's constant entries at the period ``ts`` (read-only)."""
+    g = np.zeros((NX, 5))
+    g[2, 2] = 1.0
+    g[3, 2] = 1.0 / ts
+    g.flags.writeable = False
+    return g
 
 
 @dataclasses.dataclass(frozen=True)
@@ -206,31 +225,28 @@ class NavModel:
         x_th, y_th = column(0.0, 1.0, 0.0)
         x_s, y_s = column(d_enc, 0.0, -beta_t * d_enc * dth)
         x_k, y_k = column(0.0, 0.5 * th_enc, -beta_t * dd * th_enc)
-        f = ops.matrix([
-            # x    y    theta  omega  b_g  s     k
-            [1.0, 0.0, x_th,  0.0,   0.0, x_s,  x_k],
-            [0.0, 1.0, y_th,  0.0,   0.0, y_s,  y_k],
-            [0.0, 0.0, 1.0,   0.0,   0.0, 0.0,  th_enc],
-            [0.0, 0.0, 0.0,   0.0,   0.0, 0.0,  th_enc / ts],
-            [0.0, 0.0, 0.0,   0.0,   1.0, 0.0,  0.0],
-            [0.0, 0.0, 0.0,   0.0,   0.0, 1.0,  0.0],
-            [0.0, 0.0, 0.0,   0.0,   0.0, 0.0,  1.0],
-        ], n)
+        #      x    y    theta  omega  b_g  s     k
+        # x  [1.0, 0.0, x_th,  0.0,   0.0, x_s,  x_k   ]
+        # y  [0.0, 1.0, y_th,  0.0,   0.0, y_s,  y_k   ]
+        # th [0.0, 0.0, 1.0,   0.0,   0.0, 0.0,  th_enc]
+        # w  [0.0, 0.0, 0.0,   0.0,   0.0, 0.0,  th_enc / ts]
+        # b_g, s, k: identity rows
+        f = ops.fill(_F_TEMPLATE, _F_ENTRIES,
+                     (x_th, x_s, x_k, y_th, y_s, y_k, th_enc, th_enc / ts), n)
         dth_r, dth_l = kk / l2, -1.0 * kk / l2  # d(dtheta)/d(dR), d(dtheta)/d(dL)
         x_r, y_r = column(0.5 * s, 0.5 * dth_r, -beta_t * (0.5 * s * dth + dd * dth_r))
         x_l, y_l = column(0.5 * s, 0.5 * dth_l, -beta_t * (0.5 * s * dth + dd * dth_l))
         x_w, y_w = column(0.0, 0.5, -beta_t * dd)
         x_a, y_a = column(1.0, 0.0, -beta_t * dth)
-        g = ops.matrix([
-            # dR          dL          w          w_lat  w_along
-            [x_r,         x_l,        x_w,       -sn,   x_a],
-            [y_r,         y_l,        y_w,       c,     y_a],
-            [dth_r,       dth_l,      1.0,       0.0,   0.0],
-            [dth_r / ts,  dth_l / ts, 1.0 / ts,  0.0,   0.0],
-            [0.0,         0.0,        0.0,       0.0,   0.0],
-            [0.0,         0.0,        0.0,       0.0,   0.0],
-            [0.0,         0.0,        0.0,       0.0,   0.0],
-        ], n)
+        #      dR          dL          w          w_lat  w_along
+        # x  [x_r,         x_l,        x_w,       -sn,   x_a]
+        # y  [y_r,         y_l,        y_w,       c,     y_a]
+        # th [dth_r,       dth_l,      1.0,       0.0,   0.0]
+        # w  [dth_r / ts,  dth_l / ts, 1.0 / ts,  0.0,   0.0]
+        # b_g, s, k: zero rows
+        g = ops.fill(_g_template(ts), _G_ENTRIES,
+                     (x_r, x_l, x_w, -sn, x_a, y_r, y_l, y_w, c, y_a,
+                      dth_r, dth_l, dth_r / ts, dth_l / ts), n)
         return f, g
 
     def process_noise(self, ops, x, dr, dl, g):
@@ -248,8 +264,11 @@ class NavModel:
         qu = ops.vector([self.enc_var, self.enc_var, slip * slip,
                          lat * lat + self.dist_lateral_var, self.dist_along_var], n)
         # G diag(qu) G': scaling G's columns is G @ diag(qu), exactly (the other terms are 0).
-        q = (g * qu[..., None, :]) @ np.swapaxes(g, -1, -2)
-        q[..., 4, 4] += self.bias_walk_var
+        q = (g * qu[..., None, :]) @ g.swapaxes(-1, -2)
+        if ops.batched:
+            q[:, 4, 4] += self.bias_walk_var
+        else:  # one 7 x 7 matrix: plain indexing, three times faster than q[..., 4, 4]
+            q[4, 4] += self.bias_walk_var
         return q
 
     # -- measurement -------------------------------------------------------------------
