@@ -156,12 +156,16 @@ class DaskEngine:
             raise UsageError(f"cannot reach the Dask scheduler {address}: {exc}") from None
 
     def map(self, tasks: list[tuple]) -> Iterator[ChunkResult]:
-        from dask.distributed import as_completed
+        from dask.distributed import KilledWorker, as_completed
 
         futures = [self.client.submit(run_chunk, *task, retries=self.retries, pure=False)
                    for task in tasks]
         for future in as_completed(futures):
-            yield future.result()
+            try:
+                yield future.result()
+            except KilledWorker:  # the scheduler gave up on it: an unusable environment
+                raise UsageError("the Dask workers died each time they ran a chunk "
+                                 f"({future.key}); see their logs (out of memory?)") from None
 
     def close(self) -> None:
         for thing in (getattr(self, "client", None), self.cluster):

@@ -255,6 +255,10 @@ def summarise(rows: list[dict], traces: dict) -> dict:
                 pos, head = nees_components(trace.robots(ok))
                 entry["nees_position"] = nees_summary(pos, 2)
                 entry["nees_heading"] = nees_summary(head, 1)
+                nis = trace.robots(ok).nis[:, 1:]
+                for i, sensor in enumerate(("gyro", "accel")):
+                    if np.isfinite(nis[..., i]).all():  # the sensors the filter reads
+                        entry[f"nis_{sensor}"] = nees_summary(nis[..., i], 1)
         out[est] = entry
     for est in ESTIMATORS.having("nees"):
         if est in out and BASELINE in out:

@@ -30,7 +30,7 @@ def table(summary: dict) -> str:
 def study_table(summary: dict) -> None:
     """Print a study's RMS figures and ANEES per estimator."""
     print(f"{'estimator':>10} {'median RMS cm':>14} {'p95 cm':>8} {'max cm':>8} "
-          f"{'ANEES':>8}  bounds")
+          f"{'ANEES':>8}  bounds          NIS gyro, accel (1 dof)")
     for e, s in summary["estimators"].items():
         if not isinstance(s, dict) or s["figures"]["rms_position_error_m"] is None:
             continue
@@ -38,5 +38,8 @@ def study_table(summary: dict) -> None:
         n = s.get("nees")
         tail = (f"{n['average_nees']:8.2f}  [{n['bounds_95'][0]:.2f}, "
                 f"{n['bounds_95'][1]:.2f}]") if n else ""
+        nis = [s[k]["average_nees"] for k in ("nis_gyro", "nis_accel") if s.get(k)]
+        if nis:
+            tail = f"{tail:<32}{', '.join(f'{v:.2f}' for v in nis)}"
         print(f"{e:>10} {100 * f['median']:14.2f} {100 * f['p95']:8.2f} "
               f"{100 * f['max']:8.2f} {tail}")

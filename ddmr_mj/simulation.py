@@ -87,10 +87,13 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     wheels = len(idx.wheels)
     tr = Trace.empty(n, n_hl, per_hl, ts, t_ll, ref_pose,
                      {"true_pose": (3,), "est_pose": (3,), "p_pose": (3, 3),
-                      "enc_disp": (2,), "command": (2,), "v_meas": (2,), "v_cmd": (2,),
+                      "enc_disp": (2,), "nis": (2,), "command": (2,), "v_meas": (2,), "v_cmd": (2,),
                       "voltage": (wheels,), "v_true": (2,)},
                      model.nq if record_qpos else None)
     put = ops.put
+    has_nis = hasattr(estimator, "nis")  # the optional innovation check (Estimator doc)
+    tr.nis[:] = 0.0 if has_nis else np.nan
+    tr.nis[:, 0] = np.nan  # no update at the start
     gyro_noise = ops.over_time(streams.gyro_noise)  # per step: floats, or (n,) rows
     accel_noise = ops.over_time(streams.accel_noise)
     sensors = config.sensors
@@ -182,6 +185,8 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                     pose_in = np.where(dead[:, None], 0.0, pose_in)
                 est, p_pose = estimator.step(d_r, d_l, gyro, acc_y, pose_in)
                 put(tr.enc_disp, j, (d_r, d_l))
+                if has_nis:
+                    put(tr.nis, j, estimator.nis)
             else:
                 gyro, acc_y = gyro_noise[0], accel_noise[0]
             prev_true, prev_vel = true, vel

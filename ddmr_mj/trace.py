@@ -48,7 +48,9 @@ class Trace:
     estimate ``est_pose`` and its covariance ``p_pose`` (3x3), the degree of belief
     ``belief`` (eq. 31), the IMU readings ``gyro`` (rad/s) and ``accel_y`` (m/s^2), and
     ``enc_disp``, the estimator's encoder input (R, L rim displacement since the previous
-    instant, m). ``command`` (v m/s, omega rad/s) holds one value per interval. Low-level
+    instant, m), and ``nis``, the normalised innovation squared of the estimator's gyro
+    and accelerometer updates (``y_i^2 / S_ii``, 1 dof each; NaN where it has none).
+    ``command`` (v m/s, omega rad/s) holds one value per interval. Low-level
     ticks (``t_ll``): encoder side speeds ``v_meas``, commands ``v_cmd`` (R, L, m/s),
     ``voltage`` (one per actuator, V), and ``v_true`` (side-mean true wheel speed times the
     calibrated rolling radius: the command's units); ``qpos`` holds the MuJoCo state at
@@ -64,6 +66,7 @@ class Trace:
     gyro: np.ndarray = series("hl")
     accel_y: np.ndarray = series("hl")
     enc_disp: np.ndarray = series("hl")
+    nis: np.ndarray = series("hl")
     command: np.ndarray = series("command")
     t_ll: np.ndarray = series("ll", per_robot=False)
     v_meas: np.ndarray = series("ll")

@@ -63,6 +63,33 @@ def test_a_worker_killed_mid_chunk_is_replaced_and_the_bytes_do_not_change(
     assert _files(out) == whole
 
 
+def test_a_chunk_whose_workers_always_die_is_one_line_and_exit_2(tmp_path, monkeypatch,
+                                                                 capsys):
+    pytest.importorskip("dask.distributed")
+    real = engines.run_chunk
+
+    def always_dies(*task):
+        import os
+        import signal
+
+        if task[3] == [3, 4, 5]:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real(*task)
+
+    monkeypatch.setattr(engines, "run_chunk", always_dies)
+    out = tmp_path / "mc"
+    capsys.readouterr()
+    import dask
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):  # 2 deaths, not 4
+        code = montecarlo.main([*ARGS, "--out", str(out), "--engine", "dask", "--workers",
+                                "2", "--chunk", "3", "--estimators", "odometry"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == exits.USAGE
+    assert err[-1].startswith("error: the Dask workers died each time they ran a chunk (")
+    assert "Traceback" not in "\n".join(err) and not out.exists()
+
+
 def test_an_interrupted_chunked_study_resumes_with_the_same_bytes(tmp_path, monkeypatch,
                                                                   whole, capsys):
     out = tmp_path / "mc"

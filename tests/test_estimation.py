@@ -5,6 +5,7 @@ import pytest
 
 from ddmr_mj.backend import ScalarOps, VectorOps
 from ddmr_mj.estimators import (
+    ABLATIONS,
     EKF,
     BatchEKF,
     FilterpyEKF,
@@ -23,6 +24,14 @@ from ddmr_mj.trajectories import BUILTIN, waypoints
 @pytest.fixture(scope="module")
 def nav(params, calib):
     return NavModel.build(params, calib, SensorConfig(), 0.02)
+
+
+@pytest.fixture(scope="module")
+def run_nav(params, calib):
+    """The navigation model of a perturbed, disturbed run (the stream's)."""
+    cfg = RunConfig(estimator="ekf", perturb=True, seed=2)
+    return NavModel.build(params, calib, cfg.sensors, 0.02, cfg.ranges,
+                          disturbance_std=cfg.disturbance_config.std_nm)
 
 
 @pytest.fixture(scope="module")
@@ -59,13 +68,15 @@ def test_filter_jacobians_match_finite_differences(nav):
         np.testing.assert_allclose(hj, nh, atol=1e-7)
 
 
-def _feed(est, pose0_stream):
+def _feed(est, pose0_stream, nis=None):
     _, disp, gyro, acc = pose0_stream
     xs, ps = [], []
     for k in range(len(disp)):
         est.step(disp[k:k + 1, 0], disp[k:k + 1, 1], gyro[k:k + 1], acc[k:k + 1], None)
         xs.append(est.x[0].copy())
         ps.append(est.p[0].copy())
+        if nis is not None:
+            nis.append(np.reshape(est.nis, -1).copy())
     return np.array(xs), np.array(ps)
 
 
@@ -83,16 +94,28 @@ def test_the_loops_ekf_is_filterpys_bit_for_bit(nav, stream):
     # EKF does filterpy's operations without filterpy's bookkeeping; the same stream must
     # give the same bits, state and covariance, at every one of its 2000-odd steps.
     pose0 = stream[0][None]
-    x1, p1 = _feed(FilterpyEKF(nav, pose0), stream)
-    x2, p2 = _feed(EKF(nav, pose0), stream)
+    nis1, nis2 = [], []
+    x1, p1 = _feed(FilterpyEKF(nav, pose0), stream, nis1)
+    x2, p2 = _feed(EKF(nav, pose0), stream, nis2)
     np.testing.assert_array_equal(x2, x1)
     np.testing.assert_array_equal(p2, p1)
+    np.testing.assert_array_equal(np.array(nis2), np.array(nis1))  # filterpy's kf.y, kf.S
     x3, p3 = _feed(EKF(nav, pose0, update=False), stream)
     x4, p4 = _feed(FilterpyEKF(nav, pose0, update=False), stream)
     np.testing.assert_array_equal(x3, x4)
     np.testing.assert_array_equal(p3, p4)
     with pytest.raises(ValueError, match="EKF runs one robot"):
         EKF(nav, np.zeros((2, 3)))
+
+
+def test_nis_is_each_innovations_square_over_its_variance():
+    from ddmr_mj.estimators.filters import innovation_nis
+
+    y = np.array([[0.3, -2.0], [1.0, 0.5]])
+    s = np.array([[[0.09, 0.01], [0.01, 4.0]], [[4.0, -1.0], [-1.0, 0.25]]])
+    np.testing.assert_allclose(innovation_nis(y, s), [[1.0, 1.0], [0.25, 1.0]])
+    one = innovation_nis(np.array([2.0]), np.array([[8.0]]))
+    assert one[0] == 0.5 and np.isnan(one[1])  # no accelerometer: NaN, not zero
 
 
 def test_inv2_is_scipys_inverse_bit_for_bit():
@@ -117,6 +140,56 @@ def test_inv2_is_scipys_inverse_bit_for_bit():
         ref = scipy.linalg.inv(kind)
         ours = np.array([inv2(m) for m in kind])
         np.testing.assert_array_equal(ours.view(np.int64), ref.view(np.int64))
+
+
+@pytest.mark.parametrize("removed", ["accelerometer", "k", "s", "bias", "sideslip",
+                                     "disturbance-slip", "all"])
+def test_an_ablated_ekf_removes_exactly_its_addition(run_nav, stream, removed):
+    """experiments/ablation.py's variants: a removed state stays at its start value with
+    zero variance at every step, a removed model term is zero, the accelerometer's update
+    is gone; the rest of the model is untouched; one robot and the batch agree bit for
+    bit; and the variant's estimate differs from the full EKF's (but for the slip noise,
+    which changes only P)."""
+    nav = run_nav  # with the disturbance-slip noise of a perturbed run
+    assert nav.dist_lateral_var > 0 and nav.dist_along_var > 0 and nav.sideslip > 0
+    pose0 = stream[0][None]
+    cut = nav.ablated(removed)
+    gone = set(ABLATIONS) if removed == "all" else {removed}
+    frozen = {"bias": (4, 0.0), "s": (5, 1.0), "k": (6, 1.0)}
+    x1, p1 = _feed(EKF(cut, pose0), stream)
+    x2, p2 = _feed(BatchEKF(cut, pose0, VectorOps), stream)
+    np.testing.assert_array_equal(x1, x2)
+    np.testing.assert_array_equal(p1, p2)
+    for name, (i, start) in frozen.items():
+        if name in gone:
+            assert np.all(x1[:, i] == start) and not p1[:, i].any() and not p1[:, :, i].any()
+        elif name == "s" and "accelerometer" in gone:
+            assert np.all(x1[:, i] == 1.0) and p1[-1, i, i] > 0  # only the accelerometer
+            # sees s (the centripetal term): without it, s keeps its prior
+        else:
+            assert np.ptp(x1[:, i]) > 0, name  # still estimated
+    assert cut.accel == ("accelerometer" not in gone)
+    assert (cut.sideslip == 0.0 and cut.sideslip_dev == 0.0) == ("sideslip" in gone)
+    assert (cut.dist_lateral_var == 0.0 and cut.dist_along_var == 0.0) == (
+        "disturbance-slip" in gone)
+    assert (cut.bias_walk_var == 0.0) == ("bias" in gone)
+    assert cut.r.shape == ((1, 1) if "accelerometer" in gone else (2, 2))
+    x_full, p_full = _feed(EKF(nav, pose0), stream)
+    if removed == "disturbance-slip":
+        # Position noise enters only P's position block, which feeds nothing back (x and
+        # y are observed by no sensor): the estimate is the same bits, P is smaller.
+        np.testing.assert_array_equal(x1, x_full)
+        assert np.all(p1[1:, 0, 0] < p_full[1:, 0, 0]) and np.all(p1[1:, 1, 1] < p_full[1:, 1, 1])
+    else:
+        assert not np.array_equal(x1[:, :3], x_full[:, :3])
+
+
+def test_an_unknown_ablation_is_named_in_the_error(nav):
+    with pytest.raises(ValueError, match="unknown ablation gps, wheels; choose from "
+                                         "accelerometer, k, s"):
+        nav.ablated("wheels", "gps")
+    with pytest.raises(ValueError, match="the UKF is built for the gyro and the accel"):
+        FilterpyUKF(nav.ablated("accelerometer"), np.zeros((1, 3)))
 
 
 def test_ekf_without_updates_is_odometry_exactly(nav, stream):

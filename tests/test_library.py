@@ -182,9 +182,12 @@ def test_a_plugin_estimator_runs_in_the_monte_carlo_batched_equal_to_single(tmp_
 
 
 def test_a_registry_derives_the_choices_and_rejects_unknown_names():
-    assert ESTIMATORS.names() == ("ekf", "ekf-paper", "ukf", "odometry", "truth")
-    assert ESTIMATORS.batched() == ("ekf", "ekf-paper", "ukf", "odometry", "truth")
-    assert ESTIMATORS.having("nees") == ("ekf", "ekf-paper", "ukf")
+    ablated = ("ekf-without-accelerometer", "ekf-without-k", "ekf-without-s",
+               "ekf-without-bias", "ekf-without-sideslip", "ekf-without-disturbance-slip",
+               "ekf-without-all")
+    assert ESTIMATORS.names() == ("ekf", "ekf-paper", "ukf", "odometry", "truth", *ablated)
+    assert ESTIMATORS.batched() == ("ekf", "ekf-paper", "ukf", "odometry", "truth", *ablated)
+    assert ESTIMATORS.having("nees") == ("ekf", "ekf-paper", "ukf", *ablated)
     with pytest.raises(ValueError, match="unknown estimator 'kalman'; choose from ekf"):
         RunConfig(estimator="kalman")
     from ddmr_mj.estimators import FilterpyUKF

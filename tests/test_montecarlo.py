@@ -85,6 +85,14 @@ def test_csv_and_summary_for_a_small_study(tmp_path):
     assert (ekf["nees_position"]["dof"], ekf["nees_heading"]["dof"]) == (2, 1)
     assert ekf["nees_position"]["bounds_95"][0] < 2 < ekf["nees_position"]["bounds_95"][1]
     assert "nees" not in summary["estimators"]["odometry"]
+    # NIS of each IMU innovation, 1 dof: the mean over robots and steps of the single
+    # run's y^2 / S for robot 6, checked through the single run's own trace.
+    for i, sensor in enumerate(("gyro", "accel")):
+        nis = ekf[f"nis_{sensor}"]
+        assert nis["dof"] == 1 and nis["runs"] == 3 and nis["bounds_95"][0] < 1
+        assert 0 < nis["average_nees"] < 3
+        assert np.isnan(single.trace.nis[0, 0, i]) and np.isfinite(single.trace.nis[0, 1:, i]).all()
+    assert not {"nis_gyro", "nis_accel"} & set(summary["estimators"]["odometry"])
     for png in ("rms.png", "paths.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert (out / png).with_suffix(".svg").read_text().lstrip().startswith("<?xml")
@@ -182,3 +190,26 @@ def test_run_batch_checks_its_seeds_and_passes_its_options_on(monkeypatch):
                            [2])
     assert made[-1] == (0, 2)  # the default: one thread per CPU; the robot of the config
     assert two_wheels.trace.qpos is None and two_wheels.trace.voltage.shape[-1] == 2
+
+
+def test_the_summary_reports_each_sensors_nis_over_the_robots_that_did_not_diverge():
+    """Hand-built: the gyro's NIS 2 and the accelerometer's 0.5 on the robots that did not
+    diverge (a diverged robot's 99 must not count); a filter without an accelerometer
+    (NaN) gets no accelerometer entry; the band is chi-square's for 1 dof."""
+    from ddmr_mj.montecarlo import summarise
+    from ddmr_mj.trace import Trace
+
+    widths = {"true_pose": (3,), "est_pose": (3,), "p_pose": (3, 3), "nis": (2,)}
+    tr = Trace.empty(3, 4, 1, 0.02, 0.02, np.zeros((5, 3)), widths, None)
+    tr.p_pose[:] = np.eye(3)
+    tr.nis[:, 1:, 0], tr.nis[:, 1:, 1] = 2.0, 0.5
+    tr.nis[2] = 99.0
+    rows = [{"estimator": "ekf", "status": "ok" if i < 2 else "diverged at t = 0.04 s",
+             **dict.fromkeys(FIGURES, 0.01)} for i in range(3)]
+    out = summarise(rows, {"ekf": tr})["ekf"]
+    assert out["nis_gyro"]["average_nees"] == 2.0 and out["nis_accel"]["average_nees"] == 0.5
+    assert out["nis_gyro"]["runs"] == 2 and out["nis_gyro"]["dof"] == 1
+    lo, hi = out["nis_gyro"]["bounds_95"]
+    assert out["nis_gyro"]["fraction_of_time_within_bounds"] == (1.0 if lo <= 2 <= hi else 0.0)
+    tr.nis[:, :, 1] = np.nan
+    assert "nis_accel" not in summarise(rows, {"ekf": tr})["ekf"]

@@ -13,7 +13,11 @@ instant after the first, ``step(dr, dl, gyro, accel_y, true_pose)``:
 
 each a float for one robot (``ScalarOps``) or an (n,) array for a batch (``VectorOps``). It
 returns ``(pose (n, 3), P_pose (n, 3, 3))``. The state behind them is the estimator's own
-business (ours have 7 states, :mod:`ddmr_mj.estimators.navmodel`).
+business (ours have 7 states, :mod:`ddmr_mj.estimators.navmodel`). An estimator that
+updates from the IMU may also keep ``nis``, the step's normalised innovation squared of
+the gyro and of the accelerometer, ``(y_i^2 / S_ii)`` (floats, or (n,) arrays; NaN for a
+sensor it does not use): the loop records it and the Monte Carlo checks it against its
+chi-square band.
 
 :data:`ESTIMATORS` maps each name to its single and (optional) batched implementation and
 its capabilities; the command lines, the Monte Carlo and the NEES figures read it. See
@@ -34,15 +38,22 @@ from ddmr_mj.estimators.filters import (
     OdometryEstimator,
     TruthEstimator,
 )
-from ddmr_mj.estimators.navmodel import NX, NZ, NavModel, initial_state, predict
+from ddmr_mj.estimators.navmodel import (
+    ABLATIONS,
+    NX,
+    NZ,
+    NavModel,
+    initial_state,
+    predict,
+)
 from ddmr_mj.estimators.paper import PaperEKF
 from ddmr_mj.estimators.ukf import BatchUKF, FilterpyUKF
 from ddmr_mj.registry import Registry
 
-__all__ = ["EKF", "ESTIMATORS", "NX", "NZ", "BatchEKF", "BatchUKF", "Estimator", "FilterpyEKF",
-           "FilterpyUKF",
-           "NavFilter", "NavModel", "OdometryEstimator", "PaperEKF", "TruthEstimator", "belief",
-           "initial_state", "make_estimator", "predict"]
+__all__ = ["ABLATIONS", "EKF", "ESTIMATORS", "NX", "NZ", "BatchEKF", "BatchUKF", "Estimator",
+           "FilterpyEKF", "FilterpyUKF", "NavFilter", "NavModel", "OdometryEstimator",
+           "PaperEKF", "TruthEstimator", "belief", "initial_state", "make_estimator",
+           "predict"]
 
 #: The dead-reckoning baseline that the other estimators' figures are compared against.
 BASELINE = "odometry"
@@ -75,6 +86,22 @@ ESTIMATORS.register("odometry", OdometryEstimator, batched=OdometryEstimator,
                     description="dead reckoning, the EKF's prediction alone")
 ESTIMATORS.register("truth", TruthEstimator, batched=TruthEstimator,
                     description="the true pose (a reference)")
+
+
+def _ablated(cls, names: tuple[str, ...]):
+    def build(nav: NavModel, pose0: np.ndarray, ops):
+        return cls(nav.ablated(*names), pose0, ops)
+    return build
+
+
+#: The ablation (experiments/ablation.py): the EKF with one of its additions over the
+#: paper's filter removed, and with all of them removed.
+for _name, _what in (*ABLATIONS.items(), ("all", "every addition removed: pose and rate, "
+                                                  "gyro only")):
+    ESTIMATORS.register(f"ekf-without-{_name}", _ablated(EKF, (_name,)),
+                        batched=_ablated(BatchEKF, (_name,)), nees=True, ablation=_name,
+                        description=f"the EKF, {_what}")
+del _name, _what
 
 
 def make_estimator(name: str, model: NavModel, pose0: np.ndarray, ops) -> Estimator:

@@ -21,6 +21,16 @@ from ddmr_mj.estimators.navmodel import NX, NZ, NavModel, initial_state, predict
 from ddmr_mj.kinematics import wrap_angle
 
 
+def innovation_nis(y: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """``y_i^2 / S_ii`` of each measurement, ``(..., 2)`` (NaN past the ones given): the
+    normalised innovation squared of the gyro and the accelerometer, 1 dof each."""
+    y = np.asarray(y, dtype=float)
+    out = np.full(y.shape[:-1] + (NZ,), np.nan)
+    for i in range(y.shape[-1]):
+        out[..., i] = y[..., i] * y[..., i] / s[..., i, i]
+    return out
+
+
 class NavFilter:
     """Common state of the filters on the 7-state :class:`NavModel`: ``x (n, 7)``, ``p (n,
     7, 7)``, and the pose views the loop reads."""
@@ -84,6 +94,8 @@ class BatchEKF(NavFilter):
         self.update_enabled = update
         self._eye = np.eye(NX)
         self._r = model.r
+        if update:
+            self.nis = np.full((len(self.x), NZ), np.nan)
 
     def step(self, dr, dl, gyro, accel_y, true_pose):
         m = self.model
@@ -95,7 +107,8 @@ class BatchEKF(NavFilter):
             pht = p @ ht
             s = h @ pht + self._r
             k = pht @ scipy.linalg.inv(s)  # filterpy's inverse, batched per slice
-            y = np.stack([gyro, accel_y], axis=-1) - m.hx(x, v_enc)
+            y = np.stack([gyro, accel_y], axis=-1)[..., :m.nz] - m.hx(x, v_enc)
+            self.nis = innovation_nis(y, s)
             x = x + (k @ y[..., None])[..., 0]
             ikh = self._eye - k @ h
             p = ikh @ p @ np.swapaxes(ikh, -1, -2) + k @ self._r @ np.swapaxes(k, -1, -2)
@@ -132,6 +145,8 @@ class FilterpyEKF(NavFilter):
         self.kf.P = self.p[0].copy()
         self.kf.R = model.r
         self.update_enabled = update
+        if update:
+            self.nis = (math.nan, math.nan)
 
     def step(self, dr, dl, gyro, accel_y, true_pose):
         m, kf = self.model, self.kf
@@ -140,8 +155,9 @@ class FilterpyEKF(NavFilter):
         kf.predict()
         if self.update_enabled:
             v_enc = 0.5 * (dr + dl) / m.ts
-            kf.update(np.array([gyro, accel_y]), m.h_jacobian, m.hx,
+            kf.update(np.array([gyro, accel_y][:m.nz]), m.h_jacobian, m.hx,
                       args=(v_enc,), hx_args=(v_enc,))
+            self.nis = tuple(innovation_nis(kf.y, kf.S).tolist())
         kf.x[2] = ScalarOps.wrap(float(kf.x[2]))
         self.x[0], self.p[0] = kf.x, kf.P
         return self.pose, self.p_pose
@@ -207,22 +223,38 @@ class EKF(NavFilter):
         self._h = np.zeros((NZ, NX))
         self._h[0, 3] = self._h[0, 4] = 1.0
         self.update_enabled = update
+        if update:
+            self.nis = (math.nan, math.nan)
 
     def step(self, dr, dl, gyro, accel_y, true_pose):
         m = self.model
         dr, dl, gyro, accel_y = ScalarOps.inputs(dr, dl, gyro, accel_y)
         x, f, q = m.linearise(ScalarOps, self._xv, dr, dl)
         p = np.dot(f, self._pv).dot(f.T) + q  # filterpy's predict
-        if self.update_enabled:  # filterpy's update, with h and hx written out
+        if self.update_enabled and not m.accel:  # the gyro alone (an ablation): generic
+            v_enc = 0.5 * (dr + dl) / m.ts
+            h = m.h_jacobian(x, v_enc)
+            pht = np.dot(p, h.T)
+            s = np.dot(h, pht) + self._r
+            k = pht.dot(scipy.linalg.inv(s))
+            y = np.array([gyro]) - m.hx(x, v_enc)
+            self.nis = tuple(innovation_nis(y, s).tolist())
+            x = x + np.dot(k, y)
+            ikh = self._eye - np.dot(k, h)
+            p = np.dot(ikh, p).dot(ikh.T) + np.dot(k, self._r).dot(k.T)
+        elif self.update_enabled:  # filterpy's update, with h and hx written out
             v_enc = 0.5 * (dr + dl) / m.ts
             xs = x.tolist()
             h = self._h.copy()  # NavModel.h_jacobian
             h[1, 3] = xs[5] * v_enc
             h[1, 5] = v_enc * xs[3]
             pht = np.dot(p, h.T)
-            k = pht.dot(inv2(np.dot(h, pht) + self._r))
-            y = np.array([gyro - (xs[3] + xs[4]), accel_y - xs[5] * v_enc * xs[3]])
-            x = x + np.dot(k, y)
+            s = np.dot(h, pht) + self._r
+            k = pht.dot(inv2(s))
+            y0, y1 = gyro - (xs[3] + xs[4]), accel_y - xs[5] * v_enc * xs[3]
+            (s00, _), (_, s11) = s.tolist()
+            self.nis = (y0 * y0 / s00, y1 * y1 / s11)
+            x = x + np.dot(k, np.array([y0, y1]))
             ikh = self._eye - np.dot(k, h)
             p = np.dot(ikh, p).dot(ikh.T) + np.dot(k, self._r).dot(k.T)
         x[2] = ScalarOps.wrap(float(x[2]))

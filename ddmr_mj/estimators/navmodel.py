@@ -71,6 +71,16 @@ NZ = 2
 _F_ENTRIES = ((0, 2), (0, 5), (0, 6), (1, 2), (1, 5), (1, 6), (2, 6), (3, 6))
 _G_ENTRIES = ((0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (1, 0), (1, 1), (1, 2), (1, 3), (1, 4),
               (2, 0), (2, 1), (3, 0), (3, 1))
+#: The EKF's additions over the paper's 3-state filter, each of which
+#: :meth:`NavModel.ablated` can remove (experiments/ablation.py).
+ABLATIONS = {
+    "accelerometer": "no accelerometer update (the gyro's alone)",
+    "k": "yaw-rate scale k frozen at 1",
+    "s": "wheel-radius scale s frozen at 1",
+    "bias": "gyro bias frozen at 0 (no bias state)",
+    "sideslip": "no calibrated sideslip beta (nor its deviation's noise)",
+    "disturbance-slip": "no disturbance-driven slip noise",
+}
 _F_TEMPLATE = np.eye(NX)
 _F_TEMPLATE[3, 3] = 0.0
 _F_TEMPLATE.flags.writeable = False
@@ -103,6 +113,7 @@ class NavModel:
     gyro_var: float
     accel_var: float
     p0_diag: tuple[float, ...]
+    accel: bool = True  # the accelerometer update (False: the gyro's alone, z = [gyro_z])
 
     @classmethod
     def build(cls, params: NominalParameters, calib: Calibration, sensors: SensorConfig,
@@ -137,7 +148,40 @@ class NavModel:
 
     @property
     def r(self) -> np.ndarray:
-        return np.diag([self.gyro_var, self.accel_var])
+        return np.diag([self.gyro_var, self.accel_var][:self.nz])
+
+    @property
+    def nz(self) -> int:
+        """Measurements per period: gyro and accelerometer, or the gyro alone."""
+        return NZ if self.accel else 1
+
+    def ablated(self, *names: str) -> NavModel:
+        """This model with the named additions over the paper's filter removed
+        (:data:`ABLATIONS`; ``"all"`` for every one): a state frozen at its start value
+        (zero prior variance and no walk: its row and column of P stay exactly zero), the
+        accelerometer update dropped, or a model term set to zero."""
+        if "all" in names:
+            names = tuple(ABLATIONS)
+        unknown = sorted(set(names) - set(ABLATIONS))
+        if unknown:
+            raise ValueError(f"unknown ablation {', '.join(unknown)}; choose from "
+                             f"{', '.join(ABLATIONS)} or all")
+        p0 = list(self.p0_diag)
+        changes: dict = {}
+        if "accelerometer" in names:
+            changes["accel"] = False
+        if "bias" in names:
+            p0[4] = 0.0
+            changes["bias_walk_var"] = 0.0
+        if "s" in names:
+            p0[5] = 0.0
+        if "k" in names:
+            p0[6] = 0.0
+        if "sideslip" in names:
+            changes.update(sideslip=0.0, sideslip_dev=0.0)
+        if "disturbance-slip" in names:
+            changes.update(dist_along_var=0.0, dist_lateral_var=0.0)
+        return dataclasses.replace(self, p0_diag=tuple(p0), **changes)
 
     def p0(self) -> np.ndarray:
         return np.diag(self.p0_diag)
@@ -274,17 +318,19 @@ class NavModel:
     # -- measurement -------------------------------------------------------------------
     def hx(self, x, v_enc):
         x = np.asarray(x)
-        z = np.empty(x.shape[:-1] + (NZ,))
+        z = np.empty(x.shape[:-1] + (self.nz,))
         z[..., 0] = x[..., 3] + x[..., 4]
-        z[..., 1] = x[..., 5] * v_enc * x[..., 3]
+        if self.accel:
+            z[..., 1] = x[..., 5] * v_enc * x[..., 3]
         return z
 
     def h_jacobian(self, x, v_enc):
         x = np.asarray(x)
-        h = np.zeros(x.shape[:-1] + (NZ, NX))
+        h = np.zeros(x.shape[:-1] + (self.nz, NX))
         h[..., 0, 3] = h[..., 0, 4] = 1.0  # the gyro sees omega + b_g
-        h[..., 1, 3] = x[..., 5] * v_enc  # the accelerometer s v omega
-        h[..., 1, 5] = v_enc * x[..., 3]
+        if self.accel:
+            h[..., 1, 3] = x[..., 5] * v_enc  # the accelerometer s v omega
+            h[..., 1, 5] = v_enc * x[..., 3]
         return h
 
 

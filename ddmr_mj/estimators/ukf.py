@@ -17,12 +17,14 @@ shapes.)
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.linalg
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from ddmr_mj.backend import ScalarOps, VectorOps
-from ddmr_mj.estimators.filters import NavFilter
+from ddmr_mj.estimators.filters import NavFilter, innovation_nis
 from ddmr_mj.estimators.navmodel import NX, NZ, NavModel
 from ddmr_mj.kinematics import wrap_angle
 
@@ -59,11 +61,19 @@ def measurement_residual(a, b):
     return np.subtract(a, b)
 
 
+def _needs_accelerometer(model: NavModel) -> None:
+    if not model.accel:
+        raise ValueError("the UKF is built for the gyro and the accelerometer; "
+                         "NavModel.ablated('accelerometer') is for the EKF")
+
+
 class FilterpyUKF(NavFilter):
     """filterpy's ``UnscentedKalmanFilter`` on the shared models (one robot)."""
 
     def __init__(self, model: NavModel, pose0: np.ndarray, ops=ScalarOps):
         super().__init__(model, pose0, ops)
+        _needs_accelerometer(model)
+        self.nis = (math.nan, math.nan)
         if len(self.x) != 1:
             raise ValueError("FilterpyUKF runs one robot; use BatchUKF for many")
         points = MerweScaledSigmaPoints(NX, alpha=ALPHA, beta=BETA, kappa=KAPPA,
@@ -86,6 +96,7 @@ class FilterpyUKF(NavFilter):
         kf.Q = m.process_noise(ScalarOps, kf.x, dr, dl, g)
         kf.predict(dr=dr, dl=dl)
         kf.update(np.array([gyro, accel_y]), v_enc=0.5 * (dr + dl) / m.ts)
+        self.nis = tuple(innovation_nis(kf.y, kf.S).tolist())
         kf.x[2] = wrap_angle(kf.x[2])
         self.x[0], self.p[0] = kf.x, kf.P
         return self.pose, self.p_pose
@@ -102,6 +113,8 @@ class BatchUKF(NavFilter):
 
     def __init__(self, model: NavModel, pose0: np.ndarray, ops=VectorOps):
         super().__init__(model, pose0, ops)
+        _needs_accelerometer(model)
+        self.nis = np.full((len(self.x), NZ), np.nan)
         points = MerweScaledSigmaPoints(NX, alpha=ALPHA, beta=BETA, kappa=KAPPA)
         self.wm, self.wc = points.Wm, points.Wc
         self.scale = (ALPHA**2 * (NX + KAPPA) - NX) + NX  # lambda + n, as filterpy rounds it
@@ -150,6 +163,7 @@ class BatchUKF(NavFilter):
             pxz += self.wc[k] * (dx[..., :, None] * dz[..., None, :])
         k_gain = pxz @ si
         y = np.stack([gyro, accel_y], axis=-1) - zp
+        self.nis = innovation_nis(y, s)
         x = x + (k_gain @ y[..., None])[..., 0]
         p = p - k_gain @ (s @ np.swapaxes(k_gain, -1, -2))
         x[:, 2] = wrap_angle(x[:, 2])

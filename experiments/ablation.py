@@ -1,0 +1,161 @@
+"""What each of the EKF's additions over the paper's filter buys (issue 12, item 2).
+
+    python experiments/ablation.py [--runs 64] [--scenarios eight,flower,square]
+                                   [--out experiments/figures/ablation] [--threads 2]
+                                   [--engine local|dask] [--workers 2] [--chunk N]
+
+The same perturbed robots (seeds 0..runs-1, the default uncertainty and disturbance) on
+each scenario, one lap, under: odometry; the paper's 3-state EKF (``ekf-paper``); the
+7-state ``ekf``; and ``ekf`` with one addition removed in turn (``ekf-without-X``:
+the accelerometer update, the yaw-rate scale k, the wheel-radius scale s, the gyro bias
+state, the calibrated sideslip, the disturbance-slip noise; see
+``ddmr_mj.estimators.navmodel.ABLATIONS``) and with all of them removed. Per scenario and
+estimator: median and p95 RMS position error, median final error, ANEES with the
+fraction of time steps whose average over the robots lies in its 95% band, and the
+position-only and heading-only average NEES. Writes ablation.json, ablation.md (the
+table) and ablation.png, and prints the table.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from ddmr_mj import exits
+
+if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
+    exits.quit_on_signal_while_starting()
+
+import numpy as np
+
+from ddmr_mj import plotting
+from ddmr_mj.engines import make_engine
+from ddmr_mj.estimators import ESTIMATORS
+from ddmr_mj.io import (
+    OneLineParser,
+    UsageError,
+    atomic_write_text,
+    check_out_dir,
+    int_at_least,
+)
+from ddmr_mj.montecarlo import study, summarise
+from ddmr_mj.trajectories import BUILTIN
+
+ABLATED = [n for n in ESTIMATORS.names() if ESTIMATORS[n].capabilities.get("ablation")]
+ESTIMATORS_RUN = ["odometry", "ekf-paper", "ekf", *ABLATED]
+
+
+def _row(scenario: str, est: str, entry: dict) -> dict:
+    fig = entry["figures"]
+    row = {"scenario": scenario, "estimator": est, "runs": entry["runs"],
+           "diverged": entry["diverged"],
+           "rms_median_cm": 100 * fig["rms_position_error_m"]["median"],
+           "rms_p95_cm": 100 * fig["rms_position_error_m"]["p95"],
+           "final_median_cm": 100 * fig["final_position_error_m"]["median"]}
+    for key, name in (("nees", "pose"), ("nees_position", "position"),
+                      ("nees_heading", "heading")):
+        n = entry.get(key)
+        row[f"anees_{name}"] = n["average_nees"] if n else None
+        row[f"in_band_{name}"] = n["fraction_of_time_within_bounds"] if n else None
+    return row
+
+
+def _fmt(v, spec: str) -> str:
+    return "—" if v is None else format(v, spec)
+
+
+def _table(rows: list[dict]) -> str:
+    head = ("| scenario | estimator | median RMS (cm) | p95 RMS (cm) | median final (cm) | "
+            "ANEES (3 dof) | steps in band | position NEES (2) | heading NEES (1) |\n"
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n")
+    body = "".join(
+        f"| {r['scenario']} | `{r['estimator']}` | {r['rms_median_cm']:.2f} | "
+        f"{r['rms_p95_cm']:.2f} | {r['final_median_cm']:.2f} | "
+        f"{_fmt(r['anees_pose'], '.2f')} | "
+        f"{_fmt(None if r['in_band_pose'] is None else 100 * r['in_band_pose'], '.0f')}"
+        f"{'' if r['in_band_pose'] is None else '%'} | "
+        f"{_fmt(r['anees_position'], '.2f')} | {_fmt(r['anees_heading'], '.2f')} |\n"
+        for r in rows)
+    return head + body
+
+
+def _plot(rows: list[dict], scenarios: list[str], path: Path) -> None:
+    ests = ESTIMATORS_RUN
+    fig, axes = plotting.figure(1, 2, figsize=(13, 5.5))
+    width = 0.8 / len(scenarios)
+    colors = ("#268bd2", "#859900", "#cb4b16", "#6c71c4")
+    y = np.arange(len(ests))
+    for k, sc in enumerate(scenarios):
+        mine = {r["estimator"]: r for r in rows if r["scenario"] == sc}
+        rms = [mine[e]["rms_median_cm"] for e in ests]
+        p95 = [mine[e]["rms_p95_cm"] for e in ests]
+        off = y + (k - (len(scenarios) - 1) / 2) * width
+        axes[0].barh(off, rms, height=width, color=colors[k % 4], label=f"{sc}: median")
+        axes[0].plot(p95, off, "|", color="k", markersize=7)
+        anees = [mine[e]["anees_pose"] or np.nan for e in ests]
+        axes[1].barh(off, anees, height=width, color=colors[k % 4], label=sc)
+    axes[0].set_yticks(y, ests)
+    axes[0].invert_yaxis()
+    axes[0].set_xlabel("RMS position error (cm); bar median, | p95")
+    axes[0].set_xscale("log")
+    axes[1].set_yticks(y, [""] * len(ests))
+    axes[1].invert_yaxis()
+    axes[1].set_xscale("log")
+    axes[1].axvline(3.0, color="k", lw=1, ls="--")
+    axes[1].set_xlabel("ANEES of the pose (3 dof; dashed: consistent, 3)")
+    axes[0].legend(loc="lower right", fontsize=8)
+    runs = rows[0]["runs"]
+    fig.suptitle(f"Ablation: {runs} perturbed robots per scenario; odometry has no P")
+    plotting.save(fig, path)
+
+
+def _main(argv: list[str] | None = None) -> None:
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("experiments/figures/ablation"))
+    parser.add_argument("--runs", type=int_at_least("--runs", 2), default=64)
+    parser.add_argument("--scenarios", default="eight,flower,square",
+                        help="comma-separated built-in scenarios")
+    parser.add_argument("--threads", type=int_at_least("--threads", 0), default=2)
+    parser.add_argument("--engine", choices=("local", "dask"), default=None,
+                        help="run the robots in chunks on this engine (default: one batch "
+                             "per estimator in this process)")
+    parser.add_argument("--workers", type=int_at_least("--workers", 1), default=2)
+    parser.add_argument("--scheduler", default=None, help="an existing Dask scheduler")
+    parser.add_argument("--chunk", type=int_at_least("--chunk", 1), default=16)
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    args = parser.parse_args(argv)
+    scenarios = [s for s in args.scenarios.split(",") if s]
+    bad = [s for s in scenarios if s not in BUILTIN]
+    if bad or not scenarios:
+        raise UsageError(f"--scenarios: unknown {', '.join(bad) or '(none)'}; choose from "
+                         f"{', '.join(BUILTIN)}")
+    check_out_dir(args.out)
+    engine = make_engine(args.engine, args.scheduler, args.workers) if args.engine else None
+    rows, walls = [], {}
+    try:
+        for sc in scenarios:
+            r, traces, w = study(sc, args.runs, ESTIMATORS_RUN, threads=args.threads,
+                                 quiet=args.quiet, engine=engine,
+                                 chunk=args.chunk if engine else None)
+            summary = summarise(r, traces)
+            rows += [_row(sc, est, summary[est]) for est in ESTIMATORS_RUN]
+            walls[sc] = w
+            if not args.quiet:
+                print(f"{sc}: done", file=sys.stderr)
+    finally:
+        if engine is not None:
+            engine.close()
+    args.out.mkdir(parents=True, exist_ok=True)
+    table = _table(rows)
+    _plot(rows, scenarios, args.out / "ablation.png")
+    atomic_write_text(args.out / "ablation.md", table)
+    described = {e: ESTIMATORS[e].description for e in ESTIMATORS_RUN}
+    atomic_write_text(args.out / "ablation.json", json.dumps(
+        {"runs": args.runs, "scenarios": scenarios, "estimators": described, "rows": rows,
+         "wall_s": walls}, indent=2) + "\n")
+    print(table, end="")
+
+
+if __name__ == "__main__":
+    sys.exit(exits.run_main(lambda: _main(None)))
