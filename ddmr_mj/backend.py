@@ -37,6 +37,11 @@ class VectorOps:
 
     batched = True
     floor = staticmethod(np.floor)
+
+    @staticmethod
+    def floor_each(values, scale: float) -> list:
+        """``[floor(v * scale) for v in values]``."""
+        return [np.floor(v * scale) for v in values]
     sin = staticmethod(np.sin)
     cos = staticmethod(np.cos)
     arctan2 = staticmethod(np.arctan2)
@@ -159,6 +164,12 @@ class ScalarOps:
     @staticmethod
     def floor(a):
         return float(math.floor(a))
+
+    @staticmethod
+    def floor_each(values, scale: float) -> list:
+        """``[floor(v * scale) for v in values]``, as floats."""
+        floor = math.floor
+        return [float(floor(v * scale)) for v in values]
 
     # NumPy's, not math's: the same bits as the batch (math.atan2 differs in the last bit).
     @staticmethod

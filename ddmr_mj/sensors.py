@@ -241,6 +241,10 @@ class Encoders:
         (:class:`~ddmr_mj.backend.VectorOps`), or one float (``ScalarOps``)."""
         return ops.floor(angle * self.inv_resolution)
 
+    def counts_each(self, angles, ops=VectorOps) -> list:
+        """:meth:`counts` of each angle of a sequence (the loop's encoders, in one call)."""
+        return ops.floor_each(angles, self.inv_resolution)
+
     def angle(self, counts: np.ndarray) -> np.ndarray:
         return np.asarray(counts) * self.resolution
 

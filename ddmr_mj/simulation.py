@@ -118,7 +118,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     read_wheels = plant.reader("qpos", idx.wheel_qposadr)
 
     def read_counts():
-        return [enc.counts(a, ops) for a in read_encoders()]
+        return enc.counts_each(read_encoders(), ops)
 
     def pose_of(root):
         x, y, _, qw, qx, qy, qz = root

@@ -3,6 +3,7 @@
     python experiments/ablation.py [--runs 64] [--scenarios eight,flower,square]
                                    [--out experiments/figures/ablation] [--threads 2]
                                    [--engine local|dask] [--workers 2] [--chunk N]
+                                   [--replot]
 
 The same perturbed robots (seeds 0..runs-1, the default uncertainty and disturbance) on
 each scenario, one lap, under: odometry; the paper's 3-state EKF (``ekf-paper``); the
@@ -81,8 +82,10 @@ def _table(rows: list[dict]) -> str:
 
 
 def _plot(rows: list[dict], scenarios: list[str], path: Path) -> None:
+    from matplotlib.ticker import FixedLocator, NullLocator, ScalarFormatter
+
     ests = ESTIMATORS_RUN
-    fig, axes = plotting.figure(1, 2, figsize=(13, 5.5))
+    fig, axes = plotting.figure(1, 2, figsize=(13, 5.5), sharey=True)
     width = 0.8 / len(scenarios)
     colors = ("#268bd2", "#859900", "#cb4b16", "#6c71c4")
     y = np.arange(len(ests))
@@ -96,17 +99,19 @@ def _plot(rows: list[dict], scenarios: list[str], path: Path) -> None:
         anees = [mine[e]["anees_pose"] or np.nan for e in ests]
         axes[1].barh(off, anees, height=width, color=colors[k % 4], label=sc)
     axes[0].set_yticks(y, ests)
-    axes[0].invert_yaxis()
-    axes[0].set_xlabel("RMS position error (cm); bar median, | p95")
-    axes[0].set_xscale("log")
-    axes[1].set_yticks(y, [""] * len(ests))
-    axes[1].invert_yaxis()
-    axes[1].set_xscale("log")
+    axes[0].invert_yaxis()  # shared: the first estimator on top in both panels
+    axes[0].set_xlabel("RMS position error (cm): bar the median, | the p95")
+    for ax, ticks in ((axes[0], (2, 3, 5, 10, 20, 30)), (axes[1], (1, 3, 10, 100, 1000))):
+        ax.set_xscale("log")
+        ax.xaxis.set_major_locator(FixedLocator(ticks))
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_locator(NullLocator())
     axes[1].axvline(3.0, color="k", lw=1, ls="--")
-    axes[1].set_xlabel("ANEES of the pose (3 dof; dashed: consistent, 3)")
+    axes[1].set_xlabel("ANEES of the pose (3 dof; dashed: 3, consistent); odometry has no P")
     axes[0].legend(loc="lower right", fontsize=8)
     runs = rows[0]["runs"]
-    fig.suptitle(f"Ablation: {runs} perturbed robots per scenario; odometry has no P")
+    fig.suptitle(f"Ablation, {runs} perturbed robots per scenario, ideal IMU: the gyro bias "
+                 "state buys the accuracy; k, s and the slip noise buy consistency")
     plotting.save(fig, path)
 
 
@@ -124,7 +129,18 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--scheduler", default=None, help="an existing Dask scheduler")
     parser.add_argument("--chunk", type=int_at_least("--chunk", 1), default=16)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--replot", action="store_true",
+                        help="redraw ablation.png and ablation.md from OUT/ablation.json")
     args = parser.parse_args(argv)
+    if args.replot:
+        try:
+            saved = json.loads((args.out / "ablation.json").read_text())
+        except (OSError, ValueError) as exc:
+            raise UsageError(f"--replot needs {args.out / 'ablation.json'}: {exc}") from None
+        _plot(saved["rows"], saved["scenarios"], args.out / "ablation.png")
+        atomic_write_text(args.out / "ablation.md", _table(saved["rows"]))
+        print(_table(saved["rows"]), end="")
+        return
     scenarios = [s for s in args.scenarios.split(",") if s]
     bad = [s for s in scenarios if s not in BUILTIN]
     if bad or not scenarios:
@@ -157,5 +173,9 @@ def _main(argv: list[str] | None = None) -> None:
     print(table, end="")
 
 
+def main(argv: list[str] | None = None) -> int:
+    return exits.run_main(lambda: _main(argv))
+
+
 if __name__ == "__main__":
-    sys.exit(exits.run_main(lambda: _main(None)))
+    sys.exit(main())

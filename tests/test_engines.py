@@ -81,7 +81,7 @@ def test_a_chunk_whose_workers_always_die_is_one_line_and_exit_2(tmp_path, monke
     capsys.readouterr()
     import dask
 
-    with dask.config.set({"distributed.scheduler.allowed-failures": 1}):  # 2 deaths, not 4
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):  # 1 death, not 4
         code = montecarlo.main([*ARGS, "--out", str(out), "--engine", "dask", "--workers",
                                 "2", "--chunk", "3", "--estimators", "odometry"])
     err = capsys.readouterr().err.strip().splitlines()

@@ -528,16 +528,28 @@ def test_calibrate_check_of_a_stale_file_is_exit_4(monkeypatch, identification):
 
 @pytest.mark.parametrize("script, out", [("step_response", "no/such/dir"),
                                          ("reproduce_paper", "README.md"),
-                                         ("viewer_screenshot", "no/such/dir/x.png")])
+                                         ("viewer_screenshot", "no/such/dir/x.png"),
+                                         ("ablation", "no/such/dir"),
+                                         ("consistency", "no/such/dir")])
 def test_experiments_check_their_output_before_the_work(monkeypatch, capsys, script, out):
     spec = importlib.util.spec_from_file_location(script, REPO / "experiments" / f"{script}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     monkeypatch.chdir(REPO)
-    monkeypatch.setattr(module, "run", lambda *a, **k: pytest.fail("ran first"),
-                        raising=False)
+    for work in ("run", "study"):
+        monkeypatch.setattr(module, work, lambda *a, **k: pytest.fail("ran first"),
+                            raising=False)
     assert module.main(["--out", out]) == exits.USAGE
     _error_line(capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("script", ["ablation", "consistency"])
+def test_a_study_script_names_an_unknown_scenario_in_one_line(capsys, script):
+    spec = importlib.util.spec_from_file_location(script, REPO / "experiments" / f"{script}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--scenarios", "eight,circle"]) == exits.USAGE
+    assert "unknown circle; choose from" in _error_line(capsys.readouterr().err)
 
 
 # ------------------------------------------------------------- 13: one source of truth

@@ -45,6 +45,13 @@ def test_encoders_quantise_at_650_counts_per_motor_revolution():
     counts = enc.counts(angles)
     np.testing.assert_array_equal(counts[:5], [0, 0, 0, 1, -1])
     assert abs(enc.angle(counts[5]) - 7.3) < res
+    # The loop reads its encoders in one call, on floats or on rows: the same counts.
+    from ddmr_mj.backend import ScalarOps, VectorOps
+
+    assert enc.counts_each(angles.tolist(), ScalarOps) == counts.tolist()
+    rows = enc.counts_each([angles, -angles], VectorOps)
+    np.testing.assert_array_equal(rows[0], counts)
+    np.testing.assert_array_equal(rows[1], enc.counts(-angles))
 
 
 def test_same_seed_gives_bit_identical_streams():

@@ -1,0 +1,113 @@
+"""Is the EKF consistent per component, and per sensor? (issue 12, item 3)
+
+    python experiments/consistency.py [--runs 64] [--scenarios eight,flower,square]
+                                      [--out experiments/figures/consistency]
+
+The same perturbed robots (seeds 0..runs-1) on each scenario, one lap, under ``ekf``,
+``ekf-paper`` and one variant, ``ekf-slip-std``: the EKF with its yaw-slip noise taken
+from the calibration's standard deviation of the effective-track ratio
+(``track_ratio_rel_std``, 2.3% on the HBE-RoboCar) instead of its largest deviation
+(``track_ratio_max_rel_dev``, 7.6%), both identified on the calibration manoeuvres. Per
+scenario and filter: median RMS, the pose, position and heading NEES with the fraction of
+time steps in their 95% bands, and the NIS of the gyro and of the accelerometer (1 dof)
+with theirs. Writes consistency.json and consistency.md and prints the table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+from ddmr_mj import exits
+
+if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
+    exits.quit_on_signal_while_starting()
+
+from ddmr_mj.calibration import Calibration
+from ddmr_mj.estimators import EKF, ESTIMATORS, BatchEKF
+from ddmr_mj.io import (
+    OneLineParser,
+    UsageError,
+    atomic_write_text,
+    check_out_dir,
+    int_at_least,
+)
+from ddmr_mj.montecarlo import study, summarise
+from ddmr_mj.trajectories import BUILTIN
+
+VARIANT = "ekf-slip-std"
+FILTERS = ("ekf", "ekf-paper", VARIANT)
+PARTS = (("nees", "pose"), ("nees_position", "position"), ("nees_heading", "heading"),
+         ("nis_gyro", "gyro NIS"), ("nis_accel", "accel NIS"))
+
+
+def _register_variant() -> None:
+    rel_std = Calibration.load().track_ratio_rel_std
+
+    def with_std(cls):
+        def build(nav, pose0, ops):
+            return cls(dataclasses.replace(nav, slip_rel=rel_std), pose0, ops)
+        return build
+
+    if VARIANT not in ESTIMATORS:
+        ESTIMATORS.register(VARIANT, with_std(EKF), batched=with_std(BatchEKF), nees=True,
+                            description="the EKF, yaw slip from the calibration's std")
+
+
+def _cell(entry: dict | None) -> str:
+    if not entry:
+        return "—"
+    return f"{entry['average_nees']:.2f}, {100 * entry['fraction_of_time_within_bounds']:.0f}%"
+
+
+def _main(argv: list[str] | None = None) -> None:
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("experiments/figures/consistency"))
+    parser.add_argument("--runs", type=int_at_least("--runs", 2), default=64)
+    parser.add_argument("--scenarios", default="eight,flower,square")
+    parser.add_argument("--threads", type=int_at_least("--threads", 0), default=2)
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    args = parser.parse_args(argv)
+    scenarios = [s for s in args.scenarios.split(",") if s]
+    bad = [s for s in scenarios if s not in BUILTIN]
+    if bad or not scenarios:
+        raise UsageError(f"--scenarios: unknown {', '.join(bad) or '(none)'}; choose from "
+                         f"{', '.join(BUILTIN)}")
+    check_out_dir(args.out)
+    _register_variant()
+    rows, bands = [], {}
+    for sc in scenarios:
+        r, traces, _ = study(sc, args.runs, list(FILTERS), threads=args.threads,
+                             quiet=args.quiet)
+        summary = summarise(r, traces)
+        for est in FILTERS:
+            entry = summary[est]
+            rows.append({"scenario": sc, "estimator": est, "runs": entry["runs"],
+                         "rms_median_cm":
+                             100 * entry["figures"]["rms_position_error_m"]["median"],
+                         **{key: entry.get(key) for key, _ in PARTS}})
+            for key, _ in PARTS:
+                if entry.get(key):
+                    bands[key] = entry[key]["bounds_95"]
+    head = "| scenario | filter | median RMS (cm) | " + " | ".join(
+        f"{name} ({bands[k][0]:.2f}–{bands[k][1]:.2f}), in band" for k, name in PARTS
+        if k in bands) + " |\n"
+    head += "| --- " * (3 + sum(k in bands for k, _ in PARTS)) + "|\n"
+    body = "".join(
+        f"| {r['scenario']} | `{r['estimator']}` | {r['rms_median_cm']:.2f} | "
+        + " | ".join(_cell(r[k]) for k, _ in PARTS if k in bands) + " |\n" for r in rows)
+    args.out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.out / "consistency.md", head + body)
+    atomic_write_text(args.out / "consistency.json", json.dumps(
+        {"runs": args.runs, "scenarios": scenarios, "rows": rows}, indent=2) + "\n")
+    print(head + body, end="")
+
+
+def main(argv: list[str] | None = None) -> int:
+    return exits.run_main(lambda: _main(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
