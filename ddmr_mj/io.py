@@ -8,6 +8,7 @@ directory) removes its temporary file and raises :class:`UsageError` naming the 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import sys
@@ -226,6 +227,17 @@ def check_distinct(**paths: Path | None) -> None:
         if key in seen:
             raise UsageError(f"{seen[key]} and {option} name the same file {path}")
         seen[key] = option
+
+
+def read_saved_json(path: Path):
+    """A result an earlier run saved (``--replot``); UsageError, one line, if it is missing
+    or not JSON."""
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+        raise UsageError(f"{path}: cannot read the saved result ({why}); run once without "
+                         "--replot") from None
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

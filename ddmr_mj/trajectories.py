@@ -320,6 +320,17 @@ BUILTIN: dict[str, Callable[..., Trajectory]] = {
 }
 
 
+def scenario_list(text: str, option: str = "--scenarios") -> list[str]:
+    """Built-in scenario names from a comma-separated option; ValueError naming the
+    unknown ones (the study scripts turn it into one line and exit 2)."""
+    names = [s for s in text.split(",") if s]
+    bad = [s for s in names if s not in BUILTIN]
+    if bad or not names:
+        raise ValueError(f"{option}: unknown {', '.join(bad) or '(none)'}; choose from "
+                         f"{', '.join(BUILTIN)}")
+    return names
+
+
 def sample_schedule(traj: Trajectory, ts: float, n: int) -> tuple[Reference, np.ndarray]:
     """Reference at the control instants t_j = j Ts, j = 0..n, and the feedforward inputs.
 

@@ -39,9 +39,10 @@ from ddmr_mj.io import (
     atomic_write_text,
     check_out_dir,
     int_at_least,
+    read_saved_json,
 )
 from ddmr_mj.montecarlo import study, summarise
-from ddmr_mj.trajectories import BUILTIN
+from ddmr_mj.trajectories import scenario_list
 
 ABLATED = [n for n in ESTIMATORS.names() if ESTIMATORS[n].capabilities.get("ablation")]
 ESTIMATORS_RUN = ["odometry", "ekf-paper", "ekf", *ABLATED]
@@ -133,19 +134,15 @@ def _main(argv: list[str] | None = None) -> None:
                         help="redraw ablation.png and ablation.md from OUT/ablation.json")
     args = parser.parse_args(argv)
     if args.replot:
-        try:
-            saved = json.loads((args.out / "ablation.json").read_text())
-        except (OSError, ValueError) as exc:
-            raise UsageError(f"--replot needs {args.out / 'ablation.json'}: {exc}") from None
+        saved = read_saved_json(args.out / "ablation.json")
         _plot(saved["rows"], saved["scenarios"], args.out / "ablation.png")
         atomic_write_text(args.out / "ablation.md", _table(saved["rows"]))
         print(_table(saved["rows"]), end="")
         return
-    scenarios = [s for s in args.scenarios.split(",") if s]
-    bad = [s for s in scenarios if s not in BUILTIN]
-    if bad or not scenarios:
-        raise UsageError(f"--scenarios: unknown {', '.join(bad) or '(none)'}; choose from "
-                         f"{', '.join(BUILTIN)}")
+    try:
+        scenarios = scenario_list(args.scenarios)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     check_out_dir(args.out)
     engine = make_engine(args.engine, args.scheduler, args.workers) if args.engine else None
     rows, walls = [], {}

@@ -35,7 +35,7 @@ from ddmr_mj.io import (
     int_at_least,
 )
 from ddmr_mj.montecarlo import study, summarise
-from ddmr_mj.trajectories import BUILTIN
+from ddmr_mj.trajectories import scenario_list
 
 VARIANT = "ekf-slip-std"
 FILTERS = ("ekf", "ekf-paper", VARIANT)
@@ -70,11 +70,10 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int_at_least("--threads", 0), default=2)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     args = parser.parse_args(argv)
-    scenarios = [s for s in args.scenarios.split(",") if s]
-    bad = [s for s in scenarios if s not in BUILTIN]
-    if bad or not scenarios:
-        raise UsageError(f"--scenarios: unknown {', '.join(bad) or '(none)'}; choose from "
-                         f"{', '.join(BUILTIN)}")
+    try:
+        scenarios = scenario_list(args.scenarios)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     check_out_dir(args.out)
     _register_variant()
     rows, bands = [], {}

@@ -38,7 +38,13 @@ import numpy as np
 from ddmr_mj import plotting
 from ddmr_mj.calibration import Calibration
 from ddmr_mj.config import RunConfig
-from ddmr_mj.io import OneLineParser, atomic_write_text, check_out_dir, int_at_least
+from ddmr_mj.io import (
+    OneLineParser,
+    atomic_write_text,
+    check_out_dir,
+    int_at_least,
+    read_saved_json,
+)
 from ddmr_mj.metrics import step_metrics, tracking_metrics
 from ddmr_mj.simulation import run, run_batch
 from ddmr_mj.stepresponse import step_response
@@ -117,7 +123,7 @@ def _main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     check_out_dir(args.out)
     if args.replot:
-        write_figures(json.loads((args.out / "convergence.json").read_text()), args.out)
+        write_figures(read_saved_json(args.out / "convergence.json"), args.out)
         return
     for step in args.steps:  # every calibration exists, or one line now, not after hours
         Calibration.load(timestep=step)

@@ -183,3 +183,16 @@ def test_temporary_files_are_hidden_beside_their_destination(tmp_path, monkeypat
 
 def test_the_parser_takes_argparses_positional_arguments():
     assert io.OneLineParser("tool").prog == "tool"
+
+
+def test_a_saved_result_that_is_missing_or_not_json_is_one_line(tmp_path):
+    from ddmr_mj.io import UsageError, read_saved_json
+
+    with pytest.raises(UsageError, match=r"x.json: cannot read the saved result \(No such "
+                                         r"file or directory\); run once without --replot"):
+        read_saved_json(tmp_path / "x.json")
+    (tmp_path / "x.json").write_text("{not json")
+    with pytest.raises(UsageError, match="cannot read the saved result"):
+        read_saved_json(tmp_path / "x.json")
+    (tmp_path / "x.json").write_text('{"rows": [1]}')
+    assert read_saved_json(tmp_path / "x.json") == {"rows": [1]}

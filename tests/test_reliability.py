@@ -530,13 +530,14 @@ def test_calibrate_check_of_a_stale_file_is_exit_4(monkeypatch, identification):
                                          ("reproduce_paper", "README.md"),
                                          ("viewer_screenshot", "no/such/dir/x.png"),
                                          ("ablation", "no/such/dir"),
-                                         ("consistency", "no/such/dir")])
+                                         ("consistency", "no/such/dir"),
+                                         ("sensitivity", "no/such/dir")])
 def test_experiments_check_their_output_before_the_work(monkeypatch, capsys, script, out):
     spec = importlib.util.spec_from_file_location(script, REPO / "experiments" / f"{script}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     monkeypatch.chdir(REPO)
-    for work in ("run", "study"):
+    for work in ("run", "study", "run_batch"):
         monkeypatch.setattr(module, work, lambda *a, **k: pytest.fail("ran first"),
                             raising=False)
     assert module.main(["--out", out]) == exits.USAGE

@@ -1,0 +1,163 @@
+"""One-at-a-time sensitivity of the tracking error to each uncertainty (issue 12, item 5).
+
+    python experiments/sensitivity.py [--runs 32] [--out experiments/figures/sensitivity]
+                                      [--replot]
+
+The eight, one lap, ideal IMU. At each point one dimension is set to the same value for
+every robot and every other one is nominal; the robots (seeds 0..runs-1) differ in their
+sensor noise and disturbance streams only. Dimensions and points: mass, inertia (0.8 to
+1.2), wheel radius (0.95 to 1.05), left/right wheel-radius asymmetry (-0.5 to +0.5%), both
+motors' constant K (0.9 to 1.1), the disturbance level tau_d (0 to 4 times the default
+0.01 N m; the filters are told the level) and the gyro's scale error (0 to 3%; odometry
+does not read the gyro). Per point: the median and p95 RMS position error of odometry and
+the EKF. Writes sensitivity.json and sensitivity.png and prints the table. (The global
+Sobol indices of the same dimensions, issue 12's second half of item 5, are not done.)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+from ddmr_mj import exits
+
+if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
+    exits.quit_on_signal_while_starting()
+
+import numpy as np
+
+from ddmr_mj import plotting
+from ddmr_mj.config import RunConfig
+from ddmr_mj.io import (
+    OneLineParser,
+    atomic_write_text,
+    check_out_dir,
+    int_at_least,
+    read_saved_json,
+)
+from ddmr_mj.metrics import tracking_metrics
+from ddmr_mj.perturbation import DisturbanceConfig, PerturbationFactors
+from ddmr_mj.progress import progress_bar
+from ddmr_mj.simulation import run_batch
+from ddmr_mj.trajectories import eight
+
+NOMINAL_TAU = DisturbanceConfig().std_nm
+
+#: name -> (label, points, value -> the RunConfig fields it changes; None: the sensors')
+DIMENSIONS = {
+    "mass": ("mass scale", (0.8, 0.9, 1.0, 1.1, 1.2),
+             lambda v: {"factors": PerturbationFactors(mass_scale=v)}),
+    "inertia": ("inertia scale", (0.8, 0.9, 1.0, 1.1, 1.2),
+                lambda v: {"factors": PerturbationFactors(inertia_scale=v)}),
+    "wheel_radius": ("wheel-radius scale", (0.95, 0.975, 1.0, 1.025, 1.05),
+                     lambda v: {"factors": PerturbationFactors(wheel_radius_scale=v)}),
+    "asymmetry": ("right/left radius - 1 (%)", (-0.5, -0.25, 0.0, 0.25, 0.5),
+                  lambda v: {"factors": PerturbationFactors(wheel_radius_asymmetry=v / 100)}),
+    "motor_constant": ("motor constant K scale, both sides", (0.9, 0.95, 1.0, 1.05, 1.1),
+                       lambda v: {"factors": PerturbationFactors(
+                           motor_constant_right_scale=v, motor_constant_left_scale=v)}),
+    "disturbance": ("tau_d level / default", (0.0, 0.5, 1.0, 2.0, 4.0),
+                    lambda v: ({"disturbance": False} if v == 0 else
+                               {"disturbance_config": DisturbanceConfig(
+                                   std_nm=v * NOMINAL_TAU)})),
+    "gyro_scale": ("gyro scale error (%)", (0.0, 0.5, 1.0, 2.0, 3.0), None),
+}
+
+
+def _config(estimator: str, dim: str, value: float) -> RunConfig:
+    base = RunConfig(estimator=estimator, perturb=True, factors=PerturbationFactors())
+    if dim == "gyro_scale":
+        return dataclasses.replace(base, sensors=dataclasses.replace(
+            base.sensors, gyro_scale_error=value / 100))
+    return dataclasses.replace(base, **DIMENSIONS[dim][2](value))
+
+
+def _point(estimator: str, dim: str, value: float, runs: int, threads: int) -> dict:
+    trace = run_batch(eight(), _config(estimator, dim, value), list(range(runs)),
+                      nthread=threads).trace
+    rms = tracking_metrics(trace)["rms_position_error_m"]
+    return {"median_cm": float(100 * np.median(rms)),
+            "p95_cm": float(100 * np.percentile(rms, 95))}
+
+
+def _plot(results: dict, runs: int, path: Path) -> None:
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+
+    fig, axes = plotting.figure(2, 4, figsize=(15, 7))
+    for ax, (dim, (label, points, _)) in zip(axes.flat, DIMENSIONS.items(), strict=False):
+        for est, color in (("ekf", "#268bd2"), ("odometry", "#cb4b16")):
+            rows = results[dim][est]
+            ax.plot(points, [r["median_cm"] for r in rows], "o-", color=color,
+                    label=f"{est}, median")
+            ax.plot(points, [r["p95_cm"] for r in rows], "s--", color=color, lw=1,
+                    label=f"{est}, p95")
+        ax.set_xlabel(label)
+        ax.set_yscale("log")
+        ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.yaxis.set_major_formatter(ScalarFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
+    for ax in axes[:, 0]:
+        ax.set_ylabel("RMS position error (cm)")
+    axes.flat[-1].axis("off")
+    axes.flat[0].legend(fontsize=8)
+    fig.suptitle(f"One at a time, the eight, {runs} robots per point (noise and disturbance "
+                 "seeds), every other dimension nominal, ideal IMU")
+    plotting.save(fig, path)
+
+
+def _main(argv: list[str] | None = None) -> None:
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("experiments/figures/sensitivity"))
+    parser.add_argument("--runs", type=int_at_least("--runs", 2), default=32)
+    parser.add_argument("--threads", type=int_at_least("--threads", 0), default=2)
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--replot", action="store_true",
+                        help="redraw sensitivity.png from OUT/sensitivity.json")
+    args = parser.parse_args(argv)
+    if args.replot:
+        saved = read_saved_json(args.out / "sensitivity.json")
+        _plot(saved["dimensions"], saved["runs"], args.out / "sensitivity.png")
+        return
+    check_out_dir(args.out)
+    todo = [(dim, est, v) for dim, (_, points, _) in DIMENSIONS.items()
+            for est in ("ekf", "odometry") for v in points]
+    bar = progress_bar(len(todo), args.quiet, "sweep points", "points")
+    results: dict = {dim: {"ekf": [], "odometry": []} for dim in DIMENSIONS}
+    done: dict = {}
+    try:
+        for i, (dim, est, v) in enumerate(todo):
+            # Odometry does not read the gyro, and the nominal point is one point.
+            nominal = (_config(est, dim, v) == _config(est, "mass", 1.0)
+                       or (est == "odometry" and dim == "gyro_scale"))
+            key = (est, "nominal") if nominal else (est, dim, v)
+            if key not in done:
+                done[key] = _point(est, dim, v, args.runs, args.threads)
+            results[dim][est].append(done[key])
+            if bar is not None:
+                bar.update_to(i + 1)
+    finally:
+        if bar is not None:
+            bar.close()
+    args.out.mkdir(parents=True, exist_ok=True)
+    _plot(results, args.runs, args.out / "sensitivity.png")
+    table = {dim: {"label": label, "points": list(points), **results[dim]}
+             for dim, (label, points, _) in DIMENSIONS.items()}
+    atomic_write_text(args.out / "sensitivity.json",
+                      json.dumps({"runs": args.runs, "dimensions": table}, indent=2) + "\n")
+    print(f"{'dimension':>15} {'value':>7} {'ekf median':>11} {'ekf p95':>8} "
+          f"{'odometry median':>16} {'odometry p95':>13}  (cm)")
+    for dim, (_, points, _) in DIMENSIONS.items():
+        for i, v in enumerate(points):
+            e, o = results[dim]["ekf"][i], results[dim]["odometry"][i]
+            print(f"{dim:>15} {v:>7g} {e['median_cm']:>11.2f} {e['p95_cm']:>8.2f} "
+                  f"{o['median_cm']:>16.2f} {o['p95_cm']:>13.2f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    return exits.run_main(lambda: _main(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
