@@ -185,7 +185,7 @@ def test_the_documented_synopsis_matches_the_help():
         module = {"run": run, "montecarlo": montecarlo, "calibrate": calibrate,
                   "reproduce": reproduce}[name]
         helptext = " ".join(_help(module).split())
-        for option, metavar in re.findall(r"(--[a-z-]+)(?: ([A-Z]+|\{[a-z,]+\}))?", text):
+        for option, metavar in re.findall(r"(--[a-z-]+)(?: ([A-Z]+|\{[a-z0-9,-]+\}))?", text):
             assert option in helptext, (name, option)
             if metavar:
                 assert f"{option} {metavar}" in helptext, (name, option, metavar)
