@@ -37,15 +37,15 @@ class VectorOps:
 
     batched = True
     floor = staticmethod(np.floor)
+    sin = staticmethod(np.sin)
+    cos = staticmethod(np.cos)
+    arctan2 = staticmethod(np.arctan2)
+    wrap = staticmethod(wrap_angle)
 
     @staticmethod
     def floor_each(values, scale: float) -> list:
         """``[floor(v * scale) for v in values]``."""
         return [np.floor(v * scale) for v in values]
-    sin = staticmethod(np.sin)
-    cos = staticmethod(np.cos)
-    arctan2 = staticmethod(np.arctan2)
-    wrap = staticmethod(wrap_angle)
 
     @staticmethod
     def zeros(n: int):

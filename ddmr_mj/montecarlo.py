@@ -250,12 +250,13 @@ def summarise(rows: list[dict], traces: dict) -> dict:
                       if len(v) else None)
         entry = {"runs": len(mine), "diverged": len(mine) - len(ok), "figures": fig}
         if ESTIMATORS[est].capabilities.get("nees"):
-            entry["nees"] = nees_summary(nees(trace.robots(ok))) if ok else None
+            kept = trace.robots(ok) if ok else None
+            entry["nees"] = nees_summary(nees(kept)) if ok else None
             if ok:
-                pos, head = nees_components(trace.robots(ok))
+                pos, head = nees_components(kept)
                 entry["nees_position"] = nees_summary(pos, 2)
                 entry["nees_heading"] = nees_summary(head, 1)
-                nis = trace.robots(ok).nis[:, 1:]
+                nis = kept.nis[:, 1:]
                 for i, sensor in enumerate(("gyro", "accel")):
                     if np.isfinite(nis[..., i]).all():  # the sensors the filter reads
                         entry[f"nis_{sensor}"] = nees_summary(nis[..., i], 1)

@@ -217,7 +217,6 @@ class EKF(NavFilter):
         super().__init__(model, pose0, ops)
         if len(self.x) != 1:
             raise ValueError("EKF runs one robot; use BatchEKF for many")
-        self._xv, self._pv = self.x[0].copy(), self.p[0].copy()
         self._r = model.r
         self._eye = np.eye(NX)
         self._h = np.zeros((NZ, NX))
@@ -229,35 +228,27 @@ class EKF(NavFilter):
     def step(self, dr, dl, gyro, accel_y, true_pose):
         m = self.model
         dr, dl, gyro, accel_y = ScalarOps.inputs(dr, dl, gyro, accel_y)
-        x, f, q = m.linearise(ScalarOps, self._xv, dr, dl)
-        p = np.dot(f, self._pv).dot(f.T) + q  # filterpy's predict
-        if self.update_enabled and not m.accel:  # the gyro alone (an ablation): generic
-            v_enc = 0.5 * (dr + dl) / m.ts
-            h = m.h_jacobian(x, v_enc)
-            pht = np.dot(p, h.T)
-            s = np.dot(h, pht) + self._r
-            k = pht.dot(scipy.linalg.inv(s))
-            y = np.array([gyro]) - m.hx(x, v_enc)
-            self.nis = tuple(innovation_nis(y, s).tolist())
-            x = x + np.dot(k, y)
-            ikh = self._eye - np.dot(k, h)
-            p = np.dot(ikh, p).dot(ikh.T) + np.dot(k, self._r).dot(k.T)
-        elif self.update_enabled:  # filterpy's update, with h and hx written out
+        x, f, q = m.linearise(ScalarOps, self.x[0], dr, dl)
+        p = np.dot(f, self.p[0]).dot(f.T) + q  # filterpy's predict
+        if self.update_enabled:  # filterpy's update, with h and hx written out
             v_enc = 0.5 * (dr + dl) / m.ts
             xs = x.tolist()
-            h = self._h.copy()  # NavModel.h_jacobian
-            h[1, 3] = xs[5] * v_enc
-            h[1, 5] = v_enc * xs[3]
+            y = [gyro - (xs[3] + xs[4])]  # NavModel.hx
+            if m.accel:
+                h = self._h.copy()  # NavModel.h_jacobian
+                h[1, 3] = xs[5] * v_enc
+                h[1, 5] = v_enc * xs[3]
+                y.append(accel_y - xs[5] * v_enc * xs[3])
+            else:  # the gyro alone (an ablation)
+                h = self._h[:1]
             pht = np.dot(p, h.T)
             s = np.dot(h, pht) + self._r
-            k = pht.dot(inv2(s))
-            y0, y1 = gyro - (xs[3] + xs[4]), accel_y - xs[5] * v_enc * xs[3]
-            (s00, _), (_, s11) = s.tolist()
-            self.nis = (y0 * y0 / s00, y1 * y1 / s11)
-            x = x + np.dot(k, np.array([y0, y1]))
+            k = pht.dot(inv2(s) if m.accel else scipy.linalg.inv(s))
+            var = s.diagonal().tolist()
+            self.nis = (y[0] * y[0] / var[0], y[1] * y[1] / var[1] if m.accel else math.nan)
+            x = x + np.dot(k, np.array(y))
             ikh = self._eye - np.dot(k, h)
             p = np.dot(ikh, p).dot(ikh.T) + np.dot(k, self._r).dot(k.T)
         x[2] = ScalarOps.wrap(float(x[2]))
-        self._xv, self._pv = x, p
         self.x[0], self.p[0] = x, p
         return self.pose, self.p_pose
