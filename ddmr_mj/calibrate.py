@@ -13,7 +13,9 @@ controller's eq. (23) and the low-level design model use. Straight drives identi
 effective rolling radius (the soft contact lets the tyre sink by tens of microns, so the
 robot travels slightly less than ``r`` times the wheel angle); the encoders are converted
 to distance with it. The arcs also identify the sideslip coefficient ``beta``: in a steady
-arc the chassis drifts outward at ``-beta v omega``. The file records its provenance:
+arc the chassis drifts outward at ``-beta v omega``. The same manoeuvres, driven again under
+the documented disturbance torque, measure the slip it causes (the EKF's disturbance-slip
+noise); no trajectory the studies evaluate is used. The file records its provenance:
 the MJCF's SHA-256, MuJoCo version, date, every manoeuvre and the fit residuals.
 """
 
@@ -34,7 +36,6 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import mujoco
 import numpy as np
 
-from ddmr_mj.backend import ScalarOps
 from ddmr_mj.calibration import Calibration
 from ddmr_mj.io import (
     OneLineParser,
@@ -46,7 +47,15 @@ from ddmr_mj.io import (
     checked_physics_dt,
     prog_name,
 )
-from ddmr_mj.kinematics import yaw_from_quat
+from ddmr_mj.manoeuvres import (
+    CONTROL_PERIOD_S,
+    IMU_TICKS,
+    MEASURE_S,
+    SETTLE_S,
+    SPEED_MARGIN,
+    drive_steady,
+    manoeuvres,
+)
 from ddmr_mj.robot import (
     SHIPPED,
     NominalParameters,
@@ -57,116 +66,13 @@ from ddmr_mj.robot import (
     model_path,
     model_sha256,
 )
-from ddmr_mj.sensors import Encoders, integrating_imu
+from ddmr_mj.sensors import Encoders
 
-#: Forward speeds (m/s) and commanded turn radii (m) of the arc grid: 6 x 2 = 12 arcs.
-ARC_SPEEDS = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30)
-ARC_RADII = (0.5, 1.0)
-#: Wheel rim speeds (m/s) of the turns in place.
-SPIN_SPEEDS = (0.08, 0.15)
-#: Speeds (m/s) of the straight drives that identify the effective rolling radius.
-STRAIGHT_SPEEDS = (0.05, 0.10, 0.20)
-#: Guess of chi used only to turn (v, R) into wheel commands; the fit does not depend on it.
-CHI_GUESS = 1.6
-SETTLE_S = 3.0
-MEASURE_S = 3.0
-CONTROL_PERIOD_S = 0.01
-#: The accelerometer vibration is measured at this sample period (20 ms, the EKF's).
-IMU_TICKS = 2
-
-
-@dataclasses.dataclass(frozen=True)
-class SteadyState:
-    v_right_cmd: float
-    v_left_cmd: float
-    v_right: float  # side-mean rim speed r * wheel joint velocity, m/s
-    v_left: float
-    omega: float  # true chassis yaw rate, rad/s
-    forward_speed: float  # true chassis speed along its heading, m/s
-    lateral_speed: float  # true chassis speed to its left (sideslip), m/s
-    accel_vibration: float  # std of the 20 ms mean lateral specific force, m/s^2
-
-    def ratio(self, half_track: float) -> float:
-        """Effective-track ratio (V_R - V_L) / (2 L omega)."""
-        return (self.v_right - self.v_left) / (2.0 * half_track * self.omega)
-
-
-def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
-                 settle: float = SETTLE_S, measure: float = MEASURE_S) -> SteadyState:
-    """Hold side rim speeds with a PI loop on encoder speeds; average the steady state."""
-    params = NominalParameters.from_model(model)
-    idx = RobotIndex.from_model(model)
-    right, left, to_wheels = list(idx.right), list(idx.left), list(idx.side_of_wheel)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    enc = Encoders(params.encoder_counts_per_wheel_rev)
-    nsub = round(CONTROL_PERIOD_S / model.opt.timestep)
-    target = np.array([v_right, v_left])
-    # Feedforward: the no-load voltage for the target speed; PI on the side speed error.
-    k_ff = params.emf_constant * params.gear / params.wheel_radius
-    kp, ki = 20.0, 200.0
-    integ = np.zeros(2)
-    last = enc.counts(data.qpos[idx.wheel_qposadr])
-    n_settle = round(settle / CONTROL_PERIOD_S)
-    n_total = n_settle + round(measure / CONTROL_PERIOD_S)
-    acc = np.zeros(6)
-    lateral = []
-    prev_v = prev_yaw = None
-    for k in range(n_total):
-        counts = enc.counts(data.qpos[idx.wheel_qposadr])
-        rim = enc.angle(counts - last) * params.wheel_radius / CONTROL_PERIOD_S
-        last = counts
-        meas = np.array([rim[right].mean(), rim[left].mean()])
-        err = target - meas
-        integ += err * CONTROL_PERIOD_S
-        side_u = np.clip(k_ff * target + kp * err + ki * integ, -params.voltage_limit,
-                         params.voltage_limit)
-        data.ctrl[idx.actuator] = side_u[to_wheels]
-        for _ in range(nsub):
-            mujoco.mj_step(model, data)
-            if k >= n_settle:
-                wv = data.qvel[idx.wheel_dofadr] * params.wheel_radius
-                yaw = float(yaw_from_quat(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7]))
-                vx, vy = data.qvel[idx.root_dofadr: idx.root_dofadr + 2]
-                acc += (wv[right].mean(), wv[left].mean(),
-                        data.qvel[idx.root_dofadr + 5],
-                        vx * math.cos(yaw) + vy * math.sin(yaw),
-                        -vx * math.sin(yaw) + vy * math.cos(yaw), 1.0)
-        if k >= n_settle and k % IMU_TICKS == 0:
-            # The loop's integrating IMU: mean lateral specific force over 20 ms.
-            yaw = float(yaw_from_quat(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7]))
-            vel = data.qvel[idx.root_dofadr: idx.root_dofadr + 2].tolist()
-            if prev_v is not None:
-                lateral.append(integrating_imu(ScalarOps, IMU_TICKS * CONTROL_PERIOD_S,
-                                               prev_yaw, yaw, prev_v, vel)[1])
-            prev_v, prev_yaw = vel, yaw
-    mean = acc[:5] / acc[5]
-    return SteadyState(v_right, v_left, *map(float, mean), float(np.std(lateral)))
-
-
-#: Share of the robot's no-load rim speed a manoeuvre may ask of a wheel (the loop's rule).
-SPEED_MARGIN = 0.7
-
-
-def manoeuvres(half_track: float, max_rim_speed: float = math.inf
-               ) -> list[tuple[str, float, float]]:
-    """(label, V_R, V_L) commands: the arcs, the turns in place and the straight drives,
-    leaving out any that asks a wheel for more than ``max_rim_speed`` (m/s)."""
-    out = []
-    for v in ARC_SPEEDS:
-        for radius in ARC_RADII:
-            dv = v / radius * half_track * CHI_GUESS
-            out.append((f"arc v={v} R={radius}", v + dv, v - dv))
-    for s in SPIN_SPEEDS:
-        out.append((f"spin {s}", s, -s))
-    for v in STRAIGHT_SPEEDS:
-        out.append((f"straight {v}", v, v))
-    return [m for m in out if max(abs(m[1]), abs(m[2])) <= max_rim_speed]
-
-
-#: Disturbed eights (seeds, simulated seconds) that measure the disturbance's slip.
+#: Seeds of the disturbance torques under which every manoeuvre is driven again to measure
+#: the slip that tau_d causes, and how long each is held and measured (simulated seconds).
 DISTURBANCE_SEEDS = (0, 1, 2)
-DISTURBANCE_DURATION_S = 60.0
+DISTURBANCE_SETTLE_S = 3.0
+DISTURBANCE_MEASURE_S = 10.0
 #: Window (periods) over which slip increments are summed: tau_d is band-limited at 1 Hz,
 #: so its slips are correlated over about a second; a window's variance / its length is
 #: the white-noise-equivalent variance per period.
@@ -177,49 +83,66 @@ def disturbance_slip(calib_partial, model: str | None = None,
                      timestep: float | None = None) -> dict:
     """Longitudinal and lateral slip per period caused by the documented disturbance.
 
-    The nominal robot drives the eight under true-pose feedback with the disturbance on;
-    each period's true displacement is compared with the odometry model's prediction from
-    the encoder increments (in the robot's frame), with the disturbance off as the
-    baseline. Returns white-equivalent standard deviations per period.
+    Measured on the calibration's own manoeuvres (the arcs, turns in place and straight
+    drives, each held by the PI loop), never on a trajectory the study evaluates: each is
+    driven without the disturbance and then under tau_d from each of
+    ``DISTURBANCE_SEEDS``. Every 20 ms the true displacement is compared with the odometry
+    model's prediction from the encoder increments, in the robot's frame; the residuals are
+    summed over windows of ``DISTURBANCE_WINDOW`` periods and each manoeuvre's own mean
+    (its steady slip, which is not noise) is removed. Returns white-equivalent standard
+    deviations per period: the disturbance's share, and the undisturbed baseline.
     """
-    from ddmr_mj.config import RunConfig
     from ddmr_mj.estimators import NavModel
-    from ddmr_mj.perturbation import DisturbanceConfig
-    from ddmr_mj.simulation import run
-    from ddmr_mj.trajectories import eight
+    from ddmr_mj.perturbation import DisturbanceConfig, SeedStreams
+    from ddmr_mj.sensors import SensorConfig
 
-    out = {}
-    for disturbed in (False, True):
-        along, lateral = [], []
-        for seed in DISTURBANCE_SEEDS:
-            cfg = RunConfig(estimator="truth", disturbance=disturbed, seed=seed,
-                            duration=DISTURBANCE_DURATION_S, model=model,
-                            physics_dt=timestep)
-            res = run(eight(), cfg, calib=calib_partial)
-            tr, nav = res.trace, NavModel.build(res.setup.params, calib_partial,
-                                                cfg.sensors, res.setup.ts)
-            x = np.zeros((len(tr.t_hl) - 1, 7))
-            x[:, :3] = tr.true_pose[0, :-1]
-            x[:, 5:] = 1.0
-            pred = nav.motion(x, tr.enc_disp[0, 1:, 0], tr.enc_disp[0, 1:, 1])[:, :3]
-            d = tr.true_pose[0, 1:, :2] - pred[:, :2]
-            th = tr.true_pose[0, 1:, 2]
-            for arr, val in ((along, d[:, 0] * np.cos(th) + d[:, 1] * np.sin(th)),
-                             (lateral, -d[:, 0] * np.sin(th) + d[:, 1] * np.cos(th))):
-                m = len(val) // DISTURBANCE_WINDOW
-                sums = val[: m * DISTURBANCE_WINDOW].reshape(m, -1).sum(axis=1)
-                arr.extend(sums)
-        out[disturbed] = (np.std(along) / np.sqrt(DISTURBANCE_WINDOW),
-                          np.std(lateral) / np.sqrt(DISTURBANCE_WINDOW))
+    mj = load_model(model, timestep)
+    params = NominalParameters.from_model(mj)
+    idx = RobotIndex.from_model(mj)
+    ts = IMU_TICKS * CONTROL_PERIOD_S
+    nav = NavModel.build(params, calib_partial, SensorConfig(), ts)
+    scale = Encoders(params.encoder_counts_per_wheel_rev).resolution \
+        * calib_partial.effective_wheel_radius
+    right, left = list(idx.right), list(idx.left)
+    cfg = DisturbanceConfig()
+    n_total = round((DISTURBANCE_SETTLE_S + DISTURBANCE_MEASURE_S) / CONTROL_PERIOD_S)
+    limit = SPEED_MARGIN * params.no_load_wheel_speed * params.wheel_radius
+    runs = [(label, vr, vl, seed) for label, vr, vl in manoeuvres(params.half_track, limit)
+            for seed in (None, *DISTURBANCE_SEEDS)]
+    dev = {False: ([], []), True: ([], [])}
+    for _label, vr, vl, seed in runs:
+        torque = None if seed is None else cfg.sample(
+            SeedStreams.from_seed(seed).disturbance, n_total, CONTROL_PERIOD_S,
+            len(idx.wheels))
+        rows = []
+        drive_steady(mj, vr, vl, DISTURBANCE_SETTLE_S, DISTURBANCE_MEASURE_S, torque, rows)
+        a = np.array(rows)
+        inc = (a[1:, 3:] - a[:-1, 3:]) * scale
+        x = np.zeros((len(a) - 1, 7))
+        x[:, :3] = a[:-1, :3]
+        x[:, 5:] = 1.0
+        pred = nav.motion(x, inc[:, right].mean(axis=1), inc[:, left].mean(axis=1))
+        d = a[1:, :2] - pred[:, :2]
+        th = a[1:, 2]
+        m = len(d) // DISTURBANCE_WINDOW
+        for out, val in zip(dev[seed is not None],
+                            (d[:, 0] * np.cos(th) + d[:, 1] * np.sin(th),
+                             -d[:, 0] * np.sin(th) + d[:, 1] * np.cos(th)), strict=True):
+            sums = val[: m * DISTURBANCE_WINDOW].reshape(m, -1).sum(axis=1)
+            out.extend(sums - sums.mean())
+    std = {k: [float(np.sqrt(np.mean(np.square(v)) / DISTURBANCE_WINDOW)) for v in vals]
+           for k, vals in dev.items()}
     # The disturbance's own share: variances add.
-    extra = [np.sqrt(max(out[True][i] ** 2 - out[False][i] ** 2, 0.0)) for i in range(2)]
-    return {"along_m": round(float(extra[0]), 12), "lateral_m": round(float(extra[1]), 12),
-            "undisturbed_along_m": round(float(out[False][0]), 12),
-            "undisturbed_lateral_m": round(float(out[False][1]), 12),
-            "period_s": 0.02, "window_periods": DISTURBANCE_WINDOW,
-            "disturbance_std_nm": DisturbanceConfig().std_nm,
-            "disturbance_cutoff_hz": DisturbanceConfig().cutoff_hz,
-            "seeds": list(DISTURBANCE_SEEDS), "duration_s": DISTURBANCE_DURATION_S}
+    extra = [math.sqrt(max(std[True][i] ** 2 - std[False][i] ** 2, 0.0)) for i in range(2)]
+    return {"along_m": round(extra[0], 12), "lateral_m": round(extra[1], 12),
+            "undisturbed_along_m": round(std[False][0], 12),
+            "undisturbed_lateral_m": round(std[False][1], 12),
+            "period_s": ts, "window_periods": DISTURBANCE_WINDOW,
+            "disturbance_std_nm": cfg.std_nm, "disturbance_cutoff_hz": cfg.cutoff_hz,
+            "seeds": list(DISTURBANCE_SEEDS), "settle_s": DISTURBANCE_SETTLE_S,
+            "measure_s": DISTURBANCE_MEASURE_S,
+            "manoeuvres": "every calibration manoeuvre (arcs, turns in place, straight "
+                          "drives), PI-held, once undisturbed and once per seed"}
 
 
 def identify(model_file: str | None = None, timestep: float | None = None) -> dict:

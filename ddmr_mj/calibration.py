@@ -38,7 +38,8 @@ class Calibration:
         outward drift in turns; ``sideslip_max_dev`` its largest deviation over the arcs.
     disturbance_along, disturbance_lateral : white-equivalent standard deviation (m) per
         ``disturbance_period`` of the longitudinal and lateral slip that the disturbance
-        torque of std ``disturbance_std`` (N m) causes, measured on disturbed eights.
+        torque of std ``disturbance_std`` (N m) causes, measured on the calibration's
+        own manoeuvres under that torque.
     """
 
     effective_track_ratio: float

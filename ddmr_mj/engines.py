@@ -47,8 +47,9 @@ class ChunkResult:
 
 
 def run_chunk(scenario: str, laps: int, config: RunConfig, seeds: list[int],
-              nthread: int = 0) -> ChunkResult:
-    """One chunk of robots of ``config`` (its seed replaced per robot); runs in a worker."""
+              nthread: int = 0, variants: list | None = None) -> ChunkResult:
+    """One chunk of robots of ``config`` (its seed replaced per robot, and each robot's
+    :class:`~ddmr_mj.prepare.RobotVariant` applied if ``variants``); runs in a worker."""
     from ddmr_mj.estimators import ESTIMATORS
     from ddmr_mj.simulation import run, run_batch
     from ddmr_mj.trajectories import BUILTIN
@@ -56,11 +57,12 @@ def run_chunk(scenario: str, laps: int, config: RunConfig, seeds: list[int],
     traj = BUILTIN[scenario](laps=laps)
     t0 = time.perf_counter()
     if ESTIMATORS[config.estimator].batched is not None:
-        res = run_batch(traj, config, seeds, nthread=nthread)
+        res = run_batch(traj, config, seeds, nthread=nthread, variants=variants)
         trace, factors = res.trace, res.factors
     else:
-        singles = [run(traj, dataclasses.replace(config, seed=s), truncate=False)
-                   for s in seeds]
+        configs = ([dataclasses.replace(config, seed=s) for s in seeds] if variants is None
+                   else [v.config(config, s) for v, s in zip(variants, seeds, strict=True)])
+        singles = [run(traj, c, truncate=False) for c in configs]
         trace = Trace.stack([r.trace for r in singles])
         factors = [r.factors for r in singles]
     trace = dataclasses.replace(trace, qpos=None)
@@ -219,7 +221,8 @@ def _trace_from(data) -> Trace:
 
 
 class ChunkStore:
-    """Finished chunks of one study, under ``root`` (``OUT.chunks``), with a manifest."""
+    """Finished chunks of one study, under ``root`` (``OUT.chunks``), with a manifest; or
+    the finished points of a sweep (:meth:`save_point`), which a resumed sweep skips."""
 
     def __init__(self, root: Path, manifest: dict, resume: bool):
         self.root, self.manifest = Path(root), manifest
@@ -265,6 +268,35 @@ class ChunkStore:
         atomic_write_text(self.root / f"{name}.json", json.dumps(
             {"seeds": result.seeds, "factors": [f.as_dict() for f in result.factors],
              "wall_s": result.wall_s}) + "\n")  # written last: it marks the chunk done
+
+
+    def load_point(self, name: str) -> dict | None:
+        """A finished point of a sweep (a small JSON result), or None if it is not stored."""
+        try:
+            return json.loads((self.root / f"{name}.point.json").read_text())
+        except (OSError, ValueError):
+            return None
+
+    def save_point(self, name: str, result: dict) -> None:
+        atomic_write_text(self.root / f"{name}.point.json", json.dumps(result) + "\n")
+
+
+def scenario_stores(out: Path, scenarios: list[str], estimators: list[str], runs: int,
+                    chunk: int, resume: bool, base: RunConfig = RunConfig(),
+                    laps: int = 1) -> dict[str, ChunkStore]:
+    """One chunk store per scenario of a multi-scenario study, ``OUT.<scenario>.chunks``
+    (seeds 0..runs-1); remove them with :func:`remove_stores` once the study is whole."""
+    seeds = list(range(runs))
+    return {sc: ChunkStore(out.with_name(f"{out.name}.{sc}.chunks"),
+                           manifest(sc, laps, base, estimators, seeds, chunk), resume=resume)
+            for sc in scenarios}
+
+
+def remove_stores(stores) -> None:
+    import shutil
+
+    for store in stores:
+        shutil.rmtree(store.root, ignore_errors=True)
 
 
 def manifest(scenario: str, laps: int, base: RunConfig, estimators: list[str],

@@ -59,6 +59,7 @@ period's worth of windup through every other step).
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import control
 import numpy as np
@@ -173,13 +174,17 @@ class LowLevelController:
     (the closed loop's single-robot path; bit for bit the same numbers).
     """
 
-    def __init__(self, design_: LowLevelDesign, period: float, n: int = 1, ops=VectorOps):
+    def __init__(self, design_: LowLevelDesign, period: float, n: int = 1, ops=VectorOps,
+                 anti_windup: bool = True):
         self.design = design_
         self.period = float(period)
         self.k_v = design_.k_v.copy()
         self.k_xi = design_.k_xi.copy()
         self.k_xi_inv = np.linalg.inv(self.k_xi)
         self.limit = design_.voltage_limit
+        # The integrators are held when they would ask for more than this (without
+        # anti-windup, never: to show what the hold prevents).
+        self._hold = self.limit if anti_windup else math.inf
         self.ops = ops
         self._kv, self._kx, self._ki = (tuple(m.ravel().tolist())
                                         for m in (self.k_v, self.k_xi, self.k_xi_inv))
@@ -211,7 +216,8 @@ class LowLevelController:
         # present speed, hold them where they reproduce the limit instead.
         n_r = -fb_r - (xr * x00 + xl * x01)
         n_l = -fb_l - (xr * x10 + xl * x11)
-        over = (abs(n_r) > lim) | (abs(n_l) > lim)
+        hold = self._hold
+        over = (abs(n_r) > hold) | (abs(n_l) > hold)
         if ops.any(over):
             i00, i01, i10, i11 = self._ki
             h_r = ops.clip(n_r, lim) + fb_r

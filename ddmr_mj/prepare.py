@@ -22,7 +22,7 @@ from ddmr_mj.calibration import Calibration
 from ddmr_mj.config import RunConfig
 from ddmr_mj.estimators import NavModel
 from ddmr_mj.exits import UsageError
-from ddmr_mj.perturbation import SeedStreams
+from ddmr_mj.perturbation import PerturbationFactors, SeedStreams
 from ddmr_mj.robot import NominalParameters, RobotIndex, load_model, model_path
 from ddmr_mj.sensors import ImuNoise
 from ddmr_mj.trajectories import Trajectory, max_wheel_speed_needed, sample_schedule
@@ -156,6 +156,41 @@ def prepare(traj: Trajectory, config: RunConfig, calib: Calibration | None = Non
 
 
 @dataclasses.dataclass(frozen=True)
+class RobotVariant:
+    """How one robot of a batch differs from the batch's config beyond its seed (global
+    sensitivity studies draw every robot's uncertainties jointly).
+
+    ``factors`` replaces the perturbation the seed would draw; ``gyro_scale_error`` the
+    config's gyro scale error (a fraction); ``disturbance_std_nm`` the level of the
+    disturbance torque tau_d (the batch's config must have the disturbance on). None keeps
+    the config's. The robot's truth and estimate are then bit for bit those of the single
+    run of :meth:`config`; its covariance is that of the batch's filter, which expects the
+    batch config's disturbance level (the level's slip noise enters the position block of
+    Q only, so it changes P, never the estimate).
+    """
+
+    factors: PerturbationFactors | None = None
+    gyro_scale_error: float | None = None
+    disturbance_std_nm: float | None = None
+
+    def config(self, base: RunConfig, seed: int) -> RunConfig:
+        """The single run this robot equals."""
+        changes: dict = {"seed": int(seed)}
+        if self.factors is not None:
+            changes["factors"] = self.factors
+        if self.gyro_scale_error is not None:
+            changes["sensors"] = dataclasses.replace(base.sensors,
+                                                     gyro_scale_error=self.gyro_scale_error)
+        if self.disturbance_std_nm is not None:
+            if not base.disturbed:
+                raise ValueError("a robot's disturbance level needs the batch's "
+                                 "disturbance on")
+            changes["disturbance_config"] = dataclasses.replace(
+                base.disturbance_config, std_nm=self.disturbance_std_nm)
+        return dataclasses.replace(base, **changes)
+
+
+@dataclasses.dataclass(frozen=True)
 class Streams:
     """Pre-drawn random inputs of ``n`` robots: IMU noise and disturbance torques."""
 
@@ -168,20 +203,29 @@ class Streams:
     accel_scale: np.ndarray | None = None
     accel_bias: np.ndarray | None = None
 
+    @property
+    def has_imu_errors(self) -> bool:
+        """True if any robot has a constant IMU error (scale, misalignment, bias)."""
+        return any(e is not None and bool(np.any(e)) for e in (
+            self.gyro_scale, self.gyro_misalignment, self.accel_scale, self.accel_bias))
+
     @classmethod
-    def draw(cls, setup: Setup, config: RunConfig, seeds: list[int]) -> Streams:
+    def draw(cls, setup: Setup, config: RunConfig, seeds: list[int],
+             variants: list[RobotVariant] | None = None) -> Streams:
+        """Each robot's inputs from its seed (and its :class:`RobotVariant`, if any)."""
         n_ll = setup.n_hl * setup.per_hl
         wheels = len(setup.index.wheels)
         g, a, tq, imus = [], [], [], []
-        for seed in seeds:
+        for i, seed in enumerate(seeds):
+            cfg = config if variants is None else variants[i].config(config, seed)
             streams = SeedStreams.from_seed(seed)
-            imu = ImuNoise.draw(config.sensors, streams.sensors, setup.n_hl + 1, setup.ts)
+            imu = ImuNoise.draw(cfg.sensors, streams.sensors, setup.n_hl + 1, setup.ts)
             imus.append(imu)
             g.append(imu.gyro_bias + imu.gyro_white)
             a.append(imu.accel_white[:, 1])
-            if config.disturbed:
-                tq.append(config.disturbance_config.sample(streams.disturbance, n_ll,
-                                                           setup.t_ll, wheels))
+            if cfg.disturbed:
+                tq.append(cfg.disturbance_config.sample(streams.disturbance, n_ll,
+                                                        setup.t_ll, wheels))
             else:
                 tq.append(np.zeros((n_ll, wheels)))
         return cls(np.array(g), np.array(a), np.array(tq),

@@ -1,6 +1,7 @@
 """Reproduce the paper's uncertainty study (section V, Figs. 9-19) in MuJoCo.
 
-    ddmr-mj reproduce [--out experiments/figures/paper] [--seed 1] [--model PATH]
+    ddmr-mj reproduce [--out experiments/figures/paper] [--seed median|S]
+                      [--study experiments/figures/montecarlo] [--model PATH]
 
 (also ``python -m ddmr_mj.reproduce`` and ``python experiments/reproduce_paper.py``)
 
@@ -11,8 +12,12 @@ Cases (each a full lap):
   Figs. 12 and 16), uncertain robot without correction (Figs. 13 and 17), uncertain robot
   with the EKF (Figs. 14 and 18), and the EKF's belief ellipses (Figs. 15 and 19).
 
-"Uncertain" is the seeded perturbation of ``--seed`` (mass, inertia, wheel radius) plus the
-disturbance torque; sensor noise is on in every case. Writes one PNG per figure, one
+"Uncertain" is the seeded perturbation of one robot (mass, inertia, wheel radius) plus the
+disturbance torque; sensor noise is on in every case. By default (``--seed median``) that
+robot is, per scenario, the Monte Carlo study's median robot: the seed whose odometry RMS
+is the median (the lower middle of an even count) of ``STUDY/<scenario>/runs.csv``, so that
+the figures show the typical robot rather than one draw; ``--seed S`` takes seed S for
+both scenarios. Writes one PNG per figure, one
 ``.rrd`` per case, and ``results.md`` / ``results.json`` with one row per case: RMS, max and
 final position error, RMS heading error, mean and min belief.
 """
@@ -34,6 +39,7 @@ import numpy as np
 from ddmr_mj import plotting, recording
 from ddmr_mj.io import (
     OneLineParser,
+    UsageError,
     atomic_write_text,
     check_out_dir,
     int_at_least,
@@ -45,6 +51,46 @@ from ddmr_mj.simulation import RunConfig, run
 from ddmr_mj.trajectories import BUILTIN
 
 C = plotting.COLORS
+
+
+def median_robot(runs_csv: Path, estimators: tuple[str, ...] = ("odometry", "ekf")) -> dict:
+    """The most typical robot of a Monte Carlo ``runs.csv`` under every one of
+    ``estimators``: the seed whose RMS percentiles are all closest to the 50th (the
+    smallest largest distance; ties to the lower seed). Robots that did not finish are left
+    out. Returns the seed and its percentile under each estimator of the file."""
+    import csv
+
+    try:
+        with open(runs_csv, newline="") as fh:
+            rows = [r for r in csv.DictReader(fh) if r["status"] == "ok"]
+    except (OSError, KeyError, csv.Error) as exc:
+        raise UsageError(f"cannot read the Monte Carlo study {runs_csv}: {exc}; run "
+                         "ddmr-mj montecarlo, or pass --seed S") from None
+    by_est: dict[str, dict[int, float]] = {}
+    for r in rows:
+        by_est.setdefault(r["estimator"], {})[int(r["seed"])] = float(
+            r["rms_position_error_m"])
+    missing = [e for e in estimators if not by_est.get(e)]
+    if missing:
+        raise UsageError(f"{runs_csv} has no finished {', '.join(missing)} robots; "
+                         "pass --seed S")
+    common = set.intersection(*(set(by_est[e]) for e in estimators))
+
+    def percentile(values: dict[int, float], s: int) -> float:
+        below = sum(v < values[s] for v in values.values())
+        return 100.0 * (below + 0.5) / len(values)
+
+    seed = min(sorted(common), key=lambda s: max(abs(percentile(by_est[e], s) - 50.0)
+                                                 for e in estimators))
+    return {"seed": seed, "robots": len(common), "chosen_on": list(estimators),
+            "percentile": {e: percentile(v, seed) for e, v in by_est.items() if seed in v},
+            "rms_m": {e: v[seed] for e, v in by_est.items() if seed in v}}
+
+
+def _seed_arg(text: str):
+    if text == "median":
+        return text
+    return int_at_least("--seed", 0)(text)
 
 
 def _record(res, scenario: str, path: Path) -> None:
@@ -86,9 +132,10 @@ def _errors(ax, tr):
 
 
 def _path_figure(tr, title, path: Path, est=True) -> None:
-    fig, (ax1, ax2) = plotting.figure(1, 2, figsize=(7.5, 3.9),
+    fig, (ax1, ax2) = plotting.figure(1, 2, figsize=(7.5, 4.2),
                                       gridspec_kw={"width_ratios": [1.2, 1]})
-    _paths(ax1, tr, title, est)
+    fig.suptitle(title, fontsize=10)
+    _paths(ax1, tr, "", est)
     _errors(ax2, tr)
     plotting.save(fig, path)
 
@@ -122,11 +169,19 @@ def _main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", metavar="DIR", type=Path,
                    default=Path("experiments/figures/paper"),
                    help="output directory (default experiments/figures/paper)")
-    p.add_argument("--seed", metavar="S", type=int_at_least("--seed", 0), default=1,
-                   help="perturbation seed of the uncertain cases (default 1)")
+    p.add_argument("--seed", metavar="median|S", type=_seed_arg, default="median",
+                   help="the uncertain robot: the median robot of the Monte Carlo study "
+                        "(default), or seed S")
+    p.add_argument("--study", metavar="DIR", type=Path,
+                   default=Path("experiments/figures/montecarlo"),
+                   help="the Monte Carlo studies that --seed median reads, DIR/<scenario>/"
+                        "runs.csv (default experiments/figures/montecarlo)")
     p.add_argument("--model", metavar="PATH", default=None,
                    help="the robot (an MJCF path or a shipped robot; default hbe_robocar)")
     args = p.parse_args(argv)
+    numbers = {"eight": (12, 13, 14, 15), "flower": (16, 17, 18, 19)}
+    chosen = {sc: (median_robot(args.study / sc / "runs.csv") if args.seed == "median"
+                   else {"seed": args.seed}) for sc in numbers}
     check_out_dir(args.out)  # before the work, not after it
     args.out.mkdir(exist_ok=True)
     rows = []
@@ -136,7 +191,8 @@ def _main(argv: list[str] | None = None) -> None:
         res = run(BUILTIN[scenario](), cfg)
         m = {k: float(v[0]) for k, v in tracking_metrics(res.trace).items()}
         rows.append({"case": name, "scenario": scenario, "estimator": cfg.estimator,
-                     "perturbed": cfg.perturb, **res.factors.as_dict(), **m})
+                     "perturbed": cfg.perturb, "seed": cfg.seed if cfg.perturb else None,
+                     **res.factors.as_dict(), **m})
         _record(res, scenario, args.out / f"{name}.rrd")
         return res.trace
 
@@ -158,28 +214,36 @@ def _main(argv: list[str] | None = None) -> None:
     plotting.legend_outside(ax)
     plotting.save(fig, args.out / "fig11_square_speed.png")
 
-    numbers = {"eight": (12, 13, 14, 15), "flower": (16, 17, 18, 19)}
     for scenario, (fa, fb, fc, fd) in numbers.items():
+        pick = chosen[scenario]
+        seed = pick["seed"]
+        who = (f"the median robot of {pick['robots']} (seed {seed}: p"
+               + ", p".join(f"{pick['percentile'][e]:.0f} {e}" for e in pick["chosen_on"])
+               + ")" if "robots" in pick else f"seed {seed}")
         certain = case(f"{scenario}-certain-odometry", scenario,
                        RunConfig(estimator="odometry"))
         uncert_odo = case(f"{scenario}-uncertain-odometry", scenario,
-                          RunConfig(estimator="odometry", perturb=True, seed=args.seed))
+                          RunConfig(estimator="odometry", perturb=True, seed=seed))
         uncert_ekf = case(f"{scenario}-uncertain-ekf", scenario,
-                          RunConfig(estimator="ekf", perturb=True, seed=args.seed))
-        for num, trace, title in (
-                (fa, certain, "certain robot, no correction (odometry)"),
-                (fb, uncert_odo, "uncertain robot, no correction (odometry)"),
-                (fc, uncert_ekf, "uncertain robot, EKF correction")):
-            _path_figure(trace, f"Fig. {num}: {scenario},\n{title}",
-                         args.out / f"fig{num}_{scenario}_{title.split(',')[0].replace(' ', '_')}"
-                                    f"{'_ekf' if 'EKF' in title else ''}.png")
+                          RunConfig(estimator="ekf", perturb=True, seed=seed))
+        for num, trace, title, slug in (
+                (fa, certain, "certain robot, no correction (odometry)", "certain_robot"),
+                (fb, uncert_odo, f"uncertain robot, no correction (odometry)\n{who}",
+                 "uncertain_robot"),
+                (fc, uncert_ekf, f"uncertain robot, EKF correction\n{who}",
+                 "uncertain_robot_ekf")):
+            _path_figure(trace, f"Fig. {num}: {scenario}, {title}",
+                         args.out / f"fig{num}_{scenario}_{slug}.png")
         fig, (ax1, ax2) = plotting.figure(1, 2, figsize=(7.5, 4.2),
                                           gridspec_kw={"width_ratios": [1.3, 1]})
-        _ellipses(ax1, uncert_ekf, f"Fig. {fd}: {scenario}, EKF belief ellipses")
-        _belief(ax2, uncert_ekf, "degree of belief, uncertain robot, EKF")
+        fig.suptitle(f"Fig. {fd}: {scenario}, EKF belief, uncertain robot: {who}",
+                     fontsize=10)
+        _ellipses(ax1, uncert_ekf, "belief ellipses")
+        _belief(ax2, uncert_ekf, "degree of belief")
         plotting.save(fig, args.out / f"fig{fd}_{scenario}_belief.png")
 
-    atomic_write_text(args.out / "results.json", json.dumps(rows, indent=2) + "\n")
+    atomic_write_text(args.out / "results.json", json.dumps(
+        {"uncertain_robot": chosen, "cases": rows}, indent=2) + "\n")
     lines = ["| case | RMS pos (cm) | max pos (cm) | final pos (cm) | RMS heading (mrad) | "
              "mean bel | min bel |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:

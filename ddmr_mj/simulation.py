@@ -36,7 +36,7 @@ from ddmr_mj.exits import interrupt_word
 from ddmr_mj.kinematics import wheel_speeds
 from ddmr_mj.perturbation import PerturbationFactors, perturb
 from ddmr_mj.plant import BatchPlant, SinglePlant, initial_qpos
-from ddmr_mj.prepare import Setup, Streams, prepare
+from ddmr_mj.prepare import RobotVariant, Setup, Streams, prepare
 from ddmr_mj.robot import RobotIndex
 from ddmr_mj.sensors import Encoders, counts_per_wheel_rev, integrating_imu, quantise
 from ddmr_mj.trace import Trace
@@ -97,7 +97,8 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     gyro_noise = ops.over_time(streams.gyro_noise)  # per step: floats, or (n,) rows
     accel_noise = ops.over_time(streams.accel_noise)
     sensors = config.sensors
-    imu_errors = sensors.imu_errors
+    # Each robot's constant IMU errors, if any robot has one (a batch's robots may differ).
+    imu_errors = sensors.imu_errors or streams.has_imu_errors
     if imu_errors:  # each robot's constant IMU errors (floats, or (n,) rows)
         g_gain, a_gain, a_bias, m_roll, m_pitch = ops.inputs(
             1.0 + streams.gyro_scale, 1.0 + streams.accel_scale, streams.accel_bias,
@@ -274,22 +275,32 @@ class BatchResult:
 
 def run_batch(traj: Trajectory, config: RunConfig, seeds: Sequence[int], nthread: int = 0,
               record_qpos: bool = False,
-              progress: Callable[[int, Trace], None] | None = None) -> BatchResult:
+              progress: Callable[[int, Trace], None] | None = None,
+              variants: Sequence[RobotVariant] | None = None) -> BatchResult:
     """Run ``len(seeds)`` robots of ``config`` together, on one ``mujoco.batch.Batch``.
 
     Robot ``i`` uses the perturbation and noise streams of seed ``seeds[i]``, exactly as
-    ``run(traj, replace(config, seed=seeds[i]))`` does, and gives the same bits.
+    ``run(traj, replace(config, seed=seeds[i]))`` does, and gives the same bits. With
+    ``variants`` (one :class:`~ddmr_mj.prepare.RobotVariant` per seed) robot ``i`` is
+    instead the single run of ``variants[i].config(config, seeds[i])``.
     """
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ValueError("run_batch needs at least one seed")
+    if variants is not None:
+        variants = list(variants)
+        if len(variants) != len(seeds):
+            raise ValueError(f"run_batch got {len(variants)} variants for {len(seeds)} seeds")
+        singles = [v.config(config, s) for v, s in zip(variants, seeds, strict=True)]
     for registry, name in ((ESTIMATORS, config.estimator), (HIGH_LEVEL, config.controller),
                            (LOW_LEVEL, config.low_level_controller)):
         registry[name].build(batched=True)  # ValueError if it cannot run batched
     setup = prepare(traj, config, robots=len(seeds), record_qpos=record_qpos)
-    factors = [dataclasses.replace(config, seed=s).robot_factors() for s in seeds]
+    if variants is None:
+        singles = [dataclasses.replace(config, seed=s) for s in seeds]
+    factors = [c.robot_factors() for c in singles]
     models = [perturb(f, config.model, config.physics_dt).model for f in factors]
-    streams = Streams.draw(setup, config, seeds)
+    streams = Streams.draw(setup, config, seeds, variants)
     plant = BatchPlant(models, nthread=nthread)
     trace = closed_loop(setup, config, plant, streams, record_qpos=record_qpos,
                         progress=progress)

@@ -39,19 +39,21 @@ class StepTrace:
 def step_response(factors: PerturbationFactors = PerturbationFactors(),
                   schedule=STEP_SCHEDULE, duration: float = STEP_DURATION,
                   period: float = LOW_LEVEL_PERIOD, pole: float = 15.0,
-                  model: str | None = None, timestep: float | None = None) -> StepTrace:
+                  model: str | None = None, timestep: float | None = None,
+                  anti_windup: bool = True) -> StepTrace:
     """Drive the robot on the floor with the low-level LQR alone through a step schedule.
 
     The same sensing as the closed loop: the encoder quantiser of :mod:`ddmr_mj.sensors`,
     read through the plant; voltages go to every wheel of a side. ``timestep``: the physics
-    step (s), None for the MJCF's, with the calibration made at it.
+    step (s), None for the MJCF's, with the calibration made at it. ``anti_windup=False``
+    lets the integrators wind up at the voltage limit (to show what the hold does).
     """
     robot = perturb(factors, model, timestep)
     params = NominalParameters.from_model(load_model(model, timestep))
     calib = Calibration.load(model=model, timestep=timestep).check_for(model)
     per = lowlevel.check_period(period, params.timestep, "low-level")
     design = lowlevel.design(params, calib, pole=pole)
-    ctl = lowlevel.LowLevelController(design, period, 1)
+    ctl = lowlevel.LowLevelController(design, period, 1, anti_windup=anti_windup)
     plant = SinglePlant(robot.model)
     idx = plant.index
     plant.set_qpos(initial_qpos(plant.qpos0, idx, np.zeros((1, 3))))

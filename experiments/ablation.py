@@ -3,7 +3,7 @@
     python experiments/ablation.py [--runs 64] [--scenarios eight,flower,square]
                                    [--out experiments/figures/ablation] [--threads 2]
                                    [--engine local|dask] [--workers 2] [--chunk N]
-                                   [--replot]
+                                   [--resume] [--replot]
 
 The same perturbed robots (seeds 0..runs-1, the default uncertainty and disturbance) on
 each scenario, one lap, under: odometry; the paper's 3-state EKF (``ekf-paper``); the
@@ -14,7 +14,9 @@ state, the calibrated sideslip, the disturbance-slip noise; see
 estimator: median and p95 RMS position error, median final error, ANEES with the
 fraction of time steps whose average over the robots lies in its 95% band, and the
 position-only and heading-only average NEES. Writes ablation.json, ablation.md (the
-table) and ablation.png, and prints the table.
+table) and ablation.png, and prints the table. With ``--engine`` or ``--resume`` the
+robots run in chunks, each finished chunk kept in OUT.<scenario>.chunks/ until the study
+is whole; ``--resume`` finishes an interrupted study.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj import plotting
-from ddmr_mj.engines import make_engine
+from ddmr_mj.engines import make_engine, remove_stores, scenario_stores
 from ddmr_mj.estimators import ESTIMATORS
 from ddmr_mj.io import (
     OneLineParser,
@@ -129,6 +131,9 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--workers", type=int_at_least("--workers", 1), default=2)
     parser.add_argument("--scheduler", default=None, help="an existing Dask scheduler")
     parser.add_argument("--chunk", type=int_at_least("--chunk", 1), default=16)
+    parser.add_argument("--resume", action="store_true",
+                        help="finish an interrupted study from OUT.<scenario>.chunks/ (runs "
+                             "in chunks, on --engine or locally)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument("--replot", action="store_true",
                         help="redraw ablation.png and ablation.md from OUT/ablation.json")
@@ -144,13 +149,19 @@ def _main(argv: list[str] | None = None) -> None:
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     check_out_dir(args.out)
-    engine = make_engine(args.engine, args.scheduler, args.workers) if args.engine else None
+    chunked = args.engine is not None or args.resume
+    if args.scheduler is not None and args.engine != "dask":
+        raise UsageError("--scheduler is for --engine dask")
+    stores = scenario_stores(args.out, scenarios, ESTIMATORS_RUN, args.runs, args.chunk,
+                             args.resume) if chunked else {}
+    engine = make_engine(args.engine or "local", args.scheduler, args.workers) \
+        if chunked else None
     rows, walls = [], {}
     try:
         for sc in scenarios:
             r, traces, w = study(sc, args.runs, ESTIMATORS_RUN, threads=args.threads,
                                  quiet=args.quiet, engine=engine,
-                                 chunk=args.chunk if engine else None)
+                                 chunk=args.chunk if engine else None, store=stores.get(sc))
             summary = summarise(r, traces)
             rows += [_row(sc, est, summary[est]) for est in ESTIMATORS_RUN]
             walls[sc] = w
@@ -167,6 +178,7 @@ def _main(argv: list[str] | None = None) -> None:
     atomic_write_text(args.out / "ablation.json", json.dumps(
         {"runs": args.runs, "scenarios": scenarios, "estimators": described, "rows": rows,
          "wall_s": walls}, indent=2) + "\n")
+    remove_stores(stores.values())  # the study is whole
     print(table, end="")
 
 

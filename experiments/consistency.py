@@ -1,7 +1,7 @@
 """Is the EKF consistent per component, and per sensor? (issue 12, item 3)
 
     python experiments/consistency.py [--runs 64] [--scenarios eight,flower,square]
-                                      [--out experiments/figures/consistency]
+                                      [--out experiments/figures/consistency] [--resume]
 
 The same perturbed robots (seeds 0..runs-1) on each scenario, one lap, under ``ekf``,
 ``ekf-paper`` and one variant, ``ekf-slip-std``: the EKF with its yaw-slip noise taken
@@ -10,7 +10,9 @@ from the calibration's standard deviation of the effective-track ratio
 (``track_ratio_max_rel_dev``, 7.6%), both identified on the calibration manoeuvres. Per
 scenario and filter: median RMS, the pose, position and heading NEES with the fraction of
 time steps in their 95% bands, and the NIS of the gyro and of the accelerometer (1 dof)
-with theirs. Writes consistency.json and consistency.md and prints the table.
+with theirs. Writes consistency.json and consistency.md and prints the table. With
+``--resume`` the robots run in chunks kept in OUT.<scenario>.chunks/ until the study is
+whole, and a rerun with ``--resume`` finishes an interrupted study from them.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
     exits.quit_on_signal_while_starting()
 
 from ddmr_mj.calibration import Calibration
+from ddmr_mj.engines import LocalEngine, remove_stores, scenario_stores
 from ddmr_mj.estimators import EKF, ESTIMATORS, BatchEKF
 from ddmr_mj.io import (
     OneLineParser,
@@ -69,6 +72,11 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--scenarios", default="eight,flower,square")
     parser.add_argument("--threads", type=int_at_least("--threads", 0), default=2)
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--chunk", type=int_at_least("--chunk", 1), default=16,
+                        help="robots per chunk with --resume (default 16)")
+    parser.add_argument("--resume", action="store_true",
+                        help="run in chunks kept in OUT.<scenario>.chunks/ until the study "
+                             "is whole, and finish an interrupted one from them")
     args = parser.parse_args(argv)
     try:
         scenarios = scenario_list(args.scenarios)
@@ -76,10 +84,14 @@ def _main(argv: list[str] | None = None) -> None:
         raise UsageError(str(exc)) from None
     check_out_dir(args.out)
     _register_variant()
+    stores = scenario_stores(args.out, scenarios, list(FILTERS), args.runs, args.chunk,
+                             True) if args.resume else {}
+    engine = LocalEngine() if args.resume else None
     rows, bands = [], {}
     for sc in scenarios:
         r, traces, _ = study(sc, args.runs, list(FILTERS), threads=args.threads,
-                             quiet=args.quiet)
+                             quiet=args.quiet, engine=engine,
+                             chunk=args.chunk if engine else None, store=stores.get(sc))
         summary = summarise(r, traces)
         for est in FILTERS:
             entry = summary[est]
@@ -101,6 +113,7 @@ def _main(argv: list[str] | None = None) -> None:
     atomic_write_text(args.out / "consistency.md", head + body)
     atomic_write_text(args.out / "consistency.json", json.dumps(
         {"runs": args.runs, "scenarios": scenarios, "rows": rows}, indent=2) + "\n")
+    remove_stores(stores.values())  # the study is whole
     print(head + body, end="")
 
 

@@ -1,7 +1,7 @@
 """One-at-a-time sensitivity of the tracking error to each uncertainty (issue 12, item 5).
 
     python experiments/sensitivity.py [--runs 32] [--out experiments/figures/sensitivity]
-                                      [--replot]
+                                      [--resume] [--replot]
 
 The eight, one lap, ideal IMU. At each point one dimension is set to the same value for
 every robot and every other one is nominal; the robots (seeds 0..runs-1) differ in their
@@ -10,14 +10,16 @@ sensor noise and disturbance streams only. Dimensions and points: mass, inertia 
 motors' constant K (0.9 to 1.1), the disturbance level tau_d (0 to 4 times the default
 0.01 N m; the filters are told the level) and the gyro's scale error (0 to 3%; odometry
 does not read the gyro). Per point: the median and p95 RMS position error of odometry and
-the EKF. Writes sensitivity.json and sensitivity.png and prints the table. (The global
-Sobol indices of the same dimensions, issue 12's second half of item 5, are not done.)
+the EKF. Writes sensitivity.json and sensitivity.png and prints the table; each finished point is
+kept in OUT.chunks/ until the sweep is whole, and ``--resume`` finishes an interrupted
+sweep. The global Sobol indices over the same dimensions: experiments/sobol.py.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -30,6 +32,7 @@ import numpy as np
 
 from ddmr_mj import plotting
 from ddmr_mj.config import RunConfig
+from ddmr_mj.engines import ChunkStore, manifest
 from ddmr_mj.io import (
     OneLineParser,
     atomic_write_text,
@@ -115,12 +118,20 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--replot", action="store_true",
                         help="redraw sensitivity.png from OUT/sensitivity.json")
+    parser.add_argument("--resume", action="store_true",
+                        help="finish an interrupted sweep: the points kept in OUT.chunks/ "
+                             "are not run again")
     args = parser.parse_args(argv)
     if args.replot:
         saved = read_saved_json(args.out / "sensitivity.json")
         _plot(saved["dimensions"], saved["runs"], args.out / "sensitivity.png")
         return
     check_out_dir(args.out)
+    store = ChunkStore(args.out.with_name(args.out.name + ".chunks"), {
+        **manifest("eight", 1, _config("ekf", "mass", 1.0), ["ekf", "odometry"],
+                   list(range(args.runs)), args.runs),
+        "dimensions": {d: list(p) for d, (_, p, _) in DIMENSIONS.items()}},
+        resume=args.resume)
     todo = [(dim, est, v) for dim, (_, points, _) in DIMENSIONS.items()
             for est in ("ekf", "odometry") for v in points]
     bar = progress_bar(len(todo), args.quiet, "sweep points", "points")
@@ -133,7 +144,11 @@ def _main(argv: list[str] | None = None) -> None:
                        or (est == "odometry" and dim == "gyro_scale"))
             key = (est, "nominal") if nominal else (est, dim, v)
             if key not in done:
-                done[key] = _point(est, dim, v, args.runs, args.threads)
+                name = "-".join(map(str, key))
+                done[key] = store.load_point(name)
+                if done[key] is None:
+                    done[key] = _point(est, dim, v, args.runs, args.threads)
+                    store.save_point(name, done[key])
             results[dim][est].append(done[key])
             if bar is not None:
                 bar.update_to(i + 1)
@@ -146,6 +161,7 @@ def _main(argv: list[str] | None = None) -> None:
              for dim, (label, points, _) in DIMENSIONS.items()}
     atomic_write_text(args.out / "sensitivity.json",
                       json.dumps({"runs": args.runs, "dimensions": table}, indent=2) + "\n")
+    shutil.rmtree(store.root, ignore_errors=True)  # the sweep is whole
     print(f"{'dimension':>15} {'value':>7} {'ekf median':>11} {'ekf p95':>8} "
           f"{'odometry median':>16} {'odometry p95':>13}  (cm)")
     for dim, (_, points, _) in DIMENSIONS.items():

@@ -4,8 +4,10 @@ Each test names the bug it is there to catch; each was seen to fail with that bu
 """
 
 import dataclasses
+import importlib.util
 import math
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -110,6 +112,38 @@ def test_anti_windup_holds_the_integrators_at_the_limit_while_the_wheel_moves(pa
             # Held where they reproduce the limit at this speed, not beyond it.
             np.testing.assert_allclose(np.abs(next_u), design.voltage_limit, rtol=1e-12)
     assert held >= 30  # measured: 40 of the 50 periods saturate
+
+
+def test_without_anti_windup_the_integrators_keep_every_periods_error(params, calib):
+    """The comparison switch of experiments/saturation.py: with ``anti_windup=False`` the
+    integrators add T (v - v*) every period even while the voltage is clipped."""
+    design = lowlevel.design(params, calib)
+    ctl = lowlevel.LowLevelController(design, 0.01, 1, anti_windup=False)
+    v = np.array([[0.2, 0.2]])
+    for k in range(1, 51):
+        u = ctl.step(v, np.array([[1.0, 1.0]]))
+        np.testing.assert_allclose(ctl.xi, [[-0.8 * 0.01 * k] * 2], rtol=1e-12)
+    assert np.all(u == design.voltage_limit)
+
+
+def test_a_saturating_step_recovers_at_once_with_anti_windup_and_late_without():
+    """experiments/saturation.py: 1.3 m/s asked for 2.5 s (beyond the 1.12 m/s no-load
+    rim speed), then 0.3 m/s. Measured (0.4.2): with the hold, the voltage leaves the limit
+    in the first period after the drop and the speed settles to 2% in 0.39 s; without it,
+    the voltage stays at the limit 0.57 s (the wound-up integrators unwinding) and settles
+    in 0.96 s. Bounds: 0 periods with the hold; 1.5x either way of the measurement
+    without it."""
+    spec = importlib.util.spec_from_file_location(
+        "saturation", Path(__file__).parents[1] / "experiments" / "saturation.py")
+    saturation = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(saturation)
+    held, _ = saturation.measure(True)
+    wound, _ = saturation.measure(False)
+    assert held["speed_reached_mps"] == pytest.approx(1.112, abs=0.005)  # the motors' reach
+    assert held["time_at_limit_after_drop_s"] == 0.0
+    assert held["settling_time_after_drop_s"] <= 1.5 * 0.39
+    assert 0.57 / 1.5 <= wound["time_at_limit_after_drop_s"] <= 0.57 * 1.5
+    assert wound["settling_time_after_drop_s"] >= 0.96 / 1.5
 
 
 @pytest.mark.parametrize("writer", ["json", "rrd"])

@@ -146,6 +146,39 @@ def test_batch_equals_single_over_a_whole_lap():
                                       getattr(single.trace, f)[0], err_msg=f)
 
 
+def test_a_robot_variant_is_the_single_run_of_its_own_config():
+    """Robots that differ in their factors, gyro scale error and disturbance level (as a
+    Sobol sample's do) each equal the single run of their own config: truth and estimate
+    bit for bit; P too where the level is the batch's (the filter expects that level)."""
+    from ddmr_mj.perturbation import PerturbationFactors
+    from ddmr_mj.prepare import RobotVariant
+
+    cfg = RunConfig(estimator="ekf", perturb=True, duration=4.0)
+    variants = [RobotVariant(PerturbationFactors(mass_scale=1.15, wheel_radius_asymmetry=0.004),
+                             gyro_scale_error=0.02),
+                RobotVariant(gyro_scale_error=0.0, disturbance_std_nm=0.03),
+                RobotVariant(PerturbationFactors(motor_constant_left_scale=0.92)),
+                RobotVariant()]
+    seeds = [5, 1, 2, 9]
+    batch = run_batch(BUILTIN["eight"](), cfg, seeds, nthread=2, variants=variants)
+    for i, (v, seed) in enumerate(zip(variants, seeds, strict=True)):
+        single = run(BUILTIN["eight"](), v.config(cfg, seed))
+        assert batch.factors[i] == single.factors
+        fields = [f for f in FIELDS if v.disturbance_std_nm is None or f not in
+                  ("p_pose", "belief")]
+        for f in fields:
+            np.testing.assert_array_equal(getattr(batch.trace, f)[i],
+                                          getattr(single.trace, f)[0], err_msg=f"{i} {f}")
+    # each variant changed its robot: robot 0's gyro reads 1.02 times robot 3-like rates
+    assert batch.factors[0].mass_scale == 1.15 and batch.factors[3] == \
+        dataclasses.replace(cfg, seed=9).robot_factors()
+    with pytest.raises(ValueError, match="2 variants for 4 seeds"):
+        run_batch(BUILTIN["eight"](), cfg, seeds, variants=variants[:2])
+    with pytest.raises(ValueError, match="needs the batch's disturbance on"):
+        run_batch(BUILTIN["eight"](), dataclasses.replace(cfg, disturbance=False), seeds,
+                  variants=variants)
+
+
 def test_the_batched_ukf_is_the_single_ukf_bit_for_bit():
     """Four seeds, 8 s of the perturbed eight: robot i of the batched UKF equals filterpy's
     UKF on seed i alone, in the estimate, its covariance and the physics it steered."""
@@ -213,3 +246,31 @@ def test_the_summary_reports_each_sensors_nis_over_the_robots_that_did_not_diver
     assert out["nis_gyro"]["fraction_of_time_within_bounds"] == (1.0 if lo <= 2 <= hi else 0.0)
     tr.nis[:, :, 1] = np.nan
     assert "nis_accel" not in summarise(rows, {"ekf": tr})["ekf"]
+
+
+def test_the_paper_figures_median_robot_is_typical_under_both_estimators(tmp_path):
+    """``ddmr-mj reproduce --seed median``: by hand, five robots. Their percentiles
+    (odometry, ekf): seed 0 (30, 70), 1 (10, 50), 2 (50, 10), 3 (70, 90), 4 (90, 30).
+    Seed 0 is the one whose farther percentile is nearest 50 (20 away; every other is 40
+    away), though seed 2 is odometry's median and seeds 1 and 2 each sit at one median. A
+    robot that did not finish is left out."""
+    from ddmr_mj.exits import UsageError
+    from ddmr_mj.reproduce import median_robot
+
+    odo = {0: 0.02, 1: 0.01, 2: 0.03, 3: 0.04, 4: 0.05, 5: 0.035}
+    ekf = {0: 0.004, 1: 0.003, 2: 0.001, 3: 0.005, 4: 0.002, 5: 0.0001}
+    lines = ["seed,estimator,status,rms_position_error_m"]
+    for est, vals in (("odometry", odo), ("ekf", ekf)):
+        lines += [f"{s},{est},{'diverged at 3 s' if s == 5 else 'ok'},{v}"
+                  for s, v in vals.items()]
+    path = tmp_path / "runs.csv"
+    path.write_text("\n".join(lines) + "\n")
+    got = median_robot(path)
+    assert got["seed"] == 0 and got["robots"] == 5
+    assert got["percentile"] == {"odometry": 30.0, "ekf": 70.0}
+    assert got["rms_m"] == {"odometry": 0.02, "ekf": 0.004}
+    assert median_robot(path, ("odometry",))["seed"] == 2
+    with pytest.raises(UsageError, match="no finished ukf robots"):
+        median_robot(path, ("odometry", "ukf"))
+    with pytest.raises(UsageError, match="cannot read the Monte Carlo study"):
+        median_robot(tmp_path / "none.csv")

@@ -23,5 +23,7 @@ def test_the_python_api_example_runs(capsys, monkeypatch):
     assert 0.005 < float(printed[2].strip("[]")) < 0.05
     assert 0.001 < float(printed[3]) < 0.05
     assert namespace["batch"].trace.true_pose.shape[0] == 16
+    # Two variants over 10 s: the first's gyro reads 1% high, the second's tau_d is 3x.
+    assert all(0.001 < float(v) < 0.05 for v in printed[4].strip("[]").split())
     assert namespace["cfg"].model == "ddmr_caster"
-    assert 0.0 < float(printed[4].strip("[]")) < 0.05
+    assert 0.0 < float(printed[5].strip("[]")) < 0.05

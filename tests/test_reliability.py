@@ -531,7 +531,10 @@ def test_calibrate_check_of_a_stale_file_is_exit_4(monkeypatch, identification):
                                          ("viewer_screenshot", "no/such/dir/x.png"),
                                          ("ablation", "no/such/dir"),
                                          ("consistency", "no/such/dir"),
-                                         ("sensitivity", "no/such/dir")])
+                                         ("sensitivity", "no/such/dir"),
+                                         ("sobol", "no/such/dir"),
+                                         ("saturation", "no/such/dir"),
+                                         ("growth", "no/such/dir")])
 def test_experiments_check_their_output_before_the_work(monkeypatch, capsys, script, out):
     spec = importlib.util.spec_from_file_location(script, REPO / "experiments" / f"{script}.py")
     module = importlib.util.module_from_spec(spec)

@@ -45,7 +45,10 @@ def test_recalibration_reproduces_the_committed_file(identification):
     # between machines, and is far below anything the controllers could notice.
     fresh = dict(calibrate.flatten(identification["identified"]))
     for key, value in calibrate.flatten(committed["identified"]):
-        assert fresh[key] == pytest.approx(value, rel=1e-6), key
+        if isinstance(value, str):  # what was measured, in words
+            assert fresh[key] == value, key
+        else:
+            assert fresh[key] == pytest.approx(value, rel=1e-6), key
     prov = committed["provenance"]
     assert prov["model_sha256"] == model_sha256(), "MJCF changed: rerun the calibration"
     for key in ("command", "mujoco_version", "date", "method", "fit"):
@@ -57,3 +60,66 @@ def test_calibrate_check_mode_passes(capsys, monkeypatch, identification):
     monkeypatch.setattr(calibrate, "identify", lambda model=None, timestep=None: identification)
     assert calibrate.main(["--check"]) == 0
     assert "largest relative difference" in capsys.readouterr().out
+
+
+def test_the_disturbance_slip_is_measured_on_calibration_manoeuvres_only(monkeypatch):
+    """Issue 12: noise is identified on the calibration manoeuvres, never on a trajectory
+    the study evaluates. Every closed-loop run and every built-in trajectory is made to
+    fail; the (shortened) measurement still completes, and tau_d's slip stands well above
+    the undisturbed baseline."""
+    from ddmr_mj import simulation, trajectories
+    from ddmr_mj.calibration import Calibration
+
+    def refuse(*_a, **_k):
+        raise AssertionError("the disturbance slip ran a trajectory of the study")
+
+    monkeypatch.setattr(simulation, "run", refuse)
+    monkeypatch.setattr(simulation, "closed_loop", refuse)
+    for name in list(trajectories.BUILTIN):
+        monkeypatch.setitem(trajectories.BUILTIN, name, refuse)
+    monkeypatch.setattr(calibrate, "DISTURBANCE_SEEDS", (0,))
+    monkeypatch.setattr(calibrate, "DISTURBANCE_SETTLE_S", 1.0)
+    monkeypatch.setattr(calibrate, "DISTURBANCE_MEASURE_S", 2.0)
+    got = calibrate.disturbance_slip(Calibration.load())
+    assert "every calibration manoeuvre" in got["manoeuvres"] and got["seeds"] == [0]
+    assert got["along_m"] > 2 * got["undisturbed_along_m"] > 0
+    assert got["lateral_m"] > 5 * got["undisturbed_lateral_m"] > 0
+
+
+def test_the_manoeuvres_slip_predicts_the_slip_on_an_eight():
+    """Validation on a path the identification never saw: the disturbance's slip per period
+    on a 60 s eight under true-pose feedback (seed 0, the windowed residual of the odometry
+    model, as the calibration computes it) is what the committed calibration says. Measured
+    ratios eight / calibration (0.4.2), seeds 0, 1, 2: along 1.02, 0.87, 0.70; lateral
+    0.81, 0.84, 0.93. Bound: within 1.5x either way (the seeds' whole spread, 0.70, with a
+    margin; a slip measured on the wrong quantity, or not at all, is off by far more)."""
+    from ddmr_mj.calibration import Calibration
+    from ddmr_mj.config import RunConfig
+    from ddmr_mj.estimators import NavModel
+    from ddmr_mj.simulation import run
+    from ddmr_mj.trajectories import eight
+
+    calib = Calibration.load()
+    w = calibrate.DISTURBANCE_WINDOW
+    var = {}
+    for disturbed in (False, True):
+        res = run(eight(), RunConfig(estimator="truth", disturbance=disturbed, seed=0,
+                                     duration=60.0))
+        tr = res.trace
+        nav = NavModel.build(res.setup.params, calib, RunConfig().sensors, res.setup.ts)
+        x = np.zeros((len(tr.t_hl) - 1, 7))
+        x[:, :3] = tr.true_pose[0, :-1]
+        x[:, 5:] = 1.0
+        pred = nav.motion(x, tr.enc_disp[0, 1:, 0], tr.enc_disp[0, 1:, 1])
+        d = tr.true_pose[0, 1:, :2] - pred[:, :2]
+        th = tr.true_pose[0, 1:, 2]
+        out = []
+        for val in (d[:, 0] * np.cos(th) + d[:, 1] * np.sin(th),
+                    -d[:, 0] * np.sin(th) + d[:, 1] * np.cos(th)):
+            m = len(val) // w
+            sums = val[: m * w].reshape(m, -1).sum(axis=1)
+            out.append(np.var(sums) / w)
+        var[disturbed] = out
+    along, lateral = (np.sqrt(var[True][i] - var[False][i]) for i in range(2))
+    assert 1 / 1.5 < along / calib.disturbance_along < 1.5
+    assert 1 / 1.5 < lateral / calib.disturbance_lateral < 1.5

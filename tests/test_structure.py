@@ -11,7 +11,8 @@ STAGES = [
     {"exits", "kinematics", "trace", "layout", "waypoints", "progress", "report", "names"},
     {"io", "backend", "registry", "adapt"},
     {"robot"},
-    {"calibration", "perturbation", "sensors", "trajectories", "viewer", "plotting"},
+    {"calibration", "perturbation", "sensors", "trajectories", "viewer", "plotting",
+     "manoeuvres"},
     {"estimators.navmodel", "estimators.filters", "estimators.ukf", "estimators.paper",
      "estimators", "lowlevel",
      "highlevel"},
@@ -19,7 +20,7 @@ STAGES = [
     {"config"},
     {"prepare", "plant", "metrics"},
     {"simulation", "recording"},
-    {"stepresponse", "study_outputs", "sink", "calibrate", "engines", "umbmark"},
+    {"stepresponse", "study_outputs", "sink", "calibrate", "engines", "umbmark", "sobol"},
     {"run", "montecarlo", "reproduce", "cli"},
 ]
 

@@ -33,8 +33,8 @@ Every noise level is derived, not tuned per trajectory:
 * lateral slip: standard deviation ``beta_max_dev |dD dtheta| / Ts``, the calibration's
   largest deviation of the sideslip coefficient;
 * disturbance slip: when the run has the disturbance torque tau_d, longitudinal and
-  lateral slip per period as the calibration measured them under the documented
-  disturbance (unequal front and rear wheel torques push the chassis sideways), scaled by
+  lateral slip per period as the calibration measured them on its manoeuvres under the
+  documented disturbance (unequal front and rear wheel torques push the chassis sideways), scaled by
   the disturbance level squared;
 * gyro: white ``density / sqrt(Ts)``, bias walk ``walk sqrt(Ts)``, prior ``init_std``;
 * accelerometer: white ``density / sqrt(Ts)`` plus the chassis vibration the calibration

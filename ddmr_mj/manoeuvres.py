@@ -1,0 +1,142 @@
+"""The calibration manoeuvres: steady arcs, turns in place and straight drives, each held
+by a PI loop on the encoder side speeds (not the LQR, which is designed from the
+calibration's result), and their steady state. :mod:`ddmr_mj.calibrate` fits the robot's
+effective track, rolling radius and sideslip to them, and measures on them the slip that
+the disturbance torque causes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+
+from ddmr_mj.backend import ScalarOps
+from ddmr_mj.kinematics import yaw_from_quat
+from ddmr_mj.robot import NominalParameters, RobotIndex
+from ddmr_mj.sensors import Encoders, integrating_imu
+
+#: Forward speeds (m/s) and commanded turn radii (m) of the arc grid: 6 x 2 = 12 arcs.
+ARC_SPEEDS = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30)
+ARC_RADII = (0.5, 1.0)
+#: Wheel rim speeds (m/s) of the turns in place.
+SPIN_SPEEDS = (0.08, 0.15)
+#: Speeds (m/s) of the straight drives that identify the effective rolling radius.
+STRAIGHT_SPEEDS = (0.05, 0.10, 0.20)
+#: Guess of chi used only to turn (v, R) into wheel commands; the fit does not depend on it.
+CHI_GUESS = 1.6
+SETTLE_S = 3.0
+MEASURE_S = 3.0
+CONTROL_PERIOD_S = 0.01
+#: The accelerometer vibration is measured at this sample period (20 ms, the EKF's).
+IMU_TICKS = 2
+
+
+@dataclasses.dataclass(frozen=True)
+class SteadyState:
+    v_right_cmd: float
+    v_left_cmd: float
+    v_right: float  # side-mean rim speed r * wheel joint velocity, m/s
+    v_left: float
+    omega: float  # true chassis yaw rate, rad/s
+    forward_speed: float  # true chassis speed along its heading, m/s
+    lateral_speed: float  # true chassis speed to its left (sideslip), m/s
+    accel_vibration: float  # std of the 20 ms mean lateral specific force, m/s^2
+
+    def ratio(self, half_track: float) -> float:
+        """Effective-track ratio (V_R - V_L) / (2 L omega)."""
+        return (self.v_right - self.v_left) / (2.0 * half_track * self.omega)
+
+
+def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
+                 settle: float = SETTLE_S, measure: float = MEASURE_S,
+                 torque: np.ndarray | None = None,
+                 samples: list | None = None) -> SteadyState | None:
+    """Hold side rim speeds with a PI loop on encoder speeds; average the steady state.
+
+    ``torque`` (one row of wheel torques per control period, N m) is applied at the wheel
+    joints, as the loop applies tau_d. With ``samples`` (a list) nothing is averaged and
+    None is returned; the list receives one row every 20 ms of the measuring time instead:
+    the true ``x, y, yaw`` and each wheel's encoder count.
+    """
+    params = NominalParameters.from_model(model)
+    idx = RobotIndex.from_model(model)
+    right, left, to_wheels = list(idx.right), list(idx.left), list(idx.side_of_wheel)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    enc = Encoders(params.encoder_counts_per_wheel_rev)
+    nsub = round(CONTROL_PERIOD_S / model.opt.timestep)
+    target = np.array([v_right, v_left])
+    # Feedforward: the no-load voltage for the target speed; PI on the side speed error.
+    k_ff = params.emf_constant * params.gear / params.wheel_radius
+    kp, ki = 20.0, 200.0
+    integ = np.zeros(2)
+    last = enc.counts(data.qpos[idx.wheel_qposadr])
+    n_settle = round(settle / CONTROL_PERIOD_S)
+    n_total = n_settle + round(measure / CONTROL_PERIOD_S)
+    acc = np.zeros(6)
+    lateral = []
+    prev_v = prev_yaw = None
+    for k in range(n_total):
+        counts = enc.counts(data.qpos[idx.wheel_qposadr])
+        rim = enc.angle(counts - last) * params.wheel_radius / CONTROL_PERIOD_S
+        last = counts
+        meas = np.array([rim[right].mean(), rim[left].mean()])
+        err = target - meas
+        integ += err * CONTROL_PERIOD_S
+        side_u = np.clip(k_ff * target + kp * err + ki * integ, -params.voltage_limit,
+                         params.voltage_limit)
+        data.ctrl[idx.actuator] = side_u[to_wheels]
+        if torque is not None:
+            data.qfrc_applied[idx.wheel_dofadr] = torque[k]
+        if samples is not None and k >= n_settle and k % IMU_TICKS == 0:
+            yaw = float(yaw_from_quat(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7]))
+            samples.append((*data.qpos[idx.root_qposadr: idx.root_qposadr + 2], yaw,
+                            *counts))
+        if samples is not None:
+            mujoco.mj_step(model, data, nsub)
+            continue
+        for _ in range(nsub):
+            mujoco.mj_step(model, data)
+            if k >= n_settle:
+                wv = data.qvel[idx.wheel_dofadr] * params.wheel_radius
+                yaw = float(yaw_from_quat(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7]))
+                vx, vy = data.qvel[idx.root_dofadr: idx.root_dofadr + 2]
+                acc += (wv[right].mean(), wv[left].mean(),
+                        data.qvel[idx.root_dofadr + 5],
+                        vx * math.cos(yaw) + vy * math.sin(yaw),
+                        -vx * math.sin(yaw) + vy * math.cos(yaw), 1.0)
+        if k >= n_settle and k % IMU_TICKS == 0:
+            # The loop's integrating IMU: mean lateral specific force over 20 ms.
+            yaw = float(yaw_from_quat(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7]))
+            vel = data.qvel[idx.root_dofadr: idx.root_dofadr + 2].tolist()
+            if prev_v is not None:
+                lateral.append(integrating_imu(ScalarOps, IMU_TICKS * CONTROL_PERIOD_S,
+                                               prev_yaw, yaw, prev_v, vel)[1])
+            prev_v, prev_yaw = vel, yaw
+    if samples is not None:
+        return None
+    mean = acc[:5] / acc[5]
+    return SteadyState(v_right, v_left, *map(float, mean), float(np.std(lateral)))
+
+
+#: Share of the robot's no-load rim speed a manoeuvre may ask of a wheel (the loop's rule).
+SPEED_MARGIN = 0.7
+
+
+def manoeuvres(half_track: float, max_rim_speed: float = math.inf
+               ) -> list[tuple[str, float, float]]:
+    """(label, V_R, V_L) commands: the arcs, the turns in place and the straight drives,
+    leaving out any that asks a wheel for more than ``max_rim_speed`` (m/s)."""
+    out = []
+    for v in ARC_SPEEDS:
+        for radius in ARC_RADII:
+            dv = v / radius * half_track * CHI_GUESS
+            out.append((f"arc v={v} R={radius}", v + dv, v - dv))
+    for s in SPIN_SPEEDS:
+        out.append((f"spin {s}", s, -s))
+    for v in STRAIGHT_SPEEDS:
+        out.append((f"straight {v}", v, v))
+    return [m for m in out if max(abs(m[1]), abs(m[2])) <= max_rim_speed]

@@ -1,0 +1,165 @@
+"""How the error grows with distance: 1 to 5 laps (issue 12, item 6).
+
+    python experiments/growth.py [--runs 32] [--laps 5] [--scenario eight]
+                                 [--out experiments/figures/growth] [--threads 2] [--resume]
+
+The same perturbed robots (seeds 0..runs-1, the default uncertainty and disturbance, ideal
+IMU) drive ``ddmr-mj montecarlo SCENARIO --laps K`` for K = 1..laps, under odometry, the
+paper's 3-state EKF and the 7-state EKF. Per K and estimator: the median and p95 RMS
+position error over the run and the median final position error. Odometry integrates its
+slip and has nothing to correct it, so its error should grow with K; a filter whose gyro
+bounds the heading error should grow slower. Writes growth.json and growth.png and
+prints the table; each finished lap count is kept in OUT.chunks/ until the study is
+whole, and ``--resume`` finishes an interrupted study.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+from ddmr_mj import exits
+
+if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
+    exits.quit_on_signal_while_starting()
+
+import numpy as np
+
+from ddmr_mj import plotting
+from ddmr_mj.config import RunConfig
+from ddmr_mj.engines import ChunkStore, manifest
+from ddmr_mj.io import (
+    OneLineParser,
+    UsageError,
+    atomic_write_text,
+    check_out_dir,
+    int_at_least,
+    read_saved_json,
+)
+from ddmr_mj.montecarlo import study, summarise
+from ddmr_mj.progress import progress_bar
+from ddmr_mj.trajectories import scenario_list
+
+ESTIMATORS_RUN = ("odometry", "ekf-paper", "ekf")
+COLORS = {"odometry": "#cb4b16", "ekf-paper": "#859900", "ekf": "#268bd2"}
+
+
+def _plot(rows: list[dict], scenario: str, runs: int, path: Path) -> None:
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+
+    fig, (ax_r, ax_f) = plotting.figure(1, 2, figsize=(12, 4.6))
+    for est in ESTIMATORS_RUN:
+        mine = [r for r in rows if r["estimator"] == est]
+        laps = [r["laps"] for r in mine]
+        ax_r.plot(laps, [r["rms_median_cm"] for r in mine], "o-", color=COLORS[est],
+                  label=f"{est}, median")
+        ax_r.plot(laps, [r["rms_p95_cm"] for r in mine], "s--", lw=1, color=COLORS[est],
+                  label=f"{est}, p95")
+        ax_f.plot(laps, [r["final_median_cm"] for r in mine], "o-", color=COLORS[est],
+                  label=f"{est}, median")
+    ax_r.set_ylabel("RMS position error over the run (cm)")
+    ax_f.set_ylabel("final position error (cm)")
+    for ax in (ax_r, ax_f):
+        ax.set_xlabel("laps")
+        ax.set_xticks(sorted({r["laps"] for r in rows}))
+        ax.set_yscale("log")
+        ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.yaxis.set_major_formatter(ScalarFormatter())
+        ax.yaxis.set_minor_formatter(NullFormatter())
+    ax_r.legend(fontsize=8)
+    fig.suptitle(f"Error growth with distance: the {scenario}, {runs} perturbed robots per "
+                 "point, ideal IMU")
+    plotting.save(fig, path)
+
+
+def _table(rows: list[dict]) -> str:
+    lines = ["| laps | estimator | median RMS | p95 RMS | median final |",
+             "| --- | --- | --- | --- | --- |"]
+    lines += [f"| {r['laps']} | `{r['estimator']}` | {r['rms_median_cm']:.2f} | "
+              f"{r['rms_p95_cm']:.2f} | {r['final_median_cm']:.2f} |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _main(argv: list[str] | None = None) -> None:
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("experiments/figures/growth"))
+    parser.add_argument("--runs", type=int_at_least("--runs", 2), default=32)
+    parser.add_argument("--laps", type=int_at_least("--laps", 1), default=5,
+                        help="the longest run, in laps (each K = 1..LAPS is run)")
+    parser.add_argument("--scenario", default="eight", help="a built-in closed scenario")
+    parser.add_argument("--threads", type=int_at_least("--threads", 0), default=2)
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--replot", action="store_true",
+                        help="redraw growth.png from OUT/growth.json")
+    parser.add_argument("--resume", action="store_true",
+                        help="finish an interrupted study: the lap counts kept in "
+                             "OUT.chunks/ are not run again")
+    args = parser.parse_args(argv)
+    if args.replot:
+        saved = read_saved_json(args.out / "growth.json")
+        _plot(saved["rows"], saved["scenario"], saved["runs"], args.out / "growth.png")
+        print(_table(saved["rows"]), end="")
+        return
+    try:
+        (scenario,) = scenario_list(args.scenario)
+    except ValueError as exc:
+        raise UsageError(f"--scenario: {exc}") from None
+    check_out_dir(args.out)
+    store = ChunkStore(args.out.with_name(args.out.name + ".chunks"), {
+        **manifest(scenario, args.laps, RunConfig(), list(ESTIMATORS_RUN),
+                   list(range(args.runs)), args.runs), "laps_from": 1}, resume=args.resume)
+    bar = progress_bar(args.laps * (args.laps + 1) // 2, args.quiet, "laps driven", "laps")
+    rows, walls, done = [], {}, 0
+    try:
+        for k in range(1, args.laps + 1):
+            kept = store.load_point(f"laps{k}")
+            if kept is not None:  # finished before an interruption
+                rows += kept["rows"]
+                walls[k] = kept["wall_s"]
+                done += k
+                continue
+            r, traces, w = study(scenario, args.runs, list(ESTIMATORS_RUN), laps=k,
+                                 threads=args.threads)
+            summary = summarise(r, traces)
+            these = []
+            for est in ESTIMATORS_RUN:
+                fig, entry = summary[est]["figures"], summary[est]
+                if entry["diverged"]:
+                    raise UsageError(f"{est}, {k} laps: {entry['diverged']} robot(s) "
+                                     "diverged")
+                these.append({"laps": k, "estimator": est, "runs": entry["runs"],
+                             "rms_median_cm": 100 * fig["rms_position_error_m"]["median"],
+                             "rms_p95_cm": 100 * fig["rms_position_error_m"]["p95"],
+                             "final_median_cm": 100 * fig["final_position_error_m"]["median"],
+                             "final_p95_cm": 100 * fig["final_position_error_m"]["p95"]})
+            store.save_point(f"laps{k}", {"rows": these, "wall_s": w})
+            rows += these
+            walls[k] = w
+            done += k
+            if bar is not None:
+                bar.update_to(done)
+    finally:
+        if bar is not None:
+            bar.close()
+    args.out.mkdir(parents=True, exist_ok=True)
+    _plot(rows, scenario, args.runs, args.out / "growth.png")
+    atomic_write_text(args.out / "growth.json", json.dumps(
+        {"scenario": scenario, "runs": args.runs, "rows": rows, "wall_s": walls},
+        indent=2) + "\n")
+    shutil.rmtree(store.root, ignore_errors=True)  # the study is whole
+    print(_table(rows), end="")
+    per_lap = {e: np.polyfit([r["laps"] for r in rows if r["estimator"] == e],
+                             [r["final_median_cm"] for r in rows if r["estimator"] == e], 1)[0]
+               for e in ESTIMATORS_RUN}
+    print("final error's growth per lap (least-squares slope, cm/lap): "
+          + ", ".join(f"{e} {v:.2f}" for e, v in per_lap.items()))
+
+
+def main(argv: list[str] | None = None) -> int:
+    return exits.run_main(lambda: _main(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

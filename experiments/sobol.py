@@ -1,0 +1,250 @@
+"""Global Sobol sensitivity of the tracking error to every uncertainty (issue 12, item 5).
+
+    python experiments/sobol.py [--n 128] [--out experiments/figures/sobol] [--threads 2]
+                                [--engine local|dask] [--workers 2] [--scheduler ADDRESS]
+                                [--chunk 72] [--resume] [--quiet] [--replot]
+
+The eight, one lap, ideal IMU but for the gyro scale error drawn here. Seven inputs, drawn
+jointly and uniformly (the ranges of the one-at-a-time sweeps): mass and inertia scale
+0.8 to 1.2, wheel-radius scale 0.95 to 1.05, right/left radius asymmetry -0.5% to +0.5%,
+both motors' constant K 0.9 to 1.1, the disturbance level tau_d 0 to 4 times the default
+0.01 N m (the filters expect the default; the level's slip noise changes only their P, not
+their estimate) and the gyro's scale error -3% to +3% (the MPU-6050's tolerance; odometry
+does not read the gyro). SALib's Saltelli design of N base samples gives N (7 + 2) robots
+per estimator (``ddmr_mj.sobol``: each base sample's rows share its noise seed), run
+batched on the study engine, each finished chunk kept in OUT.chunks/ so that ``--resume``
+finishes an interrupted run. Writes sobol.json (every robot's inputs and RMS, and the
+indices), sobol.md (the table) and sobol.png (first-order and total indices with their
+bootstrap 95% intervals, odometry and EKF), and prints the table.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+from ddmr_mj import exits
+
+if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
+    exits.quit_on_signal_while_starting()
+
+import numpy as np
+
+from ddmr_mj import plotting, sobol
+from ddmr_mj.config import RunConfig, as_dict
+from ddmr_mj.engines import ChunkStore, make_engine, manifest, split
+from ddmr_mj.io import (
+    OneLineParser,
+    UsageError,
+    atomic_write_text,
+    check_out_dir,
+    int_at_least,
+    read_saved_json,
+)
+from ddmr_mj.metrics import tracking_metrics
+from ddmr_mj.perturbation import DisturbanceConfig, PerturbationFactors
+from ddmr_mj.prepare import RobotVariant
+from ddmr_mj.progress import progress_bar
+from ddmr_mj.trace import Trace
+
+SCENARIO = "eight"
+ESTIMATORS_RUN = ("odometry", "ekf")
+NOMINAL_TAU = DisturbanceConfig().std_nm
+#: name -> (label, low, high)
+INPUTS = {
+    "mass": ("mass scale", 0.8, 1.2),
+    "inertia": ("inertia scale", 0.8, 1.2),
+    "wheel_radius": ("wheel-radius scale", 0.95, 1.05),
+    "asymmetry": ("right/left radius - 1", -0.005, 0.005),
+    "motor_constant": ("motor constant K scale, both sides", 0.9, 1.1),
+    "disturbance": ("tau_d level / default", 0.0, 4.0),
+    "gyro_scale": ("gyro scale error", -0.03, 0.03),
+}
+
+
+def variant(row) -> RobotVariant:
+    """The robot of one design row (values in the order of INPUTS)."""
+    m, j, r, a, k, tau, g = (float(v) for v in row)
+    return RobotVariant(PerturbationFactors(mass_scale=m, inertia_scale=j,
+                                            wheel_radius_scale=r, wheel_radius_asymmetry=a,
+                                            motor_constant_right_scale=k,
+                                            motor_constant_left_scale=k),
+                        gyro_scale_error=g, disturbance_std_nm=tau * NOMINAL_TAU)
+
+
+def _base(estimator: str) -> RunConfig:
+    return RunConfig(estimator=estimator, perturb=True, disturbance=True)
+
+
+def _table(indices: dict, spread: dict) -> str:
+    lines = ["| input | odometry S1 | odometry ST | ekf S1 | ekf ST |",
+             "| --- | --- | --- | --- | --- |"]
+    for name, (label, lo, hi) in INPUTS.items():
+        cells = [f"{indices[e][name][k]:.3f} ± {indices[e][name][k + '_conf']:.3f}"
+                 for e in ESTIMATORS_RUN for k in ("S1", "ST")]
+        lines.append(f"| {label} ({lo:g} to {hi:g}) | " + " | ".join(cells) + " |")
+    lines.append("| sum of S1 (the rest: interactions and the noise seeds) | "
+                 + " | ".join(f"{sum(v['S1'] for v in indices[e].values()):.3f} | —"
+                              for e in ESTIMATORS_RUN) + " |")
+    lines.append("")
+    lines += [f"RMS over the design's independent robots (rows A and B): {e} median "
+              f"{spread[e]['median_cm']:.2f} cm, p95 {spread[e]['p95_cm']:.2f} cm"
+              for e in ESTIMATORS_RUN]
+    return "\n".join(lines) + "\n"
+
+
+def _plot(indices: dict, n: int, path: Path) -> None:
+    fig, axes = plotting.figure(1, 2, figsize=(13, 4.8), sharey=True)
+    names = list(INPUTS)
+    pos = np.arange(len(names))
+    for ax, est in zip(axes, ESTIMATORS_RUN, strict=True):
+        for shift, key, color in ((-0.2, "S1", "#268bd2"), (0.2, "ST", "#cb4b16")):
+            vals = [indices[est][k][key] for k in names]
+            errs = [indices[est][k][key + "_conf"] for k in names]
+            ax.bar(pos + shift, vals, 0.4, yerr=errs, color=color, capsize=3,
+                   label={"S1": "first order S1", "ST": "total ST"}[key])
+        ax.set_xticks(pos, [INPUTS[k][0].replace(", both sides", "") for k in names],
+                        rotation=30, ha="right", fontsize=8)
+        ax.set_title(f"{est}: RMS position error")
+        ax.axhline(0.0, color="k", lw=0.8)
+    axes[0].set_ylabel("Sobol index (bars: bootstrap 95%)")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"Sobol indices, the eight, Saltelli design N = {n} "
+                 f"({n * (len(names) + 2)} robots per estimator), joint uniform ranges")
+    plotting.save(fig, path)
+
+
+def _run(args, prob: dict, x: np.ndarray, seeds: list[int]) -> dict[str, np.ndarray]:
+    """Each estimator's RMS position error (m) per design row, on the study engine."""
+    width = len(INPUTS) + 2
+    chunk = args.chunk
+    if chunk % width:
+        raise UsageError(f"--chunk must be a multiple of {width} (one base sample's rows)")
+    variants = [variant(row) for row in x]
+    rows = list(range(len(x)))
+    parts = split(rows, chunk)
+    store = ChunkStore(args.out.with_name(args.out.name + ".chunks"), {
+        **manifest(SCENARIO, 1, _base("ekf"), list(ESTIMATORS_RUN), seeds, chunk),
+        "design": {"n": args.n, "inputs": prob, "scramble_seed": args.design_seed}},
+        resume=args.resume)
+    engine = make_engine(args.engine, args.scheduler, args.workers)
+    out = {}
+    try:
+        for est in ESTIMATORS_RUN:
+            cfg = _base(est)
+            done, todo = {}, []
+            for part in parts:
+                s = [seeds[r] for r in part]
+                got = store.load(est, s)
+                if got is not None:
+                    done[part[0]] = got
+                else:
+                    todo.append((SCENARIO, 1, cfg, s, args.threads,
+                                 [variants[r] for r in part]))
+            bar = progress_bar(len(rows), args.quiet, f"{est}: {len(todo)} chunk(s) to run",
+                               "robots")
+            count = len(rows) - sum(len(t[3]) for t in todo)
+            if bar is not None:
+                bar.update_to(count)
+            first_of = {tuple(t[3]): p[0] for t, p in
+                        zip(todo, [p for p in parts if p[0] not in done], strict=True)}
+            try:
+                for res in engine.map(todo):
+                    if res.trace.interrupt is not None:
+                        raise res.trace.interrupt
+                    store.save(res)
+                    done[first_of[tuple(res.seeds)]] = res
+                    count += len(res.seeds)
+                    if bar is not None:
+                        bar.update_to(count)
+            finally:
+                if bar is not None:
+                    bar.close()
+            trace = Trace.stack([done[p[0]].trace for p in parts])
+            if (trace.diverged_at >= 0).any():
+                raise UsageError(f"{est}: {int((trace.diverged_at >= 0).sum())} robot(s) "
+                                 "diverged; a Sobol index needs every robot")
+            out[est] = tracking_metrics(trace)["rms_position_error_m"]
+    finally:
+        engine.close()
+    shutil.rmtree(store.root, ignore_errors=True)  # the set is whole
+    return out
+
+
+def _main(argv: list[str] | None = None) -> None:
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("experiments/figures/sobol"))
+    parser.add_argument("--n", type=int_at_least("--n", 2), default=128,
+                        help="Saltelli base sample size, a power of two (default 128: "
+                             "1152 robots per estimator)")
+    parser.add_argument("--design-seed", type=int_at_least("--design-seed", 0), default=0,
+                        help="the Sobol sequence's scramble seed")
+    parser.add_argument("--threads", type=int_at_least("--threads", 0), default=2)
+    parser.add_argument("--engine", choices=("local", "dask"), default="local")
+    parser.add_argument("--workers", type=int_at_least("--workers", 1), default=2)
+    parser.add_argument("--scheduler", default=None, help="an existing Dask scheduler")
+    parser.add_argument("--chunk", type=int_at_least("--chunk", 1), default=72,
+                        help="robots per task, a multiple of 9 (default 72)")
+    parser.add_argument("--resume", action="store_true",
+                        help="finish an interrupted run from OUT.chunks/")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("--replot", action="store_true",
+                        help="the indices, sobol.png and sobol.md again from the robots "
+                             "in OUT/sobol.json")
+    args = parser.parse_args(argv)
+    names = list(INPUTS)
+    prob = sobol.problem(names, [(lo, hi) for _, lo, hi in INPUTS.values()])
+    if args.replot:  # the indices again from the robots' saved RMS, and the figures
+        saved = read_saved_json(args.out / "sobol.json")
+        rms = {e: np.array([r[f"{e}_rms_m"] for r in saved["robots"]])
+               for e in ESTIMATORS_RUN}
+        _write(args.out, saved["n"], saved["design_seed"], prob,
+               [r["seed"] for r in saved["robots"]],
+               np.array([[r[k] for k in names] for r in saved["robots"]]), rms)
+        return
+    if args.scheduler is not None and args.engine != "dask":
+        raise UsageError("--scheduler is for --engine dask")
+    try:
+        x, seeds = sobol.design(prob, args.n, args.design_seed)
+    except ValueError as exc:
+        raise UsageError(f"--n: {exc}") from None
+    check_out_dir(args.out)
+    rms = _run(args, prob, x, seeds)
+    _write(args.out, args.n, args.design_seed, prob, seeds, x, rms)
+
+
+def _write(out: Path, n: int, design_seed: int, prob: dict, seeds: list[int],
+           x: np.ndarray, rms: dict) -> None:
+    """The indices of each estimator's RMS, the table, the figure and the JSON."""
+    names = prob["names"]
+    width = len(names) + 2
+    independent = np.r_[0:len(x):width, width - 1:len(x):width]  # the rows A_j and B_j
+    indices = {e: sobol.indices(prob, rms[e], seed=design_seed) for e in ESTIMATORS_RUN}
+    spread = {e: {"median_cm": float(100 * np.median(rms[e][independent])),
+                  "p95_cm": float(100 * np.percentile(rms[e][independent], 95))}
+              for e in ESTIMATORS_RUN}
+    out.mkdir(parents=True, exist_ok=True)
+    _plot(indices, n, out / "sobol.png")
+    table = _table(indices, spread)
+    atomic_write_text(out / "sobol.md", table)
+    atomic_write_text(out / "sobol.json", json.dumps({
+        "n": n, "design_seed": design_seed, "scenario": SCENARIO,
+        "inputs": {k: dict(zip(("label", "low", "high"), v, strict=True))
+                   for k, v in INPUTS.items()},
+        "indices": indices, "spread": spread,
+        "robots": [{"seed": s, **dict(zip(names, map(float, row), strict=True)),
+                    **{f"{e}_rms_m": float(rms[e][i]) for e in ESTIMATORS_RUN}}
+                   for i, (s, row) in enumerate(zip(seeds, x, strict=True))],
+        "base_config": as_dict(_base("ekf")),
+    }, indent=1) + "\n")
+    print(table, end="")
+
+
+def main(argv: list[str] | None = None) -> int:
+    return exits.run_main(lambda: _main(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
