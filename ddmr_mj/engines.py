@@ -70,7 +70,7 @@ def run_chunk(scenario: str, laps: int, config: RunConfig, seeds: list[int],
                        time.perf_counter() - t0)
 
 
-def split(seeds: list[int], size: int) -> list[list[int]]:
+def split(seeds: list, size: int) -> list[list]:
     """Consecutive chunks of ``size`` seeds (the last may be shorter)."""
     return [seeds[i:i + size] for i in range(0, len(seeds), size)]
 
@@ -85,16 +85,21 @@ class StudyInterrupted(Exception):
         self.rows, self.traces, self.walls = rows, traces, walls
 
 
-def chunked(est, cfg, seeds, scenario, laps, threads, engine, store, chunk, quiet, done):
-    """One estimator's robots in chunks on ``engine``; stored chunks are loaded, not run."""
+def chunked(est, cfg, seeds, scenario, laps, threads, engine, store, chunk, quiet, done,
+            variants=None):
+    """One estimator's robots in chunks on ``engine``; stored chunks are loaded, not run.
+    ``variants`` (one :class:`~ddmr_mj.prepare.RobotVariant` per seed) go with their
+    seeds; each chunk's first seed must then still be unique (a Sobol design's are, in
+    chunks of whole base samples)."""
     parts = split(seeds, chunk)
+    var_parts = split(variants, chunk) if variants is not None else [None] * len(parts)
     results, todo = {}, []
-    for part in parts:
+    for part, var in zip(parts, var_parts, strict=True):
         got = store.load(est, part) if store is not None else None
         if got is not None:
             results[part[0]] = got
         else:
-            todo.append((scenario, laps, cfg, part, threads))
+            todo.append((scenario, laps, cfg, part, threads, var))
     bar = progress_bar(len(seeds), quiet, f"{est}: {len(todo)} chunk(s) of {chunk} to run",
                        "robots")
     count = len(seeds) - sum(len(t[3]) for t in todo)  # loaded from the store

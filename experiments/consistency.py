@@ -10,7 +10,8 @@ from the calibration's standard deviation of the effective-track ratio
 (``track_ratio_max_rel_dev``, 7.6%), both identified on the calibration manoeuvres. Per
 scenario and filter: median RMS, the pose, position and heading NEES with the fraction of
 time steps in their 95% bands, and the NIS of the gyro and of the accelerometer (1 dof)
-with theirs. Writes consistency.json and consistency.md and prints the table. With
+with theirs. Writes consistency.json, consistency.md and consistency.png (the ``ekf``'s
+pose, position and heading NEES over time against their bands) and prints the table. With
 ``--resume`` the robots run in chunks kept in OUT.<scenario>.chunks/ until the study is
 whole, and a rerun with ``--resume`` finishes an interrupted study from them.
 """
@@ -27,6 +28,9 @@ from ddmr_mj import exits
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
+import numpy as np
+
+from ddmr_mj import plotting
 from ddmr_mj.calibration import Calibration
 from ddmr_mj.engines import LocalEngine, remove_stores, scenario_stores
 from ddmr_mj.estimators import EKF, ESTIMATORS, BatchEKF
@@ -65,6 +69,41 @@ def _cell(entry: dict | None) -> str:
     return f"{entry['average_nees']:.2f}, {100 * entry['fraction_of_time_within_bounds']:.0f}%"
 
 
+def _over_time(trace) -> dict[str, np.ndarray]:
+    """The ``ekf``'s NEES averaged over the robots at each step, divided by its dimension
+    (so that 1 is consistent), for the pose, its position and its heading."""
+    from ddmr_mj.metrics import nees, nees_components
+
+    ok = [i for i in range(trace.true_pose.shape[0]) if trace.diverged_at[i] < 0]
+    kept = trace.robots(ok)
+    pos, head = nees_components(kept)
+    return {"t": kept.t_hl[1:], "pose": nees(kept).mean(axis=0) / 3,
+            "position": pos.mean(axis=0) / 2, "heading": head.mean(axis=0), "runs": len(ok)}
+
+
+def _plot(series: dict, path: Path) -> None:
+    from scipy import stats
+
+    fig, axes = plotting.figure(len(series), 1, figsize=(9, 2.6 * len(series)), sharey=True)
+    axes = np.atleast_1d(axes)
+    for ax, (sc, s) in zip(axes, series.items(), strict=True):
+        for key, dof, color in (("pose", 3, "k"), ("position", 2, "#268bd2"),
+                                ("heading", 1, "#cb4b16")):
+            lo, hi = stats.chi2.ppf([0.025, 0.975], dof * s["runs"]) / (dof * s["runs"])
+            inside = np.mean((s[key] >= lo) & (s[key] <= hi))
+            ax.plot(s["t"], s[key], color=color, lw=1,
+                    label=f"{key} ({dof} dof): {100 * inside:.0f}% of steps in band")
+            ax.axhspan(lo, hi, color=color, alpha=0.08)
+        ax.set_yscale("log")
+        ax.set_ylim(0.03, 30.0)  # the first second (P still at its prior) lies below
+        ax.axhline(1.0, color="0.5", lw=0.8, ls=":")
+        ax.set_ylabel("average NEES / dof")
+        ax.set_title(f"{sc}: ekf, {s['runs']} robots (shaded: 95% bands)", fontsize=10)
+        ax.legend(fontsize=8, loc="lower right")
+    axes[-1].set_xlabel("time (s)")
+    plotting.save(fig, path)
+
+
 def _main(argv: list[str] | None = None) -> None:
     parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("experiments/figures/consistency"))
@@ -87,12 +126,13 @@ def _main(argv: list[str] | None = None) -> None:
     stores = scenario_stores(args.out, scenarios, list(FILTERS), args.runs, args.chunk,
                              True) if args.resume else {}
     engine = LocalEngine() if args.resume else None
-    rows, bands = [], {}
+    rows, bands, series = [], {}, {}
     for sc in scenarios:
         r, traces, _ = study(sc, args.runs, list(FILTERS), threads=args.threads,
                              quiet=args.quiet, engine=engine,
                              chunk=args.chunk if engine else None, store=stores.get(sc))
         summary = summarise(r, traces)
+        series[sc] = _over_time(traces["ekf"])
         for est in FILTERS:
             entry = summary[est]
             rows.append({"scenario": sc, "estimator": est, "runs": entry["runs"],
@@ -111,6 +151,7 @@ def _main(argv: list[str] | None = None) -> None:
         + " | ".join(_cell(r[k]) for k, _ in PARTS if k in bands) + " |\n" for r in rows)
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "consistency.md", head + body)
+    _plot(series, args.out / "consistency.png")
     atomic_write_text(args.out / "consistency.json", json.dumps(
         {"runs": args.runs, "scenarios": scenarios, "rows": rows}, indent=2) + "\n")
     remove_stores(stores.values())  # the study is whole

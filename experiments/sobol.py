@@ -34,7 +34,7 @@ import numpy as np
 
 from ddmr_mj import plotting, sobol
 from ddmr_mj.config import RunConfig, as_dict
-from ddmr_mj.engines import ChunkStore, make_engine, manifest, split
+from ddmr_mj.engines import ChunkStore, StudyInterrupted, chunked, make_engine, manifest
 from ddmr_mj.io import (
     OneLineParser,
     UsageError,
@@ -46,8 +46,6 @@ from ddmr_mj.io import (
 from ddmr_mj.metrics import tracking_metrics
 from ddmr_mj.perturbation import DisturbanceConfig, PerturbationFactors
 from ddmr_mj.prepare import RobotVariant
-from ddmr_mj.progress import progress_bar
-from ddmr_mj.trace import Trace
 
 SCENARIO = "eight"
 ESTIMATORS_RUN = ("odometry", "ekf")
@@ -123,8 +121,6 @@ def _run(args, prob: dict, x: np.ndarray, seeds: list[int]) -> dict[str, np.ndar
     if chunk % width:
         raise UsageError(f"--chunk must be a multiple of {width} (one base sample's rows)")
     variants = [variant(row) for row in x]
-    rows = list(range(len(x)))
-    parts = split(rows, chunk)
     store = ChunkStore(args.out.with_name(args.out.name + ".chunks"), {
         **manifest(SCENARIO, 1, _base("ekf"), list(ESTIMATORS_RUN), seeds, chunk),
         "design": {"n": args.n, "inputs": prob, "scramble_seed": args.design_seed}},
@@ -133,36 +129,11 @@ def _run(args, prob: dict, x: np.ndarray, seeds: list[int]) -> dict[str, np.ndar
     out = {}
     try:
         for est in ESTIMATORS_RUN:
-            cfg = _base(est)
-            done, todo = {}, []
-            for part in parts:
-                s = [seeds[r] for r in part]
-                got = store.load(est, s)
-                if got is not None:
-                    done[part[0]] = got
-                else:
-                    todo.append((SCENARIO, 1, cfg, s, args.threads,
-                                 [variants[r] for r in part]))
-            bar = progress_bar(len(rows), args.quiet, f"{est}: {len(todo)} chunk(s) to run",
-                               "robots")
-            count = len(rows) - sum(len(t[3]) for t in todo)
-            if bar is not None:
-                bar.update_to(count)
-            first_of = {tuple(t[3]): p[0] for t, p in
-                        zip(todo, [p for p in parts if p[0] not in done], strict=True)}
             try:
-                for res in engine.map(todo):
-                    if res.trace.interrupt is not None:
-                        raise res.trace.interrupt
-                    store.save(res)
-                    done[first_of[tuple(res.seeds)]] = res
-                    count += len(res.seeds)
-                    if bar is not None:
-                        bar.update_to(count)
-            finally:
-                if bar is not None:
-                    bar.close()
-            trace = Trace.stack([done[p[0]].trace for p in parts])
+                trace, _ = chunked(est, _base(est), seeds, SCENARIO, 1, args.threads, engine,
+                                   store, chunk, args.quiet, ([], {}, {}), variants)
+            except StudyInterrupted as exc:
+                raise exc.interrupt from None
             if (trace.diverged_at >= 0).any():
                 raise UsageError(f"{est}: {int((trace.diverged_at >= 0).sum())} robot(s) "
                                  "diverged; a Sobol index needs every robot")

@@ -79,7 +79,7 @@ def test_the_disturbance_slip_is_measured_on_calibration_manoeuvres_only(monkeyp
         monkeypatch.setitem(trajectories.BUILTIN, name, refuse)
     monkeypatch.setattr(calibrate, "DISTURBANCE_SEEDS", (0,))
     monkeypatch.setattr(calibrate, "DISTURBANCE_SETTLE_S", 1.0)
-    monkeypatch.setattr(calibrate, "DISTURBANCE_MEASURE_S", 2.0)
+    monkeypatch.setattr(calibrate, "DISTURBANCE_MEASURE_S", 4.0)  # 3 windows of 1 s each
     got = calibrate.disturbance_slip(Calibration.load())
     assert "every calibration manoeuvre" in got["manoeuvres"] and got["seeds"] == [0]
     assert got["along_m"] > 2 * got["undisturbed_along_m"] > 0
