@@ -20,6 +20,7 @@ import dataclasses
 import hashlib
 import io
 import json
+import shutil
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -51,6 +52,7 @@ def run_chunk(scenario: str, laps: int, config: RunConfig, seeds: list[int],
     """One chunk of robots of ``config`` (its seed replaced per robot, and each robot's
     :class:`~ddmr_mj.prepare.RobotVariant` applied if ``variants``); runs in a worker."""
     from ddmr_mj.estimators import ESTIMATORS
+    from ddmr_mj.prepare import robot_configs
     from ddmr_mj.simulation import run, run_batch
     from ddmr_mj.trajectories import BUILTIN
 
@@ -60,9 +62,7 @@ def run_chunk(scenario: str, laps: int, config: RunConfig, seeds: list[int],
         res = run_batch(traj, config, seeds, nthread=nthread, variants=variants)
         trace, factors = res.trace, res.factors
     else:
-        configs = ([dataclasses.replace(config, seed=s) for s in seeds] if variants is None
-                   else [v.config(config, s) for v, s in zip(variants, seeds, strict=True)])
-        singles = [run(traj, c, truncate=False) for c in configs]
+        singles = [run(traj, c, truncate=False) for c in robot_configs(config, seeds, variants)]
         trace = Trace.stack([r.trace for r in singles])
         factors = [r.factors for r in singles]
     trace = dataclasses.replace(trace, qpos=None)
@@ -274,7 +274,6 @@ class ChunkStore:
             {"seeds": result.seeds, "factors": [f.as_dict() for f in result.factors],
              "wall_s": result.wall_s}) + "\n")  # written last: it marks the chunk done
 
-
     def load_point(self, name: str) -> dict | None:
         """A finished point of a sweep (a small JSON result), or None if it is not stored."""
         try:
@@ -298,8 +297,7 @@ def scenario_stores(out: Path, scenarios: list[str], estimators: list[str], runs
 
 
 def remove_stores(stores) -> None:
-    import shutil
-
+    """Delete the chunk stores of a study that is whole."""
     for store in stores:
         shutil.rmtree(store.root, ignore_errors=True)
 

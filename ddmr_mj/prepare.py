@@ -190,6 +190,17 @@ class RobotVariant:
         return dataclasses.replace(base, **changes)
 
 
+def robot_configs(config: RunConfig, seeds: list[int],
+                  variants: list[RobotVariant] | None = None) -> list[RunConfig]:
+    """The single run each robot of a batch equals: ``config`` with robot i's seed, and
+    its :class:`RobotVariant` applied if ``variants``."""
+    if variants is None:
+        return [dataclasses.replace(config, seed=int(s)) for s in seeds]
+    if len(variants) != len(seeds):
+        raise ValueError(f"run_batch got {len(variants)} variants for {len(seeds)} seeds")
+    return [v.config(config, s) for v, s in zip(variants, seeds, strict=True)]
+
+
 @dataclasses.dataclass(frozen=True)
 class Streams:
     """Pre-drawn random inputs of ``n`` robots: IMU noise and disturbance torques."""
@@ -211,13 +222,14 @@ class Streams:
 
     @classmethod
     def draw(cls, setup: Setup, config: RunConfig, seeds: list[int],
-             variants: list[RobotVariant] | None = None) -> Streams:
-        """Each robot's inputs from its seed (and its :class:`RobotVariant`, if any)."""
+             configs: list[RunConfig] | None = None) -> Streams:
+        """Each robot's inputs from its seed, under ``config`` or, if given, its own entry
+        of ``configs`` (:func:`robot_configs`: a batch whose robots differ)."""
         n_ll = setup.n_hl * setup.per_hl
         wheels = len(setup.index.wheels)
         g, a, tq, imus = [], [], [], []
         for i, seed in enumerate(seeds):
-            cfg = config if variants is None else variants[i].config(config, seed)
+            cfg = config if configs is None else configs[i]
             streams = SeedStreams.from_seed(seed)
             imu = ImuNoise.draw(cfg.sensors, streams.sensors, setup.n_hl + 1, setup.ts)
             imus.append(imu)

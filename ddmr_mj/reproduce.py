@@ -14,10 +14,11 @@ Cases (each a full lap):
 
 "Uncertain" is the seeded perturbation of one robot (mass, inertia, wheel radius) plus the
 disturbance torque; sensor noise is on in every case. By default (``--seed median``) that
-robot is, per scenario, the Monte Carlo study's median robot: the seed whose odometry RMS
-is the median (the lower middle of an even count) of ``STUDY/<scenario>/runs.csv``, so that
-the figures show the typical robot rather than one draw; ``--seed S`` takes seed S for
-both scenarios. Writes one PNG per figure, one
+robot is, per scenario, the Monte Carlo study's median robot (:func:`median_robot`): the
+seed of ``STUDY/<scenario>/runs.csv`` whose odometry and EKF RMS percentiles are both
+nearest the 50th, so that the figures show the typical robot rather than one draw; the
+default study is the HBE-RoboCar's, so pass ``--study`` or ``--seed`` with ``--model``.
+``--seed S`` takes seed S for both scenarios. Writes one PNG per figure, one
 ``.rrd`` per case, and ``results.md`` / ``results.json`` with one row per case: RMS, max and
 final position error, RMS heading error, mean and min belief.
 """

@@ -36,7 +36,7 @@ from ddmr_mj.exits import interrupt_word
 from ddmr_mj.kinematics import wheel_speeds
 from ddmr_mj.perturbation import PerturbationFactors, perturb
 from ddmr_mj.plant import BatchPlant, SinglePlant, initial_qpos
-from ddmr_mj.prepare import RobotVariant, Setup, Streams, prepare
+from ddmr_mj.prepare import RobotVariant, Setup, Streams, prepare, robot_configs
 from ddmr_mj.robot import RobotIndex
 from ddmr_mj.sensors import Encoders, counts_per_wheel_rev, integrating_imu, quantise
 from ddmr_mj.trace import Trace
@@ -287,20 +287,14 @@ def run_batch(traj: Trajectory, config: RunConfig, seeds: Sequence[int], nthread
     seeds = [int(s) for s in seeds]
     if not seeds:
         raise ValueError("run_batch needs at least one seed")
-    if variants is not None:
-        variants = list(variants)
-        if len(variants) != len(seeds):
-            raise ValueError(f"run_batch got {len(variants)} variants for {len(seeds)} seeds")
-        singles = [v.config(config, s) for v, s in zip(variants, seeds, strict=True)]
+    singles = robot_configs(config, seeds, None if variants is None else list(variants))
     for registry, name in ((ESTIMATORS, config.estimator), (HIGH_LEVEL, config.controller),
                            (LOW_LEVEL, config.low_level_controller)):
         registry[name].build(batched=True)  # ValueError if it cannot run batched
     setup = prepare(traj, config, robots=len(seeds), record_qpos=record_qpos)
-    if variants is None:
-        singles = [dataclasses.replace(config, seed=s) for s in seeds]
     factors = [c.robot_factors() for c in singles]
     models = [perturb(f, config.model, config.physics_dt).model for f in factors]
-    streams = Streams.draw(setup, config, seeds, variants)
+    streams = Streams.draw(setup, config, seeds, singles)
     plant = BatchPlant(models, nthread=nthread)
     trace = closed_loop(setup, config, plant, streams, record_qpos=record_qpos,
                         progress=progress)

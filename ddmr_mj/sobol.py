@@ -62,7 +62,7 @@ def indices(prob: dict, y: np.ndarray, seed: int = 0) -> dict[str, dict[str, flo
     # SALib takes a seed of 0 (falsy) for none and then draws its bootstrap from numpy's
     # global state; seed + 1 keeps every seed explicit.
     res = analyzer.analyze(prob, y, calc_second_order=False, num_resamples=200,
-                        conf_level=0.95, seed=seed + 1)
+                           conf_level=0.95, seed=seed + 1)
     return {name: {"S1": float(res["S1"][i]), "S1_conf": float(res["S1_conf"][i]),
                    "ST": float(res["ST"][i]), "ST_conf": float(res["ST_conf"][i])}
             for i, name in enumerate(prob["names"])}

@@ -16,7 +16,6 @@ whole, and ``--resume`` finishes an interrupted study.
 from __future__ import annotations
 
 import json
-import shutil
 import sys
 from pathlib import Path
 
@@ -29,7 +28,7 @@ import numpy as np
 
 from ddmr_mj import plotting
 from ddmr_mj.config import RunConfig
-from ddmr_mj.engines import ChunkStore, manifest
+from ddmr_mj.engines import ChunkStore, manifest, remove_stores
 from ddmr_mj.io import (
     OneLineParser,
     UsageError,
@@ -148,7 +147,7 @@ def _main(argv: list[str] | None = None) -> None:
     atomic_write_text(args.out / "growth.json", json.dumps(
         {"scenario": scenario, "runs": args.runs, "rows": rows, "wall_s": walls},
         indent=2) + "\n")
-    shutil.rmtree(store.root, ignore_errors=True)  # the study is whole
+    remove_stores([store])  # the study is whole
     print(_table(rows), end="")
     per_lap = {e: np.polyfit([r["laps"] for r in rows if r["estimator"] == e],
                              [r["final_median_cm"] for r in rows if r["estimator"] == e], 1)[0]

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 import sys
 from pathlib import Path
 
@@ -32,7 +31,7 @@ import numpy as np
 
 from ddmr_mj import plotting
 from ddmr_mj.config import RunConfig
-from ddmr_mj.engines import ChunkStore, manifest
+from ddmr_mj.engines import ChunkStore, manifest, remove_stores
 from ddmr_mj.io import (
     OneLineParser,
     atomic_write_text,
@@ -161,7 +160,7 @@ def _main(argv: list[str] | None = None) -> None:
              for dim, (label, points, _) in DIMENSIONS.items()}
     atomic_write_text(args.out / "sensitivity.json",
                       json.dumps({"runs": args.runs, "dimensions": table}, indent=2) + "\n")
-    shutil.rmtree(store.root, ignore_errors=True)  # the sweep is whole
+    remove_stores([store])  # the sweep is whole
     print(f"{'dimension':>15} {'value':>7} {'ekf median':>11} {'ekf p95':>8} "
           f"{'odometry median':>16} {'odometry p95':>13}  (cm)")
     for dim, (_, points, _) in DIMENSIONS.items():

@@ -21,7 +21,6 @@ bootstrap 95% intervals, odometry and EKF), and prints the table.
 from __future__ import annotations
 
 import json
-import shutil
 import sys
 from pathlib import Path
 
@@ -34,7 +33,14 @@ import numpy as np
 
 from ddmr_mj import plotting, sobol
 from ddmr_mj.config import RunConfig, as_dict
-from ddmr_mj.engines import ChunkStore, StudyInterrupted, chunked, make_engine, manifest
+from ddmr_mj.engines import (
+    ChunkStore,
+    StudyInterrupted,
+    chunked,
+    make_engine,
+    manifest,
+    remove_stores,
+)
 from ddmr_mj.io import (
     OneLineParser,
     UsageError,
@@ -140,7 +146,7 @@ def _run(args, prob: dict, x: np.ndarray, seeds: list[int]) -> dict[str, np.ndar
             out[est] = tracking_metrics(trace)["rms_position_error_m"]
     finally:
         engine.close()
-    shutil.rmtree(store.root, ignore_errors=True)  # the set is whole
+    remove_stores([store])  # the set is whole
     return out
 
 
