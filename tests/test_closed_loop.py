@@ -64,6 +64,7 @@ def test_tracking_with_true_pose_feedback(name):
     assert m["rms_position_error_m"][0] <= MARGIN * TRUTH_RMS[name]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, measured", [("eight", 0.00198), ("square", 0.00234)])
 def test_the_papers_per_step_form_tracks_too(name, measured):
     """HighLevelConfig(method="frozen"): a DARE per step, regularised at standstill; it

@@ -165,3 +165,61 @@ def test_every_high_level_weight_must_be_positive(name, value):
     with pytest.raises(ValueError) as info:
         highlevel.HighLevelConfig(**{name: value})
     assert str(info.value) == f"{name} must be positive"
+
+
+def test_near_standstill_the_design_model_is_taken_at_plus_or_minus_v_reg():
+    # The error model is uncontrollable at v = 0 (eq. 19's F_u loses its lateral column);
+    # below v_reg the gains are designed at v_reg with the speed's own sign (reversing
+    # stays reversing), and above it at the speed itself.
+    v_reg, ts, d, theta, w = highlevel.HighLevelConfig().v_reg, 0.02, 0.01, 0.4, 0.2
+    for v, at in ((0.3 * v_reg, v_reg), (-0.3 * v_reg, -v_reg), (0.0, v_reg),
+                  (-2 * v_reg, -2 * v_reg), (2 * v_reg, 2 * v_reg)):
+        got = highlevel._regularised(theta, v, w, ts, d, v_reg)
+        want = guidance_jacobians(theta, at, w, ts, d)
+        for g, e in zip(got, want, strict=True):
+            np.testing.assert_array_equal(g, e)
+
+
+def _random_reference(n, seed=3):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-3, 3, n), np.column_stack([rng.uniform(0.1, 0.3, n),
+                                                    rng.uniform(-0.5, 0.5, n)])
+
+
+def test_each_dare_gain_is_python_controls_dlqr():
+    # The infinite-horizon gain of one step's error model, against python-control's
+    # dlqr (its own DARE and gain): the frozen method's gain at every step, and the
+    # terminal cost that starts the time-varying recursion.
+    cfg, ts, d = highlevel.HighLevelConfig(method="frozen"), 0.02, 0.01
+    theta, u_d = _random_reference(6)
+    gains = highlevel.gain_schedule(theta, u_d, ts, d, cfg)
+    for k in range(6):
+        fx, fu = guidance_jacobians(theta[k], u_d[k, 0], u_d[k, 1], ts, d)
+        k_ref, p_ref, _ = control.dlqr(fx, fu, cfg.q, cfg.r)
+        np.testing.assert_allclose(gains[k], k_ref, rtol=1e-8, atol=1e-12)
+        k_ours, p_ours = highlevel._dare_gain(fx, fu, cfg.q, cfg.r)
+        np.testing.assert_allclose(k_ours, k_ref, rtol=1e-8, atol=1e-12)
+        np.testing.assert_allclose(p_ours, p_ref, rtol=1e-8)
+    tv = highlevel.gain_schedule(theta, u_d, ts, d, highlevel.HighLevelConfig())
+    assert not np.allclose(tv, gains, rtol=1e-3)  # the recursion is another schedule
+
+
+def test_the_recursion_starts_from_the_last_steps_own_infinite_horizon_cost():
+    # K_{n-1} = (R + B'P B)^-1 B'P A with A, B the last step's model and P its DARE
+    # solution (the speeds of a random reference differ at every step, so a neighbour's
+    # would show).
+    cfg, ts, d = highlevel.HighLevelConfig(), 0.02, 0.01
+    theta, u_d = _random_reference(40)
+    gains = highlevel.gain_schedule(theta, u_d, ts, d, cfg)
+    a, b = guidance_jacobians(theta[-1], u_d[-1, 0], u_d[-1, 1], ts, d)
+    _, p, _ = control.dlqr(a, b, cfg.q, cfg.r)
+    want = np.linalg.solve(cfg.r + b.T @ p @ b, b.T @ p @ a)
+    np.testing.assert_allclose(gains[-1], want, rtol=1e-8, atol=1e-12)
+
+
+def test_a_reference_that_poisons_the_recursion_is_refused_by_name():
+    theta, u_d = _random_reference(20)
+    theta[7] = np.nan
+    with pytest.raises(np.linalg.LinAlgError) as err:
+        highlevel.gain_schedule(theta, u_d, 0.02, 0.01)
+    assert str(err.value) == "the gain recursion met a singular matrix"

@@ -104,8 +104,9 @@ def test_the_loops_ekf_is_filterpys_bit_for_bit(nav, stream):
     x4, p4 = _feed(FilterpyEKF(nav, pose0, update=False), stream)
     np.testing.assert_array_equal(x3, x4)
     np.testing.assert_array_equal(p3, p4)
-    with pytest.raises(ValueError, match="EKF runs one robot"):
+    with pytest.raises(ValueError) as err:
         EKF(nav, np.zeros((2, 3)))
+    assert str(err.value) == "EKF runs one robot; use BatchEKF for many"
 
 
 def test_nis_is_each_innovations_square_over_its_variance():
@@ -136,10 +137,21 @@ def test_inv2_is_scipys_inverse_bit_for_bit():
     upper[:, 1, 0] = 0.0
     diagonal = upper.copy()
     diagonal[:, 0, 1] = 0.0
-    for kind in (spd, general, indefinite, upper, diagonal):
+    lower = general.copy()
+    lower[:, 0, 1] = 0.0
+    tied = general.copy()  # |c| == |a|: LAPACK's pivot search keeps the first row on a tie
+    tied[:, 1, 0] = np.where(rng.uniform(size=n) < 0.5, -1.0, 1.0) * tied[:, 0, 0]
+    zero_corner = indefinite.copy()  # symmetric, a = 0: not positive definite
+    zero_corner[:, 0, 0] = 0.0
+    for kind in (spd, general, indefinite, upper, diagonal, lower, tied, zero_corner):
         ref = scipy.linalg.inv(kind)
         ours = np.array([inv2(m) for m in kind])
         np.testing.assert_array_equal(ours.view(np.int64), ref.view(np.int64))
+    singular = np.array([[1.0, 1.0], [1.0, 1.0]])  # symmetric, its Cholesky's rest exactly 0
+    with pytest.raises(np.linalg.LinAlgError):
+        scipy.linalg.inv(singular)
+    with pytest.raises(np.linalg.LinAlgError):
+        inv2(singular)
 
 
 @pytest.mark.parametrize("removed", ["accelerometer", "k", "s", "bias", "sideslip",
@@ -188,8 +200,12 @@ def test_an_unknown_ablation_is_named_in_the_error(nav):
     with pytest.raises(ValueError, match="unknown ablation gps, wheels; choose from "
                                          "accelerometer, k, s"):
         nav.ablated("wheels", "gps")
-    with pytest.raises(ValueError, match="the UKF is built for the gyro and the accel"):
-        FilterpyUKF(nav.ablated("accelerometer"), np.zeros((1, 3)))
+    from ddmr_mj.estimators.ukf import BatchUKF
+    for ukf in (FilterpyUKF, BatchUKF):
+        with pytest.raises(ValueError) as err:
+            ukf(nav.ablated("accelerometer"), np.zeros((1, 3)))
+        assert str(err.value) == ("the UKF is built for the gyro and the accelerometer; "
+                                  "NavModel.ablated('accelerometer') is for the EKF")
 
 
 def test_ekf_without_updates_is_odometry_exactly(nav, stream):
@@ -212,6 +228,7 @@ def test_belief_is_one_minus_sqrt_det_p():
     assert belief(np.zeros((1, 3, 3)))[0] == 1.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("estimator", ["ekf", "ukf"])
 def test_heading_wrap_around_does_not_disturb_the_estimate(estimator):
     # The eight's heading sweeps from 0.83 rad down to -3.97 rad, crossing -pi twice.
@@ -249,6 +266,7 @@ def test_noise_free_straight_drive_stays_within_1_mm():
         assert tr.true_pose[0, -1, 0] == pytest.approx(1.0, abs=0.01)
 
 
+@pytest.mark.slow
 def test_nominal_tracking_with_the_ekf():
     for name in ("eight", "flower", "square"):
         m = tracking_metrics(run(BUILTIN[name](), RunConfig(estimator="ekf")).trace)
@@ -323,3 +341,53 @@ def test_the_process_noise_is_the_documented_sum(nav):
     want[4, 4] += nav.bias_walk_var
     np.testing.assert_allclose(q, want, rtol=1e-12, atol=1e-30)
     assert lat > 0 and nav.sideslip_dev > 0  # the lateral term is there to be checked
+
+
+@pytest.mark.parametrize("name,batched", [
+    (name, batched) for name in ("ekf", "ekf-paper", "ukf", "ekf-without-accelerometer")
+    for batched in (False, True)] + [("filterpy-ekf", False), ("filterpy-ukf", False)])
+def test_an_estimators_nis_is_nan_until_its_first_update(nav, name, batched):
+    # The Estimator protocol: NaN for a sensor not (yet) used. The loop writes NaN at the
+    # first sample itself, so only a direct check sees what a filter holds before a step.
+    from ddmr_mj.estimators import ESTIMATORS
+    if name.startswith("filterpy"):  # the reference wrappers, one robot only
+        factory = FilterpyEKF if name == "filterpy-ekf" else FilterpyUKF
+    else:
+        factory = ESTIMATORS[name].build(batched)
+    ops = VectorOps if batched else ScalarOps
+    n = 3 if batched else 1
+    est = factory(nav, np.zeros((n, 3)), ops)
+    if isinstance(est.nis, np.ndarray):
+        assert est.nis.dtype == np.float64
+    nis = np.asarray(est.nis, dtype=float)  # None would fail
+    assert nis.size == 2 * n  # (gyro, accel) per robot
+    assert np.isnan(nis).all()
+    one = 0.0 if not batched else np.zeros(n)
+    est.step(one + 0.002, one + 0.001, one + 0.01, one + 0.0, np.zeros((n, 3)))
+    assert np.isfinite(np.asarray(est.nis, dtype=float)[..., 0]).all()
+
+
+#: The UKF's and the EKF's positions on those 1000 steps differ by at most 1.0e-5 m (measured,
+#: 0.4.2; 3.7e-5 over the whole lap): they linearise differently at second order only.
+#: Bound: the measurement x 3.
+GAP_UKF_EKF_M = 3e-5
+
+
+def test_the_batched_ukf_is_filterpys_ukf_bit_for_bit_on_a_stream_across_pi(nav, stream):
+    # The sensor stream of a perturbed eight, whose heading crosses -pi: the vectorised
+    # UKF does filterpy's operations (Merwe points, the circular heading mean, wrapped
+    # residuals), so every step is the same bits; and it tracks the EKF on the same stream.
+    from ddmr_mj.estimators.ukf import BatchUKF
+    pose0 = stream[0][None]
+    stream = (stream[0],) + tuple(a[:1000] for a in stream[1:])  # to 4 s past the crossing
+    assert np.min(np.unwrap(stream[2].cumsum() * nav.ts + pose0[0, 2])) < -np.pi - 0.1
+    nis1, nis2 = [], []
+    x1, p1 = _feed(FilterpyUKF(nav, pose0), stream, nis1)
+    x2, p2 = _feed(BatchUKF(nav, pose0, VectorOps), stream, nis2)
+    np.testing.assert_array_equal(x2, x1)
+    np.testing.assert_array_equal(p2, p1)
+    np.testing.assert_array_equal(np.array(nis2), np.array(nis1))
+    assert np.all(np.abs(x1[:, 2]) <= np.pi)
+    xe, _ = _feed(EKF(nav, pose0), stream)
+    gap = np.max(np.hypot(*(x1[:, :2] - xe[:, :2]).T))
+    assert gap < GAP_UKF_EKF_M, gap

@@ -72,6 +72,29 @@ def test_the_mpu6050_outputs_are_whole_multiples_of_their_resolution():
         assert len(np.unique(np.round(lsb))) > 10
 
 
+def test_the_adc_moves_each_reading_to_its_nearest_multiple_of_the_resolution():
+    # The same robot and path (truth estimator) with and without the output quantisation:
+    # each quantised sample is the multiple of the LSB nearest the unquantised one, so the
+    # two differ by at most half an LSB (and the rounding is to nearest, not down or up).
+    mpu = SensorConfig.profile("mpu6050")
+    raw = _run(dataclasses.replace(mpu, gyro_quantum=0.0, accel_quantum=0.0), duration=2.0)
+    adc = _run(mpu, duration=2.0)
+    for name, quantum in (("gyro", mpu.gyro_quantum), ("accel_y", mpu.accel_quantum)):
+        before, after = getattr(raw, name)[0, 1:], getattr(adc, name)[0, 1:]
+        np.testing.assert_allclose(after, np.round(before / quantum) * quantum, rtol=0,
+                                   atol=1e-12 * quantum)
+        assert np.max(np.abs(after - before)) <= 0.5 * quantum * (1 + 1e-9)
+
+
+def test_quantise_rounds_to_the_nearest_multiple_on_both_backends():
+    from ddmr_mj.backend import ScalarOps, VectorOps
+    from ddmr_mj.sensors import quantise
+    values = np.array([-1.26, -0.74, -0.24, 0.0, 0.24, 0.26, 0.74, 1.2])
+    expected = np.array([-1.5, -0.5, 0.0, 0.0, 0.0, 0.5, 0.5, 1.0])
+    np.testing.assert_array_equal(quantise(VectorOps, values, 0.5), expected)
+    assert [quantise(ScalarOps, float(v), 0.5) for v in values] == list(expected)
+
+
 def test_the_accelerometer_reads_its_drawn_scale_and_bias(ideal_trace):
     cfg = RunConfig(estimator="truth", seed=3, duration=4.0,
                     sensors=dataclasses.replace(QUIET, accel_bias_std=0.01,
@@ -124,15 +147,23 @@ def test_the_bias_instability_is_a_gauss_markov_process_of_the_stated_std_and_ti
 
 @pytest.mark.parametrize("field,value", [("gyro_scale_std", -0.01), ("gyro_quantum", -1.0),
                                          ("accel_bias_std", math.nan),
-                                         ("gyro_scale_error", 0.6), ("gyro_bias_tau", 0.0)])
+                                         ("gyro_scale_error", 0.6), ("gyro_bias_tau", 0.0),
+                                         # a bool is an int to Python, a string no number
+                                         ("gyro_quantum", True), ("accel_scale_std", "0.01"),
+                                         ("gyro_scale_error", True),
+                                         ("gyro_scale_error", "0.01"),
+                                         ("gyro_scale_error", 0.5), ("gyro_scale_error", -0.5)])
 def test_a_negative_or_absurd_imu_error_is_rejected(field, value):
     with pytest.raises(ValueError, match=field):
         SensorConfig(**{field: value})
 
 
 def test_an_unknown_imu_profile_is_rejected():
-    with pytest.raises(ValueError, match="unknown IMU profile 'bmi088'"):
+    with pytest.raises(ValueError) as err:
         SensorConfig.profile("bmi088")
+    assert str(err.value) == ("unknown IMU profile 'bmi088'; choose from "
+                              + ", ".join(IMU_PROFILES))
+    assert set(IMU_PROFILES) == {"ideal", "mpu6050"}
 
 
 # ------------------------------------------------------------ actuators and asymmetry
@@ -205,6 +236,18 @@ def test_a_run_at_half_a_millisecond_uses_the_half_millisecond_calibration():
     assert setup.calib.effective_track_ratio != Calibration.load().effective_track_ratio
 
 
+def test_a_batch_at_another_physics_step_is_each_robots_single_run_there():
+    # Every batched model takes the step too (the loop's per_ll counts the step's periods).
+    cfg = RunConfig(estimator="ekf", perturb=True, physics_dt=0.0005, duration=1.0)
+    batch = run_batch(eight(), cfg, [4, 5])
+    for i, seed in enumerate((4, 5)):
+        single = run(eight(), dataclasses.replace(cfg, seed=seed)).trace
+        for name in ("true_pose", "est_pose", "voltage"):
+            assert np.array_equal(getattr(batch.trace, name)[i], getattr(single, name)[0]), name
+    at_1ms = run(eight(), dataclasses.replace(cfg, seed=4, physics_dt=None)).trace
+    assert not np.array_equal(at_1ms.true_pose[0], batch.trace.true_pose[0])
+
+
 def test_a_calibration_made_at_another_step_is_refused(tmp_path):
     from ddmr_mj.calibration import Calibration
     from ddmr_mj.exits import UsageError
@@ -218,6 +261,7 @@ def test_a_calibration_made_at_another_step_is_refused(tmp_path):
         Calibration.load(bad)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("argv,message", [
     (["--physics-dt", "0.0003"], "not a whole fraction of the 10 ms"),
     (["--physics-dt", "0.0025"], "calibrate --physics-dt 0.0025"),
@@ -237,6 +281,7 @@ def test_bad_imu_dt_and_actuator_options_get_one_line_and_exit_2(argv, message):
 # ------------------------------------------------------------------------ UMBmark
 
 
+@pytest.mark.slow
 def test_umbmark_with_perfect_estimates_finds_no_error_and_odometry_finds_its_drift():
     from ddmr_mj.umbmark import bidirectional_square, e_max_syst
 

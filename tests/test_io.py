@@ -196,3 +196,58 @@ def test_a_saved_result_that_is_missing_or_not_json_is_one_line(tmp_path):
         read_saved_json(tmp_path / "x.json")
     (tmp_path / "x.json").write_text('{"rows": [1]}')
     assert read_saved_json(tmp_path / "x.json") == {"rows": [1]}
+
+
+def test_the_shared_options_parse_their_values_and_document_themselves():
+    # The options every command shares, in process: defaults, parsed types, errors naming
+    # the option, and the metavar and help a user reads in --help.
+    from pathlib import Path
+    p = io.OneLineParser(prog="x")
+    io.add_robot_options(p, ["hbe_robocar", "husky"], config_help="a TOML settings file")
+    io.add_physics_dt_option(p)
+    io.add_actuator_options(p)
+    assert vars(p.parse_args([])) == {
+        "model": None, "config": None, "plugin": [], "physics_dt": None,
+        "wheel_radius_asymmetry": None, "motor_constant_scale": None, "resistance_scale": None}
+    got = vars(p.parse_args([
+        "--model", "husky", "--config", "a.toml", "--plugin", "m1", "--plugin", "m2",
+        "--physics-dt", "0.0005", "--wheel-radius-asymmetry", "-0.01",
+        "--motor-constant-scale", "1.1,0.9", "--resistance-scale", "1.05"]))
+    assert got == {
+        "model": "husky", "config": Path("a.toml"), "plugin": ["m1", "m2"],
+        "physics_dt": 0.0005, "wheel_radius_asymmetry": -0.01,
+        "motor_constant_scale": (1.1, 0.9), "resistance_scale": (1.05, 1.05)}
+    for bad in (["--wheel-radius-asymmetry", "0.5"], ["--wheel-radius-asymmetry", "abc"],
+                ["--motor-constant-scale", "-1"],
+                ["--resistance-scale", "1,2,3"], ["--physics-dt", "0"]):
+        with pytest.raises(UsageError) as err:
+            p.parse_args(bad)
+        assert str(err.value).split(": ", 1)[1].startswith(bad[0] + " "), str(err.value)
+    # The options section as a user reads it, each option's metavar then its help, in order
+    # (whitespace normalised: the wrapping follows the terminal's width).
+    text = " ".join(p.format_help().split())
+    assert (
+        "--model PATH the robot: an MJCF following docs/robots.md, or a shipped robot "
+        "(hbe_robocar, husky); default hbe_robocar --config FILE a TOML settings file "
+        "--plugin MODULE import a module or .py file that registers estimators or "
+        "controllers (repeatable) --physics-dt S physics step in seconds instead of the "
+        "MJCF's (e.g. 0.0005); a whole fraction of 10 ms, with its own calibration file "
+        "--wheel-radius-asymmetry A right wheels' radius (1 + A) times the left ones' (0.01 "
+        "for 1%) --motor-constant-scale F[,L] explicit dcmotor K factor: both sides, or "
+        "right,left --resistance-scale F[,L] explicit dcmotor resistance factor: both "
+        "sides, or right,left exit status:") in text
+    bare = io.OneLineParser(prog="y")
+    io.add_robot_options(bare, ["a"], plugins=False)  # no --config, no --plugin
+    assert vars(bare.parse_args([])) == {"model": None}
+
+
+def test_a_physics_step_must_be_a_whole_fraction_of_the_10_ms_period():
+    assert io.checked_physics_dt(None) is None  # the MJCF's own step
+    for ok in (0.01, 0.005, 0.0025, 0.002, 0.001, 0.0005, 0.00025, 0.01 / 3,
+               0.01 / (3 + 1e-9)):  # within the relative 1e-9 of a whole fraction
+        assert io.checked_physics_dt(ok) == ok
+    for bad in (0.0003, 0.004, 0.003, 0.02, 0.015, 1e12, 0.01 / (3 + 1e-8)):
+        with pytest.raises(UsageError) as err:
+            io.checked_physics_dt(bad)
+        assert str(err.value) == (f"--physics-dt {bad:g} s is not a whole fraction of the "
+                                  "10 ms control period")

@@ -403,6 +403,7 @@ def test_the_two_wheel_robots_ekf_learns_a_perturbed_wheels_yaw_rate_scale():
     assert abs(est.x[0, 6] - rolling) < 1.5 * 0.0032
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["husky", "ddmr_caster"])
 def test_each_added_robot_recalibrates_to_its_committed_file(name, capsys):
     """The identification run afresh (about 15 s) reproduces the committed calibration to
@@ -414,6 +415,7 @@ def test_each_added_robot_recalibrates_to_its_committed_file(name, capsys):
     assert "largest relative difference to the committed file" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_a_users_robot_is_calibrated_beside_it_and_then_runs(tmp_path, capsys):
     """The whole path for a new MJCF: no calibration yet (a run says how to make one),
     ``calibrate --model`` writes it beside the model, keyed by its hash, then it runs."""

@@ -42,6 +42,7 @@ def _mc(*args, cwd):
                           capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.slow
 def test_default_output_directory_is_made_on_a_fresh_checkout(tmp_path):
     p = _mc("eight", "--runs", "1", "--estimators", "odometry", "--duration", "1",
             "--threads", "1", "--quiet", cwd=tmp_path)
@@ -52,6 +53,7 @@ def test_default_output_directory_is_made_on_a_fresh_checkout(tmp_path):
     assert p.returncode == 2 and "does not exist" in p.stderr
 
 
+@pytest.mark.slow
 def test_csv_and_summary_for_a_small_study(tmp_path):
     p = _mc("eight", "--runs", "3", "--estimators", "ekf,odometry", "--seed", "5",
             "--duration", "6", "--out", "mc", "--threads", "2", "--rrd", "--quiet",
@@ -134,6 +136,7 @@ def test_bad_arguments_give_exit_2_and_one_line(tmp_path, args):
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.slow
 def test_batch_equals_single_over_a_whole_lap():
     """The 8 s check above, over the eight's whole 44.86 s lap for one seed (in a batch of
     two, so that the batch's array kernels really run on n > 1)."""
@@ -179,6 +182,7 @@ def test_a_robot_variant_is_the_single_run_of_its_own_config():
                   variants=variants)
 
 
+@pytest.mark.slow
 def test_the_batched_ukf_is_the_single_ukf_bit_for_bit():
     """Four seeds, 8 s of the perturbed eight: robot i of the batched UKF equals filterpy's
     UKF on seed i alone, in the estimate, its covariance and the physics it steered."""

@@ -28,11 +28,13 @@ def _motion(pose, u, half_track):
 
 def test_the_prediction_is_eq_24_and_its_covariance_uses_the_exact_jacobians(nav):
     # With an infinitely uncertain gyro the update does nothing, so one step is eq. (24) and
-    # eq. (28); compare with central differences of eq. (24).
-    nav = dataclasses.replace(nav, gyro_var=1e30)
+    # eq. (28); compare with central differences of eq. (24). P is small and the
+    # disturbance's slip is on (the nominal run has none), so that every term of Q shows.
+    nav = dataclasses.replace(nav, gyro_var=1e30, dist_along_var=2e-9)
     pose0 = np.array([[0.3, -0.2, 0.7]])
     f = PaperEKF(nav, pose0, VectorOps)
-    f.p[:] = np.diag([1e-4, 2e-4, 3e-3])
+    p0 = np.diag([1e-8, 2e-8, 3e-7])
+    f.p[:] = p0
     u = np.array([0.004, 0.0025])
     pose, p = f.step(u[0], u[1], 0.0, 0.0, None)
     np.testing.assert_allclose(pose[0], _motion(pose0[0], u, nav.half_track), rtol=0,
@@ -47,7 +49,7 @@ def test_the_prediction_is_eq_24_and_its_covariance_uses_the_exact_jacobians(nav
     dth = (u[0] - u[1]) / (2 * nav.half_track)
     side = (nav.enc_var + 0.5 * (nav.half_track * (nav.slip_rel * abs(dth) + nav.slip_floor))
             ** 2 + nav.dist_along_var)
-    expected = jx @ np.diag([1e-4, 2e-4, 3e-3]) @ jx.T + side * ju @ ju.T
+    expected = jx @ p0 @ jx.T + side * ju @ ju.T
     np.testing.assert_allclose(p[0], expected, rtol=1e-6, atol=1e-18)
 
 
@@ -60,6 +62,49 @@ def test_a_near_perfect_gyro_pins_the_heading_to_its_integral(nav):
         pose, p = f.step(0.003, 0.001, gyro, 0.0, None)
     assert pose[0, 2] == pytest.approx(0.2 + 50 * nav.ts * gyro, abs=1e-6)
     assert p[0, 2, 2] < 1e-10
+
+
+def test_two_updates_by_hand_the_innovation_its_variance_the_nis_and_joseph_form(nav):
+    # Eqs. (29)-(30) with H = [0 0 1] and the gyro heading as the measurement, written out
+    # with numpy's matrices; k counts the updates from 1, so the first uses var(1).
+    nav = dataclasses.replace(nav, dist_along_var=2e-9)
+    pose0 = np.array([[0.1, 0.2, 3.1]])
+    f = PaperEKF(nav, pose0, VectorOps)
+    assert f.pose.dtype == np.float64 and f.nis.dtype == np.float64
+    assert np.isnan(f.nis).all()  # no update yet
+    # An integer start is a float state (a copy of integers would truncate the updates).
+    assert PaperEKF(nav, np.zeros((1, 3), dtype=int), VectorOps).pose.dtype == np.float64
+    x, p = pose0[0].copy(), f.p[0].copy()
+    h = np.array([0.0, 0.0, 1.0])
+    gyro_sum = 0.0
+    for k, (dr, dl, gyro) in enumerate([(0.004, 0.001, 0.35), (0.003, 0.002, -0.2)], 1):
+        pose, cov = f.step(dr, dl, gyro, 0.0, None)
+        dth = (dr - dl) / (2 * nav.half_track)
+        mid = x[2] + 0.5 * dth
+        dd = 0.5 * (dr + dl)
+        jx = np.array([[1, 0, -dd * np.sin(mid)], [0, 1, dd * np.cos(mid)], [0, 0, 1]])
+        a = dd / (4 * nav.half_track)
+        ju = np.array([[0.5 * np.cos(mid) - a * np.sin(mid), 0.5 * np.cos(mid) + a * np.sin(mid)],
+                       [0.5 * np.sin(mid) + a * np.cos(mid), 0.5 * np.sin(mid) - a * np.cos(mid)],
+                       [1 / (2 * nav.half_track), -1 / (2 * nav.half_track)]])
+        side = (nav.enc_var + 0.5 * (nav.half_track * (nav.slip_rel * abs(dth) + nav.slip_floor))
+                ** 2 + nav.dist_along_var)
+        xp = x + np.array([dd * np.cos(mid), dd * np.sin(mid), dth])
+        pp = jx @ p @ jx.T + side * ju @ ju.T
+        gyro_sum += gyro * nav.ts
+        r = f.gyro_heading_var(k)
+        innov = (pose0[0, 2] + gyro_sum - xp[2] + np.pi) % (2 * np.pi) - np.pi
+        s_in = h @ pp @ h + r
+        gain = pp @ h / s_in
+        assert f.nis[0, 0] == pytest.approx(innov**2 / s_in, rel=1e-9)
+        assert np.isnan(f.nis[0, 1])  # no accelerometer update
+        x = xp + gain * innov
+        x[2] = (x[2] + np.pi) % (2 * np.pi) - np.pi
+        ikh = np.eye(3) - np.outer(gain, h)
+        p = ikh @ pp @ ikh.T + r * np.outer(gain, gain)
+        np.testing.assert_allclose(pose[0], x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(cov[0], p, rtol=1e-9, atol=1e-20)
+    assert f.k == 2
 
 
 def test_the_gyro_heading_variance_grows_as_its_integral_does(nav):
