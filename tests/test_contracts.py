@@ -333,3 +333,69 @@ def test_the_loop_starts_at_the_offset_pose_and_reports_progress_every_50_steps(
     np.testing.assert_allclose(res.trace.true_pose[0, 0],
                                res.trace.ref_pose[0] + np.array(off), rtol=0, atol=1e-12)
     assert seen == [0, 50, 100]
+
+
+def test_the_loop_builds_each_part_for_its_plant_and_records_the_nis_it_keeps():
+    # The registry contract (docs/robots.md, ddmr_mj.registry): a batch of n robots builds
+    # each part's batched factory with (n, VectorOps), one robot the single factory with
+    # (1, ScalarOps); the NIS is recorded from every step after the first if the estimator
+    # keeps one, and is NaN throughout if it does not (odometry).
+    from ddmr_mj.backend import ScalarOps, VectorOps
+    from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
+    from ddmr_mj.estimators import ESTIMATORS
+    from ddmr_mj.simulation import run_batch
+
+    seen = []
+
+    def spy(registry, name, batched):
+        real = registry[name].build(batched)
+
+        def factory(*args):  # estimators (nav, pose0, ops); controllers (setup, config, n, ops)
+            n = len(args[1]) if registry is ESTIMATORS else args[2]
+            seen.append((registry.kind, batched, n, args[-1]))
+            return real(*args)
+        return factory
+
+    regs = (ESTIMATORS, HIGH_LEVEL, LOW_LEVEL)
+    for reg, name in zip(regs, ("ekf", "lqr", "lqr"), strict=True):
+        reg.register("spy", spy(reg, name, False), batched=spy(reg, name, True))
+    try:
+        cfg = RunConfig(estimator="spy", controller="spy", low_level_controller="spy",
+                        duration=0.5)
+        single = run(eight(), cfg).trace
+        assert sorted(seen, key=str) == sorted(((r.kind, False, 1, ScalarOps) for r in regs),
+                                               key=str)
+        seen.clear()
+        batch = run_batch(eight(), cfg, [0, 1, 2]).trace
+        assert sorted(seen, key=str) == sorted(((r.kind, True, 3, VectorOps) for r in regs),
+                                               key=str)
+    finally:
+        for reg in regs:
+            reg.unregister("spy")
+    for tr in (single, batch):
+        assert np.isnan(tr.nis[:, 0]).all() and np.isfinite(tr.nis[:, 1:]).all()
+    odo = run(eight(), RunConfig(estimator="odometry", duration=0.5)).trace
+    assert np.isnan(odo.nis).all()
+
+
+def test_the_recorded_truth_is_the_physics_state_it_was_read_from():
+    # Independent of the loop's own readers: the true pose at each high-level instant is
+    # the root body's x, y and ZYX yaw in the qpos recorded there, and the true side speed
+    # of each low-level period is its wheels' mean angle change times the rolling radius
+    # over the period.
+    from ddmr_mj.kinematics import yaw_from_quat
+    res = run(eight(), RunConfig(estimator="ekf", duration=6.0, perturb=True, seed=6))
+    tr, idx, setup = res.trace, res.setup.index, res.setup
+    qpos = tr.qpos[0]
+    root = qpos[:, idx.root_qposadr:idx.root_qposadr + 7]
+    at_hl = root[::setup.per_hl][:tr.true_pose.shape[1]]
+    np.testing.assert_array_equal(tr.true_pose[0, :len(at_hl), :2], at_hl[:, :2])
+    np.testing.assert_allclose(tr.true_pose[0, :len(at_hl), 2], yaw_from_quat(at_hl[:, 3:]),
+                               rtol=0, atol=1e-12)
+    assert np.ptp(tr.true_pose[0, :, 2]) > 0.1  # it turned
+    wheels = qpos[:, idx.wheel_qposadr]
+    step = np.diff(wheels, axis=0) * (setup.calib.effective_wheel_radius / setup.t_ll)
+    for side, column in ((idx.right, 0), (idx.left, 1)):
+        want = step[:, list(side)].mean(axis=1)
+        assert len(want) == tr.v_true.shape[1]
+        np.testing.assert_allclose(tr.v_true[0, :, column], want, rtol=1e-9, atol=1e-12)

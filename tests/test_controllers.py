@@ -223,3 +223,21 @@ def test_a_reference_that_poisons_the_recursion_is_refused_by_name():
     with pytest.raises(np.linalg.LinAlgError) as err:
         highlevel.gain_schedule(theta, u_d, 0.02, 0.01)
     assert str(err.value) == "the gain recursion met a singular matrix"
+
+
+def test_the_command_is_the_feed_forward_plus_the_gain_times_the_wrapped_error():
+    # (v, w) = u_d + K e, e = (x_r - x, y_r - y, wrap(th_r - th)), with a full random gain
+    # (the eight's gains are small in some entries, so a sign there barely shows in a run).
+    from ddmr_mj.backend import ScalarOps, VectorOps
+    rng = np.random.default_rng(5)
+    gain = rng.normal(size=(2, 3))
+    ref, u_d = (0.4, -0.2, 3.0), (0.2, 0.1)
+    poses = np.array([[0.1, 0.3, -3.0], [0.5, -0.1, 2.5], [0.0, 0.0, 0.0]])
+    errors = np.array(ref) - poses
+    errors[:, 2] = (errors[:, 2] + np.pi) % (2 * np.pi) - np.pi  # 6.0 rad wraps to -0.28
+    want = np.array(u_d) + errors @ gain.T
+    batch = highlevel.command(VectorOps, ref, u_d, gain, tuple(poses.T))
+    np.testing.assert_allclose(np.column_stack(batch), want, rtol=1e-12)
+    for pose, w in zip(poses, want, strict=True):
+        np.testing.assert_allclose(highlevel.command(ScalarOps, ref, u_d, gain, tuple(pose)),
+                                   w, rtol=1e-12)

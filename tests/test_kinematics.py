@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ddmr_mj.backend import ScalarOps
+from ddmr_mj.backend import ScalarOps, VectorOps
 from ddmr_mj.estimators import NavModel
 from ddmr_mj.kinematics import chord_step, guidance_step, yaw_from_quat
 from ddmr_mj.sensors import SensorConfig
@@ -68,5 +68,8 @@ def test_integer_states_and_inputs_are_computed_in_floating_point(nav):
     assert moved.dtype == float and moved[0] > 0.0
     scalar = nav.motion(x_int, 0.01, 0.005, ops=ScalarOps)
     np.testing.assert_array_equal(scalar, moved)
+    for ops, x in ((ScalarOps, x_int), (VectorOps, x_int[None])):  # the loop's one pass
+        predicted, _, _ = nav.linearise(ops, x, 0.01, 0.005)
+        np.testing.assert_array_equal(np.reshape(predicted, -1), moved)
     out = guidance_step(np.array([0, 0, 1]), np.array([1, 1]), 0.02, 0.0)
     np.testing.assert_allclose(out, [0.02 * math.cos(1.0), 0.02 * math.sin(1.0), 1.02])

@@ -460,14 +460,39 @@ def test_a_run_that_diverges_is_cut_at_the_divergence(monkeypatch):
     """run() returns the part done (its default), not the zeros after it."""
     _nan_after(monkeypatch, "SinglePlant", 101)
     tr = run(eight(), RunConfig(estimator="truth", duration=4.0)).trace
-    assert tr.stopped.startswith("simulation diverged at t = 1.020 s")
+    assert tr.stopped == ("simulation diverged at t = 1.020 s (MuJoCo found NaN or huge "
+                          "values in the state and reset it)")  # at its next step
     assert len(tr.t_hl) == tr.true_pose.shape[1] == 52 and tr.voltage.shape[1] == 102
 
 
+def test_a_state_mujoco_resets_is_a_divergence_and_says_so(monkeypatch):
+    # A huge velocity: MuJoCo warns and resets the state at its next step, so the pose is
+    # finite again (the start pose) and only its warning counter tells.
+    from ddmr_mj import plant as plants
+    from ddmr_mj import simulation
+
+    class Blowup(plants.SinglePlant):
+        n = 0
+
+        def step(self, nstep):
+            super().step(nstep)
+            Blowup.n += 1
+            if Blowup.n == 101:
+                self.data.qvel[:] = 1e30
+
+    monkeypatch.setattr(simulation, "SinglePlant", Blowup)
+    tr = run(eight(), RunConfig(estimator="truth", duration=4.0)).trace
+    assert tr.stopped == ("simulation diverged at t = 1.020 s (MuJoCo found NaN or huge "
+                          "values in the state and reset it)")
+    assert np.isfinite(tr.true_pose).all()
+
+
 def test_a_batch_whose_every_robot_diverges_is_cut_there(monkeypatch):
-    _nan_after(monkeypatch, "BatchPlant", 101)
+    # NaN after the 102nd step, the last of a control period: the loop reads it before
+    # MuJoCo steps (and resets) again, so the state it finds is non-finite.
+    _nan_after(monkeypatch, "BatchPlant", 102)
     res = run_batch(eight(), RunConfig(estimator="odometry", duration=4.0), [0, 1])
     tr = res.trace
-    assert tr.stopped.startswith("simulation diverged at t = 1.020 s")
+    assert tr.stopped == "simulation diverged at t = 1.020 s (non-finite state)"
     assert tr.true_pose.shape[:2] == (2, 52) and tr.voltage.shape[1] == 102
     np.testing.assert_array_equal(tr.diverged_at, [51, 51])
