@@ -36,6 +36,80 @@ def test_the_loops_gyro_is_the_true_yaw_rate_plus_the_pre_drawn_noise(model):
     np.testing.assert_allclose(tr.gyro[0, 1:] - rate, streams.gyro_noise[0, 1:], rtol=0,
                                atol=1e-12)
     assert np.std(streams.gyro_noise[0]) > 1e-4  # the stream is not zero
+    # At the start, before any motion, the IMU reads its own first noise samples alone.
+    assert tr.gyro[0, 0] == streams.gyro_noise[0, 0]
+    assert tr.accel_y[0, 0] == streams.accel_noise[0, 0]
+
+
+def test_the_recorded_commands_and_speeds_are_the_ones_the_loop_used():
+    # Each low-level period's commanded side speeds are eq. 23 of that high-level step's
+    # (v, omega); each measured side speed is a whole number of counts per wheel, averaged
+    # over a side's two wheels, per period; and the progress callback gets the trace that
+    # the run returns, filled up to its step.
+    seen = {}
+
+    def progress(j, trace):
+        seen[j] = (trace, trace.true_pose[0, j].copy())
+
+    res = run(eight(), RunConfig(estimator="ekf", duration=2.0, perturb=True, seed=3),
+              progress=progress)
+    tr, setup = res.trace, res.setup
+    per, l_eff = setup.per_hl, setup.calib.effective_half_track
+    steps = tr.v_cmd.shape[1] // per  # the high-level steps that drove the wheels
+    v, w = (np.repeat(tr.command[0, :steps, i], per) for i in (0, 1))
+    c_r, c_l = tr.v_cmd[0, :, 0], tr.v_cmd[0, :, 1]
+    np.testing.assert_allclose((c_r + c_l) / 2, v, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose((c_r - c_l) / (2 * l_eff), w, rtol=1e-12, atol=1e-12)
+    assert np.abs(tr.command[0, :steps, 0]).max() > 0.05
+    from ddmr_mj.sensors import Encoders, counts_per_wheel_rev
+
+    enc = Encoders(counts_per_wheel_rev(res.config.sensors, setup.params))
+    counts = tr.v_meas[0] * setup.t_ll / (enc.resolution * setup.calib.effective_wheel_radius)
+    np.testing.assert_allclose(2 * counts, np.round(2 * counts), rtol=0, atol=1e-6)
+    assert np.abs(counts).max() > 10
+    assert sorted(seen) == [0, 50] and all(t is tr for t, _ in seen.values())
+    for j, (_, pose) in seen.items():
+        np.testing.assert_array_equal(pose, tr.true_pose[0, j])
+
+
+def test_an_interrupted_loop_says_when_and_keeps_the_exception():
+    # Ctrl-C (KeyboardInterrupt) or SIGTERM (exits.Terminated) in the middle of the
+    # physics: the trace says which and when (the last completed high-level step), keeps
+    # the exception to re-raise, and cuts to exactly the steps done.
+    from ddmr_mj import exits
+    from ddmr_mj.robot import load_model
+
+    class Stop(SinglePlant):
+        def __init__(self, model, after, exc):
+            super().__init__(model)
+            self.calls, self.after, self.exc = 0, after, exc
+
+        def step(self, nstep):
+            self.calls += 1
+            if self.calls == self.after:
+                raise self.exc
+            super().step(nstep)
+
+    cfg = RunConfig(estimator="ekf", duration=3.0)
+    setup = prepare(eight(), cfg)
+    for exc, word in ((KeyboardInterrupt(), "interrupted"), (exits.Terminated(), "terminated")):
+        streams = Streams.draw(setup, cfg, [0])
+        tr = closed_loop(setup, cfg, Stop(load_model(), 123, exc), streams)
+        # Call 123 is the 3rd low-level period of high-level step 61 (t = 1.22 s): step 61's
+        # sample is recorded, its physics not done.
+        assert tr.n_done == 61 and tr.stopped == f"{word} at t = 1.220 s"
+        assert tr.interrupt is exc
+        cut = tr.truncated()
+        assert cut.true_pose.shape[1] == 62 and cut.voltage.shape[1] == 122
+
+
+def test_a_run_given_a_calibration_uses_it():
+    # calibrate() drives the robot with trial calibrations through run(calib=...).
+    from ddmr_mj.calibration import Calibration
+
+    trial = dataclasses.replace(Calibration.load(), effective_half_track=0.3)
+    res = run(eight(), RunConfig(estimator="truth", duration=0.2), calib=trial)
+    assert res.setup.calib is trial and res.setup.nav.half_track == 0.3
 
 
 def test_the_filters_encoder_variance_is_one_count_quantisation(params, calib):
@@ -44,8 +118,10 @@ def test_the_filters_encoder_variance_is_one_count_quantisation(params, calib):
     counts_per_wheel_rev = 650 * params.gear  # the MJCF's 650 counts per motor turn x 30
     assert counts_per_wheel_rev == 19500 == params.encoder_counts_per_wheel_rev
     q = 2 * math.pi / counts_per_wheel_rev  # rad of wheel per count
+    # abs=0: the variance is 9e-12 m^2, below pytest.approx's default absolute tolerance
+    # (1e-12), which let a factor 12/13 pass before.
     assert setup.nav.enc_var == pytest.approx((calib.effective_wheel_radius * q) ** 2 / 12,
-                                              rel=1e-12)
+                                              rel=1e-12, abs=0)
 
 
 def test_a_perturbed_wheel_radius_is_learnt_only_through_the_accelerometer():

@@ -1,5 +1,7 @@
 """Low-level and high-level controller designs against analytic results."""
 
+import dataclasses
+
 import control
 import numpy as np
 import pytest
@@ -15,6 +17,22 @@ def design(params, calib):
     return lowlevel.design(params, calib)
 
 
+def test_eq10_constants_are_the_papers_for_massless_wheels(params, calib):
+    # Without wheel and rotor inertia, eliminating the traction forces of eq. (8) from w
+    # wheels a side gives eq. (10) per side torque: A = (w/2)(1/(M r) + L L_eff/(J r)),
+    # B = (w/2)(1/(M r) - L L_eff/(J r)) (L^2 in the paper, where L_eff = L).
+    p0 = dataclasses.replace(params, wheel_inertia=0.0, rotor_inertia=0.0)
+    _, _, a, b = lowlevel.design_model(p0, calib)
+    m, j, r, w = p0.mass, p0.yaw_inertia, p0.wheel_radius, p0.wheels_per_side
+    turn = p0.half_track * calib.effective_half_track / (j * r)
+    assert a == pytest.approx(w / 2 * (1 / (m * r) + turn), rel=1e-12)
+    assert b == pytest.approx(w / 2 * (1 / (m * r) - turn), rel=1e-12)
+    # The design reports the robot's own (its wheels' inertia lowers both).
+    d = lowlevel.design(params, calib)
+    assert (d.paper_A, d.paper_B) == lowlevel.design_model(params, calib)[2:]
+    assert 0 < d.paper_A < a and abs(d.paper_B) < abs(b)
+
+
 def test_riccati_residual_of_eq13(design):
     a, b, q, r, p = design.a_aug, design.b_aug, design.q, design.r, design.p
     res = a.T @ p + p @ a - p @ b @ np.linalg.solve(r, b.T) @ p + q
@@ -28,6 +46,33 @@ def test_closed_loop_is_real_stable_and_critically_damped(design):
     assert np.all(np.abs(ev.imag) < 1e-5 * np.abs(ev))
     assert np.all(ev.real < 0)
     np.testing.assert_allclose(np.sort(ev.real), -design.pole, rtol=1e-6)
+    # The design reports those closed-loop eigenvalues, and the default is the documented
+    # double pole at -15 rad/s in both modes.
+    np.testing.assert_allclose(np.sort_complex(design.eigenvalues), np.sort_complex(ev),
+                               rtol=1e-6)
+    assert design.pole == 15.0
+
+
+def test_a_pole_too_slow_or_not_positive_is_refused_with_the_reason(params, calib):
+    # zeta = 1 needs 2 p^2 >= alpha^2 in each mode (alpha the open-loop rate of the mode):
+    # a pole just above alpha / sqrt(2) is designed, one just below is refused, by name.
+    a_c, _, _, _ = lowlevel.design_model(params, calib)
+    t = np.array([[1.0, 1.0], [1.0, -1.0]]) / np.sqrt(2.0)
+    alpha = max(-(t @ a_c @ t)[i, i] for i in range(2))
+    ok = lowlevel.design(params, calib, pole=alpha / np.sqrt(2.0) * (1 + 1e-6))
+    assert np.all(np.linalg.eigvals(ok.a_aug - ok.b_aug @ ok.k).real < 0)
+    with pytest.raises(ValueError) as err:
+        lowlevel.design(params, calib, pole=alpha / np.sqrt(2.0) * (1 - 1e-3))
+    assert str(err.value).endswith(
+        f"rad/s is slower than the open-loop mode ({alpha:.2f} rad/s) allows with zeta = 1;"
+        " choose pole >= alpha / sqrt(2)")
+    assert alpha / np.sqrt(2.0) > 1.0  # so a pole of 0.5 rad/s is positive but too slow
+    with pytest.raises(ValueError, match=r"^pole 0.5 rad/s is slower than the open-loop"):
+        lowlevel.design(params, calib, pole=0.5)
+    for bad in (0.0, -15.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError) as err:
+            lowlevel.design(params, calib, pole=bad)
+        assert str(err.value) == f"pole must be positive, got {bad}"
 
 
 def test_discrete_implementation_matches_the_continuous_design(design):
@@ -64,8 +109,29 @@ def test_anti_windup_holds_the_integrators(design):
     np.testing.assert_allclose(-(ctl.xi @ design.k_xi.T), [[12.0, 12.0]], rtol=1e-12)
 
 
+def test_one_saturated_side_holds_its_own_integrator(design):
+    # From rest, one period of a right-side error that alone would ask the right side for
+    # 20 V (and, through the coupling gain, the left for 20 k_xi[1,0] / k_xi[0,0] = 1.7 V):
+    # the integrators are held where the right asks exactly +12 V and the left what it
+    # asked, not wound up to 20 V.
+    ctl = lowlevel.LowLevelController(design, 0.01)
+    assert ctl.design is design and ctl.xi.shape == (1, 2)  # one robot by default
+    ki = design.k_xi
+    c_r = 20.0 / (0.01 * ki[0, 0])  # the commanded speed whose one-period error asks 20 V
+    ctl.step(np.zeros((1, 2)), np.array([[c_r, 0.0]]))
+    ask = -(ctl.xi @ ki.T)[0]  # what the held integrators ask at v = 0
+    assert ask[0] == pytest.approx(12.0, rel=1e-12)
+    assert ask[1] == pytest.approx(20.0 * ki[1, 0] / ki[0, 0], rel=1e-12)
+    assert abs(ask[1]) < 12.0
+
+
 def test_rates_must_be_whole_multiples_of_the_timestep():
     assert lowlevel.check_period(0.01, 0.001, "low-level") == 10
+    assert lowlevel.check_period(0.001, 0.001, "low-level") == 1  # one step a period
+    # Rounding in the period is accepted up to 1e-9 of it, not beyond.
+    assert lowlevel.check_period(0.01 * (1 + 1e-10), 0.001, "low-level") == 10
+    with pytest.raises(ValueError, match="whole multiple"):
+        lowlevel.check_period(0.01 * (1 + 1e-8), 0.001, "low-level")
     with pytest.raises(ValueError, match="whole multiple"):
         lowlevel.check_period(0.0105, 0.001, "low-level")
     with pytest.raises(ValueError, match="positive"):

@@ -34,6 +34,46 @@ def run_nav(params, calib):
                           disturbance_std=cfg.disturbance_config.std_nm)
 
 
+def test_every_noise_level_is_derived_as_the_model_documents(params, calib):
+    # NavModel's docstring, each line: the sensors' densities as white noise at the period,
+    # the bias walk over it, the calibration's vibration and disturbance slip scaled to
+    # it, the priors from the sensor, the perturbation range and the known start. abs=0:
+    # these variances are far below pytest.approx's default absolute tolerance (1e-12).
+    from ddmr_mj.perturbation import PerturbationRanges
+
+    sensors, ranges = SensorConfig(), PerturbationRanges(wheel_radius=0.05)
+    exact = dict(rel=1e-12, abs=0)
+    for ts in (0.02, 0.01):
+        nav = NavModel.build(params, calib, sensors, ts, ranges)
+        assert nav.gyro_var == pytest.approx(sensors.gyro_noise_density**2 / ts, **exact)
+        assert nav.accel_var == pytest.approx(
+            sensors.accel_noise_density**2 / ts
+            + calib.accel_vibration_std**2 * calib.accel_vibration_period / ts, **exact)
+        assert nav.bias_walk_var == pytest.approx(sensors.gyro_bias_walk**2 * ts, **exact)
+        assert nav.p0_diag[:4] == pytest.approx((1e-3**2, 1e-3**2, 1e-3**2, 0.1**2), **exact)
+        assert nav.p0_diag[4] == pytest.approx(sensors.gyro_bias_init_std**2, **exact)
+        # A uniform +-5% wheel radius has std 0.05 / sqrt(3).
+        assert nav.p0_diag[5] == pytest.approx(0.05**2 / 3, **exact)
+        # The yaw-rate scale's: the larger of chi's largest relative deviation (7.6% on the
+        # skid-steer) and the wheel-radius range's std (2.9% here, 11.5% at +-20%).
+        dev = calib.track_ratio_max_rel_dev
+        assert dev**2 > 0.05**2 / 3
+        assert nav.p0_diag[6] == pytest.approx(dev**2, **exact)
+        wide = NavModel.build(params, calib, sensors, ts, PerturbationRanges(wheel_radius=0.2))
+        assert wide.p0_diag[6] == pytest.approx(0.2**2 / 3, **exact) and 0.2**2 / 3 > dev**2
+        assert nav.dist_along_var == nav.dist_lateral_var == 0.0  # no disturbance
+        # The calibration's own disturbance at its own period is its measurement; twice
+        # the torque is four times the variance; white noise scales with the period.
+        for torque in (1.0, 2.0):
+            d = NavModel.build(params, calib, sensors, ts, ranges,
+                               disturbance_std=torque * calib.disturbance_std)
+            scale = torque**2 * ts / calib.disturbance_period
+            assert d.dist_along_var == pytest.approx(
+                scale * calib.disturbance_along**2, **exact)
+            assert d.dist_lateral_var == pytest.approx(
+                scale * calib.disturbance_lateral**2, **exact)
+
+
 @pytest.fixture(scope="module")
 def stream():
     """Sensor streams recorded from a perturbed, disturbed closed-loop eight."""

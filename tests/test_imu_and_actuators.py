@@ -143,6 +143,34 @@ def test_the_bias_instability_is_a_gauss_markov_process_of_the_stated_std_and_ti
     rng = SeedStreams.from_seed(4).sensors
     starts = np.array([ImuNoise.draw(cfg, rng, 2, dt).gyro_bias[0] for _ in range(4000)])
     assert np.std(starts) == pytest.approx(sigma, rel=5 / math.sqrt(2 * 4000))
+    # ... and from its first step on: over a correlation time of one step (a = 1/e), the
+    # first two samples of 4000 robots correlate by a (a drive shared by both would give 1).
+    fast = dataclasses.replace(cfg, gyro_bias_tau=dt)
+    pairs = np.array([ImuNoise.draw(fast, rng, 2, dt).gyro_bias for _ in range(4000)])
+    assert np.corrcoef(pairs.T)[0, 1] == pytest.approx(math.exp(-1.0), abs=5 / math.sqrt(4000))
+
+
+def test_each_robots_constant_imu_errors_are_independent_with_the_stated_stds():
+    # The seven constants of an IMU (gyro scale, two misalignments, two accelerometer biases
+    # and scales) over 2000 robots: each of its configured std, no two correlated, and the
+    # bias random walk moving from the first step on, by gyro_bias_walk sqrt(dt).
+    cfg, dt, robots = SensorConfig.profile("mpu6050"), 0.02, 2000
+    rng = SeedStreams.from_seed(11).sensors
+    draws = [ImuNoise.draw(cfg, rng, 3, dt) for _ in range(robots)]
+    assert {d.dt for d in draws} == {dt}
+    c = np.array([(d.gyro_scale, *d.gyro_misalignment, *d.accel_bias, *d.accel_scale)
+                  for d in draws])
+    stds = [cfg.gyro_scale_std] + [cfg.gyro_misalignment_std] * 2 + [cfg.accel_bias_std] * 2 \
+        + [cfg.accel_scale_std] * 2
+    assert all(s > 0 for s in stds)
+    np.testing.assert_allclose(c.std(axis=0), stds, rtol=5 / math.sqrt(2 * robots))
+    corr = np.corrcoef(c.T) - np.eye(7)
+    assert np.abs(corr).max() < 5 / math.sqrt(robots), corr.round(2)
+    walk = dataclasses.replace(cfg, gyro_bias_instability=0.0)
+    first = np.array([np.diff(ImuNoise.draw(walk, rng, 3, dt).gyro_bias)
+                      for _ in range(robots)])
+    np.testing.assert_allclose(first.std(axis=0), cfg.gyro_bias_walk * math.sqrt(dt),
+                               rtol=5 / math.sqrt(2 * robots))
 
 
 @pytest.mark.parametrize("field,value", [("gyro_scale_std", -0.01), ("gyro_quantum", -1.0),

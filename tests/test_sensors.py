@@ -23,7 +23,9 @@ def test_imu_noise_statistics_match_the_configuration():
                                                             rel=5 / math.sqrt(2 * n))
     # Bias random walk: increments have variance walk^2 dt.
     inc = np.diff(imu.gyro_bias)
-    assert np.var(inc) == pytest.approx(cfg.gyro_bias_walk**2 * dt, rel=5 * math.sqrt(2 / n))
+    # (abs=0: pytest.approx's default absolute tolerance, 1e-12, exceeds this 8e-12.)
+    assert np.var(inc) == pytest.approx(cfg.gyro_bias_walk**2 * dt, rel=5 * math.sqrt(2 / n),
+                                        abs=0)
 
 
 def test_bias_drift_grows_as_a_random_walk():
@@ -52,6 +54,15 @@ def test_encoders_quantise_at_650_counts_per_motor_revolution():
     rows = enc.counts_each([angles, -angles], VectorOps)
     np.testing.assert_array_equal(rows[0], counts)
     np.testing.assert_array_equal(rows[1], enc.counts(-angles))
+
+
+def test_an_encoder_needs_at_least_one_count_per_turn():
+    # One count per turn is a (coarse) encoder: its resolution is the whole turn.
+    assert Encoders(1).resolution == 2 * math.pi
+    for bad in (0, -650):
+        with pytest.raises(ValueError) as err:
+            Encoders(bad)
+        assert str(err.value) == "counts_per_wheel_rev must be positive"
 
 
 def test_same_seed_gives_bit_identical_streams():

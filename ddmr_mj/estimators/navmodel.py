@@ -41,6 +41,8 @@ Every noise level is derived, not tuned per trajectory:
   measured, scaled to Ts as white noise;
 * wheel-radius scale: prior std from the perturbation range (uniform +-5% has std
   0.05 / sqrt 3), no walk;
+* initial state: the pose is known to 1 mm and 1 mrad (std; the run starts there), the
+  yaw rate to 0.1 rad/s;
 * yaw-rate scale: prior std the larger of the calibration's largest relative deviation of
   chi and the wheel-radius range's std: a wider or narrower wheel scales the yaw rate as
   it scales the distance. (On a skid-steer the first is the larger, 7.6% on the
