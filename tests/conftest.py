@@ -1,10 +1,32 @@
 import os
 
+import numpy as np
 import pytest
 
 from ddmr_mj import calibrate
 from ddmr_mj.calibration import Calibration
 from ddmr_mj.robot import NominalParameters, load_model
+
+_approx = pytest.approx
+
+
+def _checked_approx(expected, rel=None, abs=None, nan_ok=False):
+    """``pytest.approx``, refusing a non-zero expected value under 1e-9 without an explicit
+    ``abs``: pytest's default absolute tolerance (1e-12) would then outweigh ``rel`` and let
+    the comparison pass whatever it compares (it once hid an 8% error in a 9e-12 variance)."""
+    if abs is None:
+        try:
+            values = np.abs(np.asarray(expected, dtype=float))
+        except (TypeError, ValueError):
+            values = np.zeros(0)
+        tiny = values[(values > 0) & (values < 1e-9)]
+        if tiny.size:
+            raise ValueError(f"pytest.approx of {tiny[0]:.3g} needs an explicit abs= "
+                             "(the default 1e-12 would decide the comparison)")
+    return _approx(expected, rel=rel, abs=abs, nan_ok=nan_ok)
+
+
+pytest.approx = _checked_approx
 
 
 @pytest.fixture(scope="session")
@@ -58,5 +80,46 @@ def failing_writes(monkeypatch):
             return fh if count["n"] <= after else Failing(fh)
 
         monkeypatch.setattr(ddmr_io.os, "fdopen", fdopen)
+
+    return install
+
+
+@pytest.fixture
+def raise_at_call(monkeypatch):
+    """``install(cls, call, exc=KeyboardInterrupt)``: ``cls.step`` raises ``exc()`` on its
+    ``call``-th call, counted over all plants of that class (a Ctrl-C or SIGTERM in the
+    middle of the physics)."""
+
+    def install(cls, call: int, exc=KeyboardInterrupt) -> None:
+        orig, count = cls.step, {"n": 0}
+
+        def step(self, nstep):
+            count["n"] += 1
+            if count["n"] == call:
+                raise exc()
+            orig(self, nstep)
+
+        monkeypatch.setattr(cls, "step", step)
+
+    return install
+
+
+@pytest.fixture
+def nan_into_robot(monkeypatch):
+    """``install(robot_index, call)``: after its ``call``-th step, a ``BatchPlant`` puts a
+    NaN into robot ``robot_index``'s state (that one robot diverges)."""
+
+    def install(robot_index: int, call: int) -> None:
+        from ddmr_mj.plant import BatchPlant
+
+        orig, count = BatchPlant.step, {"n": 0}
+
+        def step(self, nstep):
+            orig(self, nstep)
+            count["n"] += 1
+            if count["n"] == call:
+                self._qpos[robot_index, 0] = float("nan")
+
+        monkeypatch.setattr(BatchPlant, "step", step)
 
     return install

@@ -12,14 +12,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ddmr_mj import exits, lowlevel, recording
 from ddmr_mj import io as ddmr_io
-from ddmr_mj import lowlevel, recording
 from ddmr_mj.backend import ScalarOps
+from ddmr_mj.calibration import Calibration
 from ddmr_mj.estimators import make_estimator
 from ddmr_mj.metrics import nees
 from ddmr_mj.perturbation import PerturbationFactors
 from ddmr_mj.plant import SinglePlant
 from ddmr_mj.prepare import Streams, prepare
+from ddmr_mj.sensors import Encoders, counts_per_wheel_rev
 from ddmr_mj.simulation import RunConfig, closed_loop, run
 from ddmr_mj.trajectories import eight
 
@@ -61,8 +63,6 @@ def test_the_recorded_commands_and_speeds_are_the_ones_the_loop_used():
     np.testing.assert_allclose((c_r + c_l) / 2, v, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose((c_r - c_l) / (2 * l_eff), w, rtol=1e-12, atol=1e-12)
     assert np.abs(tr.command[0, :steps, 0]).max() > 0.05
-    from ddmr_mj.sensors import Encoders, counts_per_wheel_rev
-
     enc = Encoders(counts_per_wheel_rev(res.config.sensors, setup.params))
     counts = tr.v_meas[0] * setup.t_ll / (enc.resolution * setup.calib.effective_wheel_radius)
     np.testing.assert_allclose(2 * counts, np.round(2 * counts), rtol=0, atol=1e-6)
@@ -72,41 +72,26 @@ def test_the_recorded_commands_and_speeds_are_the_ones_the_loop_used():
         np.testing.assert_array_equal(pose, tr.true_pose[0, j])
 
 
-def test_an_interrupted_loop_says_when_and_keeps_the_exception():
+@pytest.mark.parametrize("exc,word", [(KeyboardInterrupt, "interrupted"),
+                                      (exits.Terminated, "terminated")])
+def test_an_interrupted_loop_says_when_and_keeps_the_exception(exc, word, raise_at_call, model):
     # Ctrl-C (KeyboardInterrupt) or SIGTERM (exits.Terminated) in the middle of the
     # physics: the trace says which and when (the last completed high-level step), keeps
     # the exception to re-raise, and cuts to exactly the steps done.
-    from ddmr_mj import exits
-    from ddmr_mj.robot import load_model
-
-    class Stop(SinglePlant):
-        def __init__(self, model, after, exc):
-            super().__init__(model)
-            self.calls, self.after, self.exc = 0, after, exc
-
-        def step(self, nstep):
-            self.calls += 1
-            if self.calls == self.after:
-                raise self.exc
-            super().step(nstep)
-
     cfg = RunConfig(estimator="ekf", duration=3.0)
     setup = prepare(eight(), cfg)
-    for exc, word in ((KeyboardInterrupt(), "interrupted"), (exits.Terminated(), "terminated")):
-        streams = Streams.draw(setup, cfg, [0])
-        tr = closed_loop(setup, cfg, Stop(load_model(), 123, exc), streams)
-        # Call 123 is the 3rd low-level period of high-level step 61 (t = 1.22 s): step 61's
-        # sample is recorded, its physics not done.
-        assert tr.n_done == 61 and tr.stopped == f"{word} at t = 1.220 s"
-        assert tr.interrupt is exc
-        cut = tr.truncated()
-        assert cut.true_pose.shape[1] == 62 and cut.voltage.shape[1] == 122
+    raise_at_call(SinglePlant, 123, exc)
+    tr = closed_loop(setup, cfg, SinglePlant(model), Streams.draw(setup, cfg, [0]))
+    # Call 123 is the 3rd low-level period of high-level step 61 (t = 1.22 s): step 61's
+    # sample is recorded, its physics not done.
+    assert tr.n_done == 61 and tr.stopped == f"{word} at t = 1.220 s"
+    assert type(tr.interrupt) is exc
+    cut = tr.truncated()
+    assert cut.true_pose.shape[1] == 62 and cut.voltage.shape[1] == 122
 
 
 def test_a_run_given_a_calibration_uses_it():
     # calibrate() drives the robot with trial calibrations through run(calib=...).
-    from ddmr_mj.calibration import Calibration
-
     trial = dataclasses.replace(Calibration.load(), effective_half_track=0.3)
     res = run(eight(), RunConfig(estimator="truth", duration=0.2), calib=trial)
     assert res.setup.calib is trial and res.setup.nav.half_track == 0.3

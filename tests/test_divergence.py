@@ -7,6 +7,7 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from ddmr_mj import simulation
 from ddmr_mj.config import RunConfig
@@ -79,40 +80,28 @@ def test_cli_reports_divergence_and_writes_the_recording(tmp_path):
     assert "seed 0" in ours[0]  # the message names the robot's seed
 
 
+@pytest.mark.parametrize("estimator", ["truth", "ekf"])
 def test_a_diverged_robot_of_a_batch_disturbs_none_of_the_others_whatever_the_estimator(
-        monkeypatch):
+        estimator, nan_into_robot):
     # Robot 1 of 3 gets a NaN after 0.60 s; from then on the loop feeds it zeros (its
     # sensors, its true pose, its voltages). With truth feedback, the one estimator that
     # reads the true pose, and with the EKF, the other robots are their single runs, bit for
     # bit, over the whole 2 s; the diverged robot is marked where it diverged.
-    from ddmr_mj.plant import BatchPlant
-
-    orig, count = BatchPlant.step, {"n": 0}
-
-    def step(self, nstep):
-        orig(self, nstep)
-        count["n"] += 1
-        if count["n"] == 60:
-            self._qpos[1, 0] = np.nan
-
-    monkeypatch.setattr(BatchPlant, "step", step)
-    for estimator in ("truth", "ekf"):
-        count["n"] = 0
-        cfg = RunConfig(estimator=estimator, perturb=True, duration=2.0)
-        batch = simulation.run_batch(BUILTIN["eight"](), cfg, [0, 1, 2], nthread=1)
-        tr = batch.trace
-        assert tr.stopped is None and tr.diverged_at.tolist() == [-1, 30, -1], estimator
-        for i in (0, 2):
-            single = simulation.run(BUILTIN["eight"](), RunConfig(
-                estimator=estimator, perturb=True, duration=2.0, seed=i)).trace
-            for name in ("true_pose", "est_pose", "p_pose", "voltage", "command", "nis"):
-                np.testing.assert_array_equal(getattr(tr, name)[i], getattr(single, name)[0],
-                                              err_msg=f"{estimator} robot {i} {name}")
-        # What it is fed is zeros from the period it was found diverged in: its voltages,
-        # its sensors and (the truth estimator's input) its true pose.
-        assert np.all(tr.voltage[1, 60:] == 0.0) and np.any(tr.voltage[1, :60] != 0.0)
-        for name in ("gyro", "accel_y", "enc_disp"):
-            fed = getattr(tr, name)[1]
-            assert np.all(fed[30:] == 0.0) and np.any(fed[:30] != 0.0), name
-        if estimator == "truth":
-            assert np.all(tr.est_pose[1, 30:] == 0.0)
+    nan_into_robot(1, 60)
+    cfg = RunConfig(estimator=estimator, perturb=True, duration=2.0)
+    tr = simulation.run_batch(BUILTIN["eight"](), cfg, [0, 1, 2], nthread=1).trace
+    assert tr.stopped is None and tr.diverged_at.tolist() == [-1, 30, -1]
+    for i in (0, 2):
+        single = simulation.run(BUILTIN["eight"](), RunConfig(
+            estimator=estimator, perturb=True, duration=2.0, seed=i)).trace
+        for name in ("true_pose", "est_pose", "p_pose", "voltage", "command", "nis"):
+            np.testing.assert_array_equal(getattr(tr, name)[i], getattr(single, name)[0],
+                                          err_msg=f"robot {i} {name}")
+    # What it is fed is zeros from the period it was found diverged in: its voltages, its
+    # sensors and (the truth estimator's input) its true pose.
+    assert np.all(tr.voltage[1, 60:] == 0.0) and np.any(tr.voltage[1, :60] != 0.0)
+    for name in ("gyro", "accel_y", "enc_disp"):
+        fed = getattr(tr, name)[1]
+        assert np.all(fed[30:] == 0.0) and np.any(fed[:30] != 0.0), name
+    if estimator == "truth":
+        assert np.all(tr.est_pose[1, 30:] == 0.0)

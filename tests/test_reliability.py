@@ -61,30 +61,17 @@ def _mc_args(out: Path, *extra: str) -> list[str]:
             "--threads", "1", "--quiet", "--out", str(out), *extra]
 
 
-def _raise_at_call(monkeypatch, cls, call: int, exc=KeyboardInterrupt):
-    """Make ``cls.step`` raise ``exc`` on its ``call``-th call (counted over all plants)."""
-    orig, count = cls.step, {"n": 0}
-
-    def step(self, nstep):
-        count["n"] += 1
-        if count["n"] == call:
-            raise exc()
-        orig(self, nstep)
-
-    monkeypatch.setattr(cls, "step", step)
-
-
 # ----------------------------------------------------------- 1, 5: interrupted studies
 
 
-def test_interrupted_batch_study_keeps_the_previous_set_and_exits_130(tmp_path, monkeypatch,
+def test_interrupted_batch_study_keeps_the_previous_set_and_exits_130(tmp_path, raise_at_call,
                                                                       capsys):
     out = tmp_path / "mc"
     assert montecarlo.main(_mc_args(out)) == 0
     before = _snapshot(out)
     capsys.readouterr()
     # 2 s of odometry = 200 low-level steps; Ctrl-C lands in the middle of the batch.
-    _raise_at_call(monkeypatch, BatchPlant, 120)
+    raise_at_call(BatchPlant, 120)
     assert montecarlo.main(_mc_args(out, "--seed", "9")) == exits.INTERRUPTED
     line = _error_line(capsys.readouterr().err)
     assert "interrupted" in line and "was not changed" in line
@@ -93,10 +80,10 @@ def test_interrupted_batch_study_keeps_the_previous_set_and_exits_130(tmp_path, 
 
 
 def test_sigterm_in_a_study_exits_143_and_keep_partial_keeps_what_finished(
-        tmp_path, monkeypatch, capsys):
+        tmp_path, raise_at_call, capsys):
     out = tmp_path / "mc"
     # ekf (200 steps) finishes; odometry is cut by SIGTERM (exits.Terminated) at its 50th.
-    _raise_at_call(monkeypatch, BatchPlant, 250, exits.Terminated)
+    raise_at_call(BatchPlant, 250, exits.Terminated)
     args = _mc_args(out, "--keep-partial")
     args[args.index("odometry")] = "ekf,odometry"
     assert montecarlo.main(args) == exits.TERMINATED
@@ -121,10 +108,10 @@ def one_by_one():
     ESTIMATORS.unregister("one-by-one")
 
 
-def test_interrupted_single_run_study_keeps_the_robots_it_finished(tmp_path, monkeypatch,
+def test_interrupted_single_run_study_keeps_the_robots_it_finished(tmp_path, raise_at_call,
                                                                    capsys, one_by_one):
     out = tmp_path / "mc"
-    _raise_at_call(monkeypatch, SinglePlant, 300)  # the second robot, 100 steps in
+    raise_at_call(SinglePlant, 300)  # the second robot, 100 steps in
     args = _mc_args(out, "--keep-partial")
     args[args.index("odometry")] = one_by_one
     assert montecarlo.main(args) == exits.INTERRUPTED
@@ -170,23 +157,11 @@ def test_a_directory_that_is_not_a_study_is_never_replaced(tmp_path, capsys):
 # ----------------------------------------------------------------- 2: divergence
 
 
-def _nan_into_robot(monkeypatch, robot_index: int, call: int):
-    orig, count = BatchPlant.step, {"n": 0}
-
-    def step(self, nstep):
-        orig(self, nstep)
-        count["n"] += 1
-        if count["n"] == call:
-            self._qpos[robot_index, 0] = np.nan
-
-    monkeypatch.setattr(BatchPlant, "step", step)
-
-
 @pytest.mark.filterwarnings("ignore")
 def test_a_diverged_robot_is_marked_the_others_are_whole_and_the_study_exits_1(
-        tmp_path, monkeypatch, capsys):
+        tmp_path, nan_into_robot, capsys):
     out = tmp_path / "mc"
-    _nan_into_robot(monkeypatch, 1, 60)  # robot 1 (seed 1) after 0.60 s
+    nan_into_robot(1, 60)  # robot 1 (seed 1) after 0.60 s
     assert montecarlo.main(_mc_args(out)) == exits.DIVERGED
     line = _error_line(capsys.readouterr().err)
     assert "1 robot(s) diverged: odometry seed 1 diverged at t = 0.600 s" in line
@@ -209,8 +184,8 @@ def test_a_diverged_robot_is_marked_the_others_are_whole_and_the_study_exits_1(
 
 
 @pytest.mark.filterwarnings("ignore")
-def test_allow_diverged_exits_0_with_a_warning(tmp_path, monkeypatch, capsys):
-    _nan_into_robot(monkeypatch, 0, 60)
+def test_allow_diverged_exits_0_with_a_warning(tmp_path, nan_into_robot, capsys):
+    nan_into_robot(0, 60)
     assert montecarlo.main(_mc_args(tmp_path / "mc", "--allow-diverged")) == exits.OK
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("warning: 1 robot(s) diverged")
