@@ -56,6 +56,7 @@ from ddmr_mj.manoeuvres import (
     drive_steady,
     manoeuvres,
 )
+from ddmr_mj.provenance import environment
 from ddmr_mj.robot import (
     SHIPPED,
     NominalParameters,
@@ -206,6 +207,7 @@ def identify(model_file: str | None = None, timestep: float | None = None) -> di
             "model_file": path.name,
             "model_sha256": sha,
             "mujoco_version": mujoco.__version__,
+            "environment": environment(),
             "timestep_s": float(model.opt.timestep),
             "date": _dt.date.today().isoformat(),
             "method": ("chi: least squares through the origin of omega_true on "

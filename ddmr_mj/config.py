@@ -135,6 +135,30 @@ def add_imu_options(parser) -> None:
                              "(0.01 for +1%%), in place of the profile's draw")
 
 
+#: The sensors and uncertainty of the studies measured before 0.5: the ideal IMU and the
+#: paper's three ranges (0.5's defaults are the MPU-6050 and the extended uncertainty).
+#: The experiments not yet re-run with the defaults use these, so that their committed
+#: figures are still what their commands give; docs/results.md names which.
+BEFORE_0_5 = {"sensors": SensorConfig.profile("ideal"), "ranges": PerturbationRanges.paper()}
+
+#: ``--uncertainty``: the perturbation ranges of a perturbed robot.
+UNCERTAINTIES = {"extended": PerturbationRanges.extended, "paper": PerturbationRanges.paper}
+
+
+def add_uncertainty_option(parser) -> None:
+    """``--uncertainty``, for every command that perturbs robots."""
+    parser.add_argument("--uncertainty", choices=tuple(UNCERTAINTIES), default=None,
+                        help="what a perturbed robot's draw varies (default extended: "
+                             "mass, inertia +-20%%, wheel radius +-5%%, left/right radius "
+                             "asymmetry +-0.5%%, motor constant and resistance +-10%% per "
+                             "side; paper: the first three only)")
+
+
+def ranges_with(ranges, uncertainty: str | None):
+    """``ranges`` (a PerturbationRanges), or the ``--uncertainty`` preset if given."""
+    return ranges if uncertainty is None else UNCERTAINTIES[uncertainty]()
+
+
 def sensors_with(sensors, imu: str | None, gyro_scale_error: float | None):
     """``sensors`` (a SensorConfig) with the ``--imu`` profile's error terms and the
     ``--gyro-scale-error`` override applied (each only if given)."""

@@ -305,6 +305,7 @@ def remove_stores(stores) -> None:
 def manifest(scenario: str, laps: int, base: RunConfig, estimators: list[str],
              seeds: list[int], chunk: int) -> dict:
     from ddmr_mj import __version__
+    from ddmr_mj.provenance import environment
     from ddmr_mj.robot import model_sha256
 
     config = as_dict(base)
@@ -312,4 +313,6 @@ def manifest(scenario: str, laps: int, base: RunConfig, estimators: list[str],
     return {"kind": CHUNKS_KIND, "scenario": scenario, "laps": laps,
             "estimators": list(estimators), "seeds": [seeds[0], seeds[-1]],
             "chunk": chunk, "config_sha256": digest, "model_sha256": model_sha256(base.model),
-            "code_version": __version__}
+            "code_version": __version__,
+            # Another MuJoCo or numpy gives other bits: chunks of two would not be one study.
+            "environment": environment()}

@@ -40,7 +40,13 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 
 import numpy as np
 
-from ddmr_mj.config import RunConfig, add_imu_options, sensors_with
+from ddmr_mj.config import (
+    RunConfig,
+    add_imu_options,
+    add_uncertainty_option,
+    ranges_with,
+    sensors_with,
+)
 from ddmr_mj.engines import StudyInterrupted, chunked, study_engine
 from ddmr_mj.io import (
     OneLineParser,
@@ -55,6 +61,7 @@ from ddmr_mj.io import (
 from ddmr_mj.metrics import nees, nees_components, nees_summary, tracking_metrics
 from ddmr_mj.prepare import control_steps
 from ddmr_mj.progress import progress_bar
+from ddmr_mj.provenance import environment
 from ddmr_mj.simulation import run
 from ddmr_mj.study_outputs import STUDY_KIND, _ok, check_out, publish_dir, write_set
 from ddmr_mj.trace import Trace
@@ -102,6 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_robot_options(p, SHIPPED, "TOML file of run settings (every robot's; the estimator "
                                   "and the perturbation come from this command)")
     add_imu_options(p)
+    add_uncertainty_option(p)
     add_physics_dt_option(p)
     p.add_argument("--runs", metavar="N", type=int_at_least("--runs", 1), required=True,
                    help="perturbed robots per estimator")
@@ -277,7 +285,8 @@ def _summary(args, rows, traces, walls, complete: bool = True, where: str | None
            "duration_s": args.duration,
            "diverged": [{"estimator": r["estimator"], "seed": r["seed"], "status": r["status"]}
                         for r in rows if r["status"] != "ok"],
-           "estimators": summarise(rows, traces)}
+           "estimators": summarise(rows, traces),
+           "environment": environment()}
     if getattr(args, "base", None) is not None:
         from ddmr_mj.config import as_dict
         from ddmr_mj.robot import model_path
@@ -304,7 +313,8 @@ def _main(argv: list[str] | None) -> int:
         if args.model is not None:
             base = dataclasses.replace(base, model=args.model)
         base = dataclasses.replace(base, sensors=sensors_with(base.sensors, args.imu,
-                                                              args.gyro_scale_error))
+                                                              args.gyro_scale_error),
+                                   ranges=ranges_with(base.ranges, args.uncertainty))
         if args.physics_dt is not None:
             base = dataclasses.replace(base, physics_dt=checked_physics_dt(args.physics_dt))
         if args.duration is None and base.duration is not None:

@@ -76,28 +76,35 @@ class PerturbationFactors:
 class PerturbationRanges:
     """Half-widths of the uniform draw of each factor around 1 (documented defaults).
 
-    Defaults: mass and inertia +-20%, wheel radius +-5% (a payload of a few hundred grams
-    on a 1.4 kg robot, and tyre wear or pressure on a 65 mm wheel). The left/right radius
-    asymmetry and the per-side motor constant and resistance are off by default until the
-    committed studies are re-run with them (CHANGELOG); :meth:`extended` turns them on at
-    +-0.5% asymmetry (assumed: Borenstein and Feng's uncalibrated robots had E_d of 1.001
-    to 1.01) and +-10% per side for K and R (assumed: the winding tolerance of small brushed
-    gearmotors, and the copper's +0.39%/K over a 20 K warm-up). The new factors are drawn
-    after the first three, so that a seed's mass, inertia and radius are the same whatever
-    the other ranges.
+    Defaults (the ``extended`` uncertainty, the default since 0.5): mass and inertia
+    +-20%, wheel radius +-5% (a payload of a few hundred grams on a 1.4 kg robot, and tyre
+    wear or pressure on a 65 mm wheel), the paper's three; and the actuators and the
+    classic odometry error, +-0.5% left/right radius asymmetry (assumed: Borenstein and
+    Feng's uncalibrated robots had E_d of 1.001 to 1.01) and +-10% per side for the motor
+    constant K and resistance R (assumed: the winding tolerance of small brushed
+    gearmotors, and the copper's +0.39%/K over a 20 K warm-up). :meth:`paper` keeps the
+    paper's three only (the ranges of the studies made before 0.5). The new factors are
+    drawn after the first three, so that a seed's mass, inertia and radius are the same
+    whatever the other ranges.
     """
 
     mass: float = 0.20
     inertia: float = 0.20
     wheel_radius: float = 0.05
-    wheel_radius_asymmetry: float = 0.0
-    motor_constant: float = 0.0
-    resistance: float = 0.0
+    wheel_radius_asymmetry: float = 0.005
+    motor_constant: float = 0.10
+    resistance: float = 0.10
 
     @classmethod
     def extended(cls) -> PerturbationRanges:
-        """The defaults plus asymmetry (+-0.5%) and per-side motor K and R (+-10%)."""
-        return cls(wheel_radius_asymmetry=0.005, motor_constant=0.10, resistance=0.10)
+        """The defaults: the paper's three plus asymmetry (+-0.5%) and per-side motor K and
+        R (+-10%)."""
+        return cls()
+
+    @classmethod
+    def paper(cls) -> PerturbationRanges:
+        """Mass, inertia (+-20%) and wheel radius (+-5%) only: the paper's uncertainty."""
+        return cls(wheel_radius_asymmetry=0.0, motor_constant=0.0, resistance=0.0)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):

@@ -214,6 +214,19 @@ class Streams:
     accel_scale: np.ndarray | None = None
     accel_bias: np.ndarray | None = None
 
+    def imu_errors(self, i: int = 0) -> dict[str, float]:
+        """Robot ``i``'s constant IMU errors, by name (all zero in the ideal profile): the
+        gyro's scale error and roll/pitch leaks, the lateral accelerometer's scale and
+        bias."""
+        def at(a, *k):
+            return 0.0 if a is None else float(a[(i, *k)])
+
+        return {"gyro_scale_error": at(self.gyro_scale),
+                "gyro_misalignment_roll": at(self.gyro_misalignment, 0),
+                "gyro_misalignment_pitch": at(self.gyro_misalignment, 1),
+                "accel_scale_error": at(self.accel_scale),
+                "accel_bias_mps2": at(self.accel_bias)}
+
     @property
     def has_imu_errors(self) -> bool:
         """True if any robot has a constant IMU error (scale, misalignment, bias)."""

@@ -33,6 +33,7 @@ from ddmr_mj.io import (
     positive_float,
     prog_name,
 )
+from ddmr_mj.provenance import environment
 from ddmr_mj.sink import Sink, serve
 
 SCENARIOS = ("square", "eight", "flower", "waypoints", "step")
@@ -51,7 +52,7 @@ DEFAULT_SPEED = 0.1
 
 def build_parser() -> argparse.ArgumentParser:
     from ddmr_mj import __version__
-    from ddmr_mj.config import add_imu_options
+    from ddmr_mj.config import add_imu_options, add_uncertainty_option
     from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
     from ddmr_mj.estimators import ESTIMATORS
     from ddmr_mj.highlevel import METHODS
@@ -82,6 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
                    default=None, help="explicit wheel-radius factor")
     add_actuator_options(p)
     add_imu_options(p)
+    add_uncertainty_option(p)
     add_physics_dt_option(p)
     p.add_argument("--seed", metavar="N", type=int_at_least("--seed", 0), default=None,
                    help="seed of every random draw (0)")
@@ -171,6 +173,7 @@ def run_config(args, factors):
     if args.highlevel is not None:
         over["highlevel"] = dataclasses.replace(base.highlevel, method=args.highlevel)
     over["sensors"] = cfg.sensors_with(base.sensors, args.imu, args.gyro_scale_error)
+    over["ranges"] = cfg.ranges_with(base.ranges, args.uncertainty)
     if args.physics_dt is not None:
         over["physics_dt"] = checked_physics_dt(args.physics_dt)
     if args.perturb:
@@ -286,6 +289,7 @@ def _closed_loop(args, config, stream: Sink):
         "duration_s": float(res.trace.t_hl[-1]),
         "physics_dt_s": res.setup.params.timestep,
         "imu": config.sensors.imu_profile,
+        **res.imu,
         "control_dt_s": res.setup.ts,
         **m,
         "wall_time_s": wall,
@@ -353,7 +357,9 @@ def _main(argv: list[str] | None) -> int:
                     summary["recording"] = record()
                 if args.summary_json is not None:
                     atomic_write_text(args.summary_json,
-                                      json.dumps(json_safe(summary), indent=2,
+                                      json.dumps(json_safe({**summary,
+                                                            "environment": environment()}),
+                                                 indent=2,
                                                  allow_nan=False) + "\n")
         except KeyboardInterrupt as exc:
             if not getattr(exc, "held", False):

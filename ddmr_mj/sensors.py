@@ -46,10 +46,11 @@ class SensorConfig:
     accel_noise_density : white noise on each axis, m/s^2/sqrt(Hz). Default 3.9e-3
         (400 ug/sqrt(Hz), the MPU-6050 datasheet value).
 
-    The error terms below are zero in the ``ideal`` profile (the white noise and bias
-    above only) and set to datasheet-based values by :meth:`profile` ``("mpu6050")``
-    (docs/assumptions.md lists the reasoning). Every robot draws its own from its sensor
-    stream, after the noise above, so that the ideal profile's draws are unchanged.
+    The error terms below default to the ``mpu6050`` profile (datasheet-based values,
+    docs/assumptions.md lists the reasoning; the default since 0.5) and are all zero in the
+    ``ideal`` profile (the white noise and bias above only): ``SensorConfig.profile("ideal")``.
+    Every robot draws its own from its sensor stream, after the noise above, so that a
+    seed's white noise and bias are the same under every profile.
 
     gyro_scale_std : std of the gyro's scale-factor error (a fraction; the gyro reads
         ``(1 + s)`` times the true rate).
@@ -70,15 +71,16 @@ class SensorConfig:
     gyro_bias_walk: float = 2e-5
     gyro_bias_init_std: float = 1e-3
     accel_noise_density: float = 3.9e-3
-    gyro_scale_std: float = 0.0
+    # The mpu6050 profile (IMU_PROFILES below explains each value).
+    gyro_scale_std: float = 0.01
     gyro_scale_error: float | None = None
-    gyro_misalignment_std: float = 0.0
-    gyro_bias_instability: float = 0.0
+    gyro_misalignment_std: float = 0.01
+    gyro_bias_instability: float = math.radians(10.0) / 3600.0
     gyro_bias_tau: float = 100.0
-    gyro_quantum: float = 0.0
-    accel_bias_std: float = 0.0
-    accel_scale_std: float = 0.0
-    accel_quantum: float = 0.0
+    gyro_quantum: float = math.radians(1.0) / 131.0
+    accel_bias_std: float = 9.80665e-3
+    accel_scale_std: float = 0.01
+    accel_quantum: float = 9.80665 / 16384.0
 
     def __post_init__(self) -> None:
         counts = self.encoder_counts_per_motor_rev
@@ -133,6 +135,12 @@ class SensorConfig:
         return cls(gyro_noise_density=0.0, gyro_bias_walk=0.0, gyro_bias_init_std=0.0,
                    accel_noise_density=0.0, **IMU_PROFILES["ideal"])
 
+    @classmethod
+    def ideal(cls, **overrides) -> SensorConfig:
+        """The ``ideal`` profile: white noise and bias only, no scale, misalignment,
+        instability or quantisation."""
+        return cls.profile("ideal", **overrides)
+
     def gyro_std(self, dt: float) -> float:
         return self.gyro_noise_density / math.sqrt(dt)
 
@@ -140,36 +148,29 @@ class SensorConfig:
         return self.accel_noise_density / math.sqrt(dt)
 
 
-#: IMU profiles for ``--imu`` (values of :class:`SensorConfig`'s fields; the rest default).
-#: ``ideal``: white noise, turn-on bias and bias random walk only. ``mpu6050``: adds the
-#: InvenSense MPU-6050 datasheet's (PS-MPU-6000A-00 rev. 3.4) tolerances, read as below
-#: (docs/assumptions.md):
+#: IMU profiles for ``--imu`` (values of :class:`SensorConfig`'s error fields).
+#: ``mpu6050`` (the default): SensorConfig's own defaults, the InvenSense MPU-6050
+#: datasheet's (PS-MPU-6000A-00 rev. 3.4) tolerances read as below (docs/assumptions.md):
 #: gyro scale +-3% (sensitivity scale factor tolerance) as 3 sigma; cross-axis
 #: sensitivity +-2% as 2 sigma; bias instability 10 deg/h (Allan-deviation measurements of
 #: the part report 5 to 20 deg/h; the datasheet gives none), correlation time 100 s;
 #: output 131 LSB/(deg/s) at +-250 deg/s full scale; accelerometer 16384 LSB/g at +-2 g,
 #: scale +-3% as 3 sigma, and a residual zero-g bias of 1 mg per axis after a level
 #: standstill calibration (the datasheet's +-35 mg over 0 to 70 C, for a drift of 2 C).
+#: ``ideal``: white noise, turn-on bias and bias random walk only (every error zero).
+_ERROR_FIELDS = ("gyro_scale_error", "gyro_scale_std", "gyro_misalignment_std",
+                 "gyro_bias_instability", "gyro_bias_tau", "gyro_quantum", "accel_bias_std",
+                 "accel_scale_std", "accel_quantum")
 IMU_PROFILES: dict[str, dict] = {
-    "mpu6050": {
-        "gyro_scale_error": None,
-        "gyro_scale_std": 0.01,
-        "gyro_misalignment_std": 0.01,
-        "gyro_bias_instability": math.radians(10.0) / 3600.0,
-        "gyro_bias_tau": 100.0,
-        "gyro_quantum": math.radians(1.0) / 131.0,
-        "accel_bias_std": 9.80665e-3,
-        "accel_scale_std": 0.01,
-        "accel_quantum": 9.80665 / 16384.0,
-    },
+    "ideal": {"gyro_scale_error": None, "gyro_scale_std": 0.0, "gyro_misalignment_std": 0.0,
+              "gyro_bias_instability": 0.0, "gyro_bias_tau": 100.0, "gyro_quantum": 0.0,
+              "accel_bias_std": 0.0, "accel_scale_std": 0.0, "accel_quantum": 0.0},
+    "mpu6050": {f.name: f.default for f in dataclasses.fields(SensorConfig)
+                if f.name in _ERROR_FIELDS},
 }
-#: ``ideal``: the same fields at SensorConfig's defaults (no errors).
-IMU_PROFILES = {"ideal": {f.name: f.default for f in dataclasses.fields(SensorConfig)
-                          if f.name in IMU_PROFILES["mpu6050"]}, **IMU_PROFILES}
-#: The profile of SensorConfig's defaults. Still ``ideal`` in 0.4, so that the committed
-#: studies and the README's figures stay what they are until they are re-run with the
-#: realistic IMU (CHANGELOG); ``--imu mpu6050`` selects it.
-DEFAULT_IMU = "ideal"
+#: The profile of SensorConfig's defaults: ``mpu6050`` since 0.5 (``ideal`` before; the
+#: studies still measured with the ideal IMU say so).
+DEFAULT_IMU = "mpu6050"
 
 
 @dataclasses.dataclass(frozen=True)

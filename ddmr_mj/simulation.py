@@ -242,6 +242,7 @@ class RunResult:
     config: RunConfig
     factors: PerturbationFactors
     model: mujoco.MjModel
+    imu: dict = dataclasses.field(default_factory=dict)  # Streams.imu_errors: its IMU's
 
 
 def run(traj: Trajectory, config: RunConfig = RunConfig(),
@@ -261,7 +262,7 @@ def run(traj: Trajectory, config: RunConfig = RunConfig(),
     trace = closed_loop(setup, config, SinglePlant(robot.model), streams, progress=progress)
     if trace.stopped is not None and truncate:
         trace = trace.truncated()
-    return RunResult(trace, setup, config, factors, robot.model)
+    return RunResult(trace, setup, config, factors, robot.model, streams.imu_errors(0))
 
 
 @dataclasses.dataclass

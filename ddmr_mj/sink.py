@@ -73,10 +73,10 @@ def serve(rrd: Path) -> int:
         proc, web, grpc = viewer.serve(rrd)
     except (RuntimeError, OSError) as exc:
         raise UsageError(f"cannot serve {rrd}: {exc}") from None
-    print(f"\nserving {rrd} (Ctrl-C stops it):\n  {viewer.web_viewer_url(web, grpc)}\n"
-          f"  without a GPU (headless Chromium, a software rasteriser), use:\n"
-          f"  {viewer.web_viewer_url(web, grpc, webgl=True)}", flush=True)
-    try:
+    try:  # from the print on: a Ctrl-C as soon as the address is read is a clean stop
+        print(f"\nserving {rrd} (Ctrl-C stops it):\n  {viewer.web_viewer_url(web, grpc)}\n"
+              f"  without a GPU (headless Chromium, a software rasteriser), use:\n"
+              f"  {viewer.web_viewer_url(web, grpc, webgl=True)}", flush=True)
         proc.wait()
         raise UsageError(f"the web viewer for {rrd} stopped with status {proc.returncode}")
     except KeyboardInterrupt:

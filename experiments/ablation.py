@@ -33,6 +33,7 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj import plotting
+from ddmr_mj.config import BEFORE_0_5, RunConfig
 from ddmr_mj.engines import make_engine, remove_stores, scenario_stores
 from ddmr_mj.estimators import ESTIMATORS
 from ddmr_mj.io import (
@@ -48,6 +49,9 @@ from ddmr_mj.trajectories import scenario_list
 
 ABLATED = [n for n in ESTIMATORS.names() if ESTIMATORS[n].capabilities.get("ablation")]
 ESTIMATORS_RUN = ["odometry", "ekf-paper", "ekf", *ABLATED]
+#: Measured with the IMU and uncertainty of the studies before 0.5 (the ideal IMU, the
+#: paper's three ranges; config.BEFORE_0_5) until this study is re-run with 0.5's defaults.
+BASE = RunConfig(**BEFORE_0_5)
 
 
 def _row(scenario: str, est: str, entry: dict) -> dict:
@@ -160,7 +164,7 @@ def _main(argv: list[str] | None = None) -> None:
     try:
         for sc in scenarios:
             r, traces, w = study(sc, args.runs, ESTIMATORS_RUN, threads=args.threads,
-                                 quiet=args.quiet, engine=engine,
+                                 quiet=args.quiet, engine=engine, base=BASE,
                                  chunk=args.chunk if engine else None, store=stores.get(sc))
             summary = summarise(r, traces)
             rows += [_row(sc, est, summary[est]) for est in ESTIMATORS_RUN]

@@ -32,6 +32,7 @@ import numpy as np
 
 from ddmr_mj import plotting
 from ddmr_mj.calibration import Calibration
+from ddmr_mj.config import BEFORE_0_5, RunConfig
 from ddmr_mj.engines import LocalEngine, remove_stores, scenario_stores
 from ddmr_mj.estimators import EKF, ESTIMATORS, BatchEKF
 from ddmr_mj.io import (
@@ -46,6 +47,9 @@ from ddmr_mj.trajectories import scenario_list
 
 VARIANT = "ekf-slip-std"
 FILTERS = ("ekf", "ekf-paper", VARIANT)
+#: Measured with the IMU and uncertainty of the studies before 0.5 (the ideal IMU, the
+#: paper's three ranges; config.BEFORE_0_5) until this study is re-run with 0.5's defaults.
+BASE = RunConfig(**BEFORE_0_5)
 PARTS = (("nees", "pose"), ("nees_position", "position"), ("nees_heading", "heading"),
          ("nis_gyro", "gyro NIS"), ("nis_accel", "accel NIS"))
 
@@ -129,7 +133,7 @@ def _main(argv: list[str] | None = None) -> None:
     rows, bands, series = [], {}, {}
     for sc in scenarios:
         r, traces, _ = study(sc, args.runs, list(FILTERS), threads=args.threads,
-                             quiet=args.quiet, engine=engine,
+                             quiet=args.quiet, engine=engine, base=BASE,
                              chunk=args.chunk if engine else None, store=stores.get(sc))
         summary = summarise(r, traces)
         series[sc] = _over_time(traces["ekf"])

@@ -37,7 +37,7 @@ import numpy as np
 
 from ddmr_mj import plotting
 from ddmr_mj.calibration import Calibration
-from ddmr_mj.config import RunConfig
+from ddmr_mj.config import BEFORE_0_5, RunConfig
 from ddmr_mj.io import (
     OneLineParser,
     atomic_write_text,
@@ -77,12 +77,14 @@ def measure(step: float, robots: int, realisations: int) -> dict:
         traj = BUILTIN[scenario]()
         for est in ESTIMATORS:
             values = [float(tracking_metrics(run(traj, RunConfig(
-                estimator=est, physics_dt=step, initial_offset=(k * NANOMETRE, 0.0, 0.0))
+                estimator=est, physics_dt=step, initial_offset=(k * NANOMETRE, 0.0, 0.0),
+                **BEFORE_0_5)
             ).trace)["rms_position_error_m"][0]) for k in range(realisations)]
             out[f"{scenario} nominal {est}"] = {"median_m": float(np.median(values)),
                                                 "min_m": min(values), "max_m": max(values)}
         for est in ("odometry", "ekf"):
-            trace = run_batch(traj, RunConfig(estimator=est, perturb=True, physics_dt=step),
+            trace = run_batch(traj, RunConfig(estimator=est, perturb=True, physics_dt=step,
+                                              **BEFORE_0_5),
                               list(range(robots))).trace
             rms = tracking_metrics(trace)["rms_position_error_m"]
             out[f"{scenario} perturbed {est}"] = {"median_m": float(np.median(rms)),

@@ -3,7 +3,7 @@
     python experiments/growth.py [--runs 32] [--laps 5] [--scenario eight]
                                  [--out experiments/figures/growth] [--threads 2] [--resume]
 
-The same perturbed robots (seeds 0..runs-1, the default uncertainty and disturbance, ideal
+The same perturbed robots (seeds 0..runs-1, the paper's three ranges and the disturbance, ideal
 IMU) drive ``ddmr-mj montecarlo SCENARIO --laps K`` for K = 1..laps, under odometry, the
 paper's 3-state EKF and the 7-state EKF. Per K and estimator: the median and p95 RMS
 position error over the run and the median final position error. Odometry integrates its
@@ -27,7 +27,7 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj import plotting
-from ddmr_mj.config import RunConfig
+from ddmr_mj.config import BEFORE_0_5, RunConfig
 from ddmr_mj.engines import ChunkStore, manifest, remove_stores
 from ddmr_mj.io import (
     OneLineParser,
@@ -42,6 +42,9 @@ from ddmr_mj.progress import progress_bar
 from ddmr_mj.trajectories import scenario_list
 
 ESTIMATORS_RUN = ("odometry", "ekf-paper", "ekf")
+#: Measured with the IMU and uncertainty of the studies before 0.5 (the ideal IMU, the
+#: paper's three ranges; config.BEFORE_0_5) until this study is re-run with 0.5's defaults.
+BASE = RunConfig(**BEFORE_0_5)
 COLORS = {"odometry": "#cb4b16", "ekf-paper": "#859900", "ekf": "#268bd2"}
 
 
@@ -107,7 +110,7 @@ def _main(argv: list[str] | None = None) -> None:
         raise UsageError(f"--scenario: {exc}") from None
     check_out_dir(args.out)
     store = ChunkStore(args.out.with_name(args.out.name + ".chunks"), {
-        **manifest(scenario, args.laps, RunConfig(), list(ESTIMATORS_RUN),
+        **manifest(scenario, args.laps, BASE, list(ESTIMATORS_RUN),
                    list(range(args.runs)), args.runs), "laps_from": 1}, resume=args.resume)
     bar = progress_bar(args.laps * (args.laps + 1) // 2, args.quiet, "laps driven", "laps")
     rows, walls, done = [], {}, 0
@@ -120,7 +123,7 @@ def _main(argv: list[str] | None = None) -> None:
                 done += k
                 continue
             r, traces, w = study(scenario, args.runs, list(ESTIMATORS_RUN), laps=k,
-                                 threads=args.threads)
+                                 threads=args.threads, base=BASE)
             summary = summarise(r, traces)
             these = []
             for est in ESTIMATORS_RUN:

@@ -30,7 +30,7 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj import plotting
-from ddmr_mj.config import RunConfig
+from ddmr_mj.config import BEFORE_0_5, RunConfig
 from ddmr_mj.engines import ChunkStore, manifest, remove_stores
 from ddmr_mj.io import (
     OneLineParser,
@@ -69,7 +69,8 @@ DIMENSIONS = {
 
 
 def _config(estimator: str, dim: str, value: float) -> RunConfig:
-    base = RunConfig(estimator=estimator, perturb=True, factors=PerturbationFactors())
+    base = RunConfig(estimator=estimator, perturb=True, factors=PerturbationFactors(),
+                     **BEFORE_0_5)
     if dim == "gyro_scale":
         return dataclasses.replace(base, sensors=dataclasses.replace(
             base.sensors, gyro_scale_error=value / 100))

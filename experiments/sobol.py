@@ -32,7 +32,7 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj import plotting, sobol
-from ddmr_mj.config import RunConfig, as_dict
+from ddmr_mj.config import BEFORE_0_5, RunConfig, as_dict
 from ddmr_mj.engines import (
     ChunkStore,
     StudyInterrupted,
@@ -79,7 +79,7 @@ def variant(row) -> RobotVariant:
 
 
 def _base(estimator: str) -> RunConfig:
-    return RunConfig(estimator=estimator, perturb=True, disturbance=True)
+    return RunConfig(estimator=estimator, perturb=True, disturbance=True, **BEFORE_0_5)
 
 
 def _table(indices: dict, spread: dict) -> str:

@@ -23,7 +23,7 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
     exits.quit_on_signal_while_starting()
 
 from ddmr_mj import plotting
-from ddmr_mj.config import RunConfig, add_imu_options, sensors_with
+from ddmr_mj.config import BEFORE_0_5, RunConfig, add_imu_options, sensors_with
 from ddmr_mj.io import (
     OneLineParser,
     atomic_write_text,
@@ -45,7 +45,7 @@ def _main(argv: list[str] | None = None) -> None:
     add_imu_options(parser)
     args = parser.parse_args(argv)
     check_out_dir(args.out)  # before the work, not after it
-    sensors = sensors_with(RunConfig().sensors, args.imu, args.gyro_scale_error)
+    sensors = sensors_with(BEFORE_0_5["sensors"], args.imu, args.gyro_scale_error)
     rows, doc = [], {"side_m": SIDE_M, "runs": args.runs, "imu": sensors.imu_profile,
                      "results": []}
     fig, axes = plotting.figure(1, len(ROBOTS), figsize=(11, 5))

@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import mujoco
 import pytest
 
 KEYS = ["scenario", "estimator", "seed", "perturbed", "mass_scale", "inertia_scale",
@@ -27,6 +28,7 @@ def test_perturbed_eight_writes_every_key_and_is_deterministic(tmp_path):
         outs.append(json.loads((tmp_path / name).read_text()))
     for key in KEYS:
         assert key in outs[0], key
+    assert outs[0]["environment"]["mujoco"] == mujoco.__version__
     assert outs[0]["perturbed"] is True and outs[0]["mass_scale"] != 1.0
     a = {k: v for k, v in outs[0].items() if k != "wall_time_s"}
     b = {k: v for k, v in outs[1].items() if k != "wall_time_s"}

@@ -21,15 +21,16 @@ from ddmr_mj.metrics import nees
 from ddmr_mj.perturbation import PerturbationFactors
 from ddmr_mj.plant import SinglePlant
 from ddmr_mj.prepare import Streams, prepare
-from ddmr_mj.sensors import Encoders, counts_per_wheel_rev
+from ddmr_mj.sensors import Encoders, SensorConfig, counts_per_wheel_rev
 from ddmr_mj.simulation import RunConfig, closed_loop, run
 from ddmr_mj.trajectories import eight
 
 
 def test_the_loops_gyro_is_the_true_yaw_rate_plus_the_pre_drawn_noise(model):
     """Bug: gyro noise and bias never added in the loop (the sensor tests see only the
-    generator)."""
-    cfg = RunConfig(estimator="truth", duration=4.0, seed=5)
+    generator). The ideal IMU: white noise and bias only (the MPU-6050's scale,
+    misalignment and ADC have their own tests, in test_imu_and_actuators)."""
+    cfg = RunConfig(estimator="truth", duration=4.0, seed=5, sensors=SensorConfig.ideal())
     setup = prepare(eight(), cfg)
     streams = Streams.draw(setup, cfg, [cfg.seed])
     tr = closed_loop(setup, cfg, SinglePlant(model), streams)
@@ -128,7 +129,9 @@ def test_a_perturbed_wheel_radius_is_learnt_only_through_the_accelerometer():
         nav = res.setup.nav
         if accel_scale != 1.0:
             nav = type(nav)(**{**vars(nav), "accel_var": nav.accel_var * accel_scale})
-        est = make_estimator("ekf", nav, tr.true_pose[:, 0], ScalarOps)
+        # From the pose the loop starts the filter at: the reference's first, which the
+        # pose read back from MuJoCo differs from by 1 ulp.
+        est = make_estimator("ekf", nav, res.setup.ref.pose[:1], ScalarOps)
         for j in range(1, len(tr.t_hl)):
             pose, _ = est.step(*tr.enc_disp[:, j].T, tr.gyro[:, j], tr.accel_y[:, j],
                                tr.true_pose[:, j])
@@ -168,7 +171,9 @@ def test_anti_windup_holds_the_integrators_at_the_limit_while_the_wheel_moves(pa
     for _ in range(50):
         u = ctl.step(v, np.array([[1.0, 1.0]]))
         next_u = -(v @ ctl.k_v.T) - ctl.xi @ ctl.k_xi.T  # what the integrators now ask
-        if np.all(np.abs(u) == design.voltage_limit):
+        # At the limit to rounding: held integrators reproduce it within an ulp or two
+        # (12 - 1.8e-15 V with numpy 2.4), not necessarily exactly.
+        if np.allclose(np.abs(u), design.voltage_limit, rtol=1e-12, atol=0):
             held += 1
             # Held where they reproduce the limit at this speed, not beyond it.
             np.testing.assert_allclose(np.abs(next_u), design.voltage_limit, rtol=1e-12)

@@ -141,6 +141,16 @@ def test_a_study_with_unfinished_chunks_refuses_to_start_over_or_to_resume_chang
     assert montecarlo.main([*ARGS, "--out", str(out), "--chunk", "2", "--resume"]) == \
         exits.USAGE
     assert "chunk" in capsys.readouterr().err
+    # Another MuJoCo (or numpy, ...) computes other bits: its chunks are not this study's.
+    import ddmr_mj.provenance
+
+    real_env = ddmr_mj.provenance.environment
+    monkeypatch.setattr(ddmr_mj.provenance, "environment",
+                        lambda: {**real_env(), "mujoco": "0.0.0"})
+    assert montecarlo.main([*ARGS, "--out", str(out), "--chunk", "3", "--resume"]) == \
+        exits.USAGE
+    err = capsys.readouterr().err
+    assert "environment" in err and len(err.strip().splitlines()) == 1
 
 
 def test_a_scheduler_without_dask_is_refused(tmp_path, capsys):

@@ -122,7 +122,7 @@ def test_each_robot_draws_its_own_imu_errors_and_batched_equals_single():
 
 def test_a_seed_has_the_same_white_noise_under_every_profile():
     n, dt = 500, 0.02
-    ideal = ImuNoise.draw(SensorConfig(), SeedStreams.from_seed(9).sensors, n, dt)
+    ideal = ImuNoise.draw(SensorConfig.ideal(), SeedStreams.from_seed(9).sensors, n, dt)
     real = ImuNoise.draw(SensorConfig.profile("mpu6050"), SeedStreams.from_seed(9).sensors, n, dt)
     assert np.array_equal(ideal.gyro_white, real.gyro_white)
     assert np.array_equal(ideal.accel_white, real.accel_white)
@@ -236,7 +236,7 @@ def test_the_asymmetry_enlarges_the_right_wheels_only():
 
 def test_the_new_factors_are_drawn_after_the_old_ones_each_within_its_range():
     ranges = PerturbationRanges.extended()
-    old = PerturbationRanges()
+    old = PerturbationRanges.paper()
     for seed in range(20):
         f = ranges.draw(SeedStreams.from_seed(seed).perturbation)
         g = old.draw(SeedStreams.from_seed(seed).perturbation)
@@ -246,6 +246,41 @@ def test_the_new_factors_are_drawn_after_the_old_ones_each_within_its_range():
         for name in ("motor_constant_right_scale", "motor_constant_left_scale"):
             assert abs(getattr(f, name) - 1) <= ranges.motor_constant
         assert f.motor_constant_right_scale != f.motor_constant_left_scale
+
+
+def test_the_defaults_are_the_mpu6050_and_the_extended_uncertainty(tmp_path):
+    """0.5's defaults (issue 11, item 2): a run's sensors are the MPU-6050 profile and its
+    perturbation the extended ranges; ``--imu ideal`` and ``--uncertainty paper`` give back
+    0.4's, whose perturbed robots are 0.4's robots (the new factors exactly 1)."""
+    from ddmr_mj import run as run_cli
+    from ddmr_mj.config import BEFORE_0_5
+
+    cfg = RunConfig()
+    assert cfg.sensors.imu_profile == "mpu6050" and cfg.sensors.gyro_scale_std == 0.01
+    assert cfg.ranges == PerturbationRanges.extended()
+    assert cfg.ranges.wheel_radius_asymmetry == 0.005 and cfg.ranges.resistance == 0.10
+    paper = PerturbationRanges.paper()
+    assert (paper.mass, paper.inertia, paper.wheel_radius) == (0.20, 0.20, 0.05)
+    assert (paper.wheel_radius_asymmetry, paper.motor_constant, paper.resistance) == (0, 0, 0)
+    assert BEFORE_0_5["sensors"].imu_profile == "ideal" and BEFORE_0_5["ranges"] == paper
+    f = paper.draw(SeedStreams.from_seed(3).perturbation)
+    assert f.wheel_radius_asymmetry == 0.0 and f.resistance_left_scale == 1.0
+    for extra, imu, unc in (([], "mpu6050", PerturbationRanges.extended()),
+                            (["--imu", "ideal", "--uncertainty", "paper"], "ideal", paper)):
+        out = tmp_path / f"{imu}.json"
+        assert run_cli.main(["eight", "--perturb", "--duration", "0.4", "--no-rrd", "--quiet",
+                             "--summary-json", str(out), *extra]) == 0
+        summary = json.loads(out.read_text())
+        assert summary["imu"] == imu
+        assert summary["config"]["ranges"] == dataclasses.asdict(unc)
+        # The summary names the robot's own IMU errors: the draw of its seed (0), made
+        # after the white noise of the run's 0.4 s / 20 ms + 1 samples.
+        drawn = ImuNoise.draw(SensorConfig.profile(imu), SeedStreams.from_seed(0).sensors,
+                              21, 0.02)
+        assert summary["gyro_scale_error"] == drawn.gyro_scale
+        assert summary["gyro_misalignment_pitch"] == drawn.gyro_misalignment[1]
+        assert summary["accel_bias_mps2"] == drawn.accel_bias[1]
+        assert (summary["gyro_scale_error"] != 0.0) == (imu == "mpu6050")
 
 
 # ------------------------------------------------------------------ --physics-dt
@@ -319,3 +354,37 @@ def test_umbmark_with_perfect_estimates_finds_no_error_and_odometry_finds_its_dr
         assert np.all(np.abs(d.eps) < 1e-3)
     odo = bidirectional_square(RunConfig(estimator="odometry", sensors=QUIET), runs=2, side=1.0)
     assert e_max_syst(odo) > 5e-3
+
+
+def test_the_step_consistency_experiment_swaps_the_noise_terms_only(monkeypatch):
+    """experiments/step_consistency.py's third column: the 0.5 ms calibration with the
+    1 ms calibration's noise terms, and nothing else of it; the loader restored after."""
+    import importlib.util
+    from pathlib import Path
+
+    from ddmr_mj.calibration import Calibration
+
+    spec = importlib.util.spec_from_file_location(
+        "step_consistency", Path(__file__).parents[1] / "experiments" / "step_consistency.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    seen = {}
+
+    def study(scenario, runs, estimators, threads, base):
+        seen["calib"], seen["base"] = Calibration.load(timestep=base.physics_dt), base
+        return [], {}, {}
+
+    figures = {key: {"average_nees": 1.0} for key, _ in mod.ROWS}
+    monkeypatch.setattr(mod.montecarlo, "study", study)
+    monkeypatch.setattr(mod.montecarlo, "summarise", lambda rows, traces: {"ekf": {
+        **figures, "figures": {"rms_position_error_m": {"median": 0.01}}}})
+    one, half = Calibration.load(), Calibration.load(timestep=0.0005)
+    mod.column("flower", 2, 1, 0.0005, noise_from=one)
+    got = seen["calib"]
+    assert set(mod.NOISE_TERMS) < {f.name for f in dataclasses.fields(Calibration)}
+    for f in dataclasses.fields(Calibration):
+        want = getattr(one if f.name in mod.NOISE_TERMS else half, f.name)
+        assert getattr(got, f.name) == want, f.name
+    assert got.track_ratio_max_rel_dev != half.track_ratio_max_rel_dev  # the swap happened
+    assert seen["base"].physics_dt == 0.0005 and seen["base"].sensors.imu_profile == "ideal"
+    assert Calibration.load(timestep=0.0005) == half  # the real loader is back

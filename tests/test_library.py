@@ -150,7 +150,7 @@ def test_the_examples_are_short_and_run_from_the_cli_without_touching_the_packag
     code = run_cli.main(["eight", "--plugin", str(EXAMPLES / "complementary_filter.py"),
                          "--plugin", str(EXAMPLES / "pure_pursuit.py"),
                          "--estimator", "complementary", "--controller", "pursuit",
-                         "--no-rrd", "--quiet", "--summary-json", str(out)])
+                         "--imu", "ideal", "--no-rrd", "--quiet", "--summary-json", str(out)])
     assert code == exits.OK, capsys.readouterr().err
     summary = json.loads(out.read_text())
     assert summary["config"]["estimator"] == "complementary"
@@ -395,7 +395,7 @@ def test_the_two_wheel_robots_ekf_learns_a_perturbed_wheels_yaw_rate_scale():
     res = run(eight(), RunConfig(model="ddmr_caster", perturb=True, disturbance=False,
                                  factors=PerturbationFactors(wheel_radius_scale=1.04)))
     tr = res.trace
-    est = make_estimator("ekf", res.setup.nav, tr.true_pose[:, 0], ScalarOps)
+    est = make_estimator("ekf", res.setup.nav, res.setup.ref.pose[:1], ScalarOps)
     for j in range(1, len(tr.t_hl)):
         est.step(*tr.enc_disp[:, j].T, tr.gyro[:, j], tr.accel_y[:, j], tr.true_pose[:, j])
     rolling = 1.04 * Calibration.load(model="ddmr_caster").effective_wheel_radius / \

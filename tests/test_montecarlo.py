@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -74,6 +75,9 @@ def test_csv_and_summary_for_a_small_study(tmp_path):
         tracking_metrics(single.trace)["rms_position_error_m"][0], rel=1e-15)
     assert float(row["mass_scale"]) == single.factors.mass_scale
     summary = json.loads((out / "summary.json").read_text())
+    # The software whose bits these are (a seed's figures move with MuJoCo and numpy).
+    assert summary["environment"]["mujoco"] == mujoco.__version__
+    assert summary["environment"]["numpy"] == np.__version__
     ekf = summary["estimators"]["ekf"]
     values = [float(r["rms_position_error_m"]) for r in rows if r["estimator"] == "ekf"]
     stats = ekf["figures"]["rms_position_error_m"]

@@ -148,6 +148,35 @@ def test_the_map_camera_looks_down_with_y_up():
     assert pos[2] > 1.0 and target[2] == 0.0
 
 
+def test_a_ctrl_c_as_the_address_is_printed_stops_the_viewer_and_exits_0(monkeypatch):
+    """Bug (seen once in the suite under load): the address was printed before the block
+    that catches Ctrl-C, so a SIGINT delivered as ``print`` returned (the moment a user,
+    or the test below, has read the address) escaped as exit 130. Here the signal arrives
+    inside the print."""
+    from ddmr_mj import exits, sink
+
+    stopped = []
+
+    class Viewer:  # the served viewer process: never exits by itself
+        returncode = None
+
+        def wait(self):
+            raise AssertionError("the signal arrived before wait")
+
+    def interrupted_print(*_args, **_kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sink.viewer, "serve", lambda rrd: (Viewer(), 1, 2))
+    monkeypatch.setattr(sink.viewer, "stop", stopped.append)
+    monkeypatch.setattr("builtins.print", interrupted_print)
+    try:
+        code = sink.serve(Path("r.rrd"))
+    except KeyboardInterrupt:
+        pytest.fail("the Ctrl-C escaped serve (the command would exit 130)")
+    assert code == exits.OK
+    assert len(stopped) == 1
+
+
 def test_serve_hosts_the_viewer_on_localhost_until_ctrl_c(tmp_path):
     import signal
     import urllib.request

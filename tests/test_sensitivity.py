@@ -153,7 +153,8 @@ def test_a_growth_study_resumes_without_running_its_finished_lap_counts(
     growth = _script("growth")
     ran = []
 
-    def study(scenario, runs, estimators, laps, threads):
+    def study(scenario, runs, estimators, laps, threads, base):
+        assert base.sensors.imu_profile == "ideal"  # 0.4's IMU, until the study is re-run
         ran.append(laps)
         if laps == 3 and fail[0]:
             raise KeyboardInterrupt

@@ -10,7 +10,7 @@ from ddmr_mj.sensors import Encoders, ImuNoise, SensorConfig
 
 
 def test_imu_noise_statistics_match_the_configuration():
-    cfg = SensorConfig()
+    cfg = SensorConfig.ideal()  # white noise and random walk only (no instability term)
     dt, n = 0.02, 200_000
     imu = ImuNoise.draw(cfg, SeedStreams.from_seed(11).sensors, n, dt)
     # White parts: zero mean and the configured std, within 5 standard errors.
