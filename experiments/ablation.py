@@ -5,7 +5,8 @@
                                    [--engine local|dask] [--workers 2] [--chunk N]
                                    [--resume] [--replot]
 
-The same perturbed robots (seeds 0..runs-1, the default uncertainty and disturbance) on
+The same perturbed robots (seeds 0..runs-1, the ideal IMU, the paper's three ranges and the
+disturbance: ``config.BEFORE_0_5`` until this study is re-run with 0.5's defaults) on
 each scenario, one lap, under: odometry; the paper's 3-state EKF (``ekf-paper``); the
 7-state ``ekf``; and ``ekf`` with one addition removed in turn (``ekf-without-X``:
 the accelerometer update, the yaw-rate scale k, the wheel-radius scale s, the gyro bias

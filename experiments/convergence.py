@@ -7,7 +7,8 @@ At each physics step, with the calibration made at that step (committed beside t
 ``models/<robot>.dt<T>ms.calibration.json``; a missing one is one line naming the command
 that makes it): the identified chi, rolling radius and sideslip; the Fig. 8 step figures;
 and the RMS tracking error of truth, odometry and EKF feedback on the eight and the flower,
-for the nominal robot and for ``--robots`` perturbed robots (seeds 0..robots-1).
+for the nominal robot and for ``--robots`` perturbed robots (seeds 0..robots-1), with the
+ideal IMU and the paper's three ranges (``config.BEFORE_0_5``, the committed table's).
 
 The closed loop is sensitive to its initial state: moving the start by 1e-12 m changes
 the nominal odometry figure by 9% and 1e-9 m by 140% (docs/ground_truth.md), because the
