@@ -93,7 +93,7 @@ def disturbance_slip(calib_partial, model: str | None = None,
     (its steady slip, which is not noise) is removed. Returns white-equivalent standard
     deviations per period: the disturbance's share, and the undisturbed baseline.
     """
-    from ddmr_mj.estimators import NavModel
+    from ddmr_mj.estimators import NX, NavModel
     from ddmr_mj.perturbation import DisturbanceConfig, SeedStreams
     from ddmr_mj.sensors import SensorConfig
 
@@ -119,9 +119,9 @@ def disturbance_slip(calib_partial, model: str | None = None,
         drive_steady(mj, vr, vl, DISTURBANCE_SETTLE_S, DISTURBANCE_MEASURE_S, torque, rows)
         a = np.array(rows)
         inc = (a[1:, 3:] - a[:-1, 3:]) * scale
-        x = np.zeros((len(a) - 1, 7))
+        x = np.zeros((len(a) - 1, NX))  # the heading unwrapped, as measured
         x[:, :3] = a[:-1, :3]
-        x[:, 5:] = 1.0
+        x[:, 5:7] = 1.0
         pred = nav.motion(x, inc[:, right].mean(axis=1), inc[:, left].mean(axis=1))
         d = a[1:, :2] - pred[:, :2]
         th = a[1:, 2]

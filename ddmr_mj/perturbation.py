@@ -209,19 +209,24 @@ def perturb(factors: PerturbationFactors, model: Path | str | None = None,
 class SeedStreams:
     """Independent generators for one run, all derived from one seed.
 
-    ``numpy.random.SeedSequence(seed).spawn(3)`` gives the perturbation, disturbance and
-    sensor streams, so that switching one off does not shift the others.
+    ``numpy.random.SeedSequence(seed).spawn(4)`` gives the perturbation, disturbance and
+    sensor streams, and the stream of the IMU unit's constant errors (its scale factors,
+    misalignment and residual biases), so that switching one off does not shift the
+    others, and so that a robot's IMU is the same unit however long it runs (0.6; before,
+    the constants were drawn from the sensor stream after the run's white noise). The
+    first three children are those ``spawn(3)`` gave, so the old streams are unchanged.
     """
 
     perturbation: np.random.Generator
     disturbance: np.random.Generator
     sensors: np.random.Generator
+    imu: np.random.Generator
 
     @classmethod
     def from_seed(cls, seed: int) -> SeedStreams:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-        children = np.random.SeedSequence(int(seed)).spawn(3)
+        children = np.random.SeedSequence(int(seed)).spawn(4)
         return cls(*(np.random.Generator(np.random.PCG64(c)) for c in children))
 
 

@@ -244,7 +244,8 @@ class Streams:
         for i, seed in enumerate(seeds):
             cfg = config if configs is None else configs[i]
             streams = SeedStreams.from_seed(seed)
-            imu = ImuNoise.draw(cfg.sensors, streams.sensors, setup.n_hl + 1, setup.ts)
+            imu = ImuNoise.draw(cfg.sensors, streams.sensors, setup.n_hl + 1, setup.ts,
+                                streams.imu)
             imus.append(imu)
             g.append(imu.gyro_bias + imu.gyro_white)
             a.append(imu.accel_white[:, 1])

@@ -49,8 +49,10 @@ class SensorConfig:
     The error terms below default to the ``mpu6050`` profile (datasheet-based values,
     docs/assumptions.md lists the reasoning; the default since 0.5) and are all zero in the
     ``ideal`` profile (the white noise and bias above only): ``SensorConfig.profile("ideal")``.
-    Every robot draws its own from its sensor stream, after the noise above, so that a
-    seed's white noise and bias are the same under every profile.
+    Every robot draws its unit's constant errors from its seed's own IMU stream (so that
+    they do not depend on the run's length) and the bias instability from its sensor
+    stream after the noise above, so that a seed's white noise and bias are the same
+    under every profile.
 
     gyro_scale_std : std of the gyro's scale-factor error (a fraction; the gyro reads
         ``(1 + s)`` times the true rate).
@@ -194,7 +196,12 @@ class ImuNoise:
     accel_scale: tuple[float, float] = (0.0, 0.0)
 
     @classmethod
-    def draw(cls, config: SensorConfig, rng: np.random.Generator, n: int, dt: float) -> ImuNoise:
+    def draw(cls, config: SensorConfig, rng: np.random.Generator, n: int, dt: float,
+             unit: np.random.Generator | None = None) -> ImuNoise:
+        """``n`` samples of noise from ``rng`` (the seed's sensor stream) and the unit's
+        constant errors from ``unit`` (the seed's IMU stream, :class:`~ddmr_mj.
+        perturbation.SeedStreams`), so that they do not depend on ``n``; ``unit=None``
+        draws them from ``rng`` after the noise (statistical tests of one stream)."""
         b0 = rng.standard_normal() * config.gyro_bias_init_std
         steps = rng.standard_normal(n) * (config.gyro_bias_walk * math.sqrt(dt))
         steps[0] = 0.0
@@ -203,7 +210,7 @@ class ImuNoise:
         accel = rng.standard_normal((n, 3)) * config.accel_std(dt)
         # The errors beyond the ideal profile, drawn after it (so its draws are unchanged),
         # and drawn whatever their size (so a seed's noise is the same under every profile).
-        u = rng.standard_normal(7)
+        u = (rng if unit is None else unit).standard_normal(7)
         gm = rng.standard_normal(n)
         if config.gyro_bias_instability:
             a = math.exp(-dt / config.gyro_bias_tau)

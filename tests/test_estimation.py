@@ -1,5 +1,7 @@
 """Estimators: Jacobians, filterpy against numpy, belief, wrap-around, baselines."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -7,6 +9,7 @@ from ddmr_mj.backend import ScalarOps, VectorOps
 from ddmr_mj.estimators import (
     ABLATIONS,
     EKF,
+    NX,
     BatchEKF,
     FilterpyEKF,
     FilterpyUKF,
@@ -61,6 +64,21 @@ def test_every_noise_level_is_derived_as_the_model_documents(params, calib):
         assert nav.p0_diag[6] == pytest.approx(dev**2, **exact)
         wide = NavModel.build(params, calib, sensors, ts, PerturbationRanges(wheel_radius=0.2))
         assert wide.p0_diag[6] == pytest.approx(0.2**2 / 3, **exact) and 0.2**2 / 3 > dev**2
+        # The gyro scale error's: the sensors' tolerance (1% for the MPU-6050), and a
+        # floor for the ideal IMU (a UKF needs a positive definite P).
+        assert sensors.gyro_scale_std > 0
+        assert nav.p0_diag[7] == pytest.approx(sensors.gyro_scale_std**2, **exact)
+        ideal = NavModel.build(params, calib, SensorConfig.ideal(), ts, ranges)
+        assert ideal.p0_diag[7] == 1e-10
+        # The asymmetry's: the range's (uniform +-0.5%: std 0.005 / sqrt(3)), and the floor
+        # for ranges without one (the paper's).
+        assert nav.p0_diag[8] == pytest.approx(0.005**2 / 3, **exact)
+        paper = NavModel.build(params, calib, sensors, ts, PerturbationRanges.paper())
+        assert paper.p0_diag[8] == 1e-10
+        # The accelerometer's bias and scale error: the sensors' (1 mg, 1%), and floors.
+        assert nav.p0_diag[9:] == pytest.approx((sensors.accel_bias_std**2,
+                                                 sensors.accel_scale_std**2), **exact)
+        assert ideal.p0_diag[9:] == (1e-10, 1e-10)
         assert nav.dist_along_var == nav.dist_lateral_var == 0.0  # no disturbance
         # The calibration's own disturbance at its own period is its measurement; twice
         # the torque is four times the variance; white noise scales with the period.
@@ -87,11 +105,12 @@ def test_filter_jacobians_match_finite_differences(nav):
     h = 1e-7
     for _ in range(50):
         x = np.concatenate([rng.normal(size=3) * [1, 1, 3], rng.normal(size=2) * 0.1,
-                            1 + 0.05 * rng.normal(size=2)])
+                            1 + 0.05 * rng.normal(size=2), 0.03 * rng.normal(size=1),
+                            0.01 * rng.normal(size=1), 0.02 * rng.normal(size=2)])
         dr, dl = rng.normal(size=2) * 0.003
         f, g = nav.jacobians(ScalarOps, x, dr, dl)
         nf = np.column_stack([(nav.motion(x + h * e, dr, dl) - nav.motion(x - h * e, dr, dl))
-                              / (2 * h) for e in np.eye(7)])
+                              / (2 * h) for e in np.eye(NX)])
         ng = np.column_stack([
             (nav.motion(x, dr + h, dl) - nav.motion(x, dr - h, dl)) / (2 * h),
             (nav.motion(x, dr, dl + h) - nav.motion(x, dr, dl - h)) / (2 * h),
@@ -104,7 +123,7 @@ def test_filter_jacobians_match_finite_differences(nav):
         v = (dr + dl) / 0.04
         hj = nav.h_jacobian(x, v)
         nh = np.column_stack([(nav.hx(x + h * e, v) - nav.hx(x - h * e, v)) / (2 * h)
-                              for e in np.eye(7)])
+                              for e in np.eye(NX)])
         np.testing.assert_allclose(hj, nh, atol=1e-7)
 
 
@@ -271,8 +290,10 @@ def test_belief_is_one_minus_sqrt_det_p():
 @pytest.mark.slow
 @pytest.mark.parametrize("estimator", ["ekf", "ukf"])
 def test_heading_wrap_around_does_not_disturb_the_estimate(estimator):
-    # The eight's heading sweeps from 0.83 rad down to -3.97 rad, crossing -pi twice.
-    res = run(BUILTIN["eight"](), RunConfig(estimator=estimator))
+    # The eight's heading sweeps from 0.83 rad down to -3.97 rad, crossing -pi twice. The
+    # ideal IMU: the largest heading error is then 0.017 rad (the EKF, 0.6.0), where a
+    # wrap's glitch is 2 pi; with seed 0's MPU-6050 (gyro scale -1.04%) it is 0.081.
+    res = run(BUILTIN["eight"](), RunConfig(estimator=estimator, sensors=SensorConfig.ideal()))
     tr = res.trace
     true_unwrapped = np.unwrap(tr.true_pose[0, :, 2])
     assert true_unwrapped.min() < -np.pi - 0.5
@@ -321,7 +342,7 @@ def test_linearise_is_motion_jacobians_and_process_noise_bit_for_bit(nav):
     for one state (floats, filterpy's path) and for a batch (arrays)."""
     rng = np.random.default_rng(5)
     xs = np.column_stack([rng.normal(size=(16, 3)) * [1, 1, 3], rng.normal(size=(16, 2)) * 0.1,
-                          1 + 0.05 * rng.normal(size=(16, 2))])
+                          1 + 0.05 * rng.normal(size=(16, 2)), 0.01 * rng.normal(size=(16, 4))])
     dr, dl = rng.normal(size=(2, 16)) * 0.003
     dr[0] = dl[0] = 0.0  # standstill
     x_b, f_b, q_b = nav.linearise(VectorOps, xs, dr, dl)
@@ -361,7 +382,7 @@ def test_the_initial_state_wraps_the_heading_and_starts_at_rest_with_unit_scales
     np.testing.assert_allclose(x[:, 2], [4.0 - 2 * np.pi, -3.5 + 2 * np.pi], rtol=0,
                                atol=1e-15)
     np.testing.assert_array_equal(x[:, [0, 1]], [[1.0, 2.0], [0.0, 0.0]])
-    np.testing.assert_array_equal(x[:, 3:], [[0.0, 0.0, 1.0, 1.0]] * 2)
+    np.testing.assert_array_equal(x[:, 3:], [[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0]] * 2)
     assert x.dtype == float
 
 
@@ -370,12 +391,12 @@ def test_the_process_noise_is_the_documented_sum(nav):
     bias walk, with slip = max_rel_dev |dth| + floor and lat = beta_dev |dD dth| / Ts."""
     from ddmr_mj.backend import ScalarOps
 
-    x = np.array([0.1, -0.2, 0.7, 0.3, 1e-3, 1.02, 0.98])
+    x = np.array([0.1, -0.2, 0.7, 0.3, 1e-3, 1.02, 0.98, 0.01, 0.004, 0.01, -0.01])
     dr, dl = 0.004, 0.0015
     _, g = nav.jacobians(ScalarOps, x, dr, dl)
     q = nav.process_noise(ScalarOps, x, dr, dl, g)
-    dd = x[5] * 0.5 * (dr + dl)
-    dth = x[6] * (dr - dl) / (2 * nav.half_track)
+    dd = x[5] * 0.5 * ((1 + x[8]) * dr + dl)
+    dth = x[6] * ((1 + x[8]) * dr - dl) / (2 * nav.half_track)
     slip = nav.slip_rel * abs(dth) + nav.slip_floor
     lat = nav.sideslip_dev * abs(dd * dth) / nav.ts
     qu = np.diag([nav.enc_var, nav.enc_var, slip**2, lat**2 + nav.dist_lateral_var,
@@ -410,10 +431,11 @@ def test_an_estimators_nis_is_nan_until_its_first_update(nav, name, batched):
     assert np.isfinite(np.asarray(est.nis, dtype=float)[..., 0]).all()
 
 
-#: The UKF's and the EKF's positions on those 1000 steps differ by at most 1.0e-5 m (measured,
-#: 0.4.2; 3.7e-5 over the whole lap): they linearise differently at second order only.
-#: Bound: the measurement x 3.
-GAP_UKF_EKF_M = 3e-5
+#: The UKF's and the EKF's positions on those 1000 steps differ by at most 6.2e-4 m (measured,
+#: 0.6.0): they linearise differently at second order only, most in the gyro's bilinear
+#: ``(1 + g) omega`` (2.0e-5 m with the gyro scale frozen, 1.0e-5 m with the asymmetry too,
+#: 0.4.2's 7 states). Bound: the measurement x 3.
+GAP_UKF_EKF_M = 1.9e-3
 
 
 def test_the_batched_ukf_is_filterpys_ukf_bit_for_bit_on_a_stream_across_pi(nav, stream):
@@ -434,3 +456,53 @@ def test_the_batched_ukf_is_filterpys_ukf_bit_for_bit_on_a_stream_across_pi(nav,
     xe, _ = _feed(EKF(nav, pose0), stream)
     gap = np.max(np.hypot(*(x1[:, :2] - xe[:, :2]).T))
     assert gap < GAP_UKF_EKF_M, gap
+
+
+def _heading_nees(trace) -> float:
+    err = wrap_angle(trace.est_pose[0, 1:, 2] - trace.true_pose[0, 1:, 2])
+    return float(np.mean(err * err / trace.p_pose[0, 1:, 2, 2]))
+
+
+@pytest.mark.slow
+def test_the_gyro_scale_state_keeps_the_heading_consistent_under_a_scale_error():
+    # A 2% gyro scale error (2 sigma of the filter's 1% prior), the IMU otherwise ideal, the
+    # nominal robot: the heading NEES over the lap is 1.77 with the state (0.6.0), 36.3 with
+    # it frozen (0.5's filter). Bounds: 1.5 x the first; the second at least 10 x that.
+    sensors = SensorConfig.ideal(gyro_scale_error=0.02, gyro_scale_std=0.01)
+    nees = {e: _heading_nees(run(BUILTIN["eight"](), RunConfig(estimator=e,
+                                                               sensors=sensors)).trace)
+            for e in ("ekf", "ekf-without-gyro-scale")}
+    assert nees["ekf"] < 1.5 * 1.77, nees
+    assert nees["ekf-without-gyro-scale"] > 10 * 1.5 * 1.77, nees
+
+
+@pytest.mark.slow
+def test_the_asymmetry_state_learns_a_half_percent_radius_asymmetry():
+    # The right wheels 0.5% larger, the ideal IMU, no disturbance: the EKF's estimation RMS
+    # is 2.17 mm over the lap (0.6.0) against 24.6 mm with the state frozen. Bounds: 1.5 x
+    # the first; the second at least 5 x that.
+    from ddmr_mj.perturbation import PerturbationFactors
+
+    base = RunConfig(sensors=SensorConfig.ideal(), perturb=True, disturbance=False,
+                     factors=PerturbationFactors(wheel_radius_asymmetry=0.005))
+    rms = {e: float(tracking_metrics(run(BUILTIN["eight"](), dataclasses.replace(
+        base, estimator=e)).trace)["rms_estimation_error_m"][0])
+        for e in ("ekf", "ekf-without-asymmetry")}
+    assert rms["ekf"] < 1.5 * 2.17e-3, rms
+    assert rms["ekf-without-asymmetry"] > 5 * 1.5 * 2.17e-3, rms
+
+
+@pytest.mark.slow
+def test_the_accelerometer_bias_state_keeps_the_wheel_radius_scale_honest():
+    # The two-wheel robot, seed 0's MPU-6050 (a lateral accelerometer bias of 0.0247 m/s^2,
+    # 2.5 mg) over 10 s: the EKF's estimation RMS is 0.60 cm (0.6.0); with the bias state
+    # frozen the accelerometer's bias is read as a wheel-radius scale error and the
+    # estimate is 11.7 cm off. Bounds: 1.5 x the first; the second at least 5 x that.
+    base = RunConfig(model="ddmr_caster", duration=10.0)
+    res = {e: run(BUILTIN["eight"](), dataclasses.replace(base, estimator=e))
+           for e in ("ekf", "ekf-without-accel-bias")}
+    assert res["ekf"].imu["accel_bias_mps2"] == pytest.approx(0.0247, abs=1e-4)
+    rms = {e: float(tracking_metrics(r.trace)["rms_estimation_error_m"][0])
+           for e, r in res.items()}
+    assert rms["ekf"] < 1.5 * 0.0060, rms
+    assert rms["ekf-without-accel-bias"] > 5 * 1.5 * 0.0060, rms

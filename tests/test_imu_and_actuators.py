@@ -130,6 +130,18 @@ def test_a_seed_has_the_same_white_noise_under_every_profile():
     assert ideal.gyro_scale == 0.0 and real.gyro_scale != 0.0
 
 
+def test_a_seeds_imu_unit_is_the_same_however_long_it_runs():
+    # The constants come from the seed's own IMU stream (0.6): before, seed 0 drew a gyro
+    # scale error of -0.52% on the eight's lap and -1.99% on the square's.
+    cfg = RunConfig(estimator="truth")
+    setups = [prepare(eight(), dataclasses.replace(cfg, duration=d)) for d in (2.0, 7.0)]
+    short, long_ = (Streams.draw(s, cfg, [0, 1]) for s in setups)
+    assert short.gyro_noise.shape[1] < long_.gyro_noise.shape[1]
+    for name in ("gyro_scale", "gyro_misalignment", "accel_scale", "accel_bias"):
+        assert np.array_equal(getattr(short, name), getattr(long_, name)), name
+    assert short.gyro_scale[0] != short.gyro_scale[1]
+
+
 def test_the_bias_instability_is_a_gauss_markov_process_of_the_stated_std_and_time():
     sigma, tau, dt, n = 1e-3, 0.2, 0.02, 200_000
     cfg = dataclasses.replace(SensorConfig.noiseless(), gyro_bias_instability=sigma,
@@ -273,10 +285,11 @@ def test_the_defaults_are_the_mpu6050_and_the_extended_uncertainty(tmp_path):
         summary = json.loads(out.read_text())
         assert summary["imu"] == imu
         assert summary["config"]["ranges"] == dataclasses.asdict(unc)
-        # The summary names the robot's own IMU errors: the draw of its seed (0), made
-        # after the white noise of the run's 0.4 s / 20 ms + 1 samples.
-        drawn = ImuNoise.draw(SensorConfig.profile(imu), SeedStreams.from_seed(0).sensors,
-                              21, 0.02)
+        # The summary names the robot's own IMU errors: the draw of its seed (0), from
+        # the seed's IMU stream.
+        streams = SeedStreams.from_seed(0)
+        drawn = ImuNoise.draw(SensorConfig.profile(imu), streams.sensors, 21, 0.02,
+                              streams.imu)
         assert summary["gyro_scale_error"] == drawn.gyro_scale
         assert summary["gyro_misalignment_pitch"] == drawn.gyro_misalignment[1]
         assert summary["accel_bias_mps2"] == drawn.accel_bias[1]

@@ -62,7 +62,7 @@ def test_guidance_step_broadcasts_poses_against_inputs(pose_shape, u_shape, out_
 
 def test_integer_states_and_inputs_are_computed_in_floating_point(nav):
     """A state or input given as integers (a user's unit pose, say) must not be truncated."""
-    x_int = np.array([0, 0, 0, 0, 0, 1, 1])
+    x_int = np.array([0, 0, 0, 0, 0, 1, 1, 0, 0, 0, 0])
     moved = nav.motion(x_int, 0.01, 0.005)
     np.testing.assert_array_equal(moved, nav.motion(x_int.astype(float), 0.01, 0.005))
     assert moved.dtype == float and moved[0] > 0.0

@@ -20,6 +20,7 @@ from ddmr_mj.estimators import ESTIMATORS
 from ddmr_mj.metrics import tracking_metrics
 from ddmr_mj.plant import SinglePlant
 from ddmr_mj.robot import SHIPPED, NominalParameters, RobotIndex, load_model, model_path
+from ddmr_mj.sensors import SensorConfig
 from ddmr_mj.simulation import run, run_batch
 from ddmr_mj.trace import Trace
 from ddmr_mj.trajectories import eight
@@ -184,7 +185,8 @@ def test_a_plugin_estimator_runs_in_the_monte_carlo_batched_equal_to_single(tmp_
 def test_a_registry_derives_the_choices_and_rejects_unknown_names():
     ablated = ("ekf-without-accelerometer", "ekf-without-k", "ekf-without-s",
                "ekf-without-bias", "ekf-without-sideslip", "ekf-without-disturbance-slip",
-               "ekf-without-all")
+               "ekf-without-gyro-scale", "ekf-without-asymmetry", "ekf-without-accel-bias",
+               "ekf-without-accel-scale", "ekf-without-all")
     assert ESTIMATORS.names() == ("ekf", "ekf-paper", "ukf", "odometry", "truth", *ablated)
     assert ESTIMATORS.batched() == ("ekf", "ekf-paper", "ukf", "odometry", "truth", *ablated)
     assert ESTIMATORS.having("nees") == ("ekf", "ekf-paper", "ukf", *ablated)
@@ -387,12 +389,15 @@ def test_the_two_wheel_robots_ekf_learns_a_perturbed_wheels_yaw_rate_scale():
     """Bug (0.2.0): k's prior std was the calibration's chi deviation alone, 0.003% on a
     robot that does not skid, so a 4% larger wheel's yaw-rate error stayed unexplained
     (ANEES 6809). Measured: k = 1.0416 after one lap, for a rolling radius of 1.0384 x the
-    nominal. Bound: k within 1.5 x the measured 0.0032 of the truth."""
+    nominal (1.0415 since 0.6). Bound: k within 1.5 x the measured 0.0032 of the truth. The
+    ideal IMU: with a gyro scale error s the filter can learn only (1 + s) k (0.6's gyro
+    scale state says so; seed 0's MPU-6050, s = -1.04%, gives k = 1.0316)."""
     from ddmr_mj.backend import ScalarOps
     from ddmr_mj.estimators import make_estimator
     from ddmr_mj.perturbation import PerturbationFactors
 
     res = run(eight(), RunConfig(model="ddmr_caster", perturb=True, disturbance=False,
+                                 sensors=SensorConfig.ideal(),
                                  factors=PerturbationFactors(wheel_radius_scale=1.04)))
     tr = res.trace
     est = make_estimator("ekf", res.setup.nav, res.setup.ref.pose[:1], ScalarOps)

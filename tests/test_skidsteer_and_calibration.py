@@ -95,7 +95,7 @@ def test_the_manoeuvres_slip_predicts_the_slip_on_an_eight():
     margin; a slip measured on the wrong quantity, or not at all, is off by far more)."""
     from ddmr_mj.calibration import Calibration
     from ddmr_mj.config import RunConfig
-    from ddmr_mj.estimators import NavModel
+    from ddmr_mj.estimators import NX, NavModel
     from ddmr_mj.simulation import run
     from ddmr_mj.trajectories import eight
 
@@ -107,9 +107,9 @@ def test_the_manoeuvres_slip_predicts_the_slip_on_an_eight():
                                      duration=60.0))
         tr = res.trace
         nav = NavModel.build(res.setup.params, calib, RunConfig().sensors, res.setup.ts)
-        x = np.zeros((len(tr.t_hl) - 1, 7))
+        x = np.zeros((len(tr.t_hl) - 1, NX))  # the heading unwrapped, as measured
         x[:, :3] = tr.true_pose[0, :-1]
-        x[:, 5:] = 1.0
+        x[:, 5:7] = 1.0
         pred = nav.motion(x, tr.enc_disp[0, 1:, 0], tr.enc_disp[0, 1:, 1])
         d = tr.true_pose[0, 1:, :2] - pred[:, :2]
         th = tr.true_pose[0, 1:, 2]

@@ -13,7 +13,7 @@ instant after the first, ``step(dr, dl, gyro, accel_y, true_pose)``:
 
 each a float for one robot (``ScalarOps``) or an (n,) array for a batch (``VectorOps``). It
 returns ``(pose (n, 3), P_pose (n, 3, 3))``. The state behind them is the estimator's own
-business (ours have 7 states, :mod:`ddmr_mj.estimators.navmodel`). An estimator that
+business (ours have 11 states, :mod:`ddmr_mj.estimators.navmodel`). An estimator that
 updates from the IMU may also keep ``nis``, the step's normalised innovation squared of
 the gyro and of the accelerometer, ``(y_i^2 / S_ii)`` (floats, or (n,) arrays; NaN for a
 sensor it does not use): the loop records it and the Monte Carlo checks it against its
@@ -77,7 +77,7 @@ class Estimator(Protocol):
 #: (the Monte Carlo reports its NEES, and its error against the baseline's).
 ESTIMATORS = Registry("estimator")
 ESTIMATORS.register("ekf", EKF, batched=BatchEKF, nees=True,
-                    description="7-state EKF, odometry + gyro + accelerometer")
+                    description="11-state EKF, odometry + gyro + accelerometer")
 ESTIMATORS.register("ekf-paper", PaperEKF, batched=PaperEKF, nees=True,
                     description="the paper's 3-state EKF, eqs. 24-30, gyro heading update")
 ESTIMATORS.register("ukf", FilterpyUKF, batched=BatchUKF, nees=True,

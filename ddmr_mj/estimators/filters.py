@@ -32,8 +32,8 @@ def innovation_nis(y: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 
 class NavFilter:
-    """Common state of the filters on the 7-state :class:`NavModel`: ``x (n, 7)``, ``p (n,
-    7, 7)``, and the pose views the loop reads."""
+    """Common state of the filters on the 11-state :class:`NavModel`: ``x (n, 11)``, ``p
+    (n, 11, 11)``, and the pose views the loop reads."""
 
     def __init__(self, model: NavModel, pose0: np.ndarray, ops):
         self.model, self.ops = model, ops
@@ -220,7 +220,7 @@ class EKF(NavFilter):
         self._r = model.r
         self._eye = np.eye(NX)
         self._h = np.zeros((NZ, NX))
-        self._h[0, 3] = self._h[0, 4] = 1.0
+        self._h[0, 4] = 1.0
         self.update_enabled = update
         if update:
             self.nis = (math.nan, math.nan)
@@ -233,14 +233,17 @@ class EKF(NavFilter):
         if self.update_enabled:  # filterpy's update, with h and hx written out
             v_enc = 0.5 * (dr + dl) / m.ts
             xs = x.tolist()
-            y = [gyro - (xs[3] + xs[4])]  # NavModel.hx
+            y = [gyro - ((1.0 + xs[7]) * xs[3] + xs[4])]  # NavModel.hx
+            h = self._h.copy() if m.accel else self._h[:1].copy()  # NavModel.h_jacobian
+            h[0, 3] = 1.0 + xs[7]
+            h[0, 7] = xs[3]
             if m.accel:
-                h = self._h.copy()  # NavModel.h_jacobian
-                h[1, 3] = xs[5] * v_enc
-                h[1, 5] = v_enc * xs[3]
-                y.append(accel_y - xs[5] * v_enc * xs[3])
-            else:  # the gyro alone (an ablation)
-                h = self._h[:1]
+                ka = 1.0 + xs[10]
+                h[1, 3] = ka * xs[5] * v_enc
+                h[1, 5] = ka * v_enc * xs[3]
+                h[1, 9] = 1.0
+                h[1, 10] = xs[5] * v_enc * xs[3]
+                y.append(accel_y - (ka * xs[5] * v_enc * xs[3] + xs[9]))
             pht = np.dot(p, h.T)
             s = np.dot(h, pht) + self._r
             k = pht.dot(inv2(s) if m.accel else scipy.linalg.inv(s))

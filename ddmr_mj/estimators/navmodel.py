@@ -1,28 +1,35 @@
 """The navigation model shared by every filter: motion, measurement, Jacobians, noise.
 Estimators: odometry, EKF (filterpy), UKF (filterpy), truth, and the degree of belief.
 
-State (one robot): ``X = [x, y, theta, omega, b_g, s, k]``: the pose of point A, the yaw
-rate over the last period, the gyro bias, the wheel-radius scale (true radius / nominal),
-and the yaw-rate scale ``k`` (true yaw rate / the wheels' kinematic yaw rate). ``k`` is
-there because a perturbed robot's effective track differs from the calibrated one: without
-it, that systematic yaw-rate error is absorbed into the gyro bias, which then turns into
-heading error wherever the yaw rate changes sign (the eight).
+State (one robot): ``X = [x, y, theta, omega, b_g, s, k, g, e, b_a, a]``: the pose of
+point A, the yaw rate over the last period, the gyro bias, the wheel-radius scale (true
+radius / nominal), the yaw-rate scale ``k`` (true yaw rate / the wheels' kinematic one),
+and, since 0.6, the gyro's scale-factor error ``g``, the left/right wheel-radius asymmetry
+``e`` (right radius = ``1 + e`` times the left, Borenstein and Feng's ``E_d - 1``), and the
+lateral accelerometer's bias ``b_a`` and scale error ``a``. ``k`` keeps a perturbed
+robot's yaw-rate error out of the gyro bias (which would turn it into heading error where
+the yaw rate changes sign). ``g`` and ``a`` are not observable (only ``(1 + g) k`` and
+``(1 + a) s`` are): they carry the datasheet tolerances into P, without which the heading
+variance was 40 times too small (0.5: ANEES 47). ``e`` turns the robot in proportion to
+the distance driven, which no other term describes; ``b_a``, observable as ``v omega``
+changes, keeps a residual bias from being read as a wheel-radius error (12 cm in 10 s on
+the two-wheel robot). docs/ground_truth.md measures each (the ``ekf-without-X`` ablations).
 
 Motion model (prediction, paper eqs. 24 and 27): with the encoder rim displacements
-``dR, dL`` over the period Ts (nominal radius), the true displacements are ``s dR, s dL``
-and :func:`ddmr_mj.kinematics.chord_step` moves the pose with the calibrated effective
-half track ``L_eff``: ``dD = s (dR + dL)/2``, ``dtheta = k (dR - dL)/(2 L_eff)``,
-``omega = dtheta / Ts``, and the calibrated sideslip moves it ``-beta v omega Ts`` to its
-left; ``b_g`` is a random walk, ``s`` and ``k`` are constants. Covariance (eq. 28):
+``dR, dL`` over the period Ts (nominal radius), the true displacements are ``s dR', s dL``
+with ``dR' = (1 + e) dR``, and :func:`ddmr_mj.kinematics.chord_step` moves the pose with
+the calibrated effective half track ``L_eff``: ``dD = s (dR' + dL)/2``, ``dtheta = k (dR'
+- dL)/(2 L_eff)``, ``omega = dtheta / Ts``, and the calibrated sideslip moves it ``-beta v
+omega Ts`` to its left; ``b_g`` is a random walk, the rest constants. Covariance (eq. 28):
 ``P = J_x P J_x' + J_u Q_u J_u' + Q_w``, where the inputs are ``(dR, dL, w, w_lat,
 w_along)``: encoder quantisation noise on dR, dL, a yaw slip ``w``, and lateral and
 longitudinal slips, all of which skid-steering adds.
 
 Measurement model (eqs. 29-30): ``z = [gyro_z, accel_y]``,
-``h(X) = [omega + b_g, s v_enc omega]``: the gyro measures the yaw rate plus its bias, the
-lateral accelerometer the centripetal acceleration ``v omega`` at the IMU (at point A, so
-d = 0 adds no tangential term). The centripetal term makes the wheel-radius scale
-observable whenever the robot turns.
+``h(X) = [(1 + g) omega + b_g, (1 + a) s v_enc omega + b_a]``: the gyro measures the yaw
+rate, the lateral accelerometer the centripetal acceleration ``v omega`` at the IMU (at
+point A, so d = 0 adds no tangential term), each scaled by its error, plus its bias. The
+centripetal term makes the wheel-radius scale observable whenever the robot turns.
 
 Every noise level is derived, not tuned per trajectory:
 
@@ -39,6 +46,10 @@ Every noise level is derived, not tuned per trajectory:
 * gyro: white ``density / sqrt(Ts)``, bias walk ``walk sqrt(Ts)``, prior ``init_std``;
 * accelerometer: white ``density / sqrt(Ts)`` plus the chassis vibration the calibration
   measured, scaled to Ts as white noise;
+* gyro scale, accelerometer bias and scale: prior std the sensors' ``gyro_scale_std``,
+  ``accel_bias_std``, ``accel_scale_std`` (1%, 1 mg, 1% for the MPU-6050); asymmetry: the
+  range's (uniform +-0.5%: std 0.005 / sqrt 3); each a constant, floored at std 1e-5 (the
+  ideal IMU, the paper's ranges) so that the UKF's Cholesky factor exists;
 * wheel-radius scale: prior std from the perturbation range (uniform +-5% has std
   0.05 / sqrt 3), no walk;
 * initial state: the pose is known to 1 mm and 1 mrad (std; the run starts there), the
@@ -66,11 +77,12 @@ from ddmr_mj.perturbation import PerturbationRanges
 from ddmr_mj.robot import NominalParameters
 from ddmr_mj.sensors import SensorConfig, counts_per_wheel_rev
 
-NX = 7
+NX = 11
 NZ = 2
 # The entries of F and G that depend on the state and the inputs, in the order
 # NavModel._jacobians gives them; the rest are the templates' constants.
-_F_ENTRIES = ((0, 2), (0, 5), (0, 6), (1, 2), (1, 5), (1, 6), (2, 6), (3, 6))
+_F_ENTRIES = ((0, 2), (0, 5), (0, 6), (1, 2), (1, 5), (1, 6), (2, 6), (3, 6),
+              (0, 8), (1, 8), (2, 8), (3, 8))
 _G_ENTRIES = ((0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (1, 0), (1, 1), (1, 2), (1, 3), (1, 4),
               (2, 0), (2, 1), (3, 0), (3, 1))
 #: The EKF's additions over the paper's 3-state filter, each of which
@@ -82,6 +94,11 @@ ABLATIONS = {
     "bias": "gyro bias frozen at 0 (no bias state)",
     "sideslip": "no calibrated sideslip beta (nor its deviation's noise)",
     "disturbance-slip": "no disturbance-driven slip noise",
+    "gyro-scale": "gyro scale error frozen at 0 (the gyro the heading's scale reference; "
+                  "0.5's EKF)",
+    "asymmetry": "wheel-radius asymmetry frozen at 0 (0.5's EKF)",
+    "accel-bias": "accelerometer bias frozen at 0 (0.5's EKF)",
+    "accel-scale": "accelerometer scale error frozen at 0 (0.5's EKF)",
 }
 _F_TEMPLATE = np.eye(NX)
 _F_TEMPLATE[3, 3] = 0.0
@@ -145,7 +162,11 @@ class NavModel:
                      max(sensors.gyro_bias_init_std**2, 1e-10),
                      max((ranges.wheel_radius / math.sqrt(3.0)) ** 2, 1e-8),
                      max(calib.track_ratio_max_rel_dev**2,
-                         (ranges.wheel_radius / math.sqrt(3.0)) ** 2)),
+                         (ranges.wheel_radius / math.sqrt(3.0)) ** 2),
+                     max(sensors.gyro_scale_std**2, 1e-10),
+                     max((ranges.wheel_radius_asymmetry / math.sqrt(3.0)) ** 2, 1e-10),
+                     max(sensors.accel_bias_std**2, 1e-10),
+                     max(sensors.accel_scale_std**2, 1e-10)),
         )
 
     @property
@@ -179,6 +200,14 @@ class NavModel:
             p0[5] = 0.0
         if "k" in names:
             p0[6] = 0.0
+        if "gyro-scale" in names:
+            p0[7] = 0.0
+        if "asymmetry" in names:
+            p0[8] = 0.0
+        if "accel-bias" in names:
+            p0[9] = 0.0
+        if "accel-scale" in names:
+            p0[10] = 0.0
         if "sideslip" in names:
             changes.update(sideslip=0.0, sideslip_dev=0.0)
         if "disturbance-slip" in names:
@@ -192,14 +221,15 @@ class NavModel:
     def _increments(self, xs, dr, dl, slip, along=0.0):
         """(dD, dtheta, lateral) of one period: distance, heading change, sideslip; ``xs``
         are the state's components (``ops.columns``)."""
-        dd = xs[5] * (0.5 * (dr + dl)) + along
-        dth = xs[6] * ((dr - dl) / (2.0 * self.half_track)) + slip
+        drr = dr + xs[8] * dr  # the right rim's, at the asymmetry e
+        dd = xs[5] * (0.5 * (drr + dl)) + along
+        dth = xs[6] * ((drr - dl) / (2.0 * self.half_track)) + slip
         lat = -self.sideslip * (dd * dth) / self.ts
         return dd, dth, lat
 
     def motion(self, x, dr, dl, slip=0.0, lateral_slip=0.0, along_slip=0.0, ops=VectorOps):
-        """Eq. (24)/(27) on a batch ``x (..., 7)``; dr, dl ``(...)`` (or, with ``ops`` =
-        ``ScalarOps``, on one state ``x (7,)`` and floats).
+        """Eq. (24)/(27) on a batch ``x (..., 11)``; dr, dl ``(...)`` (or, with ``ops`` =
+        ``ScalarOps``, on one state ``x (11,)`` and floats).
 
         The distance is scaled by ``s``, the heading increment by ``k``; the calibrated
         sideslip moves the robot ``-beta v omega Ts`` to its left. ``slip``,
@@ -219,8 +249,8 @@ class NavModel:
         ``f(x, u)`` equals :meth:`motion` without the noise inputs, ``F`` and ``Q`` equal
         :meth:`jacobians` and :meth:`process_noise`, bit for bit (a test checks it). The
         arithmetic runs per component on the backend ``ops``: on floats for one robot's
-        ``x (7,)`` (``ScalarOps``; filterpy's state), on (n,) arrays for a batch ``x (n,
-        7)`` (``VectorOps``).
+        ``x (11,)`` (``ScalarOps``; filterpy's state), on (n,) arrays for a batch ``x
+        (n, 11)`` (``VectorOps``).
         """
         x = np.asarray(x, dtype=float)
         xs, dr, dl = ops.columns(x, dr, dl)
@@ -235,7 +265,7 @@ class NavModel:
         return out, f, self._process_noise(ops, len(x), dd, dth, g)
 
     def jacobians(self, ops, x, dr, dl):
-        """``F = df/dX (..., 7, 7)`` and ``G = df/d(dR, dL, w, w_lat, w_along) (..., 7, 5)``.
+        """``F = df/dX (..., 11, 11)`` and ``G = df/d(dR, dL, w, w_lat, w_along) (..., 11, 5)``.
 
         ``w`` is the yaw slip added to the heading increment, ``w_lat`` the lateral and
         ``w_along`` the longitudinal slip.
@@ -253,14 +283,18 @@ class NavModel:
         return dd, dth, lat, ops.cos(mid), ops.sin(mid)
 
     def _jacobians(self, ops, n, xs, dr, dl, parts):
-        """F (7 x 7) and G (7 x 5), written out; entries are floats or (n,) rows."""
+        """F (11 x 11) and G (11 x 5), written out; entries are floats or (n,) rows.
+
+        The derivatives by dR are the asymmetry's ``1 + e`` times those by the corrected
+        ``dR' = (1 + e) dR``, and those by ``e`` are ``dR`` times them."""
         dd, dth, lat, c, sn = parts
-        s, kk = xs[5], xs[6]
+        s, kk, e = xs[5], xs[6], xs[8]
         l2 = 2.0 * self.half_track
         ts = self.ts
         beta_t = self.sideslip / ts
-        d_enc = 0.5 * (dr + dl)
-        th_enc = (dr - dl) / l2
+        drr = dr + e * dr
+        d_enc = 0.5 * (drr + dl)
+        th_enc = (drr - dl) / l2
 
         def column(d_dd, d_mid, d_lat):
             """(d x, d y) of the chord step, from the derivatives of dD, the mid-period
@@ -271,28 +305,30 @@ class NavModel:
         x_th, y_th = column(0.0, 1.0, 0.0)
         x_s, y_s = column(d_enc, 0.0, -beta_t * d_enc * dth)
         x_k, y_k = column(0.0, 0.5 * th_enc, -beta_t * dd * th_enc)
-        #      x    y    theta  omega  b_g  s     k
-        # x  [1.0, 0.0, x_th,  0.0,   0.0, x_s,  x_k   ]
-        # y  [0.0, 1.0, y_th,  0.0,   0.0, y_s,  y_k   ]
-        # th [0.0, 0.0, 1.0,   0.0,   0.0, 0.0,  th_enc]
-        # w  [0.0, 0.0, 0.0,   0.0,   0.0, 0.0,  th_enc / ts]
-        # b_g, s, k: identity rows
-        f = ops.fill(_F_TEMPLATE, _F_ENTRIES,
-                     (x_th, x_s, x_k, y_th, y_s, y_k, th_enc, th_enc / ts), n)
-        dth_r, dth_l = kk / l2, -1.0 * kk / l2  # d(dtheta)/d(dR), d(dtheta)/d(dL)
+        dth_r, dth_l = kk / l2, -1.0 * kk / l2  # d(dtheta)/d(dR'), d(dtheta)/d(dL)
         x_r, y_r = column(0.5 * s, 0.5 * dth_r, -beta_t * (0.5 * s * dth + dd * dth_r))
+        #      x    y    theta  omega  b_g  s     k            g    e
+        # x  [1.0, 0.0, x_th,  0.0,   0.0, x_s,  x_k,         0.0, dR x_r]
+        # y  [0.0, 1.0, y_th,  0.0,   0.0, y_s,  y_k,         0.0, dR y_r]
+        # th [0.0, 0.0, 1.0,   0.0,   0.0, 0.0,  th_enc,      0.0, dR dth_r]
+        # w  [0.0, 0.0, 0.0,   0.0,   0.0, 0.0,  th_enc / ts, 0.0, dR dth_r / ts]
+        # b_g, s, k, g, e, b_a, a: identity rows
+        f = ops.fill(_F_TEMPLATE, _F_ENTRIES,
+                     (x_th, x_s, x_k, y_th, y_s, y_k, th_enc, th_enc / ts,
+                      dr * x_r, dr * y_r, dr * dth_r, dr * dth_r / ts), n)
+        er = 1.0 + e
         x_l, y_l = column(0.5 * s, 0.5 * dth_l, -beta_t * (0.5 * s * dth + dd * dth_l))
         x_w, y_w = column(0.0, 0.5, -beta_t * dd)
         x_a, y_a = column(1.0, 0.0, -beta_t * dth)
-        #      dR          dL          w          w_lat  w_along
-        # x  [x_r,         x_l,        x_w,       -sn,   x_a]
-        # y  [y_r,         y_l,        y_w,       c,     y_a]
-        # th [dth_r,       dth_l,      1.0,       0.0,   0.0]
-        # w  [dth_r / ts,  dth_l / ts, 1.0 / ts,  0.0,   0.0]
-        # b_g, s, k: zero rows
+        #      dR               dL          w          w_lat  w_along
+        # x  [er x_r,           x_l,        x_w,       -sn,   x_a]
+        # y  [er y_r,           y_l,        y_w,       c,     y_a]
+        # th [er dth_r,         dth_l,      1.0,       0.0,   0.0]
+        # w  [er dth_r / ts,    dth_l / ts, 1.0 / ts,  0.0,   0.0]
+        # b_g, s, k, g, e, b_a, a: zero rows
         g = ops.fill(_g_template(ts), _G_ENTRIES,
-                     (x_r, x_l, x_w, -sn, x_a, y_r, y_l, y_w, c, y_a,
-                      dth_r, dth_l, dth_r / ts, dth_l / ts), n)
+                     (er * x_r, x_l, x_w, -sn, x_a, er * y_r, y_l, y_w, c, y_a,
+                      er * dth_r, dth_l, er * (dth_r / ts), dth_l / ts), n)
         return f, g
 
     def process_noise(self, ops, x, dr, dl, g):
@@ -313,7 +349,7 @@ class NavModel:
         q = (g * qu[..., None, :]) @ g.swapaxes(-1, -2)
         if ops.batched:
             q[:, 4, 4] += self.bias_walk_var
-        else:  # one 7 x 7 matrix: plain indexing, three times faster than q[..., 4, 4]
+        else:  # one 11 x 11 matrix: plain indexing, three times faster than q[..., 4, 4]
             q[4, 4] += self.bias_walk_var
         return q
 
@@ -321,23 +357,29 @@ class NavModel:
     def hx(self, x, v_enc):
         x = np.asarray(x)
         z = np.empty(x.shape[:-1] + (self.nz,))
-        z[..., 0] = x[..., 3] + x[..., 4]
+        z[..., 0] = (1.0 + x[..., 7]) * x[..., 3] + x[..., 4]
         if self.accel:
-            z[..., 1] = x[..., 5] * v_enc * x[..., 3]
+            z[..., 1] = (1.0 + x[..., 10]) * x[..., 5] * v_enc * x[..., 3] + x[..., 9]
         return z
 
     def h_jacobian(self, x, v_enc):
         x = np.asarray(x)
         h = np.zeros(x.shape[:-1] + (self.nz, NX))
-        h[..., 0, 3] = h[..., 0, 4] = 1.0  # the gyro sees omega + b_g
+        h[..., 0, 3] = 1.0 + x[..., 7]  # the gyro sees (1 + g) omega + b_g
+        h[..., 0, 4] = 1.0
+        h[..., 0, 7] = x[..., 3]
         if self.accel:
-            h[..., 1, 3] = x[..., 5] * v_enc  # the accelerometer s v omega
-            h[..., 1, 5] = v_enc * x[..., 3]
+            ka = 1.0 + x[..., 10]  # the accelerometer (1 + a) s v omega + b_a
+            h[..., 1, 3] = ka * x[..., 5] * v_enc
+            h[..., 1, 5] = ka * v_enc * x[..., 3]
+            h[..., 1, 9] = 1.0
+            h[..., 1, 10] = x[..., 5] * v_enc * x[..., 3]
         return h
 
 
 def initial_state(pose0: np.ndarray) -> np.ndarray:
-    """``(n, 7)`` states at the poses ``(n, 3)``: zero rate and bias, unit scales."""
+    """``(n, 11)`` states at the poses ``(n, 3)``: zero rate, biases, scale errors and
+    asymmetry, unit scales."""
     pose0 = np.atleast_2d(np.asarray(pose0, dtype=float))
     x = np.zeros((len(pose0), NX))
     x[:, :3] = pose0

@@ -40,7 +40,7 @@ def weighted_sum(weights, sigmas):
 
 
 def state_mean(sigmas, weights):
-    """The weighted mean of sigma points (k, ..., 7); the heading on the circle."""
+    """The weighted mean of sigma points (k, ..., 8); the heading on the circle."""
     x = weighted_sum(weights, sigmas)
     x[..., 2] = np.arctan2(weighted_sum(weights, np.sin(sigmas[..., 2])),
                            weighted_sum(weights, np.cos(sigmas[..., 2])))
