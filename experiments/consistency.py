@@ -3,7 +3,8 @@
     python experiments/consistency.py [--runs 64] [--scenarios eight,flower,square]
                                       [--out experiments/figures/consistency] [--resume]
 
-The same perturbed robots (seeds 0..runs-1) on each scenario, one lap, under ``ekf``,
+The same perturbed robots (seeds 0..runs-1, the defaults: each robot's MPU-6050 and the
+extended uncertainty, since 0.6) on each scenario, one lap, under ``ekf``,
 ``ekf-paper`` and one variant, ``ekf-slip-std``: the EKF with its yaw-slip noise taken
 from the calibration's standard deviation of the effective-track ratio
 (``track_ratio_rel_std``, 2.3% on the HBE-RoboCar) instead of its largest deviation
@@ -32,7 +33,7 @@ import numpy as np
 
 from ddmr_mj import plotting
 from ddmr_mj.calibration import Calibration
-from ddmr_mj.config import BEFORE_0_5, RunConfig
+from ddmr_mj.config import RunConfig
 from ddmr_mj.engines import LocalEngine, remove_stores, scenario_stores
 from ddmr_mj.estimators import EKF, ESTIMATORS, BatchEKF
 from ddmr_mj.io import (
@@ -47,9 +48,10 @@ from ddmr_mj.trajectories import scenario_list
 
 VARIANT = "ekf-slip-std"
 FILTERS = ("ekf", "ekf-paper", VARIANT)
-#: Measured with the IMU and uncertainty of the studies before 0.5 (the ideal IMU, the
-#: paper's three ranges; config.BEFORE_0_5) until this study is re-run with 0.5's defaults.
-BASE = RunConfig(**BEFORE_0_5)
+#: The defaults since 0.6's re-run (the MPU-6050, the extended uncertainty, the
+#: disturbance); 0.4's study was measured with config.BEFORE_0_5 (the ideal IMU, the
+#: paper's three ranges) and the 7-state filter.
+BASE = RunConfig()
 PARTS = (("nees", "pose"), ("nees_position", "position"), ("nees_heading", "heading"),
          ("nis_gyro", "gyro NIS"), ("nis_accel", "accel NIS"))
 

@@ -1,11 +1,12 @@
 """UMBmark (Borenstein and Feng, 1996): systematic odometry error of the simulated robot.
 
     python experiments/umbmark.py [--out experiments/figures/umbmark] [--runs 5]
-        [--estimators odometry,ekf,truth] [--imu ideal|mpu6050]
+        [--estimators odometry,ekf,truth] [--imu mpu6050|ideal]
 
 A 4 m square, clockwise and counter-clockwise, ``--runs`` robots each (seeds 0..runs-1, the
-disturbance torque on), for the nominal HBE-RoboCar and for one with a 1% left/right wheel
-radius asymmetry (right wheels 1% larger), each followed by feedback from each estimator.
+disturbance torque on, each robot's own MPU-6050 since 0.6; ``--imu ideal`` for 0.4's
+study), for the nominal HBE-RoboCar and for one with a 1% left/right wheel radius
+asymmetry (right wheels 1% larger), each followed by feedback from each estimator.
 Writes umbmark.json (every run's return error, the centres of gravity, E_max,syst),
 umbmark.png (the error clusters) and prints the table.
 """
@@ -23,7 +24,7 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
     exits.quit_on_signal_while_starting()
 
 from ddmr_mj import plotting
-from ddmr_mj.config import BEFORE_0_5, RunConfig, add_imu_options, sensors_with
+from ddmr_mj.config import RunConfig, add_imu_options, sensors_with
 from ddmr_mj.io import (
     OneLineParser,
     atomic_write_text,
@@ -45,7 +46,7 @@ def _main(argv: list[str] | None = None) -> None:
     add_imu_options(parser)
     args = parser.parse_args(argv)
     check_out_dir(args.out)  # before the work, not after it
-    sensors = sensors_with(BEFORE_0_5["sensors"], args.imu, args.gyro_scale_error)
+    sensors = sensors_with(RunConfig().sensors, args.imu, args.gyro_scale_error)
     rows, doc = [], {"side_m": SIDE_M, "runs": args.runs, "imu": sensors.imu_profile,
                      "results": []}
     fig, axes = plotting.figure(1, len(ROBOTS), figsize=(11, 5))
