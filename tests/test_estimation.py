@@ -214,7 +214,8 @@ def test_inv2_is_scipys_inverse_bit_for_bit():
 
 
 @pytest.mark.parametrize("removed", ["accelerometer", "k", "s", "bias", "sideslip",
-                                     "disturbance-slip", "all"])
+                                     "disturbance-slip", "gyro-scale", "asymmetry",
+                                     "accel-bias", "accel-scale", "all"])
 def test_an_ablated_ekf_removes_exactly_its_addition(run_nav, stream, removed):
     """experiments/ablation.py's variants: a removed state stays at its start value with
     zero variance at every step, a removed model term is zero, the accelerometer's update
@@ -226,7 +227,8 @@ def test_an_ablated_ekf_removes_exactly_its_addition(run_nav, stream, removed):
     pose0 = stream[0][None]
     cut = nav.ablated(removed)
     gone = set(ABLATIONS) if removed == "all" else {removed}
-    frozen = {"bias": (4, 0.0), "s": (5, 1.0), "k": (6, 1.0)}
+    frozen = {"bias": (4, 0.0), "s": (5, 1.0), "k": (6, 1.0), "gyro-scale": (7, 0.0),
+              "asymmetry": (8, 0.0), "accel-bias": (9, 0.0), "accel-scale": (10, 0.0)}
     x1, p1 = _feed(EKF(cut, pose0), stream)
     x2, p2 = _feed(BatchEKF(cut, pose0, VectorOps), stream)
     np.testing.assert_array_equal(x1, x2)
@@ -234,9 +236,9 @@ def test_an_ablated_ekf_removes_exactly_its_addition(run_nav, stream, removed):
     for name, (i, start) in frozen.items():
         if name in gone:
             assert np.all(x1[:, i] == start) and not p1[:, i].any() and not p1[:, :, i].any()
-        elif name == "s" and "accelerometer" in gone:
-            assert np.all(x1[:, i] == 1.0) and p1[-1, i, i] > 0  # only the accelerometer
-            # sees s (the centripetal term): without it, s keeps its prior
+        elif name in ("s", "accel-bias", "accel-scale") and "accelerometer" in gone:
+            assert np.all(x1[:, i] == start) and p1[-1, i, i] > 0  # only the accelerometer
+            # sees s, b_a and a (the centripetal term): without it, they keep their priors
         else:
             assert np.ptp(x1[:, i]) > 0, name  # still estimated
     assert cut.accel == ("accelerometer" not in gone)

@@ -100,6 +100,9 @@ ABLATIONS = {
     "accel-bias": "accelerometer bias frozen at 0 (0.5's EKF)",
     "accel-scale": "accelerometer scale error frozen at 0 (0.5's EKF)",
 }
+#: The ablations that freeze a constant state at its start value: its index in X.
+_FROZEN = {"s": 5, "k": 6, "gyro-scale": 7, "asymmetry": 8, "accel-bias": 9,
+           "accel-scale": 10}
 _F_TEMPLATE = np.eye(NX)
 _F_TEMPLATE[3, 3] = 0.0
 _F_TEMPLATE.flags.writeable = False
@@ -196,18 +199,8 @@ class NavModel:
         if "bias" in names:
             p0[4] = 0.0
             changes["bias_walk_var"] = 0.0
-        if "s" in names:
-            p0[5] = 0.0
-        if "k" in names:
-            p0[6] = 0.0
-        if "gyro-scale" in names:
-            p0[7] = 0.0
-        if "asymmetry" in names:
-            p0[8] = 0.0
-        if "accel-bias" in names:
-            p0[9] = 0.0
-        if "accel-scale" in names:
-            p0[10] = 0.0
+        for name in set(names) & set(_FROZEN):
+            p0[_FROZEN[name]] = 0.0
         if "sideslip" in names:
             changes.update(sideslip=0.0, sideslip_dev=0.0)
         if "disturbance-slip" in names:
