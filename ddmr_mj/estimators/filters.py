@@ -220,7 +220,7 @@ class EKF(NavFilter):
         self._r = model.r
         self._eye = np.eye(NX)
         self._h = np.zeros((NZ, NX))
-        self._h[0, 4] = 1.0
+        self._h[0, 4] = self._h[1, 9] = 1.0  # the constant entries of NavModel.h_jacobian
         self.update_enabled = update
         if update:
             self.nis = (math.nan, math.nan)
@@ -241,7 +241,6 @@ class EKF(NavFilter):
                 ka = 1.0 + xs[10]
                 h[1, 3] = ka * xs[5] * v_enc
                 h[1, 5] = ka * v_enc * xs[3]
-                h[1, 9] = 1.0
                 h[1, 10] = xs[5] * v_enc * xs[3]
                 y.append(accel_y - (ka * xs[5] * v_enc * xs[3] + xs[9]))
             pht = np.dot(p, h.T)
