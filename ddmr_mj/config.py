@@ -137,8 +137,8 @@ def add_imu_options(parser) -> None:
 
 #: The sensors and uncertainty of the studies measured before 0.5: the ideal IMU and the
 #: paper's three ranges (0.5's defaults are the MPU-6050 and the extended uncertainty).
-#: The experiments not yet re-run with the defaults use these, so that their committed
-#: figures are still what their commands give; docs/results.md names which.
+#: Since 0.6 every study runs with the defaults but experiments/step_consistency.py (the
+#: diagnosis of 0.5's step-dependent ANEES, which was found with these); for comparisons.
 BEFORE_0_5 = {"sensors": SensorConfig.profile("ideal"), "ranges": PerturbationRanges.paper()}
 
 #: ``--uncertainty``: the perturbation ranges of a perturbed robot.

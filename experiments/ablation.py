@@ -5,8 +5,9 @@
                                    [--engine local|dask] [--workers 2] [--chunk N]
                                    [--resume] [--replot]
 
-The same perturbed robots (seeds 0..runs-1, the ideal IMU, the paper's three ranges and the
-disturbance: ``config.BEFORE_0_5`` until this study is re-run with 0.5's defaults) on
+The same perturbed robots (seeds 0..runs-1, the defaults since 0.5: each robot's own
+MPU-6050, the extended ranges and the disturbance; 0.6 re-ran it, 0.4's table had the ideal
+IMU and the paper's three ranges, ``config.BEFORE_0_5``) on
 each scenario, one lap, under: odometry; the paper's 3-state EKF (``ekf-paper``); the
 7-state ``ekf``; and ``ekf`` with one addition removed in turn (``ekf-without-X``:
 the accelerometer update, the yaw-rate scale k, the wheel-radius scale s, the gyro bias
@@ -34,7 +35,7 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj import plotting
-from ddmr_mj.config import BEFORE_0_5, RunConfig
+from ddmr_mj.config import RunConfig
 from ddmr_mj.engines import make_engine, remove_stores, scenario_stores
 from ddmr_mj.estimators import ESTIMATORS
 from ddmr_mj.io import (
@@ -50,9 +51,8 @@ from ddmr_mj.trajectories import scenario_list
 
 ABLATED = [n for n in ESTIMATORS.names() if ESTIMATORS[n].capabilities.get("ablation")]
 ESTIMATORS_RUN = ["odometry", "ekf-paper", "ekf", *ABLATED]
-#: Measured with the IMU and uncertainty of the studies before 0.5 (the ideal IMU, the
-#: paper's three ranges; config.BEFORE_0_5) until this study is re-run with 0.5's defaults.
-BASE = RunConfig(**BEFORE_0_5)
+#: The defaults: each robot's own MPU-6050, the extended ranges (re-run for 0.6).
+BASE = RunConfig()
 
 
 def _row(scenario: str, est: str, entry: dict) -> dict:
@@ -118,8 +118,9 @@ def _plot(rows: list[dict], scenarios: list[str], path: Path) -> None:
     axes[1].set_xlabel("ANEES of the pose (3 dof; dashed: 3, consistent); odometry has no P")
     axes[0].legend(loc="lower right", fontsize=8)
     runs = rows[0]["runs"]
-    fig.suptitle(f"Ablation, {runs} perturbed robots per scenario, ideal IMU: the gyro bias "
-                 "state buys the accuracy; k, s and the slip noise buy consistency")
+    fig.suptitle(f"Ablation, {runs} perturbed robots per scenario, each robot's MPU-6050: the "
+                 "yaw-rate scale k buys the accuracy; k, s, the gyro scale and the slip noise "
+                 "buy consistency")
     plotting.save(fig, path)
 
 

@@ -8,7 +8,8 @@ At each physics step, with the calibration made at that step (committed beside t
 that makes it): the identified chi, rolling radius and sideslip; the Fig. 8 step figures;
 and the RMS tracking error of truth, odometry and EKF feedback on the eight and the flower,
 for the nominal robot and for ``--robots`` perturbed robots (seeds 0..robots-1), with the
-ideal IMU and the paper's three ranges (``config.BEFORE_0_5``, the committed table's).
+defaults since 0.5 (each robot's own MPU-6050, the extended ranges; re-run for 0.6, 0.4's
+table had the ideal IMU and the paper's three ranges, ``config.BEFORE_0_5``).
 
 The closed loop is sensitive to its initial state: moving the start by 1e-12 m changes
 the nominal odometry figure by 9% and 1e-9 m by 140% (docs/ground_truth.md), because the
@@ -38,7 +39,7 @@ import numpy as np
 
 from ddmr_mj import plotting
 from ddmr_mj.calibration import Calibration
-from ddmr_mj.config import BEFORE_0_5, RunConfig
+from ddmr_mj.config import RunConfig
 from ddmr_mj.io import (
     OneLineParser,
     atomic_write_text,
@@ -78,14 +79,12 @@ def measure(step: float, robots: int, realisations: int) -> dict:
         traj = BUILTIN[scenario]()
         for est in ESTIMATORS:
             values = [float(tracking_metrics(run(traj, RunConfig(
-                estimator=est, physics_dt=step, initial_offset=(k * NANOMETRE, 0.0, 0.0),
-                **BEFORE_0_5)
+                estimator=est, physics_dt=step, initial_offset=(k * NANOMETRE, 0.0, 0.0))
             ).trace)["rms_position_error_m"][0]) for k in range(realisations)]
             out[f"{scenario} nominal {est}"] = {"median_m": float(np.median(values)),
                                                 "min_m": min(values), "max_m": max(values)}
         for est in ("odometry", "ekf"):
-            trace = run_batch(traj, RunConfig(estimator=est, perturb=True, physics_dt=step,
-                                              **BEFORE_0_5),
+            trace = run_batch(traj, RunConfig(estimator=est, perturb=True, physics_dt=step),
                               list(range(robots))).trace
             rms = tracking_metrics(trace)["rms_position_error_m"]
             out[f"{scenario} perturbed {est}"] = {"median_m": float(np.median(rms)),

@@ -3,9 +3,11 @@
     python experiments/sensitivity.py [--runs 32] [--out experiments/figures/sensitivity]
                                       [--resume] [--replot]
 
-The eight, one lap, ideal IMU. At each point one dimension is set to the same value for
-every robot and every other one is nominal; the robots (seeds 0..runs-1) differ in their
-sensor noise and disturbance streams only. Dimensions and points: mass, inertia (0.8 to
+The eight, one lap, each robot's own MPU-6050 (the default since 0.5; 0.4's sweep had the
+ideal IMU). At each point one dimension is set to the same value for every robot and every
+other one is nominal; the robots (seeds 0..runs-1) differ in their sensor noise, their IMU
+unit's constant errors and their disturbance streams only (on the gyro-scale dimension every
+unit has the point's scale error). Dimensions and points: mass, inertia (0.8 to
 1.2), wheel radius (0.95 to 1.05), left/right wheel-radius asymmetry (-0.5 to +0.5%), both
 motors' constant K (0.9 to 1.1), the disturbance level tau_d (0 to 4 times the default
 0.01 N m; the filters are told the level) and the gyro's scale error (0 to 3%; odometry
@@ -30,7 +32,7 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj import plotting
-from ddmr_mj.config import BEFORE_0_5, RunConfig
+from ddmr_mj.config import RunConfig
 from ddmr_mj.engines import ChunkStore, manifest, remove_stores
 from ddmr_mj.io import (
     OneLineParser,
@@ -69,8 +71,7 @@ DIMENSIONS = {
 
 
 def _config(estimator: str, dim: str, value: float) -> RunConfig:
-    base = RunConfig(estimator=estimator, perturb=True, factors=PerturbationFactors(),
-                     **BEFORE_0_5)
+    base = RunConfig(estimator=estimator, perturb=True, factors=PerturbationFactors())
     if dim == "gyro_scale":
         return dataclasses.replace(base, sensors=dataclasses.replace(
             base.sensors, gyro_scale_error=value / 100))
@@ -106,7 +107,7 @@ def _plot(results: dict, runs: int, path: Path) -> None:
     axes.flat[-1].axis("off")
     axes.flat[0].legend(fontsize=8)
     fig.suptitle(f"One at a time, the eight, {runs} robots per point (noise and disturbance "
-                 "seeds), every other dimension nominal, ideal IMU")
+                 "seeds), every other dimension nominal, each robot's MPU-6050")
     plotting.save(fig, path)
 
 

@@ -4,7 +4,8 @@
                                 [--engine local|dask] [--workers 2] [--scheduler ADDRESS]
                                 [--chunk 72] [--resume] [--quiet] [--replot]
 
-The eight, one lap, ideal IMU but for the gyro scale error drawn here. Seven inputs, drawn
+The eight, one lap, each robot's own MPU-6050 (the default since 0.5; 0.4's study had the
+ideal IMU) but for the gyro scale error, which is drawn here. Seven inputs, drawn
 jointly and uniformly (the ranges of the one-at-a-time sweeps): mass and inertia scale
 0.8 to 1.2, wheel-radius scale 0.95 to 1.05, right/left radius asymmetry -0.5% to +0.5%,
 both motors' constant K 0.9 to 1.1, the disturbance level tau_d 0 to 4 times the default
@@ -32,7 +33,7 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj import plotting, sobol
-from ddmr_mj.config import BEFORE_0_5, RunConfig, as_dict
+from ddmr_mj.config import RunConfig, as_dict
 from ddmr_mj.engines import (
     ChunkStore,
     StudyInterrupted,
@@ -79,7 +80,7 @@ def variant(row) -> RobotVariant:
 
 
 def _base(estimator: str) -> RunConfig:
-    return RunConfig(estimator=estimator, perturb=True, disturbance=True, **BEFORE_0_5)
+    return RunConfig(estimator=estimator, perturb=True, disturbance=True)
 
 
 def _table(indices: dict, spread: dict) -> str:

@@ -52,7 +52,7 @@ def pixels_near(image: np.ndarray, rgb, tol: int = 40) -> np.ndarray:
     return np.argwhere(d <= tol)
 
 
-def screenshot(rrd: Path, ready=None, timeout: float = 90.0) -> tuple[bytes, bool]:
+def screenshot(rrd: Path, ready=None, timeout: float = 300.0) -> tuple[bytes, bool]:
     """Serve ``rrd``, open it in headless Chromium, and return a PNG of the page.
 
     ``ready(image)`` (an (h, w, 3) array) says when the viewer shows what is wanted; the
@@ -99,7 +99,7 @@ def _main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", type=Path, default=Path("docs/viewer.png"))
     p.add_argument("--rrd", type=Path, default=None,
                    help="recording to show (default: record the eight, seed 0)")
-    p.add_argument("--timeout", type=float, default=90.0)
+    p.add_argument("--timeout", type=float, default=300.0)
     args = p.parse_args(argv)
     check_writable(args.out)
     if chromium() is None:

@@ -63,10 +63,17 @@ def _map_ready(image: np.ndarray) -> bool:
     return shot.map_shows_true_path(image) and len(up) > 20 and len(down) > 20
 
 
+#: A deadline, not a measured bound. With both cores busy (a Monte Carlo study running) each
+#: screenshot of the software-rendered page took 13 to 17 s and the map was drawn 54 s after
+#: the page opened; in CI under load the old 90 s deadline was missed once. A passing run
+#: returns as soon as the map is drawn, so only a failing one waits this long.
+DEADLINE_S = 300
+
+
 def test_the_viewer_draws_the_map_with_y_up(tmp_path):
     rrd = tmp_path / "eight.rrd"
     _recording(rrd)
-    png, ok = shot.screenshot(rrd, _map_ready, timeout=90)
+    png, ok = shot.screenshot(rrd, _map_ready, timeout=DEADLINE_S)
     (tmp_path / "viewer.png").write_bytes(png)  # kept for a look when the test fails
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     from io import BytesIO

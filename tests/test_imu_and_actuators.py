@@ -401,3 +401,34 @@ def test_the_step_consistency_experiment_swaps_the_noise_terms_only(monkeypatch)
     assert got.track_ratio_max_rel_dev != half.track_ratio_max_rel_dev  # the swap happened
     assert seen["base"].physics_dt == 0.0005 and seen["base"].sensors.imu_profile == "ideal"
     assert Calibration.load(timestep=0.0005) == half  # the real loader is back
+
+
+def test_the_step_bootstrap_pairs_robots_by_seed(tmp_path):
+    """experiments/step_bootstrap.py: robots paired by estimator and seed whatever the row
+    order; a uniform +10% gives +10.0% with a zero-width interval; odometry's noisy shift
+    gives an interval that holds the point change."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "step_bootstrap", Path(__file__).parents[1] / "experiments" / "step_bootstrap.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    rng = np.random.default_rng(1)
+    rms = rng.lognormal(-2.5, 0.5, 64)
+    noisy = rms * rng.lognormal(0.0, 0.3, 64)
+    head = "seed,estimator,status,rms_position_error_m,final_position_error_m\n"
+    for name, scale, final in (("at", 1.0, rms), ("half", 1.1, noisy)):
+        (tmp_path / name / "eight").mkdir(parents=True)
+        order = range(64) if name == "at" else reversed(range(64))  # rows in another order
+        (tmp_path / name / "eight" / "runs.csv").write_text(head + "".join(
+            f"{s},ekf,ok,{float(scale * rms[s])!r},{float(final[s])!r}\n" for s in order))
+    res = subprocess.run([sys.executable, spec.origin, "--at", str(tmp_path / "at"),
+                          "--half", str(tmp_path / "half")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    rows = [r for r in res.stdout.splitlines() if r.startswith("| eight")]
+    assert "+10.0% [+10.0, +10.0]" in rows[0]
+    c, lo, hi = mod.change(rms, noisy, 4000, np.random.default_rng(0))
+    assert c == pytest.approx(np.median(noisy) / np.median(rms) - 1.0, abs=1e-15)
+    assert lo < c < hi and hi - lo > 0.05
+    assert f"{100 * c:+.1f}%" in rows[1]
