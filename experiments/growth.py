@@ -3,9 +3,10 @@
     python experiments/growth.py [--runs 32] [--laps 5] [--scenario eight]
                                  [--out experiments/figures/growth] [--threads 2] [--resume]
 
-The same perturbed robots (seeds 0..runs-1, the paper's three ranges and the disturbance, ideal
-IMU) drive ``ddmr-mj montecarlo SCENARIO --laps K`` for K = 1..laps, under odometry, the
-paper's 3-state EKF and the 7-state EKF. Per K and estimator: the median and p95 RMS
+The same perturbed robots (seeds 0..runs-1, the defaults since 0.5: each robot's own MPU-6050,
+the extended ranges and the disturbance; 0.4's figures had the ideal IMU and the paper's three
+ranges) drive ``ddmr-mj montecarlo SCENARIO --laps K`` for K = 1..laps, under odometry, the
+paper's 3-state EKF and the 11-state EKF. Per K and estimator: the median and p95 RMS
 position error over the run and the median final position error. Odometry integrates its
 slip and has nothing to correct it, so its error should grow with K; a filter whose gyro
 bounds the heading error should grow slower. Writes growth.json and growth.png and
@@ -27,7 +28,7 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj import plotting
-from ddmr_mj.config import BEFORE_0_5, RunConfig
+from ddmr_mj.config import RunConfig
 from ddmr_mj.engines import ChunkStore, manifest, remove_stores
 from ddmr_mj.io import (
     OneLineParser,
@@ -42,9 +43,8 @@ from ddmr_mj.progress import progress_bar
 from ddmr_mj.trajectories import scenario_list
 
 ESTIMATORS_RUN = ("odometry", "ekf-paper", "ekf")
-#: Measured with the IMU and uncertainty of the studies before 0.5 (the ideal IMU, the
-#: paper's three ranges; config.BEFORE_0_5) until this study is re-run with 0.5's defaults.
-BASE = RunConfig(**BEFORE_0_5)
+#: The defaults: each robot's own MPU-6050, the extended ranges (re-run for 0.6).
+BASE = RunConfig()
 COLORS = {"odometry": "#cb4b16", "ekf-paper": "#859900", "ekf": "#268bd2"}
 
 
@@ -72,7 +72,7 @@ def _plot(rows: list[dict], scenario: str, runs: int, path: Path) -> None:
         ax.yaxis.set_minor_formatter(NullFormatter())
     ax_r.legend(fontsize=8)
     fig.suptitle(f"Error growth with distance: the {scenario}, {runs} perturbed robots per "
-                 "point, ideal IMU")
+                 "point, each robot's MPU-6050")
     plotting.save(fig, path)
 
 

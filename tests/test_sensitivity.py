@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from ddmr_mj import engines, exits, sobol
+from ddmr_mj.config import RunConfig
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -154,7 +155,7 @@ def test_a_growth_study_resumes_without_running_its_finished_lap_counts(
     ran = []
 
     def study(scenario, runs, estimators, laps, threads, base):
-        assert base.sensors.imu_profile == "ideal"  # 0.4's IMU, until the study is re-run
+        assert base == RunConfig()  # the defaults (the MPU-6050, the extended ranges) since 0.6
         ran.append(laps)
         if laps == 3 and fail[0]:
             raise KeyboardInterrupt
