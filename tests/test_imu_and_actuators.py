@@ -369,18 +369,24 @@ def test_umbmark_with_perfect_estimates_finds_no_error_and_odometry_finds_its_dr
     assert e_max_syst(odo) > 5e-3
 
 
-def test_the_step_consistency_experiment_swaps_the_noise_terms_only(monkeypatch):
-    """experiments/step_consistency.py's third column: the 0.5 ms calibration with the
-    1 ms calibration's noise terms, and nothing else of it; the loader restored after."""
+def _experiment(name: str):
+    """The module of experiments/NAME.py (not a package: loaded from its file)."""
     import importlib.util
     from pathlib import Path
 
-    from ddmr_mj.calibration import Calibration
-
-    spec = importlib.util.spec_from_file_location(
-        "step_consistency", Path(__file__).parents[1] / "experiments" / "step_consistency.py")
+    path = Path(__file__).parents[1] / "experiments" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_step_consistency_experiment_swaps_the_noise_terms_only(monkeypatch):
+    """experiments/step_consistency.py's third column: the 0.5 ms calibration with the
+    1 ms calibration's noise terms, and nothing else of it; the loader restored after."""
+    from ddmr_mj.calibration import Calibration
+
+    mod = _experiment("step_consistency")
     seen = {}
 
     def study(scenario, runs, estimators, threads, base):
@@ -407,13 +413,7 @@ def test_the_step_bootstrap_pairs_robots_by_seed(tmp_path):
     """experiments/step_bootstrap.py: robots paired by estimator and seed whatever the row
     order; a uniform +10% gives +10.0% with a zero-width interval; odometry's noisy shift
     gives an interval that holds the point change."""
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location(
-        "step_bootstrap", Path(__file__).parents[1] / "experiments" / "step_bootstrap.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _experiment("step_bootstrap")
     rng = np.random.default_rng(1)
     rms = rng.lognormal(-2.5, 0.5, 64)
     noisy = rms * rng.lognormal(0.0, 0.3, 64)
@@ -423,7 +423,7 @@ def test_the_step_bootstrap_pairs_robots_by_seed(tmp_path):
         order = range(64) if name == "at" else reversed(range(64))  # rows in another order
         (tmp_path / name / "eight" / "runs.csv").write_text(head + "".join(
             f"{s},ekf,ok,{float(scale * rms[s])!r},{float(final[s])!r}\n" for s in order))
-    res = subprocess.run([sys.executable, spec.origin, "--at", str(tmp_path / "at"),
+    res = subprocess.run([sys.executable, mod.__file__, "--at", str(tmp_path / "at"),
                           "--half", str(tmp_path / "half")], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     rows = [r for r in res.stdout.splitlines() if r.startswith("| eight")]
