@@ -61,7 +61,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import control
 import numpy as np
 
 from ddmr_mj.backend import VectorOps
@@ -157,6 +156,8 @@ def design(params: NominalParameters, calib: Calibration, pole: float = 15.0,
     q[:2, :2] = t @ np.diag(q_v) @ t
     q[2:, 2:] = t @ np.diag(q_xi) @ t
     r = rho * np.eye(2)
+    import control  # 2 s to import (it loads matplotlib): only when a design is made
+
     k, p, e = control.lqr(a_aug, b_aug, q, r)
     return LowLevelDesign(a_c=a_c, b_c=b_c, a_aug=a_aug, b_aug=b_aug, q=q, r=r,
                           k=np.asarray(k), p=np.asarray(p), eigenvalues=np.asarray(e),

@@ -76,7 +76,12 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
     last = enc.counts(data.qpos[idx.wheel_qposadr])
     n_settle = round(settle / CONTROL_PERIOD_S)
     n_total = n_settle + round(measure / CONTROL_PERIOD_S)
-    acc = np.zeros(6)
+    # Per physics step of the measuring time: the wheels' and the chassis' velocities
+    # (the wheel joints, then vx, vy and the yaw rate) and the chassis quaternion.
+    vel_cols = [*idx.wheel_dofadr, idx.root_dofadr, idx.root_dofadr + 1, idx.root_dofadr + 5]
+    quat_cols = slice(idx.root_qposadr + 3, idx.root_qposadr + 7)
+    n_meas = 0 if samples is not None else (n_total - n_settle) * nsub
+    qvel, quat, n_kept = np.empty((n_meas, len(vel_cols))), np.empty((n_meas, 4)), 0
     lateral = []
     prev_v = prev_yaw = None
     for k in range(n_total):
@@ -95,19 +100,15 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
             yaw = float(yaw_from_quat(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7]))
             samples.append((*data.qpos[idx.root_qposadr: idx.root_qposadr + 2], yaw,
                             *counts))
-        if samples is not None:
+        if samples is not None or k < n_settle:
             mujoco.mj_step(model, data, nsub)
-            continue
-        for _ in range(nsub):
-            mujoco.mj_step(model, data)
-            if k >= n_settle:
-                wv = data.qvel[idx.wheel_dofadr] * params.wheel_radius
-                yaw = float(yaw_from_quat(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7]))
-                vx, vy = data.qvel[idx.root_dofadr: idx.root_dofadr + 2]
-                acc += (wv[right].mean(), wv[left].mean(),
-                        data.qvel[idx.root_dofadr + 5],
-                        vx * math.cos(yaw) + vy * math.sin(yaw),
-                        -vx * math.sin(yaw) + vy * math.cos(yaw), 1.0)
+            if samples is not None:
+                continue
+        else:  # every physics step of the measuring time is kept, and averaged at the end
+            for _ in range(nsub):
+                mujoco.mj_step(model, data)
+                qvel[n_kept], quat[n_kept] = data.qvel[vel_cols], data.qpos[quat_cols]
+                n_kept += 1
         if k >= n_settle and k % IMU_TICKS == 0:
             # The loop's integrating IMU: mean lateral specific force over 20 ms.
             yaw = float(yaw_from_quat(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7]))
@@ -118,7 +119,13 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
             prev_v, prev_yaw = vel, yaw
     if samples is not None:
         return None
-    mean = acc[:5] / acc[5]
+    nw = len(idx.wheel_dofadr)
+    wv = qvel[:, :nw] * params.wheel_radius
+    yaw = yaw_from_quat(quat)
+    vx, vy = qvel[:, nw], qvel[:, nw + 1]
+    mean = [wv[:, right].mean(), wv[:, left].mean(), qvel[:, nw + 2].mean(),
+            (vx * np.cos(yaw) + vy * np.sin(yaw)).mean(),
+            (-vx * np.sin(yaw) + vy * np.cos(yaw)).mean()]
     return SteadyState(v_right, v_left, *map(float, mean), float(np.std(lateral)))
 
 

@@ -8,7 +8,6 @@ simulation.
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
 
 from ddmr_mj.kinematics import wrap_angle
 from ddmr_mj.trace import Trace
@@ -90,6 +89,8 @@ def nees_summary(values: np.ndarray, dof: int = 3) -> dict:
     inside them."""
     n = values.shape[0]
     per_time = values.mean(axis=0)
+    from scipy import stats  # 1 s to import: only when a band is asked for
+
     lo, hi = stats.chi2.ppf([0.025, 0.975], dof * n) / n
     return {"average_nees": float(per_time.mean()), "dof": dof, "runs": n,
             "bounds_95": [float(lo), float(hi)],

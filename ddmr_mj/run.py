@@ -150,7 +150,10 @@ PROGRESS_DELAY = 2.0
 
 
 def _progress(duration_s: float, quiet: bool):
-    """Progress in seconds simulated (a bar on a terminal, lines elsewhere), or None."""
+    """Progress in seconds simulated (a bar on a terminal, lines elsewhere), or None. The
+    run's deferred imports (2 to 4 s) are made first: a short run shows no bar."""
+    for deferred in ("control", "scipy.signal", "scipy.stats"):
+        __import__(deferred)
     if quiet:
         return None
     from ddmr_mj.progress import Progress
@@ -356,11 +359,9 @@ def _main(argv: list[str] | None) -> int:
                 if record is not None:
                     summary["recording"] = record()
                 if args.summary_json is not None:
+                    doc = json_safe({**summary, "environment": environment()})
                     atomic_write_text(args.summary_json,
-                                      json.dumps(json_safe({**summary,
-                                                            "environment": environment()}),
-                                                 indent=2,
-                                                 allow_nan=False) + "\n")
+                                      json.dumps(doc, indent=2, allow_nan=False) + "\n")
         except KeyboardInterrupt as exc:
             if not getattr(exc, "held", False):
                 raise  # a second signal cut the outputs short: nothing more is written

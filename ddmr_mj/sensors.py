@@ -22,7 +22,6 @@ import dataclasses
 import math
 
 import numpy as np
-from scipy.signal import lfilter
 
 from ddmr_mj.backend import VectorOps
 
@@ -217,6 +216,8 @@ class ImuNoise:
             sigma = config.gyro_bias_instability
             drive = gm * (sigma * math.sqrt(1.0 - a * a))
             drive[0] = gm[0] * sigma  # stationary from the start
+            from scipy.signal import lfilter  # 2 s to import: only when a bias walks
+
             bias = bias + lfilter([1.0], [1.0, -a], drive)
         scale = (config.gyro_scale_error if config.gyro_scale_error is not None
                  else u[0] * config.gyro_scale_std)

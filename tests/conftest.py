@@ -1,11 +1,20 @@
 import os
 
-import numpy as np
-import pytest
+# One BLAS thread per test process, set before numpy is first imported. The suite runs on
+# two pytest-xdist workers on two cores; with OpenBLAS's default of a thread per core the
+# workers' BLAS threads compete for the cores, and the small LAPACK calls the controllers
+# make slow down five-fold (scipy's 3x3 DARE: 16.5 ms a call against 3.2 ms, measured
+# with a Monte Carlo study beside it). The matrices are far below OpenBLAS's threading
+# thresholds, so the results are the same bits.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from ddmr_mj import calibrate
-from ddmr_mj.calibration import Calibration
-from ddmr_mj.robot import NominalParameters, load_model
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from ddmr_mj import calibrate  # noqa: E402
+from ddmr_mj.calibration import Calibration  # noqa: E402
+from ddmr_mj.robot import NominalParameters, load_model  # noqa: E402
 
 _approx = pytest.approx
 
@@ -46,7 +55,9 @@ def calib():
 
 @pytest.fixture(scope="session")
 def identification():
-    """One fresh run of the calibration manoeuvres (about 2 s)."""
+    """One fresh run of the calibration manoeuvres (about 30 s on an idle core). Every test
+    that uses it is in the xdist group ``identification`` (one worker runs them all, so the
+    manoeuvres are driven once a session, not once a worker)."""
     return calibrate.identify()
 
 

@@ -73,6 +73,21 @@ def test_bad_input_gives_one_line_and_exit_2(tmp_path, args):
     assert set(tmp_path.rglob("*")) == before
 
 
+#: Imported only where used: together about 4 s of a refused command's 6.8 s (measured
+#: under load; 1.6 s once they were deferred).
+HEAVY = ("filterpy", "control", "matplotlib", "scipy.signal", "scipy.stats")
+
+
+@pytest.mark.parametrize("module", ["run", "montecarlo", "calibrate"])
+def test_a_refused_command_does_not_wait_for_the_heavy_imports(module):
+    code = (f"import sys; from ddmr_mj import {module} as m; code = m.main(['--bogus']); "
+            f"print(sorted(set({HEAVY!r}) & set(sys.modules))); sys.exit(code)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert p.stdout.strip() == "[]", p.stdout
+
+
 @pytest.mark.parametrize("args", [
     ["eight", "--rrd", "no/such/dir/r.rrd"],
     ["eight", "--rrd", "r.txt"],
@@ -141,7 +156,7 @@ def _on_a_terminal(args, cwd, no_delay=True):
 
 
 def test_progress_on_a_terminal_is_a_bar_and_elsewhere_lines(tmp_path):
-    args = ["eight", "--duration", "20", "--no-rrd"]
+    args = ["eight", "--duration", "10", "--no-rrd"]
     shown = _on_a_terminal(args, tmp_path)
     assert "simulating" in shown and "s simulated" in shown and "\r" in shown
     # ...not with --quiet; and off a terminal, one plain line per 10% of the run.
@@ -151,7 +166,7 @@ def test_progress_on_a_terminal_is_a_bar_and_elsewhere_lines(tmp_path):
     assert p.returncode == 0
     lines = [ln for ln in p.stderr.splitlines() if ln.startswith("simulating:")]
     assert [ln.split()[1] for ln in lines] == [f"{10 * k}%" for k in range(1, 11)]
-    assert "of 20 s simulated" in lines[0] and "\r" not in p.stderr
+    assert "of 10 s simulated" in lines[0] and "\r" not in p.stderr
 
 
 def test_short_runs_show_no_bar(tmp_path):

@@ -361,12 +361,15 @@ def test_bad_imu_dt_and_actuator_options_get_one_line_and_exit_2(argv, message):
 def test_umbmark_with_perfect_estimates_finds_no_error_and_odometry_finds_its_drift():
     from ddmr_mj.umbmark import bidirectional_square, e_max_syst
 
-    truth = bidirectional_square(RunConfig(estimator="truth", sensors=QUIET), runs=2, side=1.0)
+    # One robot each way (the method's five are the experiment's): a truth estimate has no
+    # error to find, and odometry's drift shows in a single run.
+    truth = bidirectional_square(RunConfig(estimator="truth", sensors=QUIET), runs=1, side=1.0)
     assert e_max_syst(truth) < 1e-3
     for d in truth.values():
         assert np.all(np.abs(d.eps) < 1e-3)
-    odo = bidirectional_square(RunConfig(estimator="odometry", sensors=QUIET), runs=2, side=1.0)
-    assert e_max_syst(odo) > 5e-3
+    odo = bidirectional_square(RunConfig(estimator="odometry", sensors=QUIET), runs=1, side=1.0)
+    # Measured: 0.079 m (seed 0; clockwise 0.079, counter-clockwise 0.029); bound: half.
+    assert e_max_syst(odo) > 0.04
 
 
 def _experiment(name: str):
@@ -432,3 +435,18 @@ def test_the_step_bootstrap_pairs_robots_by_seed(tmp_path):
     assert c == pytest.approx(np.median(noisy) / np.median(rms) - 1.0, abs=1e-15)
     assert lo < c < hi and hi - lo > 0.05
     assert f"{100 * c:+.1f}%" in rows[1]
+
+
+def test_a_slalom_turns_at_the_calibrated_chi_and_the_fit_recovers_chi():
+    """experiments/chi_regimes.py: chi on one slalom cycle at the eight's speed and peak yaw
+    rate, against the calibration's chi from steady arcs and spins (another method).
+    Measured: 1.849 against 1.838 (+0.6%); the 24 slaloms of two cycles at 1 and 0.5 ms
+    lie within -0.7% and +3.7% of their calibration. Bound: 5%."""
+    from ddmr_mj.calibration import Calibration
+    from ddmr_mj.robot import load_model
+
+    mod = _experiment("chi_regimes")
+    x = np.array([0.01, -0.02, 0.03])
+    assert mod.fit(x, x / 1.7) == pytest.approx(1.7, rel=1e-12)
+    chi = mod.fit(*mod.slalom(load_model(), 0.14, 0.35, 10.0, cycles=1))
+    assert chi == pytest.approx(Calibration.load().effective_track_ratio, rel=0.05)

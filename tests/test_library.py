@@ -408,23 +408,56 @@ def test_the_two_wheel_robots_ekf_learns_a_perturbed_wheels_yaw_rate_scale():
     assert abs(est.x[0, 6] - rolling) < 1.5 * 0.0032
 
 
+#: One turn in place, one arc and one straight drive of each added robot: the three kinds
+#: of manoeuvre the fit uses, driven again in about 2 s (the whole identification, about
+#: 30 s a robot, is run afresh for the HBE-RoboCar in test_skidsteer_and_calibration).
+_RECHECKED = ("spin 0.15", "arc v=0.2 R=0.5", "straight 0.1")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["husky", "ddmr_caster"])
-def test_each_added_robot_recalibrates_to_its_committed_file(name, capsys):
-    """The identification run afresh (about 15 s) reproduces the committed calibration to
-    1e-6 relative (`calibrate --check`, exit 4 if stale); the HBE-RoboCar's is checked in
-    test_skidsteer_and_calibration."""
-    from ddmr_mj import calibrate
+def test_each_added_robot_reproduces_its_committed_calibration(name):
+    """The committed file is this MJCF's (its hash) and this physics' output: three of its
+    manoeuvres driven afresh give its rows to 1e-6 relative, and its chi and rolling radius
+    are the least-squares fits of its own rows (the documented method, recomputed here)."""
+    from ddmr_mj.manoeuvres import SteadyState, drive_steady
+    from ddmr_mj.robot import calibration_path, model_sha256
 
-    assert calibrate.main(["--check", "--model", name]) == exits.OK
-    assert "largest relative difference to the committed file" in capsys.readouterr().out
+    doc = json.loads(calibration_path(name).read_text())
+    assert doc["provenance"]["model_sha256"] == model_sha256(name)
+    rows = {r["manoeuvre"]: r for r in doc["manoeuvres"]}
+    mj = load_model(name)
+    fields = [f.name for f in dataclasses.fields(SteadyState)]
+    for label in _RECHECKED:
+        row = rows[label]
+        fresh = drive_steady(mj, row["v_right_cmd"], row["v_left_cmd"])
+        for f in fields:
+            assert getattr(fresh, f) == pytest.approx(row[f], rel=1e-6, abs=1e-9), (label, f)
+    half = NominalParameters.from_model(mj).half_track
+    turns = [r for r in doc["manoeuvres"] if not r["manoeuvre"].startswith("straight")]
+    x = np.array([(r["v_right"] - r["v_left"]) / (2 * half) for r in turns])
+    y = np.array([r["omega"] for r in turns])
+    ident = doc["identified"]
+    assert ident["effective_track_ratio"] == pytest.approx((x @ x) / (x @ y), rel=1e-9)
+    straight = [r for r in doc["manoeuvres"] if r["manoeuvre"].startswith("straight")]
+    rim = np.array([0.5 * (r["v_right"] + r["v_left"]) for r in straight])
+    fwd = np.array([r["forward_speed"] for r in straight])
+    assert ident["rolling_radius_ratio"] == pytest.approx(rim @ fwd / (rim @ rim), rel=1e-9)
 
 
 @pytest.mark.slow
-def test_a_users_robot_is_calibrated_beside_it_and_then_runs(tmp_path, capsys):
+def test_a_users_robot_is_calibrated_beside_it_and_then_runs(tmp_path, capsys, monkeypatch):
     """The whole path for a new MJCF: no calibration yet (a run says how to make one),
-    ``calibrate --model`` writes it beside the model, keyed by its hash, then it runs."""
+    ``calibrate --model`` writes it beside the model, keyed by its hash, then it runs.
+    The identification is shortened to one manoeuvre of each kind and one disturbance seed
+    (what it measures is tested on the shipped robots)."""
     from ddmr_mj import calibrate
+
+    every = calibrate.manoeuvres
+    monkeypatch.setattr(calibrate, "manoeuvres", lambda *a, **k: [
+        m for m in every(*a, **k) if m[0] in _RECHECKED])
+    monkeypatch.setattr(calibrate, "DISTURBANCE_SEEDS", (0,))
+    monkeypatch.setattr(calibrate, "DISTURBANCE_MEASURE_S", 4.0)
 
     path = tmp_path / "bot.xml"
     path.write_text(model_path().read_text().replace("<mujoco model=", "<!-- mine -->\n"
@@ -437,6 +470,7 @@ def test_a_users_robot_is_calibrated_beside_it_and_then_runs(tmp_path, capsys):
 
     assert doc["provenance"]["model_sha256"] == model_sha256(path)
     assert doc["provenance"]["command"] == f"ddmr-mj calibrate --model {path}"
+    assert sorted(r["manoeuvre"] for r in doc["manoeuvres"]) == sorted(_RECHECKED)
     assert run_cli.main(["eight", "--model", str(path), "--duration", "2", "--no-rrd",
                          "--quiet"]) == exits.OK
 

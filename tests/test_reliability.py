@@ -24,6 +24,7 @@ from ddmr_mj import calibrate, exits, montecarlo, robot, study_outputs
 from ddmr_mj import run as run_cli
 from ddmr_mj.metrics import tracking_metrics
 from ddmr_mj.plant import BatchPlant, SinglePlant
+from ddmr_mj.robot import calibration_path
 from ddmr_mj.simulation import RunConfig, run
 from ddmr_mj.trajectories import BUILTIN, WaypointError, read_waypoints, waypoints
 
@@ -494,8 +495,11 @@ def test_calibrate_checks_its_output_before_the_work(tmp_path, monkeypatch, caps
     _error_line(capsys.readouterr().err)
 
 
-def test_calibrate_check_of_a_stale_file_is_exit_4(monkeypatch, identification):
-    stale = json.loads(json.dumps(identification))
+def test_calibrate_check_of_a_stale_file_is_exit_4(monkeypatch):
+    """A fresh identification 0.1% away from the committed file in one figure is stale.
+    (The committed file stands in for the fresh run, which test_skidsteer_and_calibration
+    drives; that it passes --check is tested there.)"""
+    stale = json.loads(calibration_path().read_text())
     stale["identified"]["effective_track_ratio"] *= 1.001
     monkeypatch.setattr(calibrate, "identify", lambda model=None, timestep=None: stale)
     assert calibrate.main(["--check"]) == exits.STALE
@@ -509,7 +513,8 @@ def test_calibrate_check_of_a_stale_file_is_exit_4(monkeypatch, identification):
                                          ("sensitivity", "no/such/dir"),
                                          ("sobol", "no/such/dir"),
                                          ("saturation", "no/such/dir"),
-                                         ("growth", "no/such/dir")])
+                                         ("growth", "no/such/dir"),
+                                         ("chi_regimes", "no/such/dir")])
 def test_experiments_check_their_output_before_the_work(monkeypatch, capsys, script, out):
     spec = importlib.util.spec_from_file_location(script, REPO / "experiments" / f"{script}.py")
     module = importlib.util.module_from_spec(spec)

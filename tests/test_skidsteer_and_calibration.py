@@ -13,6 +13,7 @@ def _arcs(doc):
     return [r for r in doc["manoeuvres"] if r["manoeuvre"].startswith("arc")]
 
 
+@pytest.mark.xdist_group("identification")
 def test_effective_track_ratio_over_the_arc_grid(identification, params):
     arcs = _arcs(identification)
     assert len(arcs) >= 12
@@ -30,6 +31,7 @@ def test_effective_track_ratio_over_the_arc_grid(identification, params):
         assert a["forward_speed"] == pytest.approx(v_cmd, rel=0.05)
 
 
+@pytest.mark.xdist_group("identification")
 def test_pure_rotation_in_place(identification):
     spins = [r for r in identification["manoeuvres"] if r["manoeuvre"].startswith("spin")]
     assert spins
@@ -39,6 +41,7 @@ def test_pure_rotation_in_place(identification):
         assert 1.2 <= s["effective_track_ratio"] <= 2.0
 
 
+@pytest.mark.xdist_group("identification")
 def test_recalibration_reproduces_the_committed_file(identification):
     committed = json.loads(calibration_path().read_text())
     # The simulation is deterministic; 1e-6 relative leaves room for libm differences
@@ -56,6 +59,7 @@ def test_recalibration_reproduces_the_committed_file(identification):
     assert prov["fit"]["residual_rms_rad_s"] < 0.02
 
 
+@pytest.mark.xdist_group("identification")
 def test_calibrate_check_mode_passes(capsys, monkeypatch, identification):
     monkeypatch.setattr(calibrate, "identify", lambda model=None, timestep=None: identification)
     assert calibrate.main(["--check"]) == 0

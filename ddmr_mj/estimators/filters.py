@@ -10,11 +10,11 @@ correction technique"), so with its updates switched off the EKF is odometry, ex
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 import scipy.linalg
-from filterpy.kalman import ExtendedKalmanFilter
 
 from ddmr_mj.backend import ScalarOps
 from ddmr_mj.estimators.navmodel import NX, NZ, NavModel, initial_state, predict
@@ -117,20 +117,29 @@ class BatchEKF(NavFilter):
         return self.pose, self.p_pose
 
 
-class _NavEKF(ExtendedKalmanFilter):
-    """filterpy's EKF with the nonlinear prediction of eq. (27).
+@functools.cache
+def _nav_ekf_class():
+    """The class, made on first use: filterpy (with scipy.stats) takes about 1.5 s to import,
+    which a command that fails on its arguments, or never runs filterpy's EKF, should not
+    pay."""
+    from filterpy.kalman import ExtendedKalmanFilter
 
-    filterpy's ``predict`` calls ``predict_x`` for the state and then forms
-    ``F P F' + Q``; the wrapper sets ``prediction``, ``F`` and ``Q`` together from one
-    :meth:`NavModel.linearise` before calling it.
-    """
+    class _NavEKF(ExtendedKalmanFilter):
+        """filterpy's EKF with the nonlinear prediction of eq. (27).
 
-    def __init__(self):
-        super().__init__(dim_x=NX, dim_z=NZ)
-        self.prediction = None  # f(x, u), computed with F and Q by NavModel.linearise
+        filterpy's ``predict`` calls ``predict_x`` for the state and then forms
+        ``F P F' + Q``; the wrapper sets ``prediction``, ``F`` and ``Q`` together from one
+        :meth:`NavModel.linearise` before calling it.
+        """
 
-    def predict_x(self, u=0):
-        self.x = self.prediction
+        def __init__(self):
+            super().__init__(dim_x=NX, dim_z=NZ)
+            self.prediction = None  # f(x, u), computed with F and Q by NavModel.linearise
+
+        def predict_x(self, u=0):
+            self.x = self.prediction
+
+    return _NavEKF
 
 
 class FilterpyEKF(NavFilter):
@@ -140,7 +149,7 @@ class FilterpyEKF(NavFilter):
         super().__init__(model, pose0, ops)
         if len(self.x) != 1:
             raise ValueError("FilterpyEKF runs one robot; use BatchEKF for many")
-        self.kf = _NavEKF()
+        self.kf = _nav_ekf_class()()
         self.kf.x = self.x[0].copy()
         self.kf.P = self.p[0].copy()
         self.kf.R = model.r

@@ -21,7 +21,6 @@ import math
 
 import numpy as np
 import scipy.linalg
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from ddmr_mj.backend import ScalarOps, VectorOps
 from ddmr_mj.estimators.filters import NavFilter, innovation_nis
@@ -76,6 +75,8 @@ class FilterpyUKF(NavFilter):
         self.nis = (math.nan, math.nan)
         if len(self.x) != 1:
             raise ValueError("FilterpyUKF runs one robot; use BatchUKF for many")
+        from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter  # 1.5 s
+
         points = MerweScaledSigmaPoints(NX, alpha=ALPHA, beta=BETA, kappa=KAPPA,
                                         subtract=state_residual)
         self.kf = UnscentedKalmanFilter(
@@ -115,6 +116,8 @@ class BatchUKF(NavFilter):
         super().__init__(model, pose0, ops)
         _needs_accelerometer(model)
         self.nis = np.full((len(self.x), NZ), np.nan)
+        from filterpy.kalman import MerweScaledSigmaPoints  # 1.5 s to import: on first use
+
         points = MerweScaledSigmaPoints(NX, alpha=ALPHA, beta=BETA, kappa=KAPPA)
         self.wm, self.wc = points.Wm, points.Wc
         self.scale = (ALPHA**2 * (NX + KAPPA) - NX) + NX  # lambda + n, as filterpy rounds it
