@@ -50,6 +50,35 @@ class SteadyState:
         return (self.v_right - self.v_left) / (2.0 * half_track * self.omega)
 
 
+class SidePI:
+    """The manoeuvres' speed loop (not the LQR, which is designed from the calibration's
+    result): the no-load voltage for the target side rim speeds as feedforward, and PI on
+    the encoder side speeds, once per control period."""
+
+    KP, KI = 20.0, 200.0
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData):
+        self.params, self.idx = NominalParameters.from_model(model), RobotIndex.from_model(model)
+        self.enc = Encoders(self.params.encoder_counts_per_wheel_rev)
+        self.k_ff = self.params.emf_constant * self.params.gear / self.params.wheel_radius
+        self.integ = np.zeros(2)
+        self.counts = self.enc.counts(data.qpos[self.idx.wheel_qposadr])
+
+    def apply(self, data: mujoco.MjData, target: np.ndarray) -> np.ndarray:
+        """Read the encoders and set ``data.ctrl`` to hold ``target`` (V_R, V_L, m/s);
+        returns the encoder counts read."""
+        p, idx = self.params, self.idx
+        counts = self.enc.counts(data.qpos[idx.wheel_qposadr])
+        rim = self.enc.angle(counts - self.counts) * p.wheel_radius / CONTROL_PERIOD_S
+        self.counts = counts
+        err = target - np.array([rim[list(idx.right)].mean(), rim[list(idx.left)].mean()])
+        self.integ += err * CONTROL_PERIOD_S
+        side_u = np.clip(self.k_ff * target + self.KP * err + self.KI * self.integ,
+                         -p.voltage_limit, p.voltage_limit)
+        data.ctrl[idx.actuator] = side_u[list(idx.side_of_wheel)]
+        return counts
+
+
 def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
                  settle: float = SETTLE_S, measure: float = MEASURE_S,
                  torque: np.ndarray | None = None,
@@ -63,17 +92,12 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
     """
     params = NominalParameters.from_model(model)
     idx = RobotIndex.from_model(model)
-    right, left, to_wheels = list(idx.right), list(idx.left), list(idx.side_of_wheel)
+    right, left = list(idx.right), list(idx.left)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    enc = Encoders(params.encoder_counts_per_wheel_rev)
+    pi = SidePI(model, data)
     nsub = round(CONTROL_PERIOD_S / model.opt.timestep)
     target = np.array([v_right, v_left])
-    # Feedforward: the no-load voltage for the target speed; PI on the side speed error.
-    k_ff = params.emf_constant * params.gear / params.wheel_radius
-    kp, ki = 20.0, 200.0
-    integ = np.zeros(2)
-    last = enc.counts(data.qpos[idx.wheel_qposadr])
     n_settle = round(settle / CONTROL_PERIOD_S)
     n_total = n_settle + round(measure / CONTROL_PERIOD_S)
     # Per physics step of the measuring time: the wheels' and the chassis' velocities
@@ -85,15 +109,7 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
     lateral = []
     prev_v = prev_yaw = None
     for k in range(n_total):
-        counts = enc.counts(data.qpos[idx.wheel_qposadr])
-        rim = enc.angle(counts - last) * params.wheel_radius / CONTROL_PERIOD_S
-        last = counts
-        meas = np.array([rim[right].mean(), rim[left].mean()])
-        err = target - meas
-        integ += err * CONTROL_PERIOD_S
-        side_u = np.clip(k_ff * target + kp * err + ki * integ, -params.voltage_limit,
-                         params.voltage_limit)
-        data.ctrl[idx.actuator] = side_u[to_wheels]
+        counts = pi.apply(data, target)
         if torque is not None:
             data.qfrc_applied[idx.wheel_dofadr] = torque[k]
         if samples is not None and k >= n_settle and k % IMU_TICKS == 0:

@@ -8,7 +8,7 @@ the calibrated one, so this measures, at each physics step:
 
 - the committed calibration's chi (steady arcs and turns in place, fitted together);
 - chi on slaloms: a yaw rate commanded as ``w sin(2 pi t / T)`` at forward speed ``v``,
-  held by the calibration's PI loop (``manoeuvres.drive_steady``'s), for every v in
+  held by the calibration's PI loop (``manoeuvres.SidePI``), for every v in
   ``SPEEDS``, w in ``AMPLITUDES`` and T in ``PERIODS``; and their joint fit;
 - chi on the nominal eight itself, driven by truth feedback (a diagnostic of the gap,
   never a calibration: the study does not fit anything on a trajectory it evaluates).
@@ -39,9 +39,8 @@ from ddmr_mj.calibration import Calibration
 from ddmr_mj.io import OneLineParser, UsageError, atomic_write_text, check_writable
 from ddmr_mj.io import checked_physics_dt as checked_step
 from ddmr_mj.kinematics import wrap_angle, yaw_from_quat
-from ddmr_mj.manoeuvres import CHI_GUESS, CONTROL_PERIOD_S, SETTLE_S
+from ddmr_mj.manoeuvres import CHI_GUESS, CONTROL_PERIOD_S, SETTLE_S, SidePI
 from ddmr_mj.robot import NominalParameters, RobotIndex, load_model
-from ddmr_mj.sensors import Encoders
 
 REPO = Path(__file__).resolve().parent.parent
 SPEEDS = (0.10, 0.14)  # m/s: the flower's and the eight's
@@ -62,27 +61,16 @@ def slalom(model: mujoco.MjModel, v: float, w: float, period: float,
     right, left = list(idx.right), list(idx.left)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    enc = Encoders(params.encoder_counts_per_wheel_rev)
+    pi = SidePI(model, data)
     nsub = round(CONTROL_PERIOD_S / model.opt.timestep)
-    k_ff = params.emf_constant * params.gear / params.wheel_radius
-    kp, ki, integ = 20.0, 200.0, np.zeros(2)  # drive_steady's PI loop
     half = params.half_track
-    last = enc.counts(data.qpos[idx.wheel_qposadr])
     n_settle = round(SETTLE_S / CONTROL_PERIOD_S)
     n = n_settle + round(cycles * period / CONTROL_PERIOD_S)
     quat = slice(idx.root_qposadr + 3, idx.root_qposadr + 7)
     xs, ys = np.empty(n - n_settle), np.empty(n - n_settle)
     for k in range(n):
         rate = w * math.sin(2 * math.pi * max(k - n_settle, 0) * CONTROL_PERIOD_S / period)
-        target = np.array([v + CHI_GUESS * half * rate, v - CHI_GUESS * half * rate])
-        counts = enc.counts(data.qpos[idx.wheel_qposadr])
-        rim = enc.angle(counts - last) * params.wheel_radius / CONTROL_PERIOD_S
-        last = counts
-        err = target - np.array([rim[right].mean(), rim[left].mean()])
-        integ += err * CONTROL_PERIOD_S
-        u = np.clip(k_ff * target + kp * err + ki * integ, -params.voltage_limit,
-                    params.voltage_limit)
-        data.ctrl[idx.actuator] = u[list(idx.side_of_wheel)]
+        pi.apply(data, np.array([v + CHI_GUESS * half * rate, v - CHI_GUESS * half * rate]))
         q0, yaw0 = data.qpos[idx.wheel_qposadr].copy(), float(yaw_from_quat(data.qpos[quat]))
         mujoco.mj_step(model, data, nsub)
         if k >= n_settle:

@@ -520,7 +520,7 @@ def test_experiments_check_their_output_before_the_work(monkeypatch, capsys, scr
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     monkeypatch.chdir(REPO)
-    for work in ("run", "study", "run_batch"):
+    for work in ("run", "study", "run_batch", "measure"):
         monkeypatch.setattr(module, work, lambda *a, **k: pytest.fail("ran first"),
                             raising=False)
     assert module.main(["--out", out]) == exits.USAGE
