@@ -59,7 +59,10 @@ def screenshot(rrd: Path, ready=None, timeout: float = 300.0) -> tuple[bytes, bo
     page is polled once a second until it does or ``timeout`` passes. Returns the PNG and
     whether ``ready`` was met.
     """
+    import io
+
     from matplotlib.image import imread
+    from playwright.sync_api import TimeoutError as ShotTimeout
     from playwright.sync_api import sync_playwright
 
     exe = chromium()
@@ -74,19 +77,30 @@ def screenshot(rrd: Path, ready=None, timeout: float = 300.0) -> tuple[bytes, bo
             deadline, ok, png = time.monotonic() + timeout, False, b""
             while time.monotonic() < deadline:
                 time.sleep(1.0)
-                png = page.screenshot()
-                import io
-
+                # One software-rendered screenshot took 13 to 17 s with both cores busy and
+                # once over Playwright's default 30 s in CI: each may use what is left of
+                # the deadline instead.
+                try:
+                    png = page.screenshot(timeout=_ms_left(deadline))
+                except ShotTimeout:
+                    break
                 image = (imread(io.BytesIO(png)) * 255).astype(np.uint8)
                 if ready is None or ready(image):
                     ok = True
                     time.sleep(2.0)  # let the last chunks land and the frame settle
-                    png = page.screenshot()
+                    try:
+                        png = page.screenshot(timeout=max(_ms_left(deadline), 60_000))
+                    except ShotTimeout:
+                        pass  # keep the frame that met ``ready``
                     break
             browser.close()
     finally:
         viewer.stop(proc)
     return png, ok
+
+
+def _ms_left(deadline: float) -> float:
+    return max(1000.0 * (deadline - time.monotonic()), 1000.0)
 
 
 def map_shows_true_path(image: np.ndarray) -> bool:
