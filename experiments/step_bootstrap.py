@@ -1,13 +1,15 @@
 """How precisely a Monte Carlo measures the change of its figures when the step is halved.
 
     python experiments/step_bootstrap.py [--at DIR] [--half DIR] [--resamples 4000]
-                                         [--seed 0]
+                                         [--seed 0] [--robots N]
 
 Reads two ``ddmr-mj montecarlo`` studies of the same robots (``runs.csv``; default: the
 committed headline at 1 ms and its 0.5 ms re-run), pairs their rows by estimator and seed,
 and prints for each estimator and figure (median RMS and median final position error) the
 change of the median and its 95% interval over ``--resamples`` bootstrap resamples of the
-robots (numpy Generator seeded by ``--seed``), with the median robot-by-robot difference.
+robots (numpy Generator seeded by ``--seed``), with the median robot-by-robot difference
+and the median and largest robot-by-robot relative change. ``--robots N`` keeps the N
+lowest seeds.
 Issue 11, item 1 (docs/ground_truth.md).
 """
 
@@ -61,19 +63,22 @@ def _main(argv: list[str] | None = None) -> None:
                    help="the same study at half the step")
     p.add_argument("--resamples", type=int_at_least("--resamples", 100), default=4000)
     p.add_argument("--seed", type=int_at_least("--seed", 0), default=0)
+    p.add_argument("--robots", type=int_at_least("--robots", 2), default=None,
+                   help="only the N lowest seeds (default: every robot of both studies)")
     args = p.parse_args(argv)
     scenarios = sorted(d.name for d in args.half.iterdir() if (d / "runs.csv").is_file()) \
         if args.half.is_dir() else []
     if not scenarios:
         raise UsageError(f"{args.half} holds no SCENARIO/runs.csv")
     print("| scenario | estimator | figure | default step | half step | change "
-          "[95% interval] | median per-robot difference |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
+          "[95% interval] | median per-robot difference | per-robot relative change, "
+          "median · largest |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     rng = np.random.default_rng(args.seed)
     for sc in scenarios:
         at, half = _runs(args.at / sc / "runs.csv"), _runs(args.half / sc / "runs.csv")
         for est in sorted({e for e, _ in half}):
-            seeds = sorted(s for e, s in half if e == est and (e, s) in at)
+            seeds = sorted(s for e, s in half if e == est and (e, s) in at)[:args.robots]
             if len(seeds) < 2:
                 continue
             for key, label in FIGURES:
@@ -86,7 +91,9 @@ def _main(argv: list[str] | None = None) -> None:
                 print(f"| {sc} | {est} | {label} ({len(seeds)} robots) | "
                       f"{100 * np.median(a):.2f} cm | {100 * np.median(b):.2f} cm | "
                       f"{100 * c:+.1f}% [{100 * lo:+.1f}, {100 * hi:+.1f}] | "
-                      f"{100 * np.median(b - a):+.2f} cm |")
+                      f"{100 * np.median(b - a):+.2f} cm | "
+                      f"{100 * np.median(np.abs(b / a - 1)):.1f}% · "
+                      f"{100 * np.max(np.abs(b / a - 1)):.0f}% |")
 
 
 def main(argv: list[str] | None = None) -> int:

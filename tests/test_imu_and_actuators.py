@@ -450,3 +450,57 @@ def test_a_slalom_turns_at_the_calibrated_chi_and_the_fit_recovers_chi():
     assert mod.fit(x, x / 1.7) == pytest.approx(1.7, rel=1e-12)
     chi = mod.fit(*mod.slalom(load_model(), 0.14, 0.35, 10.0, cycles=1))
     assert chi == pytest.approx(Calibration.load().effective_track_ratio, rel=0.05)
+
+
+def test_the_contact_log_sees_a_turning_robot_lift_its_wheels():
+    """experiments/contact_hop.py: driving straight, every tyre touches the floor at every
+    physics step and the normal forces carry the weight; turning in place, the wheels leave
+    the floor (MuJoCo's convex contact slides by separating). Measured over 1 s at 1 ms:
+    36.9% of the wheel-steps off the floor, a wheel off at 77% of the steps, the normal
+    forces still carrying the weight on average (1.0004). Bounds: 25% and 50%; 1%."""
+    import mujoco
+
+    from ddmr_mj.robot import load_model
+
+    mod = _experiment("contact_hop")
+    model = load_model()
+    weight = mujoco.mj_getTotalmass(model) * -model.opt.gravity[2]
+    straight, normal = mod.manoeuvre(model, 0.1, 0.1, measure=1.0)
+    assert straight["wheel_steps_off_floor"] == 0.0
+    assert normal.sum(axis=1).mean() == pytest.approx(weight, rel=1e-9)
+    spin, normal = mod.manoeuvre(model, 0.08, -0.08, measure=1.0)
+    assert spin["wheel_steps_off_floor"] > 0.25 and spin["steps_with_a_wheel_off"] > 0.5
+    assert normal.sum(axis=1).mean() == pytest.approx(weight, rel=0.01)
+
+
+def test_the_explicit_tyre_holds_the_robot_and_keeps_its_wheels_down(tmp_path):
+    """experiments/explicit_tyre.py: the copy has no MuJoCo tyre contacts; at rest the
+    callback's tyres hold the chassis at the static deflection (measured: 3e-17 m away,
+    bound 1e-6 m);
+    turning in place, where MuJoCo's contact lifts a wheel at 77% of the steps (the test
+    above), no tyre leaves the floor; and the callback is gone afterwards."""
+    import mujoco
+
+    from ddmr_mj.manoeuvres import SidePI
+
+    mod = _experiment("explicit_tyre")
+    path = mod.frictionless_copy(tmp_path)
+    model = mujoco.MjModel.from_xml_path(str(path))
+    data = mujoco.MjData(model)
+    callback = mod._Callback()
+    with mod.installed(callback):
+        mujoco.mj_forward(model, data)
+        mujoco.mj_step(model, data, 2000)
+        assert data.ncon == 0
+        radius = model.geom_size[callback.last.geoms[0], 0]
+        assert data.qpos[2] == pytest.approx(radius - mod.STATIC_DEFLECTION_M, abs=1e-6)
+        pi = SidePI(model, data)
+        for k in range(300):
+            if k == 100:
+                tyres = callback.last
+                tyres.off = tyres.steps = 0
+            pi.apply(data, np.array([0.08, -0.08]))
+            mujoco.mj_step(model, data, 10)
+        assert tyres.steps == 4 * 200 * 10 and tyres.off == 0
+        assert abs(data.qvel[5]) > 0.3  # it is turning (measured: 0.568 rad/s)
+    assert mujoco.get_mjcb_passive() is None

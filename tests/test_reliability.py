@@ -514,7 +514,9 @@ def test_calibrate_check_of_a_stale_file_is_exit_4(monkeypatch):
                                          ("sobol", "no/such/dir"),
                                          ("saturation", "no/such/dir"),
                                          ("growth", "no/such/dir"),
-                                         ("chi_regimes", "no/such/dir")])
+                                         ("chi_regimes", "no/such/dir"),
+                                         ("contact_hop", "no/such/dir"),
+                                         ("explicit_tyre", "no/such/dir")])
 def test_experiments_check_their_output_before_the_work(monkeypatch, capsys, script, out):
     spec = importlib.util.spec_from_file_location(script, REPO / "experiments" / f"{script}.py")
     module = importlib.util.module_from_spec(spec)
