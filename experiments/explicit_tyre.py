@@ -53,6 +53,8 @@ STATIC_DEFLECTION_M = 5e-4
 #: assumed: slip speeds under about 2 cm/s are resisted in proportion (the tyre's creep);
 #: with the wheels' reflected rotor inertia this keeps the explicit friction stable at 1 ms.
 SLIP_EPS = 0.02
+#: A robot whose RMS error exceeds this (m) is counted as lost in the report.
+LOST_M = 0.5
 
 
 def _nominal_mass() -> float:
@@ -249,12 +251,14 @@ def report(rows: list[dict]) -> str:
     lines = [f"The eight, {rows[0]['estimator']}, {len(rows[0]['rms_m'])} perturbed robots "
              "(seeds 0...); `python experiments/explicit_tyre.py`.", "",
              "| step | chi | nominal RMS | tyre-steps off the floor (nominal) | "
-             "median RMS | median final |", "| --- | --- | --- | --- | --- | --- |"]
+             f"median RMS | median final | robots over {LOST_M:g} m RMS |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         lines.append(f"| {r['step_ms']:g} ms | {r['chi']:.4f} | {r['nominal_rms_m'] * 100:.2f} cm"
                      f" | {r['nominal_wheel_steps_off_floor']:.1%} | "
                      f"{np.median(r['rms_m']) * 100:.2f} cm | "
-                     f"{np.median(r['final_m']) * 100:.2f} cm |")
+                     f"{np.median(r['final_m']) * 100:.2f} cm | "
+                     f"{int(np.sum(np.array(r['rms_m']) > LOST_M))} |")
     if len(rows) >= 2:
         a, b = rows[0], rows[1]
         for key, name in (("rms_m", "RMS"), ("final_m", "final error")):
