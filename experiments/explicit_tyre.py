@@ -176,15 +176,31 @@ def frictionless_copy(directory: Path) -> Path:
     return path
 
 
-def study_in_process(path: Path, step: float, runs: int, estimator: str) -> dict:
+def study_in_process(path: Path, step: float, runs: int, estimator: str,
+                     noise: str = "own") -> dict:
     """:func:`study` with its own callback (one process per step)."""
     callback = _Callback()
     with installed(callback):
-        return study(path, step, runs, callback, estimator)
+        return study(path, step, runs, callback, estimator, noise)
+
+
+#: The calibration's noise terms (the filter's process and measurement noise), as in
+#: experiments/step_consistency.py; ``--noise committed`` takes them from the committed
+#: HBE-RoboCar calibration at the same step instead of from the tyre's.
+NOISE_TERMS = ("track_ratio_rel_std", "yaw_rate_residual_rms", "track_ratio_max_rel_dev",
+               "accel_vibration_std", "disturbance_along", "disturbance_lateral",
+               "sideslip_max_dev")
+
+
+def with_noise_of(cal, other):
+    """``cal`` with ``other``'s noise terms (``NOISE_TERMS``) and its own everything else."""
+    import dataclasses
+
+    return dataclasses.replace(cal, **{k: getattr(other, k) for k in NOISE_TERMS})
 
 
 def study(path: Path, step: float, runs: int, callback: _Callback,
-          estimator: str = "odometry") -> dict:
+          estimator: str = "odometry", noise: str = "own") -> dict:
     from ddmr_mj import calibrate
     from ddmr_mj.calibration import Calibration
     from ddmr_mj.config import RunConfig
@@ -199,6 +215,9 @@ def study(path: Path, step: float, runs: int, callback: _Callback,
     if calibrate.main(args):
         raise UsageError(f"the calibration at {step:g} s failed")
     cal = Calibration.load(model=path, timestep=dt)
+    if noise == "committed":
+        cal = with_noise_of(cal, Calibration.load(timestep=dt))  # MuJoCo's contact's
+        Calibration.load = classmethod(lambda cls, *a, **k: cal)  # what prepare() reads
     rms, final = [], []
     nominal = run(eight(), RunConfig(estimator=estimator, model=str(path), physics_dt=dt))
     off = callback.last.off / max(callback.last.steps, 1)
@@ -209,7 +228,8 @@ def study(path: Path, step: float, runs: int, callback: _Callback,
         rms.append(s["rms_position_error_m"]), final.append(s["final_position_error_m"])
         print(f"  {step * 1e3:g} ms robot {seed}: rms {rms[-1] * 100:.2f} cm", flush=True)
     ns = {k: float(v[0]) for k, v in tracking_metrics(nominal.trace).items()}
-    return {"step_ms": step * 1e3, "estimator": estimator, "chi": cal.effective_track_ratio,
+    return {"step_ms": step * 1e3, "estimator": estimator, "noise": noise,
+            "chi": cal.effective_track_ratio,
             "nominal_rms_m": ns["rms_position_error_m"],
             "nominal_wheel_steps_off_floor": off, "rms_m": rms, "final_m": final}
 
@@ -219,6 +239,9 @@ def _main(argv: list[str] | None = None) -> None:
     p.add_argument("--runs", type=int, default=64)
     p.add_argument("--steps", default="0.001,0.0005")
     p.add_argument("--estimator", choices=("odometry", "ekf"), default="odometry")
+    p.add_argument("--noise", choices=("own", "committed"), default="own",
+                   help="the filter's noise terms: the tyre calibration's (own) or the "
+                        "committed calibration's on MuJoCo's contact")
     p.add_argument("--jobs", type=int, default=2, help="processes, one step each (2)")
     p.add_argument("--out", type=Path, default=REPO / "experiments/figures/convergence")
     args = p.parse_args(argv)
@@ -230,7 +253,8 @@ def _main(argv: list[str] | None = None) -> None:
         steps = [checked_step(float(s)) for s in args.steps.split(",")]
     except ValueError:
         raise UsageError(f"--steps: not a list of numbers: {args.steps!r}") from None
-    stem = f"explicit_tyre_{args.estimator}"
+    stem = f"explicit_tyre_{args.estimator}" + ("" if args.noise == "own" else
+                                                 f"_{args.noise}_noise")
     for name in (f"{stem}.json", f"{stem}.md"):
         check_writable(args.out / name)
     from concurrent.futures import ProcessPoolExecutor
@@ -241,7 +265,7 @@ def _main(argv: list[str] | None = None) -> None:
         with ProcessPoolExecutor(max_workers=min(len(steps), args.jobs)) as pool:
             rows = list(pool.map(study_in_process, [path] * len(steps),
                                  [s or _mjcf_step() for s in steps], [args.runs] * len(steps),
-                                 [args.estimator] * len(steps)))
+                                 [args.estimator] * len(steps), [args.noise] * len(steps)))
     atomic_write_text(args.out / f"{stem}.json", json.dumps(rows, indent=1) + "\n")
     atomic_write_text(args.out / f"{stem}.md", report(rows))
     print(report(rows))

@@ -504,3 +504,20 @@ def test_the_explicit_tyre_holds_the_robot_and_keeps_its_wheels_down(tmp_path):
         assert tyres.steps == 4 * 200 * 10 and tyres.off == 0
         assert abs(data.qvel[5]) > 0.3  # it is turning (measured: 0.568 rad/s)
     assert mujoco.get_mjcb_passive() is None
+
+
+def test_the_explicit_tyres_committed_noise_swaps_the_noise_terms_only():
+    """experiments/explicit_tyre.py --noise committed: the tyre calibration keeps its chi,
+    radius and sideslip and takes every noise term of the other calibration (the same
+    terms as experiments/step_consistency.py swaps)."""
+    from ddmr_mj.calibration import Calibration
+
+    mod = _experiment("explicit_tyre")
+    assert mod.NOISE_TERMS == _experiment("step_consistency").NOISE_TERMS
+    tyre = dataclasses.replace(Calibration.load(), effective_track_ratio=1.656,
+                               **{k: 1e-9 for k in mod.NOISE_TERMS})
+    other = Calibration.load(timestep=0.0005)
+    got = mod.with_noise_of(tyre, other)
+    for f in dataclasses.fields(Calibration):
+        want = getattr(other if f.name in mod.NOISE_TERMS else tyre, f.name)
+        assert getattr(got, f.name) == want, f.name
