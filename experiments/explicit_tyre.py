@@ -2,7 +2,8 @@
 whether odometry's figures on the eight then converge in the physics step.
 
     python experiments/explicit_tyre.py [--runs 64] [--steps 0.001,0.0005]
-        [--estimator odometry|ekf] [--out DIR]
+        [--estimator odometry|ekf] [--noise own|committed] [--imu mpu6050|ideal]
+        [--out DIR]
 
 Issue 11, item 1 (docs/ground_truth.md, "Why nothing in the MJCF converged: the robot
 hops"). ``experiments/contact_hop.py`` shows the wheels leaving the floor in every turn,
@@ -177,16 +178,17 @@ def frictionless_copy(directory: Path) -> Path:
 
 
 def study_in_process(path: Path, step: float, runs: int, estimator: str,
-                     noise: str = "own") -> dict:
+                     noise: str = "own", imu: str | None = None) -> dict:
     """:func:`study` with its own callback (one process per step)."""
     callback = _Callback()
     with installed(callback):
-        return study(path, step, runs, callback, estimator, noise)
+        return study(path, step, runs, callback, estimator, noise, imu)
 
 
 #: The calibration's noise terms (the filter's process and measurement noise), as in
 #: experiments/step_consistency.py; ``--noise committed`` takes them from the committed
-#: HBE-RoboCar calibration at the same step instead of from the tyre's.
+#: HBE-RoboCar calibration at the MJCF's own step (1 ms), at every step, instead of from
+#: the tyre's.
 NOISE_TERMS = ("track_ratio_rel_std", "yaw_rate_residual_rms", "track_ratio_max_rel_dev",
                "accel_vibration_std", "disturbance_along", "disturbance_lateral",
                "sideslip_max_dev")
@@ -200,10 +202,10 @@ def with_noise_of(cal, other):
 
 
 def study(path: Path, step: float, runs: int, callback: _Callback,
-          estimator: str = "odometry", noise: str = "own") -> dict:
+          estimator: str = "odometry", noise: str = "own", imu: str | None = None) -> dict:
     from ddmr_mj import calibrate
     from ddmr_mj.calibration import Calibration
-    from ddmr_mj.config import RunConfig
+    from ddmr_mj.config import RunConfig, SensorConfig, sensors_with
     from ddmr_mj.metrics import tracking_metrics
     from ddmr_mj.simulation import run
     from ddmr_mj.trajectories import eight
@@ -216,19 +218,24 @@ def study(path: Path, step: float, runs: int, callback: _Callback,
         raise UsageError(f"the calibration at {step:g} s failed")
     cal = Calibration.load(model=path, timestep=dt)
     if noise == "committed":
-        cal = with_noise_of(cal, Calibration.load(timestep=dt))  # MuJoCo's contact's
+        # The MJCF's own step's (1 ms) at every step, so that only the physics step
+        # differs between the steps' filters.
+        cal = with_noise_of(cal, Calibration.load())  # MuJoCo's contact's
         Calibration.load = classmethod(lambda cls, *a, **k: cal)  # what prepare() reads
     rms, final = [], []
-    nominal = run(eight(), RunConfig(estimator=estimator, model=str(path), physics_dt=dt))
+    sensors = sensors_with(SensorConfig(), imu, None)
+    nominal = run(eight(), RunConfig(estimator=estimator, model=str(path), physics_dt=dt,
+                                     sensors=sensors))
     off = callback.last.off / max(callback.last.steps, 1)
     for seed in range(runs):
         res = run(eight(), RunConfig(estimator=estimator, model=str(path), physics_dt=dt,
-                                     perturb=True, seed=seed))
+                                     perturb=True, seed=seed, sensors=sensors))
         s = {k: float(v[0]) for k, v in tracking_metrics(res.trace).items()}
         rms.append(s["rms_position_error_m"]), final.append(s["final_position_error_m"])
         print(f"  {step * 1e3:g} ms robot {seed}: rms {rms[-1] * 100:.2f} cm", flush=True)
     ns = {k: float(v[0]) for k, v in tracking_metrics(nominal.trace).items()}
     return {"step_ms": step * 1e3, "estimator": estimator, "noise": noise,
+            "imu": imu or "default",
             "chi": cal.effective_track_ratio,
             "nominal_rms_m": ns["rms_position_error_m"],
             "nominal_wheel_steps_off_floor": off, "rms_m": rms, "final_m": final}
@@ -242,6 +249,8 @@ def _main(argv: list[str] | None = None) -> None:
     p.add_argument("--noise", choices=("own", "committed"), default="own",
                    help="the filter's noise terms: the tyre calibration's (own) or the "
                         "committed calibration's on MuJoCo's contact")
+    p.add_argument("--imu", choices=("mpu6050", "ideal"), default=None,
+                   help="the IMU error model (default: the package's, mpu6050)")
     p.add_argument("--jobs", type=int, default=2, help="processes, one step each (2)")
     p.add_argument("--out", type=Path, default=REPO / "experiments/figures/convergence")
     args = p.parse_args(argv)
@@ -253,8 +262,9 @@ def _main(argv: list[str] | None = None) -> None:
         steps = [checked_step(float(s)) for s in args.steps.split(",")]
     except ValueError:
         raise UsageError(f"--steps: not a list of numbers: {args.steps!r}") from None
-    stem = f"explicit_tyre_{args.estimator}" + ("" if args.noise == "own" else
-                                                 f"_{args.noise}_noise")
+    stem = (f"explicit_tyre_{args.estimator}"
+            + ("" if args.noise == "own" else f"_{args.noise}_noise")
+            + ("" if args.imu is None else f"_{args.imu}_imu"))
     for name in (f"{stem}.json", f"{stem}.md"):
         check_writable(args.out / name)
     from concurrent.futures import ProcessPoolExecutor
@@ -265,7 +275,8 @@ def _main(argv: list[str] | None = None) -> None:
         with ProcessPoolExecutor(max_workers=min(len(steps), args.jobs)) as pool:
             rows = list(pool.map(study_in_process, [path] * len(steps),
                                  [s or _mjcf_step() for s in steps], [args.runs] * len(steps),
-                                 [args.estimator] * len(steps), [args.noise] * len(steps)))
+                                 [args.estimator] * len(steps), [args.noise] * len(steps),
+                                 [args.imu] * len(steps)))
     atomic_write_text(args.out / f"{stem}.json", json.dumps(rows, indent=1) + "\n")
     atomic_write_text(args.out / f"{stem}.md", report(rows))
     print(report(rows))
