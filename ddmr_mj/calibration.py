@@ -14,6 +14,11 @@ from pathlib import Path
 from ddmr_mj.exits import UsageError
 from ddmr_mj.robot import calibration_path, load_model, model_path, model_sha256
 
+#: The fields the filters use as process and measurement noise (the rest is geometry).
+NOISE_TERMS = ("track_ratio_rel_std", "yaw_rate_residual_rms", "track_ratio_max_rel_dev",
+               "accel_vibration_std", "disturbance_along", "disturbance_lateral",
+               "sideslip_max_dev")
+
 
 @dataclasses.dataclass(frozen=True)
 class Calibration:
@@ -122,6 +127,10 @@ class Calibration:
                 from None
         except (KeyError, ValueError, TypeError) as exc:
             raise UsageError(f"calibration file {path} is malformed: {exc}") from None
+
+    def with_noise_of(self, other: Calibration) -> Calibration:
+        """This calibration with ``other``'s noise terms (:data:`NOISE_TERMS`)."""
+        return dataclasses.replace(self, **{k: getattr(other, k) for k in NOISE_TERMS})
 
     def check_for(self, model: Path | str | None = None) -> Calibration:
         """This calibration, if it was made from ``model``'s MJCF as it is now; else a

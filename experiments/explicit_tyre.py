@@ -30,6 +30,7 @@ package's plant: the callback is Python and the physics costs several times as m
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import sys
@@ -46,6 +47,7 @@ import numpy as np
 
 from ddmr_mj.io import OneLineParser, UsageError, atomic_write_text, check_writable
 from ddmr_mj.io import checked_physics_dt as checked_step
+from ddmr_mj.robot import RobotIndex
 
 REPO = Path(__file__).resolve().parent.parent
 MJCF = REPO / "models" / "hbe_robocar.xml"
@@ -58,14 +60,12 @@ SLIP_EPS = 0.02
 LOST_M = 0.5
 
 
-def _nominal_mass() -> float:
-    global _NOMINAL_MASS
-    if _NOMINAL_MASS is None:
-        _NOMINAL_MASS = float(mujoco.mj_getTotalmass(mujoco.MjModel.from_xml_path(str(MJCF))))
-    return _NOMINAL_MASS
+@functools.cache
+def _nominal() -> mujoco.MjModel:
+    """The HBE-RoboCar as its MJCF has it (its mass and its own physics step)."""
+    return mujoco.MjModel.from_xml_path(str(MJCF))
 
 
-_NOMINAL_MASS: float | None = None
 _BODY = mujoco.mjtObj.mjOBJ_BODY
 
 
@@ -73,11 +73,12 @@ class Tyres:
     """The explicit tyre forces of one model's wheels, added to ``qfrc_passive``."""
 
     def __init__(self, model: mujoco.MjModel):
-        self.geoms = [g for g in range(model.ngeom) if model.geom(g).name.endswith("_tyre")]
+        wheels = RobotIndex.from_model(model).wheels
+        self.geoms = [model.geom(f"wheel_{w}_tyre").id for w in wheels]
         self.bodies = [int(model.geom_bodyid[g]) for g in self.geoms]
         # The tyre's stiffness and damping are the nominal robot's, whatever a perturbed
         # robot's mass: its share of the nominal weight (read from the MJCF).
-        share = _nominal_mass() / len(self.geoms)
+        share = mujoco.mj_getTotalmass(_nominal()) / len(self.geoms)
         self.k = share * -model.opt.gravity[2] / STATIC_DEFLECTION_M
         self.c = 2.0 * math.sqrt(self.k * share)
         self._v6, self._force, self._point, self._zero = (np.zeros(6), np.zeros(3),
@@ -162,16 +163,12 @@ class installed:
         mujoco.MjModel.from_xml_string = staticmethod(self.saved[2])
 
 
-def _mjcf_step() -> float:
-    return float(mujoco.MjModel.from_xml_path(str(MJCF)).opt.timestep)
-
-
 def frictionless_copy(directory: Path) -> Path:
     """The MJCF with its tyres' MuJoCo contacts turned off, written in ``directory``."""
     spec = mujoco.MjSpec.from_file(str(MJCF))
-    for g in spec.geoms:
-        if g.name.endswith("_tyre"):
-            g.contype, g.conaffinity = 0, 0
+    for w in RobotIndex.from_model(_nominal()).wheels:
+        tyre = spec.geom(f"wheel_{w}_tyre")
+        tyre.contype, tyre.conaffinity = 0, 0
     path = directory / "hbe_robocar_explicit_tyre.xml"
     path.write_text(spec.to_xml())
     return path
@@ -185,22 +182,6 @@ def study_in_process(path: Path, step: float, runs: int, estimator: str,
         return study(path, step, runs, callback, estimator, noise, imu)
 
 
-#: The calibration's noise terms (the filter's process and measurement noise), as in
-#: experiments/step_consistency.py; ``--noise committed`` takes them from the committed
-#: HBE-RoboCar calibration at the MJCF's own step (1 ms), at every step, instead of from
-#: the tyre's.
-NOISE_TERMS = ("track_ratio_rel_std", "yaw_rate_residual_rms", "track_ratio_max_rel_dev",
-               "accel_vibration_std", "disturbance_along", "disturbance_lateral",
-               "sideslip_max_dev")
-
-
-def with_noise_of(cal, other):
-    """``cal`` with ``other``'s noise terms (``NOISE_TERMS``) and its own everything else."""
-    import dataclasses
-
-    return dataclasses.replace(cal, **{k: getattr(other, k) for k in NOISE_TERMS})
-
-
 def study(path: Path, step: float, runs: int, callback: _Callback,
           estimator: str = "odometry", noise: str = "own", imu: str | None = None) -> dict:
     from ddmr_mj import calibrate
@@ -210,7 +191,7 @@ def study(path: Path, step: float, runs: int, callback: _Callback,
     from ddmr_mj.simulation import run
     from ddmr_mj.trajectories import eight
 
-    dt = None if abs(step - _mjcf_step()) < 1e-12 else step
+    dt = None if abs(step - _nominal().opt.timestep) < 1e-12 else step
     args = ["--model", str(path)]
     if dt is not None:
         args += ["--physics-dt", str(dt)]
@@ -220,7 +201,7 @@ def study(path: Path, step: float, runs: int, callback: _Callback,
     if noise == "committed":
         # The MJCF's own step's (1 ms) at every step, so that only the physics step
         # differs between the steps' filters.
-        cal = with_noise_of(cal, Calibration.load())  # MuJoCo's contact's
+        cal = cal.with_noise_of(Calibration.load())  # MuJoCo's contact's
         Calibration.load = classmethod(lambda cls, *a, **k: cal)  # what prepare() reads
     rms, final = [], []
     sensors = sensors_with(SensorConfig(), imu, None)
@@ -273,8 +254,9 @@ def _main(argv: list[str] | None = None) -> None:
         path = frictionless_copy(Path(tmp))
         # One process per step, each calibrating its own file beside the copy.
         with ProcessPoolExecutor(max_workers=min(len(steps), args.jobs)) as pool:
+            own = float(_nominal().opt.timestep)
             rows = list(pool.map(study_in_process, [path] * len(steps),
-                                 [s or _mjcf_step() for s in steps], [args.runs] * len(steps),
+                                 [s or own for s in steps], [args.runs] * len(steps),
                                  [args.estimator] * len(steps), [args.noise] * len(steps),
                                  [args.imu] * len(steps)))
     atomic_write_text(args.out / f"{stem}.json", json.dumps(rows, indent=1) + "\n")

@@ -6,14 +6,14 @@ Issue 11, item 1: halving the physics step moves the EKF's ANEES by more than 10
 same perturbed robots (seeds 0..runs-1; the ideal IMU and the paper's three ranges, the
 studies this was found in) under the EKF, three ways: at 1 ms with the 1 ms calibration,
 at 0.5 ms with the 0.5 ms calibration, and at 0.5 ms with that calibration's noise terms
-(NOISE_TERMS) replaced by the 1 ms calibration's. If the third column stays where the
-second is, the physics moves the consistency; if it returns to the first, the noise terms
-do. Prints the NEES per component and the NIS per sensor (docs/ground_truth.md).
+(``ddmr_mj.calibration.NOISE_TERMS``) replaced by the 1 ms calibration's. If the third
+column stays where the second is, the physics moves the consistency; if it returns to the
+first, the noise terms do. Prints the NEES per component and the NIS per sensor
+(docs/ground_truth.md).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 
 from ddmr_mj import exits
@@ -27,9 +27,6 @@ from ddmr_mj.config import BEFORE_0_5, RunConfig
 from ddmr_mj.io import OneLineParser, int_at_least
 
 #: The calibration's terms that only set the filters' noise (not L_eff, r or beta).
-NOISE_TERMS = ("track_ratio_rel_std", "yaw_rate_residual_rms", "track_ratio_max_rel_dev",
-               "accel_vibration_std", "disturbance_along", "disturbance_lateral",
-               "sideslip_max_dev")
 ROWS = (("nees", "ANEES (3 dof)"), ("nees_position", "position NEES (2)"),
         ("nees_heading", "heading NEES (1)"), ("nis_gyro", "gyro NIS (1)"),
         ("nis_accel", "accelerometer NIS (1)"))
@@ -42,7 +39,7 @@ def column(scenario: str, runs: int, threads: int, step: float | None,
     cfg = RunConfig(physics_dt=step, **BEFORE_0_5)
     calib = Calibration.load(timestep=step)
     if noise_from is not None:
-        calib = dataclasses.replace(calib, **{k: getattr(noise_from, k) for k in NOISE_TERMS})
+        calib = calib.with_noise_of(noise_from)
     real_load = Calibration.load
     Calibration.load = classmethod(lambda cls, *a, **k: calib)  # what prepare() reads
     try:

@@ -387,7 +387,7 @@ def _experiment(name: str):
 def test_the_step_consistency_experiment_swaps_the_noise_terms_only(monkeypatch):
     """experiments/step_consistency.py's third column: the 0.5 ms calibration with the
     1 ms calibration's noise terms, and nothing else of it; the loader restored after."""
-    from ddmr_mj.calibration import Calibration
+    from ddmr_mj.calibration import NOISE_TERMS, Calibration
 
     mod = _experiment("step_consistency")
     seen = {}
@@ -403,9 +403,9 @@ def test_the_step_consistency_experiment_swaps_the_noise_terms_only(monkeypatch)
     one, half = Calibration.load(), Calibration.load(timestep=0.0005)
     mod.column("flower", 2, 1, 0.0005, noise_from=one)
     got = seen["calib"]
-    assert set(mod.NOISE_TERMS) < {f.name for f in dataclasses.fields(Calibration)}
+    assert set(NOISE_TERMS) < {f.name for f in dataclasses.fields(Calibration)}
     for f in dataclasses.fields(Calibration):
-        want = getattr(one if f.name in mod.NOISE_TERMS else half, f.name)
+        want = getattr(one if f.name in NOISE_TERMS else half, f.name)
         assert getattr(got, f.name) == want, f.name
     assert got.track_ratio_max_rel_dev != half.track_ratio_max_rel_dev  # the swap happened
     assert seen["base"].physics_dt == 0.0005 and seen["base"].sensors.imu_profile == "ideal"
@@ -506,18 +506,16 @@ def test_the_explicit_tyre_holds_the_robot_and_keeps_its_wheels_down(tmp_path):
     assert mujoco.get_mjcb_passive() is None
 
 
-def test_the_explicit_tyres_committed_noise_swaps_the_noise_terms_only():
-    """experiments/explicit_tyre.py --noise committed: the tyre calibration keeps its chi,
-    radius and sideslip and takes every noise term of the other calibration (the same
-    terms as experiments/step_consistency.py swaps)."""
-    from ddmr_mj.calibration import Calibration
+def test_a_calibration_takes_another_ones_noise_terms_only():
+    """Calibration.with_noise_of (experiments/explicit_tyre.py --noise committed,
+    experiments/step_consistency.py): the tyre calibration keeps its chi, radius and
+    sideslip and takes every noise term of the other calibration."""
+    from ddmr_mj.calibration import NOISE_TERMS, Calibration
 
-    mod = _experiment("explicit_tyre")
-    assert mod.NOISE_TERMS == _experiment("step_consistency").NOISE_TERMS
     tyre = dataclasses.replace(Calibration.load(), effective_track_ratio=1.656,
-                               **{k: 1e-9 for k in mod.NOISE_TERMS})
+                               **{k: 1e-9 for k in NOISE_TERMS})
     other = Calibration.load(timestep=0.0005)
-    got = mod.with_noise_of(tyre, other)
+    got = tyre.with_noise_of(other)
     for f in dataclasses.fields(Calibration):
-        want = getattr(other if f.name in mod.NOISE_TERMS else tyre, f.name)
+        want = getattr(other if f.name in NOISE_TERMS else tyre, f.name)
         assert getattr(got, f.name) == want, f.name
