@@ -1,7 +1,7 @@
 """The strictest baseline: the closed loop against a bare ``mj_step`` replay of the very
 voltages and disturbance torques it applied, same model, same ``nstep``, same start.
 
-    python benchmarks/replay.py [--duration 120] [--reps 5] [--runs 64]
+    python benchmarks/replay.py [--duration 120] [--reps 5] [--runs 64] [--model NAME]
 
 Single run (the eight, EKF, perturbed seed 0, three laps by default): the closed loop with
 the recording off and with the ``.rrd`` encoded, both cold (the gain schedule computed, as
@@ -64,7 +64,7 @@ def res_torque(res):
 def replay_batch(res, cfg, seeds, nthread) -> float:
     from ddmr_mj.prepare import Streams
 
-    models = [perturb(f).model for f in res.factors]
+    models = [perturb(f, cfg.model).model for f in res.factors]
     plant = BatchPlant(models, nthread=nthread)
     idx = plant.index
     pose0 = np.tile(res.trace.ref_pose[0], (len(seeds), 1))
@@ -86,8 +86,11 @@ def main() -> int:
     p.add_argument("--reps", type=int, default=5)
     p.add_argument("--runs", type=int, default=64)
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--model", default=None,
+                   help="the robot (default hbe_robocar; hbe_robocar_tyre: the explicit tyre)")
     args = p.parse_args()
-    cfg = RunConfig(estimator="ekf", perturb=True, seed=0, duration=args.duration)
+    cfg = RunConfig(estimator="ekf", perturb=True, seed=0, duration=args.duration,
+                    model=args.model)
     traj = eight(laps=3)
     loop, warm, loop_rrd, bare = [], [], [], []
     for _ in range(args.reps):
@@ -112,7 +115,8 @@ def main() -> int:
                                      for v in (loop, warm, loop_rrd, bare))
     steps = round(args.duration / res.model.opt.timestep)
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"MuJoCo {mujoco.__version__}; medians of {args.reps}")
+          f"MuJoCo {mujoco.__version__}; medians of {args.reps}; model "
+          f"{args.model or 'hbe_robocar'}")
     print(f"single run, eight x3, EKF, {args.duration:g} s simulated ({steps} physics steps):")
     print(f"  replay {m_bare:.3f} s ({1e6 * m_bare / steps:.1f} us/step), loop {m_loop:.3f} s "
           f"-> ratio {m_loop / m_bare:.2f} (recording off), {m_rrd / m_bare:.2f} (with the "

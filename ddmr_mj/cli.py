@@ -4,6 +4,7 @@
     ddmr-mj montecarlo SCENARIO --runs N  a Monte Carlo study       (python -m ddmr_mj.montecarlo)
     ddmr-mj calibrate [--model PATH]      identify a robot          (python -m ddmr_mj.calibrate)
     ddmr-mj reproduce [--out DIR]         the paper's Figs. 9-19    (python -m ddmr_mj.reproduce)
+    ddmr-mj tyre [--model PATH]           the explicit-tyre MJCF    (python -m ddmr_mj.tyre)
 
 ``ddmr-mj SUBCOMMAND --help`` gives each one's options.
 """
@@ -20,6 +21,7 @@ SUBCOMMANDS = {
     "montecarlo": ("ddmr_mj.montecarlo", "a study over seeded perturbed robots"),
     "calibrate": ("ddmr_mj.calibrate", "identify a robot's effective track and slip"),
     "reproduce": ("ddmr_mj.reproduce", "the paper's uncertainty study, Figs. 9-19"),
+    "tyre": ("ddmr_mj.tyre", "write a robot's MJCF on the explicit tyre (no hopping)"),
 }
 
 
@@ -32,20 +34,25 @@ def usage() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    if not argv or argv[0] in ("-h", "--help"):
-        print(usage())
-        return exits.OK if argv else exits.USAGE
-    if argv[0] == "--version":
-        from ddmr_mj import __version__
-
-        print(f"ddmr_mj {__version__}")
-        return exits.OK
+    if not argv or argv[0] in ("-h", "--help", "--version"):
+        return exits.run_main(lambda: _own_option(argv))
     if argv[0] not in SUBCOMMANDS:
         print(f"error: unknown subcommand {argv[0]!r}; choose from "
               f"{', '.join(SUBCOMMANDS)} (ddmr-mj --help)", file=sys.stderr)
         return exits.USAGE
     module = importlib.import_module(SUBCOMMANDS[argv[0]][0])
     return module.main(argv[1:])
+
+
+def _own_option(argv: list[str]) -> int:
+    """``ddmr-mj``, ``--help`` or ``--version`` (under run_main: ``| head`` exits 0)."""
+    if argv and argv[0] == "--version":
+        from ddmr_mj import __version__
+
+        print(f"ddmr_mj {__version__}")
+        return exits.OK
+    print(usage())
+    return exits.OK if argv else exits.USAGE
 
 
 if __name__ == "__main__":

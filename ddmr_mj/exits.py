@@ -10,7 +10,7 @@ one exit status and no traceback:
       output, a full disk, a run too large for this machine (the message names the path
       or the limit)
 3     an internal error: a bug, reported with its traceback
-4     ``calibrate --check`` found the committed calibration differs from a fresh one
+4     ``calibrate --check`` or ``tyre --check``: the committed file differs from a fresh one
 130   interrupted (SIGINT, Ctrl-C)
 143   terminated (SIGTERM, as sent by ``kill``, ``timeout`` or a CI cancellation)
 ====  ==================================================================================
@@ -39,7 +39,7 @@ OK = 0
 DIVERGED = 1
 USAGE = 2
 INTERNAL = 3
-#: ``calibrate --check``: a fresh calibration differs from the committed file.
+#: ``calibrate --check`` or ``tyre --check``: a fresh file differs from the committed one.
 STALE = 4
 INTERRUPTED = 130
 TERMINATED = 143
@@ -50,7 +50,7 @@ HELP = """exit status:
   2    bad input or unusable environment: bad option or file, unwritable output, full
        disk, a run too large for this machine (the message names the path or limit)
   3    internal error (a bug; the traceback is printed)
-  4    calibrate --check: the committed calibration differs from a fresh one
+  4    calibrate --check, tyre --check: the committed file differs from a fresh one
   130  interrupted (Ctrl-C)       143  terminated (SIGTERM)"""
 
 

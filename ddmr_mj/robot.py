@@ -54,7 +54,9 @@ DEFAULT_MODEL_FILE = "hbe_robocar.xml"
 CHECKOUT_MODELS = Path(__file__).resolve().parent.parent / "models"
 #: Robots shipped with the package: name -> MJCF file in ``models/``.
 SHIPPED = {"hbe_robocar": "hbe_robocar.xml", "husky": "husky.xml",
-           "ddmr_caster": "ddmr_caster.xml"}
+           "ddmr_caster": "ddmr_caster.xml",
+           # generated from hbe_robocar.xml by `ddmr-mj tyre` (ddmr_mj.tyre): the explicit tyre
+           "hbe_robocar_tyre": "hbe_robocar_tyre.xml"}
 
 
 def in_checkout() -> bool:
@@ -122,12 +124,22 @@ def robot_file(model: Path | str | None = None) -> dict:
     return doc
 
 
+def _plugins_for(path: Path) -> None:
+    """Register the engine plugins of ours that the MJCF at ``path`` declares (the
+    explicit tyre, :mod:`ddmr_mj.tyre`); a model without them needs no C compiler."""
+    from ddmr_mj import tyre_plugin
+
+    if tyre_plugin.PLUGIN.encode() in path.read_bytes():
+        tyre_plugin.ensure_loaded()
+
+
 def load_spec(model: Path | str | None = None, timestep: float | None = None) -> mujoco.MjSpec:
     """The robot's MjSpec, adapted to the naming convention by its robot file; with
     ``timestep``, at that physics step (s) instead of the MJCF's."""
     path = model_path(model)
     if not path.is_file():
         raise UsageError(f"model {path} not found")
+    _plugins_for(path)
     try:
         spec = mujoco.MjSpec.from_file(str(path))
     except ValueError as exc:
@@ -149,6 +161,7 @@ def load_model(model: Path | str | None = None, timestep: float | None = None
     path = model_path(model)
     if not path.is_file():
         raise UsageError(f"model {path} not found")
+    _plugins_for(path)
     if robot_file_path(path).is_file() or timestep is not None:
         compiled = load_spec(path, timestep).compile()
     else:

@@ -24,8 +24,11 @@ callback installed), then ``--runs`` perturbed robots (seeds 0...) drive the eig
 the odometry estimator (or ``--estimator``), one ``run`` each (``mujoco.batch.Batch``
 cannot call Python). Prints and writes ``explicit_tyre_ESTIMATOR.json`` and ``.md``: chi, the
 wheels' share off the floor on the eight, and the median RMS and final errors with
-their change between the first two steps and each robot's change. A prototype, not the
-package's plant: the callback is Python and the physics costs several times as much.
+their change between the first two steps and each robot's change. A prototype: the
+callback is Python and the physics costs several times as much. The same force law in C,
+the ``ddmr_mj.tyre`` engine plugin, is the robot ``hbe_robocar_tyre`` (``ddmr-mj tyre``),
+which ``mujoco.batch`` runs; this callback stays as the independent implementation that
+tests/test_tyre.py compares the plugin with, bit for bit.
 """
 
 from __future__ import annotations

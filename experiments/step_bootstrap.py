@@ -90,10 +90,10 @@ def _main(argv: list[str] | None = None) -> None:
                 c, lo, hi = change(a, b, args.resamples, rng)
                 print(f"| {sc} | {est} | {label} ({len(seeds)} robots) | "
                       f"{100 * np.median(a):.2f} cm | {100 * np.median(b):.2f} cm | "
-                      f"{100 * c:+.1f}% [{100 * lo:+.1f}, {100 * hi:+.1f}] | "
+                      f"{100 * c:+.2f}% [{100 * lo:+.2f}, {100 * hi:+.2f}] | "
                       f"{100 * np.median(b - a):+.2f} cm | "
-                      f"{100 * np.median(np.abs(b / a - 1)):.1f}% · "
-                      f"{100 * np.max(np.abs(b / a - 1)):.0f}% |")
+                      f"{100 * np.median(np.abs(b / a - 1)):.2g}% · "
+                      f"{100 * np.max(np.abs(b / a - 1)):.2g}% |")
 
 
 def main(argv: list[str] | None = None) -> int:

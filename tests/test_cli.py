@@ -193,14 +193,15 @@ def test_the_documented_synopsis_matches_the_help():
     import re
     from pathlib import Path
 
-    from ddmr_mj import calibrate, montecarlo, reproduce, run
+    from ddmr_mj import calibrate, montecarlo, reproduce, run, tyre
 
     doc = (Path(__file__).resolve().parent.parent / "docs" / "cli.md").read_text()
     blocks = re.findall(r"\nddmr-mj (\w+) (.*?)(?=\nddmr-mj |```)", doc, re.S)
-    assert [name for name, _ in blocks] == ["run", "montecarlo", "calibrate", "reproduce"]
+    assert [name for name, _ in blocks] == ["run", "montecarlo", "calibrate", "reproduce",
+                                            "tyre"]
     for name, text in blocks:
         module = {"run": run, "montecarlo": montecarlo, "calibrate": calibrate,
-                  "reproduce": reproduce}[name]
+                  "reproduce": reproduce, "tyre": tyre}[name]
         helptext = " ".join(_help(module).split())
         for option, metavar in re.findall(r"(--[a-z-]+)(?: ([A-Z]+|\{[a-z0-9,-]+\}))?", text):
             assert option in helptext, (name, option)

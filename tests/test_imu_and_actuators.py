@@ -430,11 +430,11 @@ def test_the_step_bootstrap_pairs_robots_by_seed(tmp_path):
                           "--half", str(tmp_path / "half")], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     rows = [r for r in res.stdout.splitlines() if r.startswith("| eight")]
-    assert "+10.0% [+10.0, +10.0]" in rows[0]
+    assert "+10.00% [+10.00, +10.00]" in rows[0] and "10% · 10% |" in rows[0]
     c, lo, hi = mod.change(rms, noisy, 4000, np.random.default_rng(0))
     assert c == pytest.approx(np.median(noisy) / np.median(rms) - 1.0, abs=1e-15)
     assert lo < c < hi and hi - lo > 0.05
-    assert f"{100 * c:+.1f}%" in rows[1]
+    assert f"{100 * c:+.2f}%" in rows[1]
 
 
 def test_a_slalom_turns_at_the_calibrated_chi_and_the_fit_recovers_chi():

@@ -187,9 +187,11 @@ def test_a_registry_derives_the_choices_and_rejects_unknown_names():
                "ekf-without-bias", "ekf-without-sideslip", "ekf-without-disturbance-slip",
                "ekf-without-gyro-scale", "ekf-without-asymmetry", "ekf-without-accel-bias",
                "ekf-without-accel-scale", "ekf-without-all")
-    assert ESTIMATORS.names() == ("ekf", "ekf-paper", "ukf", "odometry", "truth", *ablated)
-    assert ESTIMATORS.batched() == ("ekf", "ekf-paper", "ukf", "odometry", "truth", *ablated)
-    assert ESTIMATORS.having("nees") == ("ekf", "ekf-paper", "ukf", *ablated)
+    base = ("ekf", "ekf-paper", "ukf", "odometry", "truth", "ekf-consider", "ukf-consider")
+    assert ESTIMATORS.names() == (*base, *ablated)
+    assert ESTIMATORS.batched() == (*base, *ablated)
+    assert ESTIMATORS.having("nees") == ("ekf", "ekf-paper", "ukf", "ekf-consider",
+                                         "ukf-consider", *ablated)
     with pytest.raises(ValueError, match="unknown estimator 'kalman'; choose from ekf"):
         RunConfig(estimator="kalman")
     from ddmr_mj.estimators import FilterpyUKF
@@ -331,19 +333,22 @@ def test_ddmr_mj_console_script_has_the_subcommands():
     assert p.returncode == 0 and p.stdout.startswith("ddmr_mj ")
 
 
-def test_shipped_robots_are_the_documented_three():
-    assert set(SHIPPED) == {"hbe_robocar", "husky", "ddmr_caster"}
+def test_shipped_robots_are_the_documented_three_and_the_tyre_variant():
+    assert set(SHIPPED) == {"hbe_robocar", "husky", "ddmr_caster", "hbe_robocar_tyre"}
     for name in SHIPPED:
         assert model_path(name).is_file()
 
 
-@pytest.mark.parametrize("name", ["hbe_robocar", "husky", "ddmr_caster"])
+@pytest.mark.parametrize("name", ["hbe_robocar", "husky", "ddmr_caster", "hbe_robocar_tyre"])
 def test_the_low_level_design_model_predicts_each_robots_voltage_step(name):
     """Physics, not the design's own inverse: from rest, a quarter of the voltage limit on
     every wheel; the design model's common mode (its mass share M / (4 w) with w wheels a
     side, the reflected inertia, the back-EMF) against MuJoCo's side speed over 0.5 s.
     Measured: at most 0.2% of the final speed on each robot (0.1% on the Husky); the
-    two-wheel robot designed as if it had two wheels a side is 7.1% off. Bound 0.6%."""
+    two-wheel robot designed as if it had two wheels a side is 7.1% off. Bound 0.6%. On
+    the explicit tyre 0.80%, bound 1.2% (1.5 times): its friction is regularised below
+    2 cm/s of slip, so a wheel pulling the robot creeps, which the rolling design model
+    leaves out."""
     import scipy.linalg
 
     from ddmr_mj.lowlevel import design_model
@@ -364,7 +369,7 @@ def test_the_low_level_design_model_predicts_each_robots_voltage_step(name):
     steady = np.linalg.solve(a_c, b_c @ [u, u])
     predicted = [((scipy.linalg.expm(a_c * tk) - np.eye(2)) @ steady)[0] for tk in t]
     err = np.max(np.abs(np.array(predicted) - measured)) / np.max(np.abs(measured))
-    assert err < 0.006
+    assert err < (0.012 if name == "hbe_robocar_tyre" else 0.006)
 
 
 def test_an_installed_entry_point_plugin_is_loaded_at_startup(monkeypatch, tmp_path, capsys,
@@ -415,7 +420,7 @@ _RECHECKED = ("spin 0.15", "arc v=0.2 R=0.5", "straight 0.1")
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["husky", "ddmr_caster"])
+@pytest.mark.parametrize("name", ["husky", "ddmr_caster", "hbe_robocar_tyre"])
 def test_each_added_robot_reproduces_its_committed_calibration(name):
     """The committed file is this MJCF's (its hash) and this physics' output: three of its
     manoeuvres driven afresh give its rows to 1e-6 relative, and its chi and rolling radius

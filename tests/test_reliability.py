@@ -296,6 +296,17 @@ def test_a_closed_stdout_is_not_a_traceback(tmp_path):
     assert p.returncode == 0 and "Traceback" not in err, err
 
 
+@pytest.mark.parametrize("args", [["--help"], ["--version"]])
+def test_the_console_scripts_own_output_to_a_closed_stdout_is_not_a_traceback(args):
+    """``ddmr-mj --help | head -1`` printed a BrokenPipeError traceback (until 2026-12-17)."""
+    p = subprocess.Popen([sys.executable, "-m", "ddmr_mj.cli", *args],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    p.wait(timeout=60)
+    assert p.returncode == 0 and err == "", err
+
+
 # ------------------------------------------------------------------- 6: full disks
 
 
@@ -516,13 +527,14 @@ def test_calibrate_check_of_a_stale_file_is_exit_4(monkeypatch):
                                          ("growth", "no/such/dir"),
                                          ("chi_regimes", "no/such/dir"),
                                          ("contact_hop", "no/such/dir"),
-                                         ("explicit_tyre", "no/such/dir")])
+                                         ("explicit_tyre", "no/such/dir"),
+                                         ("tyre_convergence", "no/such/dir")])
 def test_experiments_check_their_output_before_the_work(monkeypatch, capsys, script, out):
     spec = importlib.util.spec_from_file_location(script, REPO / "experiments" / f"{script}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     monkeypatch.chdir(REPO)
-    for work in ("run", "study", "run_batch", "measure"):
+    for work in ("run", "study", "run_batch", "measure", "collect"):
         monkeypatch.setattr(module, work, lambda *a, **k: pytest.fail("ran first"),
                             raising=False)
     assert module.main(["--out", out]) == exits.USAGE

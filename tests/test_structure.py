@@ -10,7 +10,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "ddmr_mj"
 STAGES = [
     {"exits", "kinematics", "trace", "layout", "waypoints", "progress", "report", "names",
      "provenance"},
-    {"io", "backend", "registry", "adapt"},
+    {"io", "backend", "registry", "adapt", "tyre_plugin"},
     {"robot"},
     {"calibration", "perturbation", "sensors", "trajectories", "viewer", "plotting",
      "manoeuvres"},
@@ -21,7 +21,8 @@ STAGES = [
     {"config"},
     {"prepare", "plant", "metrics"},
     {"simulation", "recording"},
-    {"stepresponse", "study_outputs", "sink", "calibrate", "engines", "umbmark", "sobol"},
+    {"stepresponse", "study_outputs", "sink", "calibrate", "engines", "umbmark", "sobol",
+     "tyre"},
     {"run", "montecarlo", "reproduce", "cli"},
 ]
 

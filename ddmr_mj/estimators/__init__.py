@@ -50,7 +50,8 @@ from ddmr_mj.estimators.paper import PaperEKF
 from ddmr_mj.estimators.ukf import BatchUKF, FilterpyUKF
 from ddmr_mj.registry import Registry
 
-__all__ = ["ABLATIONS", "EKF", "ESTIMATORS", "NX", "NZ", "BatchEKF", "BatchUKF", "Estimator",
+__all__ = ["ABLATIONS", "EKF", "ESTIMATORS", "GYRO_SCALE", "NX", "NZ", "BatchEKF", "BatchUKF",
+           "Estimator",
            "FilterpyEKF", "FilterpyUKF", "NavFilter", "NavModel", "OdometryEstimator",
            "PaperEKF", "TruthEstimator", "belief", "initial_state", "make_estimator",
            "predict"]
@@ -86,6 +87,23 @@ ESTIMATORS.register("odometry", OdometryEstimator, batched=OdometryEstimator,
                     description="dead reckoning, the EKF's prediction alone")
 ESTIMATORS.register("truth", TruthEstimator, batched=TruthEstimator,
                     description="the true pose (a reference)")
+
+
+def _considering(cls, states: tuple[int, ...]):
+    def build(nav: NavModel, pose0: np.ndarray, ops):
+        return cls(nav.considered(*states), pose0, ops)
+    return build
+
+
+#: The gyro's scale error as a consider state (docs/ground_truth.md, "The explicit tyre").
+GYRO_SCALE = 7
+ESTIMATORS.register("ekf-consider", _considering(EKF, (GYRO_SCALE,)),
+                    batched=_considering(BatchEKF, (GYRO_SCALE,)), nees=True,
+                    description="the EKF with the gyro scale error a consider state "
+                                "(Schmidt-Kalman: in P, never updated)")
+ESTIMATORS.register("ukf-consider", _considering(BatchUKF, (GYRO_SCALE,)),
+                    batched=_considering(BatchUKF, (GYRO_SCALE,)), nees=True,
+                    description="the UKF with the gyro scale error a consider state")
 
 
 def _ablated(cls, names: tuple[str, ...]):

@@ -107,6 +107,8 @@ class BatchEKF(NavFilter):
             pht = p @ ht
             s = h @ pht + self._r
             k = pht @ scipy.linalg.inv(s)  # filterpy's inverse, batched per slice
+            if m.consider:
+                k[:, list(m.consider), :] = 0.0  # consider states are never updated
             y = np.stack([gyro, accel_y], axis=-1)[..., :m.nz] - m.hx(x, v_enc)
             self.nis = innovation_nis(y, s)
             x = x + (k @ y[..., None])[..., 0]
@@ -149,6 +151,8 @@ class FilterpyEKF(NavFilter):
         super().__init__(model, pose0, ops)
         if len(self.x) != 1:
             raise ValueError("FilterpyEKF runs one robot; use BatchEKF for many")
+        if model.consider:
+            raise ValueError("filterpy's update has no consider states; use EKF")
         self.kf = _nav_ekf_class()()
         self.kf.x = self.x[0].copy()
         self.kf.P = self.p[0].copy()
@@ -255,6 +259,8 @@ class EKF(NavFilter):
             pht = np.dot(p, h.T)
             s = np.dot(h, pht) + self._r
             k = pht.dot(inv2(s) if m.accel else scipy.linalg.inv(s))
+            if m.consider:
+                k[list(m.consider), :] = 0.0  # consider states are never updated
             var = s.diagonal().tolist()
             self.nis = (y[0] * y[0] / var[0], y[1] * y[1] / var[1] if m.accel else math.nan)
             x = x + np.dot(k, np.array(y))

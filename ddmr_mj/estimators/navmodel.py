@@ -136,6 +136,7 @@ class NavModel:
     accel_var: float
     p0_diag: tuple[float, ...]
     accel: bool = True  # the accelerometer update (False: the gyro's alone, z = [gyro_z])
+    consider: tuple[int, ...] = ()  # Schmidt-Kalman consider states: their rows of K are 0
 
     @classmethod
     def build(cls, params: NominalParameters, calib: Calibration, sensors: SensorConfig,
@@ -206,6 +207,13 @@ class NavModel:
         if "disturbance-slip" in names:
             changes.update(dist_along_var=0.0, dist_lateral_var=0.0)
         return dataclasses.replace(self, p0_diag=tuple(p0), **changes)
+
+    def considered(self, *states: int) -> NavModel:
+        """``states`` (indices into X) as consider states: kept in P, never moved."""
+        bad = [i for i in states if not 0 <= i < NX]
+        if bad:
+            raise ValueError(f"consider state {bad[0]} is not an index of the {NX}-state X")
+        return dataclasses.replace(self, consider=tuple(sorted(set(self.consider) | set(states))))
 
     def p0(self) -> np.ndarray:
         return np.diag(self.p0_diag)

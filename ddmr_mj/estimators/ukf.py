@@ -72,6 +72,8 @@ class FilterpyUKF(NavFilter):
     def __init__(self, model: NavModel, pose0: np.ndarray, ops=ScalarOps):
         super().__init__(model, pose0, ops)
         _needs_accelerometer(model)
+        if model.consider:
+            raise ValueError("filterpy's UKF update has no consider states; use BatchUKF")
         self.nis = (math.nan, math.nan)
         if len(self.x) != 1:
             raise ValueError("FilterpyUKF runs one robot; use BatchUKF for many")
@@ -167,8 +169,14 @@ class BatchUKF(NavFilter):
         k_gain = pxz @ si
         y = np.stack([gyro, accel_y], axis=-1) - zp
         self.nis = innovation_nis(y, s)
+        if m.consider:  # Schmidt-Kalman: consider states keep a zero gain
+            k_gain[:, list(m.consider), :] = 0.0
+            kt = np.swapaxes(k_gain, -1, -2)
+            # P - K Pxz' - Pxz K' + K S K', valid for any gain (filterpy's form is not)
+            p = p - k_gain @ np.swapaxes(pxz, -1, -2) - pxz @ kt + k_gain @ (s @ kt)
+        else:
+            p = p - k_gain @ (s @ np.swapaxes(k_gain, -1, -2))
         x = x + (k_gain @ y[..., None])[..., 0]
-        p = p - k_gain @ (s @ np.swapaxes(k_gain, -1, -2))
         x[:, 2] = wrap_angle(x[:, 2])
         self.x, self.p = x, p
         return self.pose, self.p_pose
