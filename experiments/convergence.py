@@ -1,7 +1,7 @@
 """Timestep convergence of the ground truth (issue 11, item 1).
 
     python experiments/convergence.py [--steps 0.002,0.001,0.0005,0.00025] [--robots 32]
-        [--realisations 8] [--out experiments/figures/convergence]
+        [--realisations 8] [--model NAME] [--filter ekf] [--out experiments/figures/convergence]
 
 At each physics step, with the calibration made at that step (committed beside the MJCF,
 ``models/<robot>.dt<T>ms.calibration.json``; a missing one is one line naming the command
@@ -18,6 +18,8 @@ single nominal run is one sample of that spread, so the nominal figures here are
 median over ``--realisations`` starts, offset along x by k nanometres (k = 0 .. R-1), with
 their range.
 
+``--model`` takes another robot (``hbe_robocar_tyre``: the explicit tyre) and
+``--filter`` the filter run as "ekf" (``ekf-consider``: its gyro scale a consider state).
 Writes convergence.json, convergence.md (the table) and convergence.png, and prints the
 table.
 """
@@ -42,6 +44,7 @@ from ddmr_mj.calibration import Calibration
 from ddmr_mj.config import RunConfig
 from ddmr_mj.io import (
     OneLineParser,
+    UsageError,
     atomic_write_text,
     check_out_dir,
     int_at_least,
@@ -66,10 +69,11 @@ def _steps(text: str) -> list[float]:
     return steps
 
 
-def measure(step: float, robots: int, realisations: int) -> dict:
-    """Every figure of one physics step."""
-    calib = Calibration.load(timestep=step)
-    st = step_metrics(step_response(timestep=step))
+def measure(step: float, robots: int, realisations: int, model: str | None = None,
+            ekf: str = "ekf") -> dict:
+    """Every figure of one physics step (the EKF's rows run the estimator ``ekf``)."""
+    calib = Calibration.load(model=model, timestep=step)
+    st = step_metrics(step_response(model=model, timestep=step))
     out = {"physics_dt_s": step, "chi": calib.effective_track_ratio,
            "rolling_radius_m": calib.effective_wheel_radius, "sideslip_s": calib.sideslip,
            "step_overshoot_percent": max(m["overshoot_percent"] for m in st),
@@ -79,12 +83,14 @@ def measure(step: float, robots: int, realisations: int) -> dict:
         traj = BUILTIN[scenario]()
         for est in ESTIMATORS:
             values = [float(tracking_metrics(run(traj, RunConfig(
-                estimator=est, physics_dt=step, initial_offset=(k * NANOMETRE, 0.0, 0.0))
+                estimator=ekf if est == "ekf" else est, physics_dt=step, model=model,
+                initial_offset=(k * NANOMETRE, 0.0, 0.0))
             ).trace)["rms_position_error_m"][0]) for k in range(realisations)]
             out[f"{scenario} nominal {est}"] = {"median_m": float(np.median(values)),
                                                 "min_m": min(values), "max_m": max(values)}
         for est in ("odometry", "ekf"):
-            trace = run_batch(traj, RunConfig(estimator=est, perturb=True, physics_dt=step),
+            trace = run_batch(traj, RunConfig(estimator=ekf if est == "ekf" else est,
+                                              perturb=True, physics_dt=step, model=model),
                               list(range(robots))).trace
             rms = tracking_metrics(trace)["rms_position_error_m"]
             out[f"{scenario} perturbed {est}"] = {"median_m": float(np.median(rms)),
@@ -119,6 +125,11 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--robots", type=int_at_least("--robots", 1), default=32)
     parser.add_argument("--realisations", type=int_at_least("--realisations", 1), default=8)
     parser.add_argument("--out", type=Path, default=Path("experiments/figures/convergence"))
+    parser.add_argument("--model", default=None,
+                        help="the robot (default hbe_robocar; hbe_robocar_tyre: the explicit "
+                             "tyre)")
+    parser.add_argument("--filter", default="ekf",
+                        help="the estimator of the EKF rows (default ekf; e.g. ekf-consider)")
     parser.add_argument("--replot", action="store_true",
                         help="redraw the PNG and the table from OUT/convergence.json, "
                              "running nothing")
@@ -127,16 +138,20 @@ def _main(argv: list[str] | None = None) -> None:
     if args.replot:
         write_figures(read_saved_json(args.out / "convergence.json"), args.out)
         return
+    try:
+        RunConfig(estimator=args.filter)  # an unknown filter: one line now
+    except ValueError as exc:
+        raise UsageError(f"--filter: {exc}") from None
     for step in args.steps:  # every calibration exists, or one line now, not after hours
-        Calibration.load(timestep=step)
+        Calibration.load(model=args.model, timestep=step)
     rows, walls = [], []
     for step in args.steps:
         t0 = time.perf_counter()
-        rows.append(measure(step, args.robots, args.realisations))
+        rows.append(measure(step, args.robots, args.realisations, args.model, args.filter))
         walls.append(time.perf_counter() - t0)
         print(f"{1e3 * step:g} ms done in {walls[-1]:.0f} s", file=sys.stderr, flush=True)
     doc = {"robots": args.robots, "realisations": args.realisations, "rows": rows,
-           "wall_time_s": walls}
+           "wall_time_s": walls, "model": args.model or "hbe_robocar", "filter": args.filter}
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "convergence.json", json.dumps(doc, indent=2) + "\n")
     write_figures(doc, args.out)
