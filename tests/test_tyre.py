@@ -302,3 +302,13 @@ def test_the_consider_ukfs_covariance_is_the_posterior_covariance_of_its_gain():
     assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want))
     wrong = kf.P_prior - kc @ s @ kc.T
     assert np.max(np.abs(wrong - want)) > 1e-6 * np.max(np.abs(want))
+
+
+def test_the_convergence_experiment_refuses_an_unknown_filter_or_robot_in_one_line(tmp_path):
+    for args, says in ((["--filter", "kalman"], "unknown estimator 'kalman'"),
+                       (["--model", str(tmp_path / "none.xml")], "not found")):
+        done = subprocess.run([sys.executable, str(REPO / "experiments" / "convergence.py"),
+                               *args, "--out", str(tmp_path / "out")],
+                              capture_output=True, text=True)
+        assert done.returncode == 2 and says in done.stderr, (args, done.stderr)
+        assert len(done.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
