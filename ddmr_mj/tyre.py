@@ -1,4 +1,4 @@
-"""The explicit tyre: a MuJoCo engine plugin (``ddmr_mj/tyre.c``), built and loaded here.
+"""The explicit tyre (``ddmr_mj/tyre.c``, a MuJoCo engine plugin): robots on it, and its command.
 
     python -m ddmr_mj.tyre [--model hbe_robocar] [--out PATH] [--check]
         [--deflection M] [--slip-eps V]
@@ -16,13 +16,9 @@ shipped as the robot ``hbe_robocar_tyre``), with a header naming its source and 
 source's SHA-256; ``--check`` exits 4 if the committed file is not what the source gives
 now. The generated file is never edited: the source stays the one place of every number.
 
-A model that declares ``<extension><plugin plugin="ddmr_mj.tyre"/></extension>`` needs the
-plugin registered before it compiles; :func:`ensure_loaded` does that, and
-:func:`ddmr_mj.robot.load_model` and :func:`~ddmr_mj.robot.load_spec` call it for such a
-model (a model without it needs no C compiler). The plugin is C, so that
-``mujoco.batch.Batch`` runs it in its own threads.
-
-The plugin is built and loaded by :mod:`ddmr_mj.tyre_plugin`. The force law and its
+The plugin is C, so that ``mujoco.batch.Batch`` runs it in its own threads; it is built
+and registered by :mod:`ddmr_mj.tyre_plugin`, which the robot loader calls for a model
+that declares it (a model without it needs no C compiler). The force law and its
 constants are in docs/ground_truth.md, "The explicit tyre".
 """
 
@@ -37,10 +33,8 @@ import mujoco
 
 from ddmr_mj import exits
 from ddmr_mj.exits import UsageError
-from ddmr_mj.tyre_plugin import PLUGIN, build, ensure_loaded, library_path, source
+from ddmr_mj.tyre_plugin import PLUGIN, ensure_loaded
 
-__all__ = ["PLUGIN", "SLIP_EPS", "STATIC_DEFLECTION_M", "build", "constants",
-           "ensure_loaded", "explicit", "generate", "library_path", "main", "source"]
 #: assumed: a small solid rubber tyre deflects about half a millimetre under its share of
 #: the nominal robot's weight (the tyre's stiffness follows from it).
 STATIC_DEFLECTION_M = 5e-4
@@ -51,16 +45,15 @@ SLIP_EPS = 0.02
 #: The suffix of a generated model's file stem (``hbe_robocar`` -> ``hbe_robocar_tyre``).
 SUFFIX = "_tyre"
 
+
 def constants(model: mujoco.MjModel, deflection_m: float = STATIC_DEFLECTION_M
               ) -> tuple[float, float]:
     """The tyre's stiffness (N/m) and damping (N s/m) for the nominal ``model``: the
     stiffness that gives ``deflection_m`` under a tyre's share of the robot's weight, and
     critical damping of that share of its mass."""
-    from ddmr_mj.robot import RobotIndex, robot_bodies
+    from ddmr_mj.robot import NominalParameters, RobotIndex
 
-    n = len(RobotIndex.from_model(model).wheels)
-    mass = sum(float(model.body(b).mass[0]) for b in robot_bodies(model))
-    share = mass / n
+    share = NominalParameters.from_model(model).mass / len(RobotIndex.from_model(model).wheels)
     k = share * -float(model.opt.gravity[2]) / deflection_m
     return k, 2.0 * math.sqrt(k * share)
 

@@ -51,14 +51,10 @@ import numpy as np
 from ddmr_mj.io import OneLineParser, UsageError, atomic_write_text, check_writable
 from ddmr_mj.io import checked_physics_dt as checked_step
 from ddmr_mj.robot import RobotIndex
+from ddmr_mj.tyre import SLIP_EPS, STATIC_DEFLECTION_M
 
 REPO = Path(__file__).resolve().parent.parent
 MJCF = REPO / "models" / "hbe_robocar.xml"
-#: assumed: a small rubber tyre deflects about half a millimetre under its 3.4 N share.
-STATIC_DEFLECTION_M = 5e-4
-#: assumed: slip speeds under about 2 cm/s are resisted in proportion (the tyre's creep);
-#: with the wheels' reflected rotor inertia this keeps the explicit friction stable at 1 ms.
-SLIP_EPS = 0.02
 #: A robot whose RMS error exceeds this (m) is counted as lost in the report.
 LOST_M = 0.5
 
@@ -81,6 +77,8 @@ class Tyres:
         self.bodies = [int(model.geom_bodyid[g]) for g in self.geoms]
         # The tyre's stiffness and damping are the nominal robot's, whatever a perturbed
         # robot's mass: its share of the nominal weight (read from the MJCF).
+        # (tyre.constants' arithmetic, without the mj_forward of NominalParameters, which
+        # would call this callback again from inside it.)
         share = mujoco.mj_getTotalmass(_nominal()) / len(self.geoms)
         self.k = share * -model.opt.gravity[2] / STATIC_DEFLECTION_M
         self.c = 2.0 * math.sqrt(self.k * share)

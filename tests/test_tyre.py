@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from ddmr_mj import tyre, tyre_plugin
-from ddmr_mj.robot import load_model, load_spec, model_path
+from ddmr_mj.robot import load_model, model_path
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -40,7 +40,7 @@ def _drive(model, callback=None, steps=3000):
     return np.concatenate([data.qpos[:7], data.qvel[:6]])
 
 
-def test_the_plugin_applies_the_same_forces_as_the_python_reference_bit_for_bit():
+def test_the_plugin_applies_the_same_forces_as_the_python_reference_bit_for_bit(tmp_path):
     """experiments/explicit_tyre.py's ``mjcb_passive`` callback is a second, independent
     implementation of the force law (numpy and mj_applyFT from Python). Driven through the
     same 3 s of voltages, the plugin's robot and the callback's end in the same state, to
@@ -50,11 +50,8 @@ def test_the_plugin_applies_the_same_forces_as_the_python_reference_bit_for_bit(
     k, _ = tyre.constants(mod._nominal())
     assert k == pytest.approx(mujoco.mj_getTotalmass(mod._nominal()) / 4 * 9.81 / 5e-4,
                               rel=1e-12)
-    spec = load_spec()
-    for w in ("fl", "fr", "rl", "rr"):
-        geom = spec.geom(f"wheel_{w}_tyre")
-        geom.contype, geom.conaffinity = 0, 0
-    reference = _drive(spec.compile(), mod._Callback())
+    reference = _drive(mujoco.MjModel.from_xml_path(str(mod.frictionless_copy(tmp_path))),
+                       mod._Callback())
     plugin = _drive(load_model("hbe_robocar_tyre"))
     assert np.array_equal(plugin, reference)
     assert np.hypot(*plugin[:2]) > 0.5 and abs(plugin[6] - 1.0) < 0.99  # it went somewhere
@@ -160,16 +157,16 @@ def test_the_plugin_is_built_once_per_source_and_mujoco_and_a_missing_compiler_i
         tmp_path, monkeypatch):
     """The library's name carries MuJoCo's version and the source's hash; building with no
     compiler is a UsageError naming it, and leaves no file."""
-    path = tyre.library_path()
+    path = tyre_plugin.library_path()
     assert mujoco.__version__ in path.name and path.is_file()
     text = tyre_plugin.source()
     monkeypatch.setattr(tyre_plugin, "source", lambda: text + b"\n// changed\n")
-    assert tyre.library_path() != path  # an edited source is built anew, not reused
+    assert tyre_plugin.library_path() != path  # an edited source is built anew, not reused
     monkeypatch.setattr(tyre_plugin, "source", lambda: text)
     monkeypatch.setenv("CC", "no-such-compiler-xyz")
     target = tmp_path / "t.so"
-    with pytest.raises(tyre.UsageError, match="no-such-compiler-xyz"):
-        tyre.build(target)
+    with pytest.raises(tyre_plugin.UsageError, match="no-such-compiler-xyz"):
+        tyre_plugin.build(target)
     assert not target.exists() and list(tmp_path.iterdir()) == []
 
 

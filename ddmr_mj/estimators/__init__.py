@@ -40,6 +40,7 @@ from ddmr_mj.estimators.filters import (
 )
 from ddmr_mj.estimators.navmodel import (
     ABLATIONS,
+    GYRO_SCALE,
     NX,
     NZ,
     NavModel,
@@ -96,7 +97,6 @@ def _considering(cls, states: tuple[int, ...]):
 
 
 #: The gyro's scale error as a consider state (docs/ground_truth.md, "The explicit tyre").
-GYRO_SCALE = 7
 ESTIMATORS.register("ekf-consider", _considering(EKF, (GYRO_SCALE,)),
                     batched=_considering(BatchEKF, (GYRO_SCALE,)), nees=True,
                     description="the EKF with the gyro scale error a consider state "

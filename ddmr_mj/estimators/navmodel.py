@@ -100,8 +100,8 @@ ABLATIONS = {
     "accel-bias": "accelerometer bias frozen at 0 (0.5's EKF)",
     "accel-scale": "accelerometer scale error frozen at 0 (0.5's EKF)",
 }
-#: The ablations that freeze a constant state at its start value: its index in X.
-_FROZEN = {"s": 5, "k": 6, "gyro-scale": 7, "asymmetry": 8, "accel-bias": 9,
+GYRO_SCALE = 7  # g's index in X; the ablations that freeze a state: its index in X
+_FROZEN = {"s": 5, "k": 6, "gyro-scale": GYRO_SCALE, "asymmetry": 8, "accel-bias": 9,
            "accel-scale": 10}
 _F_TEMPLATE = np.eye(NX)
 _F_TEMPLATE[3, 3] = 0.0
