@@ -44,7 +44,8 @@ class RunConfig:
     ``estimator``, ``controller`` (high level) and ``low_level_controller`` are names in
     their registries (:data:`ddmr_mj.estimators.ESTIMATORS`,
     :data:`ddmr_mj.controllers.HIGH_LEVEL`, :data:`~ddmr_mj.controllers.LOW_LEVEL`);
-    ``model`` is the robot: None for the HBE-RoboCar, a shipped robot's name, or the path
+    ``model`` is the robot: None for the default, the HBE-RoboCar on the explicit tyre
+    (``hbe_robocar_tyre``), a shipped robot's name, or the path
     of an MJCF (its calibration is read from beside it).
     """
 

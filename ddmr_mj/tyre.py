@@ -131,7 +131,8 @@ def _main(argv: list[str] | None) -> int:
     parser.add_argument("--version", action="version", version=f"ddmr_mj {__version__}")
     parser.add_argument("--model", default=None, metavar="PATH",
                         help="the robot: an MJCF following docs/robots.md, or a shipped "
-                             f"robot ({', '.join(SHIPPED)}); default hbe_robocar")
+                             f"robot ({', '.join(SHIPPED)}); default hbe_robocar, the "
+                             "default robot's source")
     parser.add_argument("--out", type=Path, default=None, metavar="PATH",
                         help="where to write it (default: <stem>_tyre.xml beside the MJCF)")
     parser.add_argument("--deflection", type=float, default=STATIC_DEFLECTION_M,
@@ -143,7 +144,7 @@ def _main(argv: list[str] | None) -> int:
                         help="compare with the file already there instead of writing "
                              "(exit 4 if it is not what the source gives now)")
     args = parser.parse_args(argv)
-    source = model_path(args.model)
+    source = model_path(args.model or "hbe_robocar")  # the default robot's source
     if not source.is_file():
         raise UsageError(f"model {source} not found")
     if source.stem.endswith(SUFFIX):

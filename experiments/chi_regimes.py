@@ -42,6 +42,10 @@ from ddmr_mj.kinematics import wrap_angle, yaw_from_quat
 from ddmr_mj.manoeuvres import CHI_GUESS, CONTROL_PERIOD_S, SETTLE_S, SidePI
 from ddmr_mj.robot import NominalParameters, RobotIndex, load_model
 
+#: The robot this study is about: the HBE-RoboCar on MuJoCo's contact (the default before
+#: 0.7; the default since, the explicit tyre, does not hop).
+MODEL = "hbe_robocar"
+
 REPO = Path(__file__).resolve().parent.parent
 SPEEDS = (0.10, 0.14)  # m/s: the flower's and the eight's
 AMPLITUDES = (0.2, 0.35, 0.6)  # rad/s: the eight's peak yaw rate is 0.35
@@ -86,16 +90,16 @@ def eight_chi(step: float | None) -> float:
     from ddmr_mj.simulation import run
     from ddmr_mj.trajectories import eight
 
-    res = run(eight(), RunConfig(estimator="truth", physics_dt=step))
+    res = run(eight(), RunConfig(estimator="truth", model=MODEL, physics_dt=step))
     enc, pose = res.trace.enc_disp[0], res.trace.true_pose[0]  # the one robot's
     x = (enc[1:, 0] - enc[1:, 1]) / (2 * res.setup.params.half_track)
     return fit(x, wrap_angle(np.diff(pose[:, 2])))
 
 
 def measure(step: float | None) -> dict:
-    model = load_model(None, step)
+    model = load_model(MODEL, step)
     row = {"step_ms": model.opt.timestep * 1e3,
-           "calibration": Calibration.load(timestep=step).effective_track_ratio,
+           "calibration": Calibration.load(model=MODEL, timestep=step).effective_track_ratio,
            "eight": eight_chi(step), "slaloms": {}}
     xs, ys = [], []
     for v in SPEEDS:
@@ -148,7 +152,7 @@ def _main(argv: list[str] | None = None) -> None:
     for name in ("chi_regimes.md", "chi_regimes.json"):
         check_writable(args.out / name)
     for s in steps:
-        Calibration.load(timestep=s)  # a missing calibration: one line, before the work
+        Calibration.load(model=MODEL, timestep=s)  # missing: one line, before the work
     rows = [measure(s) for s in steps]
     atomic_write_text(args.out / "chi_regimes.json", json.dumps(rows, indent=2) + "\n")
     atomic_write_text(args.out / "chi_regimes.md", table(rows))

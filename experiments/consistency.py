@@ -35,7 +35,7 @@ from ddmr_mj import plotting
 from ddmr_mj.calibration import Calibration
 from ddmr_mj.config import RunConfig
 from ddmr_mj.engines import LocalEngine, remove_stores, scenario_stores
-from ddmr_mj.estimators import EKF, ESTIMATORS, BatchEKF
+from ddmr_mj.estimators import EKF, ESTIMATORS, GYRO_SCALE, BatchEKF
 from ddmr_mj.io import (
     OneLineParser,
     UsageError,
@@ -61,7 +61,8 @@ def _register_variant() -> None:
 
     def with_std(cls):
         def build(nav, pose0, ops):
-            return cls(dataclasses.replace(nav, slip_rel=rel_std), pose0, ops)
+            return cls(dataclasses.replace(nav, slip_rel=rel_std).considered(GYRO_SCALE),
+                       pose0, ops)
         return build
 
     if VARIANT not in ESTIMATORS:

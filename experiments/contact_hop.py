@@ -48,6 +48,10 @@ from ddmr_mj.io import checked_physics_dt as checked_step
 from ddmr_mj.manoeuvres import CONTROL_PERIOD_S, SETTLE_S, SidePI, manoeuvres
 from ddmr_mj.robot import NominalParameters, RobotIndex, load_model
 
+#: The robot this study is about: the HBE-RoboCar on MuJoCo's contact (the default before
+#: 0.7; the default since, the explicit tyre, does not hop).
+MODEL = "hbe_robocar"
+
 REPO = Path(__file__).resolve().parent.parent
 MEASURE_S = 5.0
 #: The stretch of the normal-force figure: 0.5 s, from this many seconds into the measuring.
@@ -120,7 +124,7 @@ def replayed(name: str, step: float | None) -> tuple[dict, np.ndarray]:
     from ddmr_mj.prepare import Streams
     from ddmr_mj.simulation import run
 
-    res = run(getattr(trajectories, name)(), RunConfig(physics_dt=step))
+    res = run(getattr(trajectories, name)(), RunConfig(model=MODEL, physics_dt=step))
     model, tr = res.model, res.trace
     plant = SinglePlant(model)
     idx = plant.index
@@ -158,7 +162,7 @@ VARIANT_MANOEUVRES = ("arc v=0.15 R=1.0", "spin 0.08")
 
 
 def variant_model(step: float | None, edits: dict) -> mujoco.MjModel:
-    model = load_model(None, step)
+    model = load_model(MODEL, step)
     for name in ("integrator", "cone", "impratio", "noslip_iterations"):
         if name in edits:
             setattr(model.opt, name, edits[name])
@@ -174,7 +178,7 @@ def variant_model(step: float | None, edits: dict) -> mujoco.MjModel:
 def variants(step: float | None) -> dict:
     """The wheels' share off the floor and the yaw rate's relative std on two turning
     manoeuvres, under each contact setting of ``VARIANTS``."""
-    half = NominalParameters.from_model(load_model(None, step)).half_track
+    half = NominalParameters.from_model(load_model(MODEL, step)).half_track
     commands = {label: (vr, vl) for label, vr, vl in manoeuvres(half)}
     out = {}
     for name, edits in VARIANTS.items():
@@ -186,7 +190,7 @@ def variants(step: float | None) -> dict:
 
 def measure(step: float | None) -> tuple[dict, dict]:
     """One step's rows, and the normal forces to plot (at the MJCF's step only)."""
-    model = load_model(None, step)
+    model = load_model(MODEL, step)
     half = NominalParameters.from_model(model).half_track
     row = {"step_ms": model.opt.timestep * 1e3, "manoeuvres": {}, "trajectories": {}}
     traces = {}
@@ -290,7 +294,7 @@ def _main(argv: list[str] | None = None) -> None:
         row, traces = measure(step)
         rows.append(row)
         if plot is None:
-            model = load_model(None, step)
+            model = load_model(MODEL, step)
             plot = figure({"spin 0.08 (calibration)": traces["spin 0.08"],
                            "the nominal eight": traces["eight"]}, model.opt.timestep,
                           weight_share(model, RobotIndex.from_model(model)))

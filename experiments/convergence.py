@@ -126,10 +126,10 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--realisations", type=int_at_least("--realisations", 1), default=8)
     parser.add_argument("--out", type=Path, default=Path("experiments/figures/convergence"))
     parser.add_argument("--model", default=None,
-                        help="the robot (default hbe_robocar; hbe_robocar_tyre: the explicit "
-                             "tyre)")
+                        help="the robot (default hbe_robocar_tyre, the explicit tyre; "
+                             "hbe_robocar: MuJoCo's contact)")
     parser.add_argument("--filter", default="ekf",
-                        help="the estimator of the EKF rows (default ekf; e.g. ekf-consider)")
+                        help="the estimator of the EKF rows (default ekf; e.g. ekf-scale-state)")
     parser.add_argument("--replot", action="store_true",
                         help="redraw the PNG and the table from OUT/convergence.json, "
                              "running nothing")

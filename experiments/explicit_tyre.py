@@ -202,7 +202,7 @@ def study(path: Path, step: float, runs: int, callback: _Callback,
     if noise == "committed":
         # The MJCF's own step's (1 ms) at every step, so that only the physics step
         # differs between the steps' filters.
-        cal = cal.with_noise_of(Calibration.load())  # MuJoCo's contact's
+        cal = cal.with_noise_of(Calibration.load(model=MJCF))  # MuJoCo's contact's
         Calibration.load = classmethod(lambda cls, *a, **k: cal)  # what prepare() reads
     rms, final = [], []
     sensors = sensors_with(SensorConfig(), imu, None)

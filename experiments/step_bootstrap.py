@@ -4,7 +4,8 @@
                                          [--seed 0] [--robots N]
 
 Reads two ``ddmr-mj montecarlo`` studies of the same robots (``runs.csv``; default: the
-committed headline at 1 ms and its 0.5 ms re-run), pairs their rows by estimator and seed,
+0.6 headline on MuJoCo's contact at 1 ms and its 0.5 ms re-run, experiments/figures/contact;
+for the explicit tyre see experiments/tyre_convergence.py), pairs their rows by estimator and seed,
 and prints for each estimator and figure (median RMS and median final position error) the
 change of the median and its 95% interval over ``--resamples`` bootstrap resamples of the
 robots (numpy Generator seeded by ``--seed``), with the median robot-by-robot difference
@@ -56,10 +57,10 @@ def change(a: np.ndarray, b: np.ndarray, resamples: int, rng: np.random.Generato
 def _main(argv: list[str] | None = None) -> None:
     p = OneLineParser(prog="python experiments/step_bootstrap.py",
                       description=__doc__.splitlines()[0])
-    p.add_argument("--at", type=Path, default=REPO / "experiments/figures/montecarlo",
-                   help="the study (a directory of SCENARIO/runs.csv) at the default step")
-    p.add_argument("--half", type=Path,
-                   default=REPO / "experiments/figures/convergence/montecarlo-0.5ms",
+    p.add_argument("--at", type=Path, default=REPO / "experiments/figures/contact/1ms",
+                   help="the study (a directory of SCENARIO/runs.csv) at the default step "
+                        "(default: 0.6's headline, on MuJoCo's contact)")
+    p.add_argument("--half", type=Path, default=REPO / "experiments/figures/contact/0.5ms",
                    help="the same study at half the step")
     p.add_argument("--resamples", type=int_at_least("--resamples", 100), default=4000)
     p.add_argument("--seed", type=int_at_least("--seed", 0), default=0)

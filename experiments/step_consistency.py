@@ -26,6 +26,10 @@ from ddmr_mj.calibration import Calibration
 from ddmr_mj.config import BEFORE_0_5, RunConfig
 from ddmr_mj.io import OneLineParser, int_at_least
 
+#: The robot this study is about: the HBE-RoboCar on MuJoCo's contact (the default before
+#: 0.7).
+MODEL = "hbe_robocar"
+
 #: The calibration's terms that only set the filters' noise (not L_eff, r or beta).
 ROWS = (("nees", "ANEES (3 dof)"), ("nees_position", "position NEES (2)"),
         ("nees_heading", "heading NEES (1)"), ("nis_gyro", "gyro NIS (1)"),
@@ -36,8 +40,8 @@ def column(scenario: str, runs: int, threads: int, step: float | None,
            noise_from: Calibration | None = None) -> dict:
     """The EKF's consistency figures at physics step ``step`` (None: the MJCF's), with the
     noise terms of ``noise_from`` if given."""
-    cfg = RunConfig(physics_dt=step, **BEFORE_0_5)
-    calib = Calibration.load(timestep=step)
+    cfg = RunConfig(model=MODEL, physics_dt=step, **BEFORE_0_5)
+    calib = Calibration.load(model=MODEL, timestep=step)
     if noise_from is not None:
         calib = calib.with_noise_of(noise_from)
     real_load = Calibration.load
@@ -59,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=int_at_least("--runs", 2), default=64)
     p.add_argument("--threads", type=int_at_least("--threads", 0), default=0)
     args = p.parse_args(argv)
-    one = Calibration.load()
+    one = Calibration.load(model=MODEL)
     cols = {"1 ms": column(args.scenario, args.runs, args.threads, None),
             "0.5 ms": column(args.scenario, args.runs, args.threads, 0.0005),
             "0.5 ms, 1 ms noise terms": column(args.scenario, args.runs, args.threads,

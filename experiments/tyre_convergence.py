@@ -6,13 +6,15 @@ Issue 11, item 1 (docs/ground_truth.md, "The explicit tyre"). Reads committed
 ``ddmr-mj montecarlo`` studies (each ``runs.csv``), pairs their robots by estimator and
 seed, and writes ``tyre_convergence.md``, ``.json`` and ``.png``:
 
-- MuJoCo's contact: the headline studies (``experiments/figures/montecarlo``) and their
-  0.5 ms re-run (``experiments/figures/convergence/montecarlo-0.5ms``);
+- MuJoCo's contact: 0.6's headline studies (``experiments/figures/contact/1ms``, the
+  README's until 0.7) and their 0.5 ms re-runs (``contact/0.5ms``, ``contact/0.5ms-ukf``);
 - the explicit tyre (``--model hbe_robocar_tyre``): ``experiments/figures/tyre/1ms`` and
   ``0.5ms`` (EKF and odometry), ``ukf-1ms`` (the UKF, the eight at 1 ms only),
   ``consider-1ms`` and ``consider-0.5ms`` (``ekf-consider``), ``ukf-consider-1ms`` and
   ``ukf-consider-0.5ms``, and MuJoCo's contact again with ``ekf-consider``
-  (``contact-consider``, 1 ms only).
+  (``contact-consider``, 1 ms only). These are 0.6.x studies under 0.6.x's names: its
+  ``ekf-consider`` and ``ukf-consider`` are 0.7's ``ekf`` and ``ukf``, and its ``ekf``
+  and ``ukf`` 0.7's ``ekf-scale-state`` and ``ukf-scale-state``.
 
 For each plant, scenario and estimator: the median and 95th-percentile RMS and the median
 final error at each step, the change of each from 1 to 0.5 ms, one robot's change
@@ -49,8 +51,8 @@ FIG = REPO / "experiments" / "figures"
 #: SCENARIO/runs.csv; an estimator is tabulated from the pair that holds it at both steps.
 BOTH = ("eight", "flower")
 STUDIES = (
-    ("MuJoCo contact", FIG / "montecarlo", FIG / "convergence" / "montecarlo-0.5ms", BOTH),
-    ("MuJoCo contact", FIG / "montecarlo", FIG / "convergence" / "montecarlo-0.5ms-ukf", BOTH),
+    ("MuJoCo contact", FIG / "contact" / "1ms", FIG / "contact" / "0.5ms", BOTH),
+    ("MuJoCo contact", FIG / "contact" / "1ms", FIG / "contact" / "0.5ms-ukf", BOTH),
     ("explicit tyre", FIG / "tyre" / "1ms", FIG / "tyre" / "0.5ms", BOTH),
     ("explicit tyre", FIG / "tyre" / "ukf-1ms", None, ("eight",)),
     ("explicit tyre", FIG / "tyre" / "consider-1ms", FIG / "tyre" / "consider-0.5ms", BOTH),

@@ -24,36 +24,40 @@ MARGIN = 1.5
 def test_steps_on_the_floor(nominal_step, params, calib, which):
     """Both sides 0 -> 0.14 m/s, then the turning step R -> 0.24, L -> 0.04 m/s.
 
-    Measured (50 ms mean): overshoot 0.024% (straight), 0.94% and 1.12% (turning); settling
-    0.345 s and 0.425 s; steady-state error 0.0020%, then 0.059% (R) and 0.0008% (L).
-    Bounds: 1.5 x those (settling kept at the earlier, tighter 0.5 s)."""
+    Measured on the default robot, the explicit tyre (0.7.0; 50 ms mean): overshoot 0.015%
+    (straight), 0.036% (R) and 0.030% (L) on the turning step (MuJoCo's contact: 0.94% and
+    1.12%, its hopping); settling 0.345 s and 0.515 s; steady-state error 0.00042%, then
+    0.0016% (R) and 0.00052% (L). Bounds: 1.5 x those; the settling time, read on a 5 ms
+    grid, measured + 0.05 s."""
     steps = nominal_step[:2] if which == "straight" else nominal_step[2:]
     assert len(steps) == 2
-    measured = {"straight": {"right": (0.024, 0.0020), "left": (0.024, 0.0020)},
-                "turning": {"right": (0.944, 0.059), "left": (1.123, 0.00079)}}[which]
+    measured = {"straight": {"right": (0.0147, 0.00042), "left": (0.0147, 0.00042)},
+                "turning": {"right": (0.0360, 0.00157), "left": (0.0296, 0.00052)}}[which]
+    settling = {"straight": 0.345, "turning": 0.515}[which]
     for m in steps:
         overshoot, sse = measured[m["side"]]
         assert m["overshoot_percent"] <= MARGIN * overshoot
-        assert m["settling_time_s"] <= 0.5
+        assert m["settling_time_s"] <= settling + 0.05
         assert m["steady_state_error_percent"] <= MARGIN * sse
         # The voltage that holds the speed is at least the back-EMF of the faster side
-        # (Ke N v / r) and at most 5% over the measured 1.54 V / 3.96 V, far from 12 V.
+        # (Ke N v / r) and at most 5% over the measured 1.557 V / 3.894 V, far from 12 V.
         v_fast = max(m["to_mps"] for m in steps)
         back_emf = params.emf_constant * params.gear * v_fast / calib.effective_wheel_radius
-        assert back_emf <= m["max_abs_voltage_v"] <= 1.05 * {"straight": 1.538,
-                                                              "turning": 3.956}[which]
+        assert back_emf <= m["max_abs_voltage_v"] <= 1.05 * {"straight": 1.557,
+                                                              "turning": 3.894}[which]
 
 
 def test_integral_action_on_a_perturbed_robot():
     """Mass +20%, wheel radius -5%: the integrators still remove the error (measured at
-    most 0.0038%; bound 1.5 x)."""
+    most 0.0031% on the explicit tyre, 0.7.0; bound 1.5 x)."""
     st = step_response(PerturbationFactors(mass_scale=1.2, wheel_radius_scale=0.95))
     for m in step_metrics(st):
-        assert m["steady_state_error_percent"] <= MARGIN * 0.0038
+        assert m["steady_state_error_percent"] <= MARGIN * 0.0031
 
 
-#: RMS tracking error with true-pose feedback over one lap (m), measured here.
-TRUTH_RMS = {"eight": 0.00195, "flower": 0.00386, "square": 0.00242}
+#: RMS tracking error with true-pose feedback over one lap (m), measured on the default
+#: robot, the explicit tyre (0.7.0; MuJoCo's contact: 0.00195, 0.00386, 0.00242).
+TRUTH_RMS = {"eight": 0.00119, "flower": 0.00287, "square": 0.00209}
 
 
 @pytest.mark.parametrize("name", ["eight", "flower", "square"])
@@ -65,7 +69,7 @@ def test_tracking_with_true_pose_feedback(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, measured", [("eight", 0.00198), ("square", 0.00234)])
+@pytest.mark.parametrize("name, measured", [("eight", 0.00120), ("square", 0.00209)])
 def test_the_papers_per_step_form_tracks_too(name, measured):
     """HighLevelConfig(method="frozen"): a DARE per step, regularised at standstill; it
     tracks as well as the default recursion (measured RMS above; bound 1.5 x)."""
@@ -75,7 +79,8 @@ def test_the_papers_per_step_form_tracks_too(name, measured):
 
 
 def test_recovery_from_an_initial_offset():
-    """10 cm and 10 degrees off the eight: within 1 cm after 2.4 s (measured; bound 1.5 x)."""
+    """10 cm and 10 degrees off the eight: within 1 cm after 2.52 s (measured on the explicit
+    tyre, 0.7.0; bound 1.5 x)."""
     cfg = RunConfig(estimator="truth", initial_offset=(0.1, 0.0, np.deg2rad(10.0)))
     res = run(BUILTIN["eight"](), cfg)
     tr = res.trace
@@ -83,7 +88,7 @@ def test_recovery_from_an_initial_offset():
     assert err[0] == pytest.approx(0.1, abs=1e-3)
     within = np.flatnonzero(err > 0.01)
     t_recover = tr.t_hl[within[-1] + 1]
-    assert t_recover <= MARGIN * 2.4, t_recover
+    assert t_recover <= MARGIN * 2.52, t_recover
 
 
 def test_same_seed_same_run():

@@ -114,12 +114,12 @@ def test_a_perturbed_wheel_radius_is_learnt_only_through_the_accelerometer():
     """Bug: the accelerometer update removed (R x 1e12). The wheel-radius scale s is
     observable only through the centripetal acceleration s v_enc omega.
 
-    Measured here, a robot with a 4% larger wheel (rolling radius 1.04 x 0.99866 = 1.0386
-    of the nominal r) on the eight: the EKF's s reaches 1.0081 after one lap (1.0126 after
-    three; its standard deviation falls only from 0.029 to 0.024), because the lateral
-    accelerometer's noise and chassis vibration (0.12 m/s^2) dwarf the 0.034 m/s^2
-    signal. Bounds: s moves at least half of the measured 0.0081 towards the truth, never
-    past it; without the accelerometer it stays at the prior, 1, exactly."""
+    Measured on the default robot, the explicit tyre (0.7.0), a robot with a 4% larger
+    wheel on the eight: the EKF's s reaches 1.0491 after one lap and 1.0403 after three
+    (MuJoCo's contact: 1.0081 and 1.0126, its chassis vibration, 0.12 m/s^2, dwarfing the
+    0.034 m/s^2 signal; the tyre's is 3e-4 m/s^2). Bounds: s moves by the measured 0.0491
+    within a factor 1.5 either way; without the accelerometer it stays at the prior, 1,
+    exactly."""
     factors = PerturbationFactors(wheel_radius_scale=1.04)
     res = run(eight(), RunConfig(estimator="ekf", factors=factors, perturb=True,
                                  disturbance=False))
@@ -139,7 +139,7 @@ def test_a_perturbed_wheel_radius_is_learnt_only_through_the_accelerometer():
 
     est, pose = replay(1.0)
     np.testing.assert_array_equal(pose, tr.est_pose[:, -1])  # the replay is the run
-    assert 1.0 + 0.5 * 0.0081 < est.x[0, 5] < 1.04 * 0.99866
+    assert 1.0 + 0.0491 / 1.5 < est.x[0, 5] < 1.0 + 1.5 * 0.0491
     deaf, _ = replay(1e12)
     assert abs(deaf.x[0, 5] - 1.0) < 1e-9
 
@@ -194,22 +194,23 @@ def test_without_anti_windup_the_integrators_keep_every_periods_error(params, ca
 
 def test_a_saturating_step_recovers_at_once_with_anti_windup_and_late_without():
     """experiments/saturation.py: 1.3 m/s asked for 2.5 s (beyond the 1.12 m/s no-load
-    rim speed), then 0.3 m/s. Measured (0.4.2): with the hold, the voltage leaves the limit
-    in the first period after the drop and the speed settles to 2% in 0.39 s; without it,
-    the voltage stays at the limit 0.57 s (the wound-up integrators unwinding) and settles
-    in 0.96 s. Bounds: 0 periods with the hold; 1.5x either way of the measurement
-    without it."""
+    rim speed), then 0.3 m/s. Measured on the default robot, the explicit tyre (0.7.0):
+    the wheels reach 1.0965 m/s; with the hold, the voltage leaves the limit after the
+    period of the drop (10 ms; on MuJoCo's contact, 0.4.2, within it) and the speed settles
+    to 2% in 0.39 s; without it, the voltage stays at the limit 0.63 s (the wound-up
+    integrators unwinding) and settles in 1.02 s. Bounds: one period with the hold; 1.5x
+    either way of the measurement without it."""
     spec = importlib.util.spec_from_file_location(
         "saturation", Path(__file__).parents[1] / "experiments" / "saturation.py")
     saturation = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(saturation)
     held, _ = saturation.measure(True)
     wound, _ = saturation.measure(False)
-    assert held["speed_reached_mps"] == pytest.approx(1.112, abs=0.005)  # the motors' reach
-    assert held["time_at_limit_after_drop_s"] == 0.0
+    assert held["speed_reached_mps"] == pytest.approx(1.0965, abs=0.005)  # the motors' reach
+    assert held["time_at_limit_after_drop_s"] <= 0.01
     assert held["settling_time_after_drop_s"] <= 1.5 * 0.39
-    assert 0.57 / 1.5 <= wound["time_at_limit_after_drop_s"] <= 0.57 * 1.5
-    assert wound["settling_time_after_drop_s"] >= 0.96 / 1.5
+    assert 0.63 / 1.5 <= wound["time_at_limit_after_drop_s"] <= 0.63 * 1.5
+    assert wound["settling_time_after_drop_s"] >= 1.02 / 1.5
 
 
 @pytest.mark.parametrize("writer", ["json", "rrd"])

@@ -57,13 +57,15 @@ def test_every_noise_level_is_derived_as_the_model_documents(params, calib):
         assert nav.p0_diag[4] == pytest.approx(sensors.gyro_bias_init_std**2, **exact)
         # A uniform +-5% wheel radius has std 0.05 / sqrt(3).
         assert nav.p0_diag[5] == pytest.approx(0.05**2 / 3, **exact)
-        # The yaw-rate scale's: the larger of chi's largest relative deviation (7.6% on the
-        # skid-steer) and the wheel-radius range's std (2.9% here, 11.5% at +-20%).
+        # The yaw-rate scale's: the larger of chi's largest relative deviation (0.054% on
+        # the explicit tyre, 7.6% on MuJoCo's contact) and the wheel-radius range's std
+        # (2.9% here, 11.5% at +-20%, 0.0058% at +-0.01%): each side of the max once.
         dev = calib.track_ratio_max_rel_dev
-        assert dev**2 > 0.05**2 / 3
-        assert nav.p0_diag[6] == pytest.approx(dev**2, **exact)
-        wide = NavModel.build(params, calib, sensors, ts, PerturbationRanges(wheel_radius=0.2))
-        assert wide.p0_diag[6] == pytest.approx(0.2**2 / 3, **exact) and 0.2**2 / 3 > dev**2
+        for half_range in (0.2, 0.05, 1e-4):
+            nav_r = NavModel.build(params, calib, sensors, ts,
+                                   PerturbationRanges(wheel_radius=half_range))
+            assert nav_r.p0_diag[6] == pytest.approx(max(dev**2, half_range**2 / 3), **exact)
+        assert 1e-4**2 / 3 < dev**2 < 0.05**2 / 3 or 0.05**2 / 3 < dev**2 < 0.2**2 / 3
         # The gyro scale error's: the sensors' tolerance (1% for the MPU-6050), and a
         # floor for the ideal IMU (a UKF needs a positive definite P).
         assert sensors.gyro_scale_std > 0
@@ -293,8 +295,8 @@ def test_belief_is_one_minus_sqrt_det_p():
 @pytest.mark.parametrize("estimator", ["ekf", "ukf"])
 def test_heading_wrap_around_does_not_disturb_the_estimate(estimator):
     # The eight's heading sweeps from 0.83 rad down to -3.97 rad, crossing -pi twice. The
-    # ideal IMU: the largest heading error is then 0.017 rad (the EKF, 0.6.0), where a
-    # wrap's glitch is 2 pi; with seed 0's MPU-6050 (gyro scale -1.04%) it is 0.081.
+    # ideal IMU: the largest heading error is then 0.012 rad (the EKF and the UKF, 0.7.0),
+    # where a wrap's glitch is 2 pi; with seed 0's MPU-6050 (gyro scale -1.04%) it is 0.053.
     res = run(BUILTIN["eight"](), RunConfig(estimator=estimator, sensors=SensorConfig.ideal()))
     tr = res.trace
     true_unwrapped = np.unwrap(tr.true_pose[0, :, 2])
@@ -433,11 +435,12 @@ def test_an_estimators_nis_is_nan_until_its_first_update(nav, name, batched):
     assert np.isfinite(np.asarray(est.nis, dtype=float)[..., 0]).all()
 
 
-#: The UKF's and the EKF's positions on those 1000 steps differ by at most 6.2e-4 m (measured,
-#: 0.6.0): they linearise differently at second order only, most in the gyro's bilinear
-#: ``(1 + g) omega`` (2.0e-5 m with the gyro scale frozen, 1.0e-5 m with the asymmetry too,
-#: 0.4.2's 7 states). Bound: the measurement x 3.
-GAP_UKF_EKF_M = 1.9e-3
+#: The UKF's and the EKF's positions on those 1000 steps differ by at most 5.2e-4 m (measured
+#: on the explicit tyre's stream, 0.7.0; 6.2e-4 on MuJoCo's contact's, 0.6.0): they
+#: linearise differently at second order only, most in the gyro's bilinear ``(1 + g) omega``
+#: (2.0e-5 m with the gyro scale frozen, 1.0e-5 m with the asymmetry too, 0.4.2's 7 states).
+#: Bound: the measurement x 3.
+GAP_UKF_EKF_M = 1.6e-3
 
 
 def test_the_batched_ukf_is_filterpys_ukf_bit_for_bit_on_a_stream_across_pi(nav, stream):
@@ -468,21 +471,23 @@ def _heading_nees(trace) -> float:
 @pytest.mark.slow
 def test_the_gyro_scale_state_keeps_the_heading_consistent_under_a_scale_error():
     # A 2% gyro scale error (2 sigma of the filter's 1% prior), the IMU otherwise ideal, the
-    # nominal robot: the heading NEES over the lap is 1.77 with the state (0.6.0), 36.3 with
-    # it frozen (0.5's filter). Bounds: 1.5 x the first; the second at least 10 x that.
+    # nominal robot: the heading NEES over the lap is 2.62 with the state as a consider
+    # state (0.7.0; 1.99 updating it, ekf-scale-state), 143 with it frozen (0.5's filter;
+    # on MuJoCo's contact, 0.6.0: 1.77 and 36.3). Bounds: 1.5 x the first; the second / 1.5.
     sensors = SensorConfig.ideal(gyro_scale_error=0.02, gyro_scale_std=0.01)
     nees = {e: _heading_nees(run(BUILTIN["eight"](), RunConfig(estimator=e,
                                                                sensors=sensors)).trace)
             for e in ("ekf", "ekf-without-gyro-scale")}
-    assert nees["ekf"] < 1.5 * 1.77, nees
-    assert nees["ekf-without-gyro-scale"] > 10 * 1.5 * 1.77, nees
+    assert nees["ekf"] < 1.5 * 2.62, nees
+    assert nees["ekf-without-gyro-scale"] > 143 / 1.5, nees
 
 
 @pytest.mark.slow
 def test_the_asymmetry_state_learns_a_half_percent_radius_asymmetry():
     # The right wheels 0.5% larger, the ideal IMU, no disturbance: the EKF's estimation RMS
-    # is 2.17 mm over the lap (0.6.0) against 24.6 mm with the state frozen. Bounds: 1.5 x
-    # the first; the second at least 5 x that.
+    # is 10.76 mm over the lap against 52.6 mm with the state frozen (the explicit tyre,
+    # 0.7.0; on MuJoCo's contact, 0.6.0: 2.17 and 24.6 mm, its large yaw-slip noise making
+    # the filter lean on the ideal gyro). Bounds: 1.5 x the first; the second / 1.5.
     from ddmr_mj.perturbation import PerturbationFactors
 
     base = RunConfig(sensors=SensorConfig.ideal(), perturb=True, disturbance=False,
@@ -490,21 +495,21 @@ def test_the_asymmetry_state_learns_a_half_percent_radius_asymmetry():
     rms = {e: float(tracking_metrics(run(BUILTIN["eight"](), dataclasses.replace(
         base, estimator=e)).trace)["rms_estimation_error_m"][0])
         for e in ("ekf", "ekf-without-asymmetry")}
-    assert rms["ekf"] < 1.5 * 2.17e-3, rms
-    assert rms["ekf-without-asymmetry"] > 5 * 1.5 * 2.17e-3, rms
+    assert rms["ekf"] < 1.5 * 10.76e-3, rms
+    assert rms["ekf-without-asymmetry"] > 52.6e-3 / 1.5, rms
 
 
 @pytest.mark.slow
 def test_the_accelerometer_bias_state_keeps_the_wheel_radius_scale_honest():
     # The two-wheel robot, seed 0's MPU-6050 (a lateral accelerometer bias of 0.0247 m/s^2,
-    # 2.5 mg) over 10 s: the EKF's estimation RMS is 0.60 cm (0.6.0); with the bias state
+    # 2.5 mg) over 10 s: the EKF's estimation RMS is 0.62 cm (0.7.0); with the bias state
     # frozen the accelerometer's bias is read as a wheel-radius scale error and the
-    # estimate is 11.7 cm off. Bounds: 1.5 x the first; the second at least 5 x that.
+    # estimate is 11.4 cm off. Bounds: 1.5 x the first; the second at least 5 x that.
     base = RunConfig(model="ddmr_caster", duration=10.0)
     res = {e: run(BUILTIN["eight"](), dataclasses.replace(base, estimator=e))
            for e in ("ekf", "ekf-without-accel-bias")}
     assert res["ekf"].imu["accel_bias_mps2"] == pytest.approx(0.0247, abs=1e-4)
     rms = {e: float(tracking_metrics(r.trace)["rms_estimation_error_m"][0])
            for e, r in res.items()}
-    assert rms["ekf"] < 1.5 * 0.0060, rms
-    assert rms["ekf-without-accel-bias"] > 5 * 1.5 * 0.0060, rms
+    assert rms["ekf"] < 1.5 * 0.0062, rms
+    assert rms["ekf-without-accel-bias"] > 5 * 1.5 * 0.0062, rms

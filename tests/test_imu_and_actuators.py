@@ -57,7 +57,9 @@ def test_misalignment_leaks_the_drawn_fractions_of_the_roll_and_pitch_rates(idea
     tilt = np.stack([2 * (qw * qx + qy * qz), 2 * (qw * qy - qz * qx)], axis=1)
     rates = np.diff(tilt, axis=0) / TS  # mean roll and pitch rates per period
     leak = tr.gyro[0, 1:] - ideal_trace.gyro[0, 1:]
-    assert np.max(np.abs(leak)) > 1e-5  # the chassis does pitch and roll
+    # the chassis does pitch and roll: the largest leak is 3.5e-6 rad/s on the explicit
+    # tyre (0.7.0; MuJoCo's contact, which hops, over 1e-5); bound a third of it
+    assert np.max(np.abs(leak)) > 3.5e-6 / 3
     np.testing.assert_allclose(leak, rates @ m, rtol=0, atol=1e-15)
     fitted = np.linalg.lstsq(rates, leak, rcond=None)[0]
     np.testing.assert_allclose(fitted, m, rtol=1e-9)
@@ -368,8 +370,9 @@ def test_umbmark_with_perfect_estimates_finds_no_error_and_odometry_finds_its_dr
     for d in truth.values():
         assert np.all(np.abs(d.eps) < 1e-3)
     odo = bidirectional_square(RunConfig(estimator="odometry", sensors=QUIET), runs=1, side=1.0)
-    # Measured: 0.079 m (seed 0; clockwise 0.079, counter-clockwise 0.029); bound: half.
-    assert e_max_syst(odo) > 0.04
+    # Measured: 0.071 m (seed 0; clockwise 0.071, counter-clockwise 0.044; the explicit tyre,
+    # 0.7.0); bound: half.
+    assert e_max_syst(odo) > 0.035
 
 
 def _experiment(name: str):
@@ -400,7 +403,9 @@ def test_the_step_consistency_experiment_swaps_the_noise_terms_only(monkeypatch)
     monkeypatch.setattr(mod.montecarlo, "study", study)
     monkeypatch.setattr(mod.montecarlo, "summarise", lambda rows, traces: {"ekf": {
         **figures, "figures": {"rms_position_error_m": {"median": 0.01}}}})
-    one, half = Calibration.load(), Calibration.load(timestep=0.0005)
+    # the study's robot: MuJoCo's contact (mod.MODEL)
+    one = Calibration.load(model="hbe_robocar")
+    half = Calibration.load(model="hbe_robocar", timestep=0.0005)
     mod.column("flower", 2, 1, 0.0005, noise_from=one)
     got = seen["calib"]
     assert set(NOISE_TERMS) < {f.name for f in dataclasses.fields(Calibration)}
@@ -409,7 +414,8 @@ def test_the_step_consistency_experiment_swaps_the_noise_terms_only(monkeypatch)
         assert getattr(got, f.name) == want, f.name
     assert got.track_ratio_max_rel_dev != half.track_ratio_max_rel_dev  # the swap happened
     assert seen["base"].physics_dt == 0.0005 and seen["base"].sensors.imu_profile == "ideal"
-    assert Calibration.load(timestep=0.0005) == half  # the real loader is back
+    assert seen["base"].model == "hbe_robocar"
+    assert Calibration.load(model="hbe_robocar", timestep=0.0005) == half  # loader restored
 
 
 def test_the_step_bootstrap_pairs_robots_by_seed(tmp_path):
@@ -463,7 +469,7 @@ def test_the_contact_log_sees_a_turning_robot_lift_its_wheels():
     from ddmr_mj.robot import load_model
 
     mod = _experiment("contact_hop")
-    model = load_model()
+    model = load_model("hbe_robocar")  # MuJoCo's contact (the explicit tyre does not hop)
     weight = mujoco.mj_getTotalmass(model) * -model.opt.gravity[2]
     straight, normal = mod.manoeuvre(model, 0.1, 0.1, measure=1.0)
     assert straight["wheel_steps_off_floor"] == 0.0

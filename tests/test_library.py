@@ -40,8 +40,8 @@ def _error_line(err: str) -> str:
 
 def test_actuators_are_matched_to_wheels_by_name_not_by_order(tmp_path):
     """A model that declares its motors in another order than its wheel joints still gets
-    each wheel's voltage on that wheel's motor."""
-    text = model_path().read_text()
+    each wheel's voltage on that wheel's motor (the hand-written source, one line a motor)."""
+    text = model_path("hbe_robocar").read_text()
     block = text[text.index("  <actuator>"):text.index("  </actuator>")]
     lines = [ln for ln in block.splitlines() if "<dcmotor name=" in ln]
     shuffled = block.replace("\n".join(lines), "\n".join(lines[::-1]))
@@ -58,7 +58,8 @@ def test_actuators_are_matched_to_wheels_by_name_not_by_order(tmp_path):
         [1.0, 2.0, 3.0, 4.0]
 
 
-@pytest.mark.parametrize("name, wheels, per_side", [("hbe_robocar", 4, 2), ("husky", 4, 2),
+@pytest.mark.parametrize("name, wheels, per_side", [("hbe_robocar_tyre", 4, 2),
+                                                     ("hbe_robocar", 4, 2), ("husky", 4, 2),
                                                      ("ddmr_caster", 2, 1)])
 def test_each_shipped_robot_compiles_and_follows_the_convention(name, wheels, per_side):
     model = load_model(name)
@@ -90,11 +91,13 @@ def test_the_published_servo_model_is_adapted_through_mjspec_not_edited():
     assert NominalParameters.from_model(model).encoder_counts_per_wheel_rev == 650 * 30
 
 
-@pytest.mark.parametrize("name, measured", [("hbe_robocar", 1.95e-3), ("husky", 3.51e-3),
+@pytest.mark.parametrize("name, measured", [("hbe_robocar_tyre", 1.19e-3),
+                                            ("hbe_robocar", 2.00e-3), ("husky", 3.38e-3),
                                             ("ddmr_caster", 1.11e-3)])
 def test_each_shipped_robot_tracks_the_eight_with_truth_feedback(name, measured):
-    """The issue's bar: within 1 cm RMS. Measured (nominal robot, 1 lap): 1.95, 3.51 and
-    1.11 mm; the bound is the measurement x 1.5, well inside 1 cm."""
+    """The issue's bar: within 1 cm RMS. Measured (nominal robot, 1 lap, 0.7.0): 1.19 mm on
+    the explicit tyre, 2.00 on MuJoCo's contact, 3.38 and 1.11 mm; the bound is the
+    measurement x 1.5, well inside 1 cm."""
     res = run(eight(), RunConfig(estimator="truth", model=name))
     rms = tracking_metrics(res.trace)["rms_position_error_m"][0]
     assert rms <= 1.5 * measured < 0.01
@@ -156,9 +159,9 @@ def test_the_examples_are_short_and_run_from_the_cli_without_touching_the_packag
     summary = json.loads(out.read_text())
     assert summary["config"]["estimator"] == "complementary"
     assert summary["config"]["controller"] == "pursuit"
-    # Measured: 2.61 cm RMS tracking, 2.58 cm estimation (the filter has no accelerometer
-    # and no slip model); bound x 1.5.
-    assert summary["rms_position_error_m"] < 1.5 * 0.0261
+    # Measured on the explicit tyre (0.7.0): 2.28 cm RMS tracking, 2.28 cm estimation (the
+    # filter has no accelerometer and no slip model; MuJoCo's contact: 2.61); bound x 1.5.
+    assert summary["rms_position_error_m"] < 1.5 * 0.0228
     assert _git_status() == before
 
 
@@ -187,11 +190,12 @@ def test_a_registry_derives_the_choices_and_rejects_unknown_names():
                "ekf-without-bias", "ekf-without-sideslip", "ekf-without-disturbance-slip",
                "ekf-without-gyro-scale", "ekf-without-asymmetry", "ekf-without-accel-bias",
                "ekf-without-accel-scale", "ekf-without-all")
-    base = ("ekf", "ekf-paper", "ukf", "odometry", "truth", "ekf-consider", "ukf-consider")
+    base = ("ekf", "ekf-paper", "ukf", "odometry", "truth", "ekf-scale-state",
+            "ukf-scale-state")
     assert ESTIMATORS.names() == (*base, *ablated)
     assert ESTIMATORS.batched() == (*base, *ablated)
-    assert ESTIMATORS.having("nees") == ("ekf", "ekf-paper", "ukf", "ekf-consider",
-                                         "ukf-consider", *ablated)
+    assert ESTIMATORS.having("nees") == ("ekf", "ekf-paper", "ukf", "ekf-scale-state",
+                                         "ukf-scale-state", *ablated)
     with pytest.raises(ValueError, match="unknown estimator 'kalman'; choose from ekf"):
         RunConfig(estimator="kalman")
     from ddmr_mj.estimators import FilterpyUKF

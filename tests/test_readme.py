@@ -19,10 +19,10 @@ def test_the_python_api_example_runs(capsys, monkeypatch):
     printed = capsys.readouterr().out.splitlines()
     assert printed[0] == "1.40 kg, wheel radius 32.5 mm"  # the MJCF's 1.2 + 4 x 0.05 kg
     assert printed[1].startswith("PerturbationFactors(mass_scale=")
-    # One lap of seed 3 with the EKF (7.95 cm, 0.6.0: its MPU-6050's gyro scale error is
-    # -1.24%; its odometry 11.6 cm), within a factor 1.5 either way; and the
+    # One lap of seed 3 with the EKF (5.95 cm, 0.7.0: its MPU-6050's gyro scale error is
+    # -1.24%; its odometry 27.5 cm), within a factor 1.5 either way; and the
     # median of 16 robots over 10 s: centimetres.
-    assert 0.053 < float(printed[2].strip("[]")) < 0.12
+    assert 0.0397 < float(printed[2].strip("[]")) < 0.0892
     assert 0.001 < float(printed[3]) < 0.05
     assert namespace["batch"].trace.true_pose.shape[0] == 16
     # Two variants over 10 s: the first's gyro reads 1% high, the second's tau_d is 3x.

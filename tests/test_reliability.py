@@ -563,8 +563,9 @@ def test_the_checkout_is_the_source_and_the_package_has_a_version():
     p = subprocess.run([sys.executable, "-c", "from ddmr_mj import robot; "
                         "print(robot.model_path()); print(robot.calibration_path())"],
                        cwd=REPO, capture_output=True, text=True, timeout=60)
-    assert p.stdout.split() == [str(REPO / "models" / "hbe_robocar.xml"),
-                                str(REPO / "models" / "hbe_robocar.calibration.json")], p.stderr
+    assert p.stdout.split() == [str(REPO / "models" / "hbe_robocar_tyre.xml"),
+                                str(REPO / "models" / "hbe_robocar_tyre.calibration.json")], \
+        p.stderr
     assert ddmr_mj.__version__ == importlib.metadata.version("ddmr_mj")
     assert ddmr_mj.__file__ is not None  # an ordinary package, not a namespace one
 

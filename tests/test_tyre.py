@@ -83,13 +83,29 @@ def test_the_plugin_holds_the_robot_at_its_static_deflection_and_carries_its_wei
     assert abs(data.qvel[5]) > 0.3  # it is turning (measured: 0.568 rad/s)
 
 
+@pytest.mark.parametrize("scale", [0.95, 1.05])
+def test_a_perturbed_wheel_radius_is_the_radius_the_tyre_rests_on(scale):
+    """The plugin reads each tyre's radius from the compiled (perturbed) model: the chassis
+    rests at the scaled radius minus the static deflection (measured: within 3e-17 m; bound
+    1e-6 m; the nominal radius would be 1.6 mm off), with no MuJoCo contact."""
+    from ddmr_mj.perturbation import PerturbationFactors, perturb
+
+    m = perturb(PerturbationFactors(wheel_radius_scale=scale)).model
+    d = mujoco.MjData(m)
+    mujoco.mj_step(m, d, 2000)
+    assert d.ncon == 0
+    nominal = load_model("hbe_robocar_tyre").geom("wheel_fl_tyre").size[0]
+    assert m.geom("wheel_fl_tyre").size[0] == pytest.approx(scale * nominal, rel=1e-12)
+    assert d.qpos[2] == pytest.approx(scale * nominal - tyre.STATIC_DEFLECTION_M, abs=1e-6)
+
+
 def test_the_generated_model_is_its_source_with_the_tyre_and_goes_stale_with_it(tmp_path):
     """models/hbe_robocar_tyre.xml is what ``ddmr-mj tyre`` makes of hbe_robocar.xml now
     (exit 0), and compiles to the source's numbers but for the tyres' contacts and the
     plugin; a copy of the source with one mass changed makes it stale (exit 4)."""
-    source, generated = model_path(), model_path("hbe_robocar_tyre")
+    source, generated = model_path("hbe_robocar"), model_path("hbe_robocar_tyre")
     assert generated.read_text() == tyre.generate(source)
-    a, b = load_model(), load_model("hbe_robocar_tyre")
+    a, b = load_model("hbe_robocar"), load_model("hbe_robocar_tyre")
     for field in ("body_mass", "body_inertia", "geom_size", "geom_friction", "dof_armature",
                   "actuator_gear", "actuator_gainprm", "actuator_biasprm", "dof_damping"):
         assert np.array_equal(getattr(a, field), getattr(b, field)), field
@@ -180,10 +196,10 @@ def test_the_constants_give_the_static_deflection_and_critical_damping():
 
 def test_a_consider_state_keeps_its_prior_and_never_moves_and_batches_bit_for_bit(
         monkeypatch):
-    """``ekf-consider`` (NavModel.considered): the gyro scale state stays at its start value
-    and its variance at its prior, exactly, through a run in which the plain EKF moves
-    both; the other states are still updated; a batch of two gives each robot its single
-    run's bits."""
+    """``ekf`` (since 0.7 NavModel.considered): the gyro scale state stays at its start
+    value and its variance at its prior, exactly, through a run in which 0.6's EKF
+    (``ekf-scale-state``) moves both; the other states are still updated; a batch of two
+    gives each robot its single run's bits."""
     from ddmr_mj.config import RunConfig
     from ddmr_mj.estimators import GYRO_SCALE, filters
     from ddmr_mj.prepare import prepare
@@ -199,10 +215,10 @@ def test_a_consider_state_keeps_its_prior_and_never_moves_and_batches_bit_for_bi
                  self.x[:, 9].copy()))
             return out
         monkeypatch.setattr(cls, "step", spy)
-    cfg = RunConfig(estimator="ekf-consider", perturb=True, duration=6.0)
+    cfg = RunConfig(estimator="ekf", perturb=True, duration=6.0)
     single = [run(eight(), RunConfig(**{**cfg.__dict__, "seed": s})).trace for s in (0, 1)]
     batch = run_batch(eight(), cfg, [0, 1], nthread=1).trace
-    run(eight(), RunConfig(**{**cfg.__dict__, "estimator": "ekf"}))
+    run(eight(), RunConfig(**{**cfg.__dict__, "estimator": "ekf-scale-state"}))
     for i in (0, 1):
         assert np.array_equal(batch.est_pose[i], single[i].est_pose[0])
     for name in ("EKF", "BatchEKF"):
@@ -241,9 +257,10 @@ def test_the_convergence_table_pairs_robots_by_seed_and_counts_the_lost(tmp_path
 
 def test_the_consider_ukf_keeps_the_gyro_scale_at_its_prior_and_batches_bit_for_bit(
         monkeypatch):
-    """``ukf-consider``: the gyro scale stays at 0 and its variance at the prior (to
+    """``ukf`` (since 0.7): the gyro scale stays at 0 and its variance at the prior (to
     round-off: the sigma points' mean of an unmoved component; measured 0 and 2e-16
-    relative), while the plain UKF moves it; one robot alone gives its batch's bits."""
+    relative), while 0.6's UKF (``ukf-scale-state``) moves it; one robot alone gives its
+    batch's bits."""
     from ddmr_mj.config import RunConfig
     from ddmr_mj.estimators import GYRO_SCALE
     from ddmr_mj.estimators.ukf import BatchUKF
@@ -258,14 +275,15 @@ def test_the_consider_ukf_keeps_the_gyro_scale_at_its_prior_and_batches_bit_for_
             (self.x[:, GYRO_SCALE].copy(), self.p[:, GYRO_SCALE, GYRO_SCALE].copy()))
         return out
     monkeypatch.setattr(BatchUKF, "step", spy)
-    cfg = RunConfig(estimator="ukf-consider", perturb=True, duration=4.0)
+    cfg = RunConfig(estimator="ukf", perturb=True, duration=4.0)
     one = run(eight(), RunConfig(**{**cfg.__dict__, "seed": 1})).trace
     batch = run_batch(eight(), cfg, [0, 1], nthread=1).trace
     assert np.array_equal(batch.est_pose[1], one.est_pose[0])
     g, pg = (np.concatenate(v) for v in zip(*seen[(GYRO_SCALE,)], strict=True))
     assert np.max(np.abs(g)) < 1e-12 and np.max(np.abs(pg / pg[0] - 1)) < 1e-9
     seen.clear()
-    run_batch(eight(), RunConfig(**{**cfg.__dict__, "estimator": "ukf"}), [0], nthread=1)
+    run_batch(eight(), RunConfig(**{**cfg.__dict__, "estimator": "ukf-scale-state"}), [0],
+              nthread=1)
     g0, pg0 = (np.concatenate(v) for v in zip(*seen[()], strict=True))
     assert np.ptp(g0) > 1e-4 and pg0[-1] < 0.99 * pg0[0]
 
@@ -309,3 +327,33 @@ def test_the_convergence_experiment_refuses_an_unknown_filter_or_robot_in_one_li
                               capture_output=True, text=True)
         assert done.returncode == 2 and says in done.stderr, (args, done.stderr)
         assert len(done.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+
+
+def test_the_step_nees_comparison_pairs_robots_and_locates_the_change():
+    """experiments/step_nees.py: robot i's heading NEES (1 + 0.02 i) times larger at the
+    halved step is a change of the robots' average, inside its bootstrap interval, and a
+    median robot's change of +7%; a change in the second tenth of the lap only shows
+    there; an estimator without a covariance, or a third step, is one line and exit 2."""
+    mod = _experiment("step_nees")
+    rng = np.random.default_rng(0)
+    a = {k: rng.uniform(0.5, 2.0, (8, 50)) for k in ("pose", "position", "heading",
+                                                       "gyro NIS")}
+    b = {k: v.copy() for k, v in a.items()}
+    b["heading"] *= (1.0 + 0.02 * np.arange(8))[:, None]
+    b["heading"][:, 5:10] *= 3.0  # the second tenth of 50 steps
+    got = mod.compare(a, b, resamples=400)
+    h = got["heading"]
+    assert h["change"] == pytest.approx(b["heading"].mean() / a["heading"].mean() - 1,
+                                        rel=1e-12)
+    assert h["interval_95"][0] < h["change"] < h["interval_95"][1]
+    factors = b["heading"].mean(axis=1) / a["heading"].mean(axis=1) - 1
+    assert h["median_robot_change"] == pytest.approx(np.median(factors), rel=1e-12)
+    assert got["position"]["change"] == 0.0 and got["position"]["interval_95"] == [0, 0]
+    tenths = np.array(got["heading_by_tenth"])
+    assert tenths.shape == (10, 2)
+    ratio = tenths[:, 1] / tenths[:, 0]
+    assert ratio[1] > 2.5 and np.all(ratio[[0, *range(2, 10)]] < 1.2)
+    for args in (["--estimator", "odometry"], ["--steps", "0.001,0.0005,0.00025"]):
+        done = subprocess.run([sys.executable, str(REPO / "experiments" / "step_nees.py"),
+                               *args], capture_output=True, text=True)
+        assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done

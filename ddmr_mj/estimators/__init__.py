@@ -78,37 +78,40 @@ class Estimator(Protocol):
 #: Capability ``nees``: a filter whose P is a covariance to be checked for consistency
 #: (the Monte Carlo reports its NEES, and its error against the baseline's).
 ESTIMATORS = Registry("estimator")
-ESTIMATORS.register("ekf", EKF, batched=BatchEKF, nees=True,
-                    description="11-state EKF, odometry + gyro + accelerometer")
-ESTIMATORS.register("ekf-paper", PaperEKF, batched=PaperEKF, nees=True,
-                    description="the paper's 3-state EKF, eqs. 24-30, gyro heading update")
-ESTIMATORS.register("ukf", FilterpyUKF, batched=BatchUKF, nees=True,
-                    description="the same models in filterpy's UKF")
-ESTIMATORS.register("odometry", OdometryEstimator, batched=OdometryEstimator,
-                    description="dead reckoning, the EKF's prediction alone")
-ESTIMATORS.register("truth", TruthEstimator, batched=TruthEstimator,
-                    description="the true pose (a reference)")
 
 
-def _considering(cls, states: tuple[int, ...]):
+def _considering(cls, states: tuple[int, ...] = (GYRO_SCALE,)):
+    """``cls`` on the run's model with ``states`` as Schmidt-Kalman consider states."""
     def build(nav: NavModel, pose0: np.ndarray, ops):
         return cls(nav.considered(*states), pose0, ops)
     return build
 
 
-#: The gyro's scale error as a consider state (docs/ground_truth.md, "The explicit tyre").
-ESTIMATORS.register("ekf-consider", _considering(EKF, (GYRO_SCALE,)),
-                    batched=_considering(BatchEKF, (GYRO_SCALE,)), nees=True,
-                    description="the EKF with the gyro scale error a consider state "
-                                "(Schmidt-Kalman: in P, never updated)")
-ESTIMATORS.register("ukf-consider", _considering(BatchUKF, (GYRO_SCALE,)),
-                    batched=_considering(BatchUKF, (GYRO_SCALE,)), nees=True,
-                    description="the UKF with the gyro scale error a consider state")
+#: Since 0.7 the EKF and the UKF carry the gyro's scale error as a consider state (kept in
+#: P, never updated: docs/ground_truth.md, "The explicit tyre"); 0.6's filters, which update
+#: it, are ``ekf-scale-state`` and ``ukf-scale-state``. filterpy's UKF has no consider
+#: states, so a single ``ukf`` run uses the batched UKF on one robot.
+ESTIMATORS.register("ekf", _considering(EKF), batched=_considering(BatchEKF), nees=True,
+                    description="11-state EKF, odometry + gyro + accelerometer, the gyro "
+                                "scale a consider state")
+ESTIMATORS.register("ekf-paper", PaperEKF, batched=PaperEKF, nees=True,
+                    description="the paper's 3-state EKF, eqs. 24-30, gyro heading update")
+ESTIMATORS.register("ukf", _considering(BatchUKF), batched=_considering(BatchUKF), nees=True,
+                    description="the same models in a UKF")
+ESTIMATORS.register("odometry", OdometryEstimator, batched=OdometryEstimator,
+                    description="dead reckoning, the EKF's prediction alone")
+ESTIMATORS.register("truth", TruthEstimator, batched=TruthEstimator,
+                    description="the true pose (a reference)")
+ESTIMATORS.register("ekf-scale-state", EKF, batched=BatchEKF, nees=True,
+                    description="0.6's EKF, which updates the gyro scale state (lost on "
+                                "the explicit tyre)")
+ESTIMATORS.register("ukf-scale-state", FilterpyUKF, batched=BatchUKF, nees=True,
+                    description="0.6's UKF (filterpy's, single), updating the gyro scale")
 
 
 def _ablated(cls, names: tuple[str, ...]):
     def build(nav: NavModel, pose0: np.ndarray, ops):
-        return cls(nav.ablated(*names), pose0, ops)
+        return cls(nav.considered(GYRO_SCALE).ablated(*names), pose0, ops)
     return build
 
 
