@@ -357,3 +357,23 @@ def test_the_step_nees_comparison_pairs_robots_and_locates_the_change():
         done = subprocess.run([sys.executable, str(REPO / "experiments" / "step_nees.py"),
                                *args], capture_output=True, text=True)
         assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done
+
+
+def test_every_ablation_is_of_the_consider_filter_and_the_scale_state_filters_are_not():
+    """Since 0.7 ``ekf-without-X`` removes X from the default ``ekf``, whose gyro scale is a
+    consider state; ``ekf-scale-state`` and ``ukf-scale-state`` are 0.6's filters."""
+    from ddmr_mj.backend import VectorOps
+    from ddmr_mj.config import RunConfig
+    from ddmr_mj.estimators import ESTIMATORS, GYRO_SCALE, make_estimator
+    from ddmr_mj.prepare import prepare
+    from ddmr_mj.trajectories import eight
+
+    nav = prepare(eight(), RunConfig(duration=1.0)).nav
+    pose0 = np.zeros((1, 3))
+    ablations = [n for n in ESTIMATORS if n.startswith("ekf-without-")]
+    assert len(ablations) == 11
+    for name in ("ekf", "ukf", *ablations):
+        assert make_estimator(name, nav, pose0, VectorOps).model.consider == (GYRO_SCALE,), \
+            name
+    for name in ("ekf-scale-state", "ukf-scale-state"):
+        assert make_estimator(name, nav, pose0, VectorOps).model.consider == (), name
