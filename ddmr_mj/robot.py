@@ -51,11 +51,10 @@ from ddmr_mj.names import (
     WHEEL_JOINT,
 )
 
-#: The default robot (since 0.7): the HBE-RoboCar on the explicit tyre. Its source, the
-#: same robot on MuJoCo's contact, is ``SOURCE_MODEL_FILE`` (the shipped ``hbe_robocar``).
+#: The default robot (since 0.7): the HBE-RoboCar on the explicit tyre, generated from
+#: ``CONTACT_MODEL``, the same robot on MuJoCo's contact (the hand-written MJCF).
 DEFAULT_MODEL = "hbe_robocar_tyre"
-DEFAULT_MODEL_FILE = "hbe_robocar_tyre.xml"
-SOURCE_MODEL_FILE = "hbe_robocar.xml"
+CONTACT_MODEL = "hbe_robocar"
 #: The source checkout's model directory, if this module runs from a checkout.
 CHECKOUT_MODELS = Path(__file__).resolve().parent.parent / "models"
 #: Robots shipped with the package: name -> MJCF file in ``models/``.
@@ -65,11 +64,12 @@ SHIPPED = {  # the default first
     # the hand-written source, on MuJoCo's contact (the default before 0.7)
     "hbe_robocar": "hbe_robocar.xml",
     "husky": "husky.xml", "ddmr_caster": "ddmr_caster.xml"}
+DEFAULT_MODEL_FILE = SHIPPED[DEFAULT_MODEL]
 
 
 def in_checkout() -> bool:
     """True when the package runs from a source checkout (its ``models/`` beside it)."""
-    return (CHECKOUT_MODELS / SOURCE_MODEL_FILE).is_file() and \
+    return (CHECKOUT_MODELS / SHIPPED[CONTACT_MODEL]).is_file() and \
         (CHECKOUT_MODELS.parent / "pyproject.toml").is_file()
 
 

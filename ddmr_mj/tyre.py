@@ -95,12 +95,12 @@ def generate(source_path: Path, deflection_m: float = STATIC_DEFLECTION_M,
              slip_eps: float = SLIP_EPS) -> str:
     """The MJCF text of the robot at ``source_path`` on the explicit tyre, with a header
     naming the source and its SHA-256 (so that a stale file is seen)."""
-    from ddmr_mj.robot import SHIPPED, load_spec, models_dir
+    from ddmr_mj.robot import CONTACT_MODEL, SHIPPED, load_spec, models_dir
 
     shipped = {models_dir() / f: name for name, f in SHIPPED.items()}
     name = shipped.get(source_path.resolve())
     command = " ".join(["ddmr-mj tyre"]
-                       + ([] if name == "hbe_robocar" else ["--model", name or source_path.name])
+                       + ([] if name == CONTACT_MODEL else ["--model", name or source_path.name])
                        + ([] if deflection_m == STATIC_DEFLECTION_M
                           else ["--deflection", f"{deflection_m:g}"])
                        + ([] if slip_eps == SLIP_EPS else ["--slip-eps", f"{slip_eps:g}"]))
@@ -122,7 +122,7 @@ def generate(source_path: Path, deflection_m: float = STATIC_DEFLECTION_M,
 def _main(argv: list[str] | None) -> int:
     from ddmr_mj import __version__
     from ddmr_mj.io import OneLineParser, atomic_write_text, check_writable, prog_name
-    from ddmr_mj.robot import SHIPPED, in_checkout, model_path
+    from ddmr_mj.robot import CONTACT_MODEL, SHIPPED, in_checkout, model_path
 
     parser = OneLineParser(
         prog=prog_name("tyre", "python -m ddmr_mj.tyre"),
@@ -144,7 +144,7 @@ def _main(argv: list[str] | None) -> int:
                         help="compare with the file already there instead of writing "
                              "(exit 4 if it is not what the source gives now)")
     args = parser.parse_args(argv)
-    source = model_path(args.model or "hbe_robocar")  # the default robot's source
+    source = model_path(args.model or CONTACT_MODEL)  # the default robot's source
     if not source.is_file():
         raise UsageError(f"model {source} not found")
     if source.stem.endswith(SUFFIX):

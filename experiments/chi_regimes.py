@@ -40,11 +40,11 @@ from ddmr_mj.io import OneLineParser, UsageError, atomic_write_text, check_writa
 from ddmr_mj.io import checked_physics_dt as checked_step
 from ddmr_mj.kinematics import wrap_angle, yaw_from_quat
 from ddmr_mj.manoeuvres import CHI_GUESS, CONTROL_PERIOD_S, SETTLE_S, SidePI
-from ddmr_mj.robot import NominalParameters, RobotIndex, load_model
+from ddmr_mj.robot import CONTACT_MODEL, NominalParameters, RobotIndex, load_model
 
 #: The robot this study is about: the HBE-RoboCar on MuJoCo's contact (the default before
 #: 0.7; the default since, the explicit tyre, does not hop).
-MODEL = "hbe_robocar"
+MODEL = CONTACT_MODEL
 
 REPO = Path(__file__).resolve().parent.parent
 SPEEDS = (0.10, 0.14)  # m/s: the flower's and the eight's

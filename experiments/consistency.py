@@ -35,7 +35,7 @@ from ddmr_mj import plotting
 from ddmr_mj.calibration import Calibration
 from ddmr_mj.config import RunConfig
 from ddmr_mj.engines import LocalEngine, remove_stores, scenario_stores
-from ddmr_mj.estimators import EKF, ESTIMATORS, GYRO_SCALE, BatchEKF
+from ddmr_mj.estimators import ESTIMATORS
 from ddmr_mj.io import (
     OneLineParser,
     UsageError,
@@ -59,14 +59,15 @@ PARTS = (("nees", "pose"), ("nees_position", "position"), ("nees_heading", "head
 def _register_variant() -> None:
     rel_std = Calibration.load().track_ratio_rel_std
 
-    def with_std(cls):
+    def with_std(batched: bool):
+        ekf = ESTIMATORS["ekf"].build(batched)  # the default EKF, whatever it is built as
+
         def build(nav, pose0, ops):
-            return cls(dataclasses.replace(nav, slip_rel=rel_std).considered(GYRO_SCALE),
-                       pose0, ops)
+            return ekf(dataclasses.replace(nav, slip_rel=rel_std), pose0, ops)
         return build
 
     if VARIANT not in ESTIMATORS:
-        ESTIMATORS.register(VARIANT, with_std(EKF), batched=with_std(BatchEKF), nees=True,
+        ESTIMATORS.register(VARIANT, with_std(False), batched=with_std(True), nees=True,
                             description="the EKF, yaw slip from the calibration's std")
 
 

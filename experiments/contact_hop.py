@@ -46,11 +46,11 @@ from ddmr_mj.io import (
 )
 from ddmr_mj.io import checked_physics_dt as checked_step
 from ddmr_mj.manoeuvres import CONTROL_PERIOD_S, SETTLE_S, SidePI, manoeuvres
-from ddmr_mj.robot import NominalParameters, RobotIndex, load_model
+from ddmr_mj.robot import CONTACT_MODEL, NominalParameters, RobotIndex, load_model
 
 #: The robot this study is about: the HBE-RoboCar on MuJoCo's contact (the default before
 #: 0.7; the default since, the explicit tyre, does not hop).
-MODEL = "hbe_robocar"
+MODEL = CONTACT_MODEL
 
 REPO = Path(__file__).resolve().parent.parent
 MEASURE_S = 5.0

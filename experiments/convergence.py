@@ -18,8 +18,8 @@ single nominal run is one sample of that spread, so the nominal figures here are
 median over ``--realisations`` starts, offset along x by k nanometres (k = 0 .. R-1), with
 their range.
 
-``--model`` takes another robot (``hbe_robocar_tyre``: the explicit tyre) and
-``--filter`` the filter run as "ekf" (``ekf-consider``: its gyro scale a consider state).
+``--model`` takes another robot (default the explicit tyre; ``hbe_robocar``: MuJoCo's
+contact) and ``--filter`` the filter run as "ekf" (``ekf-scale-state``: 0.6's filter).
 Writes convergence.json, convergence.md (the table) and convergence.png, and prints the
 table.
 """
@@ -51,6 +51,7 @@ from ddmr_mj.io import (
     read_saved_json,
 )
 from ddmr_mj.metrics import step_metrics, tracking_metrics
+from ddmr_mj.robot import DEFAULT_MODEL
 from ddmr_mj.simulation import run, run_batch
 from ddmr_mj.stepresponse import step_response
 from ddmr_mj.trajectories import BUILTIN
@@ -151,7 +152,7 @@ def _main(argv: list[str] | None = None) -> None:
         walls.append(time.perf_counter() - t0)
         print(f"{1e3 * step:g} ms done in {walls[-1]:.0f} s", file=sys.stderr, flush=True)
     doc = {"robots": args.robots, "realisations": args.realisations, "rows": rows,
-           "wall_time_s": walls, "model": args.model or "hbe_robocar", "filter": args.filter}
+           "wall_time_s": walls, "model": args.model or DEFAULT_MODEL, "filter": args.filter}
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "convergence.json", json.dumps(doc, indent=2) + "\n")
     write_figures(doc, args.out)

@@ -25,10 +25,11 @@ from ddmr_mj import montecarlo
 from ddmr_mj.calibration import Calibration
 from ddmr_mj.config import BEFORE_0_5, RunConfig
 from ddmr_mj.io import OneLineParser, int_at_least
+from ddmr_mj.robot import CONTACT_MODEL
 
 #: The robot this study is about: the HBE-RoboCar on MuJoCo's contact (the default before
 #: 0.7).
-MODEL = "hbe_robocar"
+MODEL = CONTACT_MODEL
 
 #: The calibration's terms that only set the filters' noise (not L_eff, r or beta).
 ROWS = (("nees", "ANEES (3 dof)"), ("nees_position", "position NEES (2)"),
