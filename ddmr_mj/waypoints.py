@@ -55,6 +55,11 @@ def read_waypoints(path: str | Path) -> np.ndarray:
     if "x" not in header or "y" not in header:
         raise WaypointError(f"waypoint file {path} line {first[0]}: header must name columns "
                             f"x and y, got {','.join(first[1])!r}")
+    for name in ("x", "y"):
+        if header.count(name) > 1:
+            raise WaypointError(f"waypoint file {path} line {first[0]}: the header names "
+                                f"column {name} {header.count(name)} times, got "
+                                f"{','.join(first[1])!r}")
     ix, iy = header.index("x"), header.index("y")
     pts, where = [], []
     for lineno, row in lines:

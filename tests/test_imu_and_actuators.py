@@ -62,7 +62,9 @@ def test_misalignment_leaks_the_drawn_fractions_of_the_roll_and_pitch_rates(idea
     assert np.max(np.abs(leak)) > 3.5e-6 / 3
     np.testing.assert_allclose(leak, rates @ m, rtol=0, atol=1e-15)
     fitted = np.linalg.lstsq(rates, leak, rcond=None)[0]
-    np.testing.assert_allclose(fitted, m, rtol=1e-9)
+    # The fit recovers both fractions; its error on the smaller one is the fit's own
+    # rounding (2.6e-13 on MuJoCo 4.2), so the tolerance is relative to the larger.
+    np.testing.assert_allclose(fitted, m, rtol=0, atol=1e-9 * np.abs(m).max())
 
 
 def test_the_mpu6050_outputs_are_whole_multiples_of_their_resolution():

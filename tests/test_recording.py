@@ -11,6 +11,8 @@ import pytest
 import rerun.chunk as rrc
 
 from ddmr_mj import recording
+from ddmr_mj.kinematics import wrap_angle
+from ddmr_mj.robot import RobotIndex
 from ddmr_mj.simulation import RunConfig, run
 from ddmr_mj.trajectories import BUILTIN
 
@@ -136,6 +138,74 @@ def test_logged_paths_and_belief_equal_the_simulation_trace(recorded):
     summary = json.loads((recorded / "s.json").read_text())
     assert summary["rms_position_error_m"] == pytest.approx(np.sqrt(np.mean(err**2)),
                                                             rel=1e-12)
+
+
+@pytest.fixture(scope="module")
+def lap():
+    """The run the ``recorded`` fixture's command made (seed 1, perturbed, one lap)."""
+    return run(BUILTIN["eight"](), RunConfig(perturb=True, seed=1))
+
+
+def _scalars(by_entity, path):
+    return np.ravel(_temporal(by_entity[path], "Scalars:scalars"))
+
+
+def test_every_recorded_entity_is_the_trace_it_came_from(recorded, lap):
+    """Bug: ``world/robot`` mirrored in y (or any entity fed the wrong column). Every
+    temporal entity of the recording, read back from the .rrd, against the trace it was
+    made from: the robot's pose and each wheel's rotation from qpos at 50 Hz, every series
+    under plots/, the estimated path, and each 3-sigma ellipse's centre and second moment
+    (the points of a 3-sigma ellipse have covariance 4.5 P). Positions are stored as
+    float32 (1e-6 m here)."""
+    _, chunks = _chunks(recorded / "r.rrd")
+    by_entity = _by_entity(chunks)
+    tr = lap.trace
+    idx = RobotIndex.from_model(lap.model)
+    a = idx.root_qposadr
+    q = tr.qpos[0, :: recording.POSE_DECIMATION]
+    trans = np.array([v[0] for v in _temporal(by_entity["/world/robot"],
+                                              "Transform3D:translation")])
+    quat = np.array([v[0] for v in _temporal(by_entity["/world/robot"],
+                                             "Transform3D:quaternion")])
+    np.testing.assert_allclose(trans, q[:, a: a + 3], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(quat, q[:, [a + 4, a + 5, a + 6, a + 3]], rtol=0, atol=1e-6)
+    for w, wheel in enumerate(idx.wheels):
+        wq = np.array([v[0] for v in _temporal(by_entity[f"/world/robot/wheel_{wheel}"],
+                                               "Transform3D:quaternion")])
+        half = 0.5 * q[:, idx.wheel_qposadr[w]]
+        np.testing.assert_allclose(wq[:, 1], np.sin(half), rtol=0, atol=1e-6)
+        np.testing.assert_allclose(wq[:, 3], np.cos(half), rtol=0, atol=1e-6)
+        np.testing.assert_allclose(wq[:, [0, 2]], 0.0, atol=0)
+    ref, true, est = tr.ref_pose, tr.true_pose[0], tr.est_pose[0]
+    series = {
+        "error/position/estimation_cm": 100 * np.hypot(*(est[:, :2] - true[:, :2]).T),
+        "error/heading/tracking_deg": np.degrees(wrap_angle(true[:, 2] - ref[:, 2])),
+        "error/heading/estimation_deg": np.degrees(wrap_angle(est[:, 2] - true[:, 2])),
+        "gyro/measured_rad_s": tr.gyro[0],
+        "voltage/right_v": tr.voltage[0, :, idx.right[0]],
+        "voltage/left_v": tr.voltage[0, :, idx.left[0]],
+        **{f"wheels/{name}/{kind}_mps": arr[0, :, side]
+           for side, name in ((0, "right"), (1, "left"))
+           for kind, arr in (("measured", tr.v_meas), ("command", tr.v_cmd),
+                             ("true", tr.v_true))},
+    }
+    for path, expected in series.items():
+        np.testing.assert_allclose(_scalars(by_entity, f"/plots/{path}"), expected,
+                                   rtol=1e-12, atol=1e-15, err_msg=path)
+    assert np.ptp(tr.voltage[0, :, idx.right[0]] - tr.voltage[0, :, idx.left[0]]) > 1.0
+    est_path = np.array([s[0] for s in _temporal(by_entity["/world/paths/estimated"],
+                                                 "LineStrips3D:strips")])
+    np.testing.assert_allclose(est_path[:, 1, :2], est[1:, :2], rtol=0, atol=1e-6)
+    strips = [np.array(s[0]) for s in _temporal(by_entity["/world/ellipses"],
+                                                "LineStrips3D:strips")]
+    every = round(recording.ELLIPSE_EVERY_S / (tr.t_hl[1] - tr.t_hl[0]))
+    for k, pts in enumerate(strips):
+        ring = pts[:-1, :2].astype(float)  # the last point closes the ring
+        j = k * every
+        np.testing.assert_allclose(ring.mean(axis=0), est[j, :2], rtol=0, atol=1e-6)
+        cov = (ring - ring.mean(axis=0)).T @ (ring - ring.mean(axis=0)) / len(ring)
+        np.testing.assert_allclose(cov, 4.5 * tr.p_pose[0, j, :2, :2], rtol=1e-3,
+                                   atol=1e-3 * np.abs(4.5 * tr.p_pose[0, j, :2, :2]).max())
 
 
 def test_the_map_camera_looks_down_with_y_up():

@@ -1,0 +1,571 @@
+"""Behaviours users rely on that a hand-written bug once slipped past (docs/mutation.md,
+"Hand-written bugs"), each stated as the physics or the contract, and the class of bug
+behind each:
+
+* a filter's state is its state: the same (x, P) and the same reading give the same
+  step, whatever came before (a filter that skips or caches a repeated reading fails);
+* every angle residual across +-pi: each filter is equivariant under a rotation of the
+  world, and each metric of a heading is the same a full turn away;
+* every random draw independent of every other, over 1000 seeds, with its sampling bound;
+* every period and rate the loop uses is the config's;
+* a study's statistics are a recomputation from the robots they summarise, with
+  diverged robots present, batched and one robot at a time;
+* the start pose of an asymmetric robot rests its wheels on the floor;
+* the realistic gyro's error model, term by term;
+* waypoint columns found by their header, whatever the order, extra columns or case.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ddmr_mj import metrics
+from ddmr_mj.backend import ScalarOps, VectorOps
+from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
+from ddmr_mj.estimators import ESTIMATORS, PaperEKF
+from ddmr_mj.kinematics import wrap_angle
+from ddmr_mj.perturbation import (
+    DisturbanceConfig,
+    PerturbationFactors,
+    PerturbationRanges,
+    SeedStreams,
+    perturb,
+)
+from ddmr_mj.plant import SinglePlant, initial_qpos
+from ddmr_mj.prepare import Streams, prepare
+from ddmr_mj.robot import CHASSIS, RobotIndex
+from ddmr_mj.sensors import ImuNoise, SensorConfig
+from ddmr_mj.simulation import RunConfig, closed_loop
+from ddmr_mj.trace import Trace
+from ddmr_mj.trajectories import eight
+from ddmr_mj.waypoints import WaypointError, read_waypoints
+
+#: The registered filters whose whole state is ``x`` and ``p`` (the paper's keeps its gyro
+#: integral beside them); filterpy's wrappers keep theirs inside filterpy.
+FILTERS = ("ekf", "ukf", "ekf-paper", "odometry", "ekf-scale-state",
+           "ekf-without-accelerometer")
+
+
+@pytest.fixture(scope="module")
+def nav():
+    return prepare(eight(), RunConfig(duration=1.0)).nav
+
+
+def _circle(nav, steps: int, v: float = 0.2, w: float = 0.5):
+    """A stream of exactly repeated readings: a circle at v, w with the IMU reading the
+    same every period (one gyro value, one lateral force, the same encoder increments)."""
+    ts, half = nav.ts, nav.half_track
+    dr, dl = (v + w * half) * ts, (v - w * half) * ts
+    return [(dr, dl, w + 1e-3, v * w)] * steps
+
+
+def _state(f):
+    s = {"x": f.x.copy(), "p": f.p.copy()}
+    if isinstance(f, PaperEKF):
+        s.update(gyro_sum=f.gyro_sum.copy(), k=f.k, theta0=f.theta0.copy())
+    return s
+
+
+def _build(name, nav, pose0, batched):
+    ops = VectorOps if batched else ScalarOps
+    return ESTIMATORS[name].build(batched)(nav, np.atleast_2d(pose0), ops)
+
+
+def _step(f, reading, batched, n=1):
+    dr, dl, g, a = reading
+    if batched:
+        dr, dl, g, a = (np.full(n, v) for v in (dr, dl, g, a))
+    pose, p = f.step(dr, dl, g, a, np.zeros((n, 3)))
+    return np.array(pose, copy=True), np.array(p, copy=True)
+
+
+@pytest.mark.parametrize("batched", [False, True], ids=["single", "batch"])
+@pytest.mark.parametrize("name", FILTERS)
+def test_a_filters_step_depends_on_its_state_and_reading_only(name, batched, nav):
+    """Bug: the update skipped when the gyro and accelerometer read exactly what they read
+    the period before. A filter's (x, P) is all it carries: a fresh filter given the state
+    of one that has run, and the same reading, computes the same step bit for bit, on a
+    stream whose every reading repeats the last (a robot on a circle)."""
+    stream = _circle(nav, 12)
+    ran = _build(name, nav, [0.1, -0.2, 0.3], batched)
+    for k, reading in enumerate(stream):
+        before = _state(ran)
+        pose, p = _step(ran, reading, batched)
+        fresh = _build(name, nav, [0.1, -0.2, 0.3], batched)
+        for attr, value in before.items():
+            setattr(fresh, attr, value)
+        fresh_pose, fresh_p = _step(fresh, reading, batched)
+        np.testing.assert_array_equal(pose, fresh_pose, err_msg=f"step {k}")
+        np.testing.assert_array_equal(p, fresh_p, err_msg=f"step {k}")
+        if hasattr(ran, "nis"):
+            np.testing.assert_array_equal(np.asarray(ran.nis), np.asarray(fresh.nis))
+            assert np.isfinite(np.asarray(ran.nis, dtype=float).ravel()[0])  # gyro updated
+
+
+@pytest.mark.parametrize("name", ["ekf", "ukf", "ekf-paper", "odometry", "ekf-scale-state"])
+def test_every_update_of_a_filter_takes_information_from_the_repeated_reading(name, nav):
+    """The same bug seen from the covariance: with the update on, each period's P is below
+    dead reckoning's prediction from the same state (trace strictly smaller), on readings
+    that repeat exactly; odometry, which has no update, is its own prediction."""
+    f = _build(name, nav, [0.0, 0.0, 0.0], True)
+    for reading in _circle(nav, 10):
+        odo = _build("odometry", nav, [0.0, 0.0, 0.0], True)
+        if isinstance(f, PaperEKF):  # its state is the pose alone
+            odo.x[:, :3], odo.p[:, :3, :3] = f.x, f.p
+            odo.p[:, 3:, :] = odo.p[:, :, 3:] = 0.0
+        else:
+            odo.x, odo.p = f.x.copy(), f.p.copy()
+        _, p_prior = _step(odo, reading, True)
+        _, p_post = _step(f, reading, True)
+        if name == "odometry":
+            np.testing.assert_array_equal(p_post, p_prior)
+        else:
+            assert np.trace(p_post[0]) < np.trace(p_prior[0]) * (1 - 1e-6)
+
+
+def _rotated(pose, alpha):
+    c, s = math.cos(alpha), math.sin(alpha)
+    return np.array([c * pose[0] - s * pose[1], s * pose[0] + c * pose[1],
+                     wrap_angle(pose[2] + alpha)])
+
+
+@pytest.mark.parametrize("batched", [False, True], ids=["single", "batch"])
+@pytest.mark.parametrize("name", [*FILTERS, "ukf-scale-state"])
+def test_every_filter_is_the_same_in_a_rotated_world_across_plus_minus_pi(name, batched, nav):
+    """Bug: an angle residual not wrapped (the UKF's sigma-point residual or its mean, a
+    cross-covariance, the paper's heading innovation, the state's heading). The readings
+    are in the body frame, so a world turned by alpha turns every estimate by alpha and
+    nothing else. One robot starts at heading 0, the other at pi - 0.05, and the circle
+    carries it across +pi; the estimates agree to rounding, headings stay in (-pi, pi]."""
+    if batched and ESTIMATORS[name].batched is None:
+        pytest.skip("no batched implementation")
+    alpha = math.pi - 0.05
+    start = np.array([0.3, -0.4, 0.0])
+    a = _build(name, nav, start, batched)
+    b = _build(name, nav, _rotated(start, alpha), batched)
+    rot = np.eye(3)
+    rot[:2, :2] = [[math.cos(alpha), -math.sin(alpha)], [math.sin(alpha), math.cos(alpha)]]
+    crossed = False
+    for k, reading in enumerate(_circle(nav, 20)):
+        pa, ca = _step(a, reading, batched)
+        pb, cb = _step(b, reading, batched)
+        crossed |= bool(pb[0, 2] < 0)
+        assert -math.pi < pb[0, 2] <= math.pi and -math.pi < pa[0, 2] <= math.pi
+        np.testing.assert_allclose(pb[0, :2], _rotated(pa[0], alpha)[:2], rtol=0,
+                                   atol=1e-12, err_msg=f"step {k}")
+        assert abs(wrap_angle(pb[0, 2] - _rotated(pa[0], alpha)[2])) < 1e-12, k
+        np.testing.assert_allclose(cb[0], rot @ ca[0] @ rot.T, rtol=1e-9,
+                                   atol=1e-9 * np.abs(ca[0]).max(), err_msg=f"step {k}")
+    assert crossed  # the rotated robot's heading went past +pi
+
+
+def _trace_of(est, true, p):
+    n = len(est)
+    tr = Trace.empty(1, n - 1, 1, 0.02, 0.02, np.zeros((n, 3)),
+                     {"true_pose": (3,), "est_pose": (3,), "p_pose": (3, 3), "voltage": (4,)},
+                     None)
+    tr.est_pose[0], tr.true_pose[0], tr.p_pose[0] = est, true, p
+    return tr
+
+
+def test_every_heading_metric_is_the_same_a_full_turn_away():
+    """Bug: the heading NEES component (or the pose NEES, or the tracking heading error)
+    not wrapped. Estimates and truths straddle +-pi: pi - 0.01 against -pi + 0.01 is an
+    error of 0.02 rad, not 2 pi - 0.02; the same numbers with every heading a turn away,
+    or at 0.01 and -0.01, give the same NEES, components and heading errors."""
+    p = np.broadcast_to(np.diag([1e-4, 4e-4, 1e-4]), (3, 3, 3)).copy()
+    est = np.array([[0.0, 0.0, 0.0], [0.01, -0.02, math.pi - 0.01], [0.0, 0.0, -math.pi + 0.005]])
+    true = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, -math.pi + 0.01], [0.0, 0.0, math.pi - 0.005]])
+    near = _trace_of(est, true, p)
+    moved = est.copy()
+    moved[:, 2] = wrap_angle(moved[:, 2] + math.pi)
+    moved_true = true.copy()
+    moved_true[:, 2] = wrap_angle(true[:, 2] + math.pi)
+    far = _trace_of(moved, moved_true, p)  # the same errors, about heading 0
+    expected_head = np.array([(-0.02) ** 2 / 1e-4, 0.01 ** 2 / 1e-4])
+    pos, head = metrics.nees_components(near)
+    np.testing.assert_allclose(head[0], expected_head, rtol=1e-9)
+    np.testing.assert_allclose(pos[0], [0.01**2 / 1e-4 + 0.02**2 / 4e-4, 0.0], rtol=1e-9,
+                               atol=1e-12)
+    np.testing.assert_allclose(metrics.nees(near)[0], pos[0] + head[0], rtol=1e-9)
+    np.testing.assert_allclose(metrics.nees(far), metrics.nees(near), rtol=1e-9)
+    np.testing.assert_allclose(metrics.nees_components(far)[1], head, rtol=1e-9)
+    # The tracking heading error: true minus reference, wrapped.
+    near.ref_pose[:] = est
+    rms = metrics.tracking_metrics(near)["rms_heading_error_rad"][0]
+    assert rms == pytest.approx(math.sqrt((0.02**2 + 0.01**2) / 3), rel=1e-9)
+
+
+def test_the_high_level_heading_error_is_wrapped_across_plus_minus_pi(nav):
+    """The controller's heading residual: a reference at pi - 0.01 and a robot at
+    -pi + 0.01 are 0.02 rad apart, so the command equals the one at 0.01 and -0.01."""
+    from ddmr_mj import highlevel
+
+    gain = np.arange(6.0).reshape(2, 3) * 0.1
+    for ops in (ScalarOps, VectorOps):
+        across = highlevel.command(ops, [1.0, 2.0, math.pi - 0.01], [0.2, 0.1], gain.tolist(),
+                                   (1.01, 1.98, -math.pi + 0.01))
+        plain = highlevel.command(ops, [1.0, 2.0, -0.01], [0.2, 0.1], gain.tolist(),
+                                  (1.01, 1.98, 0.01))
+        np.testing.assert_allclose(np.ravel(across), np.ravel(plain), rtol=1e-12)
+
+
+# ---------------------------------------------------------------- independent draws
+
+#: Seeds of the independence test; the sampling std of a correlation is 1/sqrt(N).
+DRAW_SEEDS = 1000
+
+
+def _draws(seed: int) -> dict[str, float]:
+    """Every random quantity one seed draws, one scalar each (the whole vector for the
+    perturbation and the IMU unit, the first samples for the noise and the torque)."""
+    streams = SeedStreams.from_seed(seed)
+    f = PerturbationRanges().draw(streams.perturbation)
+    out = dict(f.as_dict())
+    imu = ImuNoise.draw(SensorConfig(), streams.sensors, 3, 0.02, streams.imu)
+    out.update(gyro_bias0=imu.gyro_bias[0], gyro_walk1=imu.gyro_bias[1] - imu.gyro_bias[0],
+               gyro_white1=imu.gyro_white[1], accel_white_x=imu.accel_white[1, 0],
+               accel_white_y=imu.accel_white[1, 1], gyro_scale=imu.gyro_scale,
+               misalignment_roll=imu.gyro_misalignment[0],
+               misalignment_pitch=imu.gyro_misalignment[1],
+               accel_bias_x=imu.accel_bias[0], accel_bias_y=imu.accel_bias[1],
+               accel_scale_x=imu.accel_scale[0], accel_scale_y=imu.accel_scale[1])
+    tq = DisturbanceConfig().sample(streams.disturbance, 2, 0.01, 4)
+    out.update({f"torque_{w}": tq[0, w] for w in range(4)})
+    return out
+
+
+def test_every_random_draw_is_independent_of_every_other():
+    """Bug: the wheel radius drawn from the mass's sample (or one stream used for two
+    purposes: the IMU unit from the sensor stream's first draws). Over 1000 seeds, every
+    pair of the 24 quantities a seed draws has a sample correlation within 4.5 / sqrt(N)
+    = 0.142 (its sampling std under independence is 1/sqrt(N) = 0.032; the largest of the
+    276 pairs measured here is 0.098), and each varies."""
+    rows = [_draws(s) for s in range(DRAW_SEEDS)]
+    names = list(rows[0])
+    x = np.array([[r[k] for k in names] for r in rows])
+    still = [n for n, s in zip(names, x.std(axis=0), strict=True) if s == 0]
+    assert not still, still
+    r = np.corrcoef(x, rowvar=False)
+    bound = 4.5 / math.sqrt(DRAW_SEEDS)
+    off = np.abs(r - np.eye(len(names)))
+    i, j = np.unravel_index(np.argmax(off), off.shape)
+    assert off.max() < bound, f"{names[i]} and {names[j]} correlate: r = {r[i, j]:.3f}"
+
+
+def test_each_perturbation_factor_is_uniform_over_its_own_range():
+    """The draw's marginals: each factor spans its documented half-width around 1 and its
+    mean is 1 within 4 sampling stds (a factor drawn on the wrong range fails)."""
+    ranges = PerturbationRanges()
+    half = {"mass_scale": ranges.mass, "inertia_scale": ranges.inertia,
+            "wheel_radius_scale": ranges.wheel_radius,
+            "motor_constant_right_scale": ranges.motor_constant,
+            "motor_constant_left_scale": ranges.motor_constant,
+            "resistance_right_scale": ranges.resistance,
+            "resistance_left_scale": ranges.resistance}
+    draws = [ranges.draw(SeedStreams.from_seed(s).perturbation) for s in range(DRAW_SEEDS)]
+    for name, h in half.items():
+        v = np.array([getattr(f, name) for f in draws]) - 1.0
+        assert np.abs(v).max() <= h and np.abs(v).max() > 0.98 * h, name
+        assert abs(v.mean()) < 4 * h / math.sqrt(3 * DRAW_SEEDS), name
+    a = np.array([f.wheel_radius_asymmetry for f in draws])
+    assert np.abs(a).max() <= ranges.wheel_radius_asymmetry
+    assert np.abs(a).max() > 0.98 * ranges.wheel_radius_asymmetry
+
+
+# ---------------------------------------------------------------- the start pose
+
+
+@pytest.mark.parametrize("asymmetry", [0.08, -0.05])
+def test_an_asymmetric_robot_starts_on_the_mean_of_its_two_sides_radii(asymmetry):
+    """Bug: the chassis height from the full asymmetry instead of half (0.1 mm at 0.5%).
+    The axles sit at the chassis origin's height, the right wheels' radius is (1 + a)
+    times the left's: the chassis starts at the nominal height plus the mean of the two
+    sides' radii minus the nominal radius, and every tyre is the radius it was drawn."""
+    factors = PerturbationFactors(wheel_radius_scale=1.03, wheel_radius_asymmetry=asymmetry)
+    nominal = perturb(PerturbationFactors()).model
+    robot = perturb(factors).model
+    idx = RobotIndex.from_model(robot)
+    r0 = float(nominal.geom(f"wheel_{idx.wheels[0]}_tyre").size[0])
+    right = {idx.wheels[i] for i in idx.right}
+    radii = {}
+    for w in idx.wheels:
+        r = float(robot.geom(f"wheel_{w}_tyre").size[0])
+        expected = r0 * 1.03 * ((1 + asymmetry) if w in right else 1.0)
+        assert r == pytest.approx(expected, rel=1e-12), w
+        radii[w] = r
+    mean_r = 0.5 * (radii[idx.wheels[idx.right[0]]] + radii[idx.wheels[idx.left[0]]])
+    z0 = float(nominal.body(CHASSIS).pos[2])
+    z = float(robot.body(CHASSIS).pos[2])
+    assert z - z0 == pytest.approx(mean_r - r0, rel=1e-9, abs=1e-12)
+    # and the loop's start pose keeps that height
+    plant = SinglePlant(robot)
+    q = initial_qpos(plant.qpos0, idx, np.array([[0.5, -0.2, 0.3]]))
+    assert float(np.ravel(q)[idx.root_qposadr + 2]) == pytest.approx(z, rel=1e-12)
+
+
+# ---------------------------------------------------------------- the realistic gyro
+
+
+def test_the_realistic_gyro_scales_the_rate_only_and_adds_leak_bias_and_noise():
+    """Bug: the scale error applied to the bias and the white noise as well as the rate.
+    On the MPU-6050 profile (ADC off, a 5% scale error to make the terms large), every
+    period's reading is (1 + s) times the mean true yaw rate, plus the roll and pitch
+    rates' leak, plus the pre-drawn bias and noise unscaled; the noise is 1e-3 rad/s, so
+    a scaled one is 5e-5 off where this holds to 1e-12."""
+    sensors = dataclasses.replace(SensorConfig(), gyro_quantum=0.0, gyro_scale_error=0.05)
+    cfg = RunConfig(estimator="truth", duration=3.0, seed=4, sensors=sensors)
+    setup = prepare(eight(), cfg)
+    streams = Streams.draw(setup, cfg, [cfg.seed])
+    model = perturb(PerturbationFactors()).model
+    tr = closed_loop(setup, cfg, SinglePlant(model), streams)
+    idx = RobotIndex.from_model(model)
+    q = tr.qpos[0, :: setup.per_hl, idx.root_qposadr + 3: idx.root_qposadr + 7]
+    qw, qx, qy, qz = q.T
+    tilt = np.stack([2 * (qw * qx + qy * qz), 2 * (qw * qy - qz * qx)], axis=1)
+    rate = np.angle(np.exp(1j * np.diff(tr.true_pose[0, :, 2]))) / setup.ts
+    leak = np.diff(tilt, axis=0) / setup.ts @ streams.gyro_misalignment[0]
+    expected = (1 + streams.gyro_scale[0]) * rate + leak + streams.gyro_noise[0, 1:]
+    assert streams.gyro_scale[0] == 0.05
+    assert np.std(streams.gyro_noise[0]) > 5e-4
+    np.testing.assert_allclose(tr.gyro[0, 1:], expected, rtol=0, atol=1e-12)
+
+
+# ---------------------------------------------------------------- periods and rates
+
+
+@pytest.mark.parametrize("low,high", [(0.01, 0.02), (0.005, 0.03)])
+def test_every_period_the_loop_uses_is_the_configs(low, high, monkeypatch):
+    """Bug: the low-level controller given the high-level period (its integrators then
+    gain T_hl (v - v*) a period). Each part's own period is the config's: the setup's
+    two periods and its physics steps per low-level period, the filter's and the
+    gain schedule's period, the low-level integrators' step, the physics per period, and
+    the low-level periods per high-level one; and the integrating gyro divides by the
+    high-level period."""
+    cfg = RunConfig(estimator="ekf", duration=0.6, seed=2, low_level_period=low,
+                    high_level_period=high, sensors=SensorConfig.ideal())
+    setup = prepare(eight(), cfg)
+    model = perturb(PerturbationFactors()).model
+    assert setup.ts == high and setup.t_ll == low and setup.nav.ts == high
+    assert setup.per_hl == round(high / low)
+    assert setup.per_ll * model.opt.timestep == pytest.approx(low, rel=1e-12)
+    low_ctl = LOW_LEVEL[cfg.low_level_controller].build(False)(setup, cfg, 1, ScalarOps)
+    low_ctl.step_sides(0.0, 0.0, 1.0, 1.0)
+    assert low_ctl.xi_r == pytest.approx(-low, rel=1e-12)  # xi += T_ll (v - v*)
+    from ddmr_mj import highlevel
+
+    high_ctl = HIGH_LEVEL[cfg.controller].build(False)(setup, cfg, 1, ScalarOps)
+    np.testing.assert_array_equal(high_ctl.gains, highlevel.gain_schedule(
+        setup.ref.theta, setup.u_d, high, setup.params.d, cfg.highlevel))
+    steps = []
+    orig = SinglePlant.step
+
+    def counted(self, nstep):
+        steps.append(nstep)
+        orig(self, nstep)
+
+    monkeypatch.setattr(SinglePlant, "step", counted)
+    streams = Streams.draw(setup, cfg, [cfg.seed])
+    tr = closed_loop(setup, cfg, SinglePlant(model), streams)
+    assert set(steps) == {setup.per_ll}
+    assert len(steps) == setup.n_hl * setup.per_hl == round(0.6 / low)
+    rate = np.angle(np.exp(1j * np.diff(tr.true_pose[0, :, 2]))) / high
+    np.testing.assert_allclose(tr.gyro[0, 1:] - rate, streams.gyro_noise[0, 1:], rtol=0,
+                               atol=1e-12)
+
+
+# ---------------------------------------------------------------- waypoint headers
+
+
+def _write(tmp_path, text, name="w.csv"):
+    p = tmp_path / name
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def test_waypoint_columns_are_found_by_their_header(tmp_path):
+    """Bug: the columns read by position, the header ignored. ``y,x`` swaps them."""
+    pts = read_waypoints(_write(tmp_path, "y,x\n0,1\n2,3\n4,6\n"))
+    np.testing.assert_array_equal(pts, [[1, 0], [3, 2], [6, 4]])
+
+
+@pytest.mark.parametrize("header", ["x,y,x", "x,y,Y", "x, x ,y"])
+def test_a_waypoint_header_naming_a_column_twice_is_refused(tmp_path, header):
+    with pytest.raises(WaypointError, match="names column"):
+        read_waypoints(_write(tmp_path, f"{header}\n0,1,2\n2,3,4\n4,6,7\n"))
+
+
+_COORD = st.floats(min_value=-100, max_value=100, allow_nan=False).map(lambda v: round(v, 3))
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(points=st.lists(st.tuples(_COORD, _COORD), min_size=3, max_size=12,
+                       unique=True),
+       extra=st.lists(st.sampled_from(["z", "t", "name", "speed"]), unique=True, max_size=3),
+       order=st.randoms(use_true_random=False),
+       upper=st.booleans())
+def test_waypoints_read_the_same_whatever_the_column_order_extras_or_case(
+        tmp_path, points, extra, order, upper):
+    """Property: permuting the columns, adding others and changing the header's case
+    never changes the points read."""
+    cols = ["x", "y", *extra]
+    order.shuffle(cols)
+    head = [c.upper() if upper else c for c in cols]
+    lines = [",".join(head)]
+    for k, (x, y) in enumerate(points):
+        values = {"x": repr(x), "y": repr(y), "z": "0", "t": str(k), "name": f"p{k}",
+                  "speed": "0.2"}
+        lines.append(",".join(values[c] for c in cols))
+    pts = read_waypoints(_write(tmp_path, "\n".join(lines) + "\n"))
+    np.testing.assert_array_equal(pts, np.array(points, dtype=float))
+
+
+# ---------------------------------------------------------------- TOML configs
+
+
+_RUN_KEYS = {"seed": st.integers(0, 10**6), "low_level_pole": st.floats(10.0, 40.0),
+             "perturb": st.booleans(),
+             "estimator": st.sampled_from(["ekf", "ukf", "odometry", "truth"])}
+_SENSOR_KEYS = {"gyro_noise_density": st.floats(0, 1e-3), "accel_bias_std": st.floats(0, 0.1),
+                "gyro_bias_tau": st.floats(1.0, 1e3)}
+
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f'"{v}"'
+    return repr(v)
+
+
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(run=st.fixed_dictionaries({}, optional=_RUN_KEYS),
+       sensors=st.fixed_dictionaries({}, optional=_SENSOR_KEYS),
+       order=st.randoms(use_true_random=False), sensors_first=st.booleans())
+def test_a_config_file_means_the_same_whatever_the_order_of_its_tables_and_keys(
+        tmp_path, run, sensors, order, sensors_first):
+    """Property: the order of the tables and of the keys in them never changes the
+    config; each key given is the value read, each left out keeps its default."""
+    from ddmr_mj.config import from_toml
+
+    def table(name, values):
+        keys = list(values)
+        order.shuffle(keys)
+        return [f"[{name}]", *(f"{k} = {_toml_value(values[k])}" for k in keys)]
+
+    parts = [table("run", run), table("sensors", sensors)]
+    if sensors_first:
+        parts.reverse()
+    path = _write(tmp_path, "\n".join(parts[0] + parts[1]) + "\n", "c.toml")
+    cfg = from_toml(path)
+    for k, v in run.items():
+        assert getattr(cfg, k) == v, k
+    for k, v in sensors.items():
+        assert getattr(cfg.sensors, k) == v, k
+    default = RunConfig()
+    for k in set(_RUN_KEYS) - set(run):
+        assert getattr(cfg, k) == getattr(default, k), k
+    for k in set(_SENSOR_KEYS) - set(sensors):
+        assert getattr(cfg.sensors, k) == getattr(default.sensors, k), k
+
+
+@pytest.mark.parametrize("text,where", [
+    ("[run]\nseed = 1\nseed = 2\n", "line 3"),
+    ("[run]\nseed = 1\n[run]\nperturb = true\n", "run"),
+    ("[run]\nsede = 1\n", "sede"),
+    ("[sensors]\ngyro_noise_density = 1e-4\n[sensor]\nx = 1\n", "sensor"),
+])
+def test_a_config_file_with_a_repeated_or_unknown_key_or_table_is_refused(tmp_path, text,
+                                                                          where):
+    from ddmr_mj.config import from_toml
+    from ddmr_mj.exits import UsageError
+
+    path = _write(tmp_path, text, "c.toml")
+    with pytest.raises((UsageError, ValueError)) as info:
+        from_toml(path)
+    assert where in str(info.value) and str(path) in str(info.value)
+
+
+# ---------------------------------------------------------------- a study's statistics
+
+
+def _nan_into_single_run(monkeypatch, run_index: int, call: int):
+    """The ``run_index``-th single-robot run (0-based) gets a NaN after its ``call``-th
+    physics step."""
+    orig_init, orig_step = SinglePlant.__init__, SinglePlant.step
+    count = {"plants": -1}
+
+    def init(self, model):
+        orig_init(self, model)
+        count["plants"] += 1
+        self._which, self._calls = count["plants"], 0
+
+    def step(self, nstep):
+        orig_step(self, nstep)
+        self._calls += 1
+        if self._which == run_index and self._calls == call:
+            self.data.qpos[0] = float("nan")
+
+    monkeypatch.setattr(SinglePlant, "__init__", init)
+    monkeypatch.setattr(SinglePlant, "step", step)
+
+
+@pytest.fixture
+def unbatched_ekf():
+    """The EKF registered without its batched twin: a study runs it robot by robot."""
+    from ddmr_mj.estimators import EKF
+
+    ESTIMATORS.register("ekf-one-at-a-time", lambda nav, pose0, ops: EKF(
+        nav.considered(7), pose0, ops), nees=True, description="test")
+    yield "ekf-one-at-a-time"
+    ESTIMATORS.unregister("ekf-one-at-a-time")
+
+
+@pytest.mark.parametrize("batched", [True, False], ids=["batch", "one-at-a-time"])
+def test_a_studys_statistics_are_recomputed_from_the_robots_that_did_not_diverge(
+        batched, nan_into_robot, monkeypatch, unbatched_ekf):
+    """Bug: the median (or any statistic) taken over every robot, the diverged ones too.
+    Robot 1 of 4 diverges at 0.6 s; every statistic of the summary is the same one
+    recomputed here from the other three robots' traces (their rows' figures, their NEES,
+    its components and each sensor's NIS), the diverged robot's figures are NaN in its
+    row, and the summary counts it."""
+    from ddmr_mj.montecarlo import FIGURES, study, summarise
+
+    est = "ekf" if batched else unbatched_ekf
+    if batched:
+        nan_into_robot(1, 60)
+    else:
+        _nan_into_single_run(monkeypatch, 1, 60)
+    rows, traces, _ = study("eight", 4, [est], duration=2.0)
+    mine = [r for r in rows if r["estimator"] == est]
+    assert [r["status"] == "ok" for r in mine] == [True, False, True, True]
+    assert all(math.isnan(mine[1][k]) for k in FIGURES)
+    out = summarise(rows, traces)[est]
+    assert out["runs"] == 4 and out["diverged"] == 1
+    kept = traces[est].robots([0, 2, 3])
+    fig = metrics.tracking_metrics(kept)
+    for k in FIGURES:
+        v = fig[k]
+        np.testing.assert_array_equal([mine[i][k] for i in (0, 2, 3)], v, err_msg=k)
+        expected = {"median": np.median(v), "mean": np.mean(v),
+                    "p95": np.percentile(v, 95), "max": np.max(v)}
+        for stat, value in expected.items():
+            assert out["figures"][k][stat] == pytest.approx(value, rel=1e-12, abs=1e-300), \
+                (k, stat)
+    assert out["nees"]["average_nees"] == pytest.approx(
+        metrics.nees(kept).mean(), rel=1e-12)
+    pos, head = metrics.nees_components(kept)
+    assert out["nees_position"]["average_nees"] == pytest.approx(pos.mean(), rel=1e-12)
+    assert out["nees_heading"]["average_nees"] == pytest.approx(head.mean(), rel=1e-12)
+    for i, sensor in enumerate(("gyro", "accel")):
+        assert out[f"nis_{sensor}"]["average_nees"] == pytest.approx(
+            kept.nis[:, 1:, i].mean(), rel=1e-12)
+        assert out[f"nis_{sensor}"]["runs"] == 3
