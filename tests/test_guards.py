@@ -569,3 +569,18 @@ def test_a_studys_statistics_are_recomputed_from_the_robots_that_did_not_diverge
         assert out[f"nis_{sensor}"]["average_nees"] == pytest.approx(
             kept.nis[:, 1:, i].mean(), rel=1e-12)
         assert out[f"nis_{sensor}"]["runs"] == 3
+
+
+def test_the_gain_recursion_stays_bounded_over_many_laps():
+    """Bug: the Riccati recursion's cost matrix left unsymmetrised (its rounding then
+    grows: 5577 off on a two-lap eight, a singular matrix on three). The gains of three
+    laps of the eight are finite and as large as one lap's: 44.10 against 44.07 measured;
+    bound 1.5 times one lap's."""
+    from ddmr_mj import highlevel
+
+    def largest(laps):
+        setup = prepare(eight(laps=laps), RunConfig())
+        return np.abs(highlevel.gain_schedule(setup.ref.theta, setup.u_d, setup.ts,
+                                              setup.params.d)).max()
+
+    assert largest(3) < 1.5 * largest(1)
