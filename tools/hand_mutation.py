@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import subprocess
 import sys
@@ -33,7 +34,10 @@ def _pytest(args: list[str], timeout: float) -> tuple[bool, str]:
     """(passed, first failing test or the tail of the output)."""
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *args]
     try:
-        p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+        # This tree's package first, even where another checkout is installed editable.
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout,
+                           env=env)
     except subprocess.TimeoutExpired:
         return False, f"timeout after {timeout:.0f} s"
     if p.returncode == 0:
