@@ -58,6 +58,12 @@ class UsageError(Exception):
     """Bad input or an unusable environment; printed on one line, exit status 2."""
 
 
+class PluginError(UsageError):
+    """A user's plugin (estimator or controller) raised, or returned what the loop cannot
+    use: the user's to fix, so one line naming the plugin, its class, the call and the
+    plugin's own line, and exit status 2."""
+
+
 class Terminated(KeyboardInterrupt):
     """SIGTERM, raised like Ctrl-C's KeyboardInterrupt so that both stop the same way."""
 

@@ -153,7 +153,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _status(trace: Trace, i: int) -> str:
     if trace.diverged_at is not None and trace.diverged_at[i] >= 0:
-        return f"diverged at t = {trace.t_hl[trace.diverged_at[i]]:.3f} s"
+        why = trace.diverged_why[i] if trace.diverged_why is not None else ""
+        return (f"diverged at t = {trace.t_hl[trace.diverged_at[i]]:.3f} s"
+                + (f" ({why})" if why else ""))
     return "ok"
 
 

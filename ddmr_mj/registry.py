@@ -125,6 +125,9 @@ def load_plugin(spec: str) -> None:
         raise
     except ModuleNotFoundError as exc:
         raise UsageError(f"plugin {spec}: {exc}") from None
+    except SystemExit as exc:  # sys.exit() in a plugin's module: nothing would run
+        raise UsageError(f"plugin {spec} called sys.exit({exc.code!r}) while it was "
+                         "imported; a plugin registers components and returns") from None
     except Exception as exc:  # a user's module failed at import: name it, no traceback
         raise UsageError(f"plugin {spec} failed to import: {type(exc).__name__}: {exc}") \
             from None
@@ -140,7 +143,7 @@ def load_plugins(specs: Iterable[str] = (), entry_points: bool = True) -> None:
             if ep.value not in _loaded:
                 try:
                     ep.load()
-                except Exception as exc:
+                except (Exception, SystemExit) as exc:
                     raise UsageError(f"plugin entry point {ep.name} ({ep.value}) failed "
                                      f"to import: {type(exc).__name__}: {exc}") from None
                 _loaded.add(ep.value)

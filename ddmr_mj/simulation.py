@@ -24,7 +24,9 @@ from __future__ import annotations
 
 import dataclasses
 import operator
+import traceback
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -32,7 +34,7 @@ import numpy as np
 from ddmr_mj.config import RunConfig
 from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
 from ddmr_mj.estimators import ESTIMATORS, belief
-from ddmr_mj.exits import interrupt_word
+from ddmr_mj.exits import PluginError, interrupt_word
 from ddmr_mj.kinematics import wheel_speeds
 from ddmr_mj.perturbation import PerturbationFactors, perturb
 from ddmr_mj.plant import BatchPlant, SinglePlant, initial_qpos
@@ -54,6 +56,68 @@ def side_means(idx: RobotIndex) -> Callable:
     (r0,), (l0,) = idx.right, idx.left
     return lambda now, before, scale: ((now[r0] - before[r0]) * scale,
                                        (now[l0] - before[l0]) * scale)
+
+
+def _guarded(component, method: str, kind: str, name: str, clock: Callable[[], float]):
+    """``component.method``, or, for a plugin's component (a class from outside the
+    package), the same call with any exception it raises turned into a
+    :class:`~ddmr_mj.exits.PluginError` naming the plugin, its class, the call, the time and
+    the plugin's own line. Ctrl-C and SIGTERM pass through as they are."""
+    call = getattr(component, method)
+    cls = type(component)
+    if cls.__module__.split(".")[0] == "ddmr_mj":
+        return call
+
+    def guarded(*args):
+        try:
+            return call(*args)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:
+            raise PluginError(f"{kind} {name!r} ({plugin_name(cls)}).{method} raised "
+                              f"{type(exc).__name__}: {exc} at t = {clock():.3f} s"
+                              f"{plugin_frame(exc)}") from None
+
+    return guarded
+
+
+def plugin_name(cls) -> str:
+    """``module.Class`` of a plugin's class, without the prefix a plugin file's module gets
+    (:func:`ddmr_mj.registry.load_plugin`)."""
+    module = cls.__module__.removeprefix("ddmr_mj_plugin_")
+    return f"{module}.{cls.__qualname__}"
+
+
+def plugin_frame(exc: BaseException) -> str:
+    """``" (file:line in function)"``: the innermost frame of ``exc`` outside this package
+    (the plugin's own line), or "" if there is none."""
+    package = str(Path(__file__).resolve().parent)
+    frame = ""
+    for fs in traceback.extract_tb(exc.__traceback__):
+        if not str(Path(fs.filename).resolve()).startswith(package):
+            frame = f" ({fs.filename}:{fs.lineno} in {fs.name})"
+    return frame
+
+
+def _check_shapes(name: str, estimator, n: int, pose, p_pose) -> None:
+    """A plugin estimator's first output: ``pose (n, 3)`` and ``P (n, 3, 3)``, or a
+    PluginError saying what it returned."""
+    for what, value, shape in (("pose", pose, (n, 3)), ("covariance", p_pose, (n, 3, 3))):
+        got = np.shape(value)
+        if got != shape:
+            raise PluginError(f"estimator {name!r} ({plugin_name(type(estimator))}).step "
+                              f"returned a {what} of shape {got}; the loop needs {shape} "
+                              f"(see ddmr_mj.estimators.Estimator)")
+
+
+def _not_finite(n: int, *values) -> np.ndarray:
+    """(n,) True for each robot any of whose ``values`` (floats, or arrays with a leading
+    robot axis) is not finite."""
+    bad = np.zeros(n, dtype=bool)
+    for v in values:
+        a = np.asarray(v, dtype=float)
+        bad |= ~np.isfinite(a.reshape(n, -1) if a.ndim else np.full((n, 1), a)).all(axis=1)
+    return bad
 
 
 def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
@@ -143,6 +207,31 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     unstable0 = plant.unstable()
     dead = np.zeros(n, dtype=bool)  # robots found diverged
     any_dead = False
+
+    def clock():
+        return tr.n_done * ts
+
+    estimate = _guarded(estimator, "step", "estimator", config.estimator, clock)
+    steer = _guarded(high, "command", "high-level controller", config.controller, clock)
+    drive = _guarded(low, "step_sides", "low-level controller", config.low_level_controller,
+                     clock)
+    plugin_estimator = estimate is not estimator.step
+
+    def diverge(j: int, what: str, *values) -> bool:
+        """Mark the robots whose ``values`` are not finite as diverged at step ``j``
+        (``what`` says which quantity); True if no robot is left."""
+        nonlocal any_dead
+        bad = _not_finite(n, *values) & ~dead
+        tr.diverged_at[bad] = j
+        tr.diverged_why[bad] = what
+        dead[:] |= bad
+        any_dead = True
+        if dead.all():
+            tr.n_done = j
+            tr.stopped = f"diverged at t = {j * ts:.3f} s ({what})"
+            return True
+        return False
+
     try:
         for j in range(n_hl + 1):
             root = read_root()
@@ -184,7 +273,13 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                     gyro, acc_y, d_r, d_l = (np.where(dead, 0.0, a)
                                              for a in (gyro, acc_y, d_r, d_l))
                     pose_in = np.where(dead[:, None], 0.0, pose_in)
-                est, p_pose = estimator.step(d_r, d_l, gyro, acc_y, pose_in)
+                est, p_pose = estimate(d_r, d_l, gyro, acc_y, pose_in)
+                if plugin_estimator and j == 1:
+                    _check_shapes(config.estimator, estimator, n, est, p_pose)
+                if not (np.isfinite(est).all() and np.isfinite(p_pose).all()) and diverge(
+                        j, f"the estimator {config.estimator}'s pose or covariance is not "
+                           "finite", est, p_pose):
+                    break
                 put(tr.enc_disp, j, (d_r, d_l))
                 if has_nis:
                     put(tr.nis, j, estimator.nis)
@@ -199,7 +294,11 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
             tr.n_done = j
             if j == n_hl:
                 break
-            v, w = high.command(j, ops.unpack(est))
+            v, w = steer(j, ops.unpack(est))
+            if not ops.finite(v, w) and diverge(
+                    j, f"the high-level controller {config.controller}'s command is not "
+                       "finite", v, w):
+                break
             put(tr.command, j, (v, w))
             c_r, c_l = wheel_speeds(v, w, l_eff)
             for _ in range(per_hl):
@@ -207,7 +306,11 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                     counts = read_counts()
                 v_r, v_l = means(counts, last_ll, speed_scale)
                 last_ll = counts
-                u_r, u_l = low.step_sides(v_r, v_l, c_r, c_l)
+                u_r, u_l = drive(v_r, v_l, c_r, c_l)
+                if not ops.finite(u_r, u_l) and diverge(
+                        j, f"the low-level controller {config.low_level_controller}'s "
+                           "voltage is not finite", u_r, u_l):
+                    break
                 if any_dead:
                     u_r, u_l = np.where(dead, 0.0, u_r), np.where(dead, 0.0, u_l)
                 volts = to_wheels((u_r, u_l))
@@ -224,6 +327,8 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                 put(tr.v_cmd, ll_k, (c_r, c_l))
                 put(tr.voltage, ll_k, volts)
                 ll_k += 1
+            if tr.stopped is not None:  # every robot diverged in the low-level loop
+                break
             if progress is not None and j % progress_every == 0:
                 progress(j, tr)
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (exits.Terminated)

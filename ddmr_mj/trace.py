@@ -80,6 +80,9 @@ class Trace:
     #: batch runs on past a robot that diverges (its samples from there on are meaningless;
     #: its inputs are zeroed so that it disturbs nothing); one robot alone stops.
     diverged_at: np.ndarray | None = series(None, default=None)
+    #: (n,) what was found not finite where a robot diverged ("" where it did not, or
+    #: where its physics diverged: then ``stopped`` or the MuJoCo warning says why).
+    diverged_why: np.ndarray | None = series(None, default=None)
     #: The KeyboardInterrupt (or :class:`~ddmr_mj.exits.Terminated`) that stopped the run.
     interrupt: BaseException | None = None
 
@@ -142,4 +145,5 @@ class Trace:
             size = length(f.metadata["axis"], n_hl, per)
             values[f.name] = np.zeros((n, size) + tuple(widths.get(f.name, ())))
         values["diverged_at"] = np.full(n, -1)
+        values["diverged_why"] = np.full(n, "", dtype="U160")
         return cls(**values)
