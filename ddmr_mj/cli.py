@@ -33,6 +33,16 @@ def usage() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # Ctrl-C or SIGTERM while the subcommand's modules import: one line, not a traceback
+    # (the subcommand's own handlers replace these once it starts; they are put back after).
+    previous = exits.quit_on_signal_while_starting()
+    try:
+        return _main(argv)
+    finally:
+        exits.restore_handlers(previous)
+
+
+def _main(argv: list[str] | None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv or argv[0] in ("-h", "--help", "--version"):
         return exits.run_main(lambda: _own_option(argv))

@@ -120,9 +120,10 @@ def deferred() -> Iterator[None]:
         raise exc
 
 
-def quit_on_signal_while_starting() -> None:
+def quit_on_signal_while_starting() -> dict:
     """For a ``__main__`` module, before its heavy imports: SIGINT or SIGTERM during them
-    prints one line and exits 130 (143) instead of a 40-line import traceback.
+    prints one line and exits 130 (143) instead of a 40-line import traceback. Returns the
+    handlers it replaced (for :func:`restore_handlers`).
 
     :func:`run_main` replaces these handlers with its own once the command starts.
     """
@@ -131,7 +132,13 @@ def quit_on_signal_while_starting() -> None:
         os.write(2, b"error: interrupted while starting; nothing was done\n")
         os._exit(TERMINATED if signum == signal.SIGTERM else INTERRUPTED)
 
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+
+def restore_handlers(previous: dict) -> None:
+    for sig, handler in previous.items():
         signal.signal(sig, handler)
 
 

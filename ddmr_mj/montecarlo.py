@@ -63,7 +63,14 @@ from ddmr_mj.prepare import control_steps
 from ddmr_mj.progress import progress_bar
 from ddmr_mj.provenance import environment
 from ddmr_mj.simulation import run
-from ddmr_mj.study_outputs import STUDY_KIND, _ok, check_out, publish_dir, write_set
+from ddmr_mj.study_outputs import (
+    STUDY_KIND,
+    OutputLock,
+    _ok,
+    check_out,
+    publish_dir,
+    write_set,
+)
 from ddmr_mj.trace import Trace
 from ddmr_mj.trajectories import BUILTIN
 
@@ -301,15 +308,26 @@ def _summary(args, rows, traces, walls, complete: bool = True, where: str | None
 
 
 def _main(argv: list[str] | None) -> int:
-    from ddmr_mj.config import from_toml
-    from ddmr_mj.prepare import check_size
     from ddmr_mj.registry import load_plugins, plugin_args
 
     argv = sys.argv[1:] if argv is None else list(argv)
     load_plugins(plugin_args(argv))  # before the parser: plugins add choices to it
     args = build_parser().parse_args(argv)
     out = args.out or Path("out") / f"mc-{args.scenario}"
+    if out.name in ("", ".", ".."):
+        raise UsageError(f"--out {out} names no directory of its own: a study replaces its "
+                         "--out as a whole; name a new directory, for example --out mc")
     check_out(out, explicit=args.out is not None)
+    with OutputLock(out):
+        return _study(args, out)
+
+
+def _study(args, out: Path) -> int:
+    """The study of ``_main``, with ``out`` locked for this process."""
+    from ddmr_mj.config import from_toml
+    from ddmr_mj.prepare import check_size
+
+    check_out(out, explicit=args.out is not None)  # again, now that no other run writes it
     base = from_toml(args.config) if args.config is not None else RunConfig()
     try:
         if args.model is not None:
@@ -360,9 +378,17 @@ def _main(argv: list[str] | None) -> int:
         except UsageError as exc:  # a full disk: name the destination, not the staging
             raise UsageError(f"{exc}; the study was not written and {out} was not "
                              "changed") from None
-        publish_dir(staging, out)
-        if store is not None:  # the set is whole: its chunks are no longer needed
-            shutil.rmtree(store.root, ignore_errors=True)
+        try:
+            publish_dir(staging, out)
+        except KeyboardInterrupt as exc:
+            if not getattr(exc, "held", False):
+                raise
+            print(f"error: {exits.interrupt_word(exc)} after the study was written; wrote "
+                  f"{out}/ (complete)", file=sys.stderr)
+            return exits.interrupt_code(exc)
+        finally:
+            if store is not None and out.exists() and not staging.exists():
+                shutil.rmtree(store.root, ignore_errors=True)  # the set is whole
     finally:
         shutil.rmtree(staging, ignore_errors=True)
         if engine is not None:

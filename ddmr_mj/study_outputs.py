@@ -5,10 +5,12 @@ recording, runs.csv; written into a staging directory and published as one set."
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -113,29 +115,69 @@ def rrd_bytes(traces: dict, rows: list[dict]) -> bytes:
 
 # --------------------------------------------------------------- outputs, as one set
 
-#: summary.json's marker: a directory holding it is a study this command may replace.
-
-
+#: summary.json's marker of a study (its ``kind``).
 STUDY_KIND = "ddmr_mj.montecarlo"
+#: The manifest a study writes last: every other file it wrote, with its SHA-256.
+MANIFEST = "files.json"
+#: Every name a study writes; a directory without a manifest (written before there was
+#: one) counts as a study only if it holds nothing else and its summary has the kind.
+STUDY_FILES = frozenset({"summary.json", "timing.json", "runs.csv", "rms.png", "rms.svg",
+                         "paths.png", "paths.svg", "paths.rrd", MANIFEST})
 
 
-def _is_study(path: Path) -> bool:
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def foreign_entry(path: Path) -> str | None:
+    """The first entry of the directory ``path`` that this command did not write (a file
+    its manifest does not list, or lists with other contents; a directory; anything in a
+    directory that is no study at all), or None if every entry is the study's own."""
+    entries = sorted(os.listdir(path))
     try:
-        doc = json.loads((path / "summary.json").read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(doc, dict) and (doc.get("kind") == STUDY_KIND or "estimators" in doc)
+        doc = json.loads((path / MANIFEST).read_text(encoding="utf-8"))
+        listed = doc["files"] if doc.get("kind") == STUDY_KIND else None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        listed = None
+    if listed is None:  # no manifest: only a study's own names, and its summary's kind
+        try:
+            summary = json.loads((path / "summary.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            summary = None
+        if not (isinstance(summary, dict) and summary.get("kind") == STUDY_KIND):
+            return entries[0] if entries else None
+        for name in entries:
+            if name not in STUDY_FILES or not (path / name).is_file() \
+                    or (path / name).is_symlink():
+                return name
+        return None
+    for name in entries:
+        if name == MANIFEST:
+            continue
+        entry = path / name
+        if name not in listed or entry.is_symlink() or not entry.is_file() \
+                or _sha256(entry) != listed[name]:
+            return name
+    return None
 
 
 def check_out(out: Path, explicit: bool) -> None:
-    """Refuse, before any work, an output directory this study may not (re)place."""
+    """Refuse, before any work, an output directory this study may not (re)place: one that
+    holds anything the study did not write itself."""
     for path, what in ((out, "--out"), (out.with_name(out.name + ".partial"), "the partial "
                                         "results' directory")):
-        if path.exists() and not path.is_dir():
+        if path.is_symlink() or (path.exists() and not path.is_dir()):
             raise UsageError(f"{what} {path} exists and is not a directory")
-        if path.is_dir() and any(path.iterdir()) and not _is_study(path):
-            raise UsageError(f"{what} {path} holds files that are not a Monte Carlo study; "
-                             "choose a new or empty directory")
+        if path.is_dir():
+            name = foreign_entry(path)
+            if name is not None:
+                raise UsageError(f"{what} {path} holds {name}, which is not a Monte Carlo "
+                                 "study's own file; choose a new or empty directory, or "
+                                 "move it out")
     parent = out.parent
     if explicit and str(parent) and not parent.exists():
         raise UsageError(f"--out {out}: directory {parent} does not exist")
@@ -145,6 +187,65 @@ def check_out(out: Path, explicit: bool) -> None:
     if not probe.is_dir():
         raise UsageError(f"--out {out}: {probe} is not a directory")
     check_writable(probe / f".{out.name}.probe")
+
+
+class OutputLock:
+    """One writer at a time per output directory: ``.OUT.lock`` beside it, held with
+    ``flock`` (released by the kernel when the holder dies, even by kill -9). On entry, the
+    staging and ``.old`` directories that a dead writer left beside ``out`` are cleaned (a
+    previous set caught between the swap's two renames is put back first)."""
+
+    def __init__(self, out: Path):
+        self.out = Path(out)
+        self.path = self.out.with_name(f".{self.out.name}.lock")
+        self.fd = None
+
+    def __enter__(self) -> OutputLock:
+        import fcntl
+
+        self.out.parent.mkdir(parents=True, exist_ok=True)
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.read(fd, 100).decode(errors="replace").strip() or "another run"
+                os.close(fd)
+                raise UsageError(f"{self.out} is being written by {holder}; wait for it to "
+                                 f"finish, or choose another --out") from None
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)  # the holder removed it as we opened it: take the new one
+        os.ftruncate(fd, 0)
+        os.write(fd, f"process {os.getpid()}\n".encode())
+        self.fd = fd
+        self._clean_leftovers()
+        return self
+
+    def _clean_leftovers(self) -> None:
+        parent, name = self.out.parent, self.out.name
+        # tempfile.mkdtemp's names: the prefix, 8 characters of its own, the suffix.
+        mine = re.compile(rf"\.{re.escape(name)}\.[a-z0-9_]{{8}}\.(old|staging)")
+        for entry in sorted(parent.iterdir()):
+            kind = mine.fullmatch(entry.name)
+            if kind is None or not entry.is_dir() or entry.is_symlink():
+                continue
+            inner = entry / name
+            if kind.group(1) == "old" and inner.is_dir() and not self.out.exists():
+                os.replace(inner, self.out)  # the swap stopped between its two renames
+            shutil.rmtree(entry, ignore_errors=True)
+
+    def __exit__(self, *exc) -> None:
+        try:
+            os.unlink(self.path)
+        except FileNotFoundError:
+            pass
+        os.close(self.fd)
+        self.fd = None
 
 
 def _csv(rows: list[dict]) -> str:
@@ -176,19 +277,33 @@ def write_set(staging: Path, summary: dict, rows: list[dict], traces: dict,
             files["paths.rrd"] = rrd_bytes(traces, rows)
     for name, data in files.items():
         atomic_write_bytes(staging / name, data)
+    manifest = {"kind": STUDY_KIND,
+                "files": {name: hashlib.sha256(data).hexdigest() for name, data in files.items()}}
+    atomic_write_bytes(staging / MANIFEST, (json.dumps(manifest, indent=1) + "\n").encode())
 
 
 def publish_dir(staging: Path, out: Path) -> None:
     """Put ``staging`` in the place of ``out`` (replacing a previous set), signals held.
 
-    Two renames: the old set aside, the new one in; between them, which the held signals
-    keep from being interrupted, ``out`` briefly does not exist. Then the old set goes.
+    Two renames: the old set aside, the new one in; between them ``out`` briefly does not
+    exist. Then the old set goes. Signals are held throughout, so that the swap either
+    completes, old set removed, or never starts; a held signal is raised after it, with
+    ``held`` set (the set is whole). Files that appeared in ``out`` while the study ran
+    stop the swap (UsageError).
     """
-    old = None
     with exits.deferred():
+        if out.is_dir():
+            name = foreign_entry(out)
+            if name is not None:  # added while the study ran: keep it, and the old set
+                raise UsageError(f"{out} gained {name} while the study ran; the new set "
+                                 "was not written and the old one was kept")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(staging, 0o777 & ~umask)  # as mkdir would make it, not mkdtemp's 0700
+        old = None
         if out.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=out.parent))
             os.replace(out, old / out.name)
         os.replace(staging, out)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)

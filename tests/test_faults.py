@@ -5,6 +5,9 @@ fail against the code before its fix."""
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import stat
 import subprocess
 import sys
 import textwrap
@@ -157,3 +160,169 @@ def test_a_nan_command_from_a_controller_plugin_is_a_divergence(plugin, tmp_path
     assert p.returncode == 1, p.stderr
     assert p.stderr.strip().endswith("diverged at t = 0.500 s (the high-level controller "
                                      "nan-command's command is not finite)")
+
+
+# ----------------------------------------------------------------- a study's outputs
+
+
+def _mc(out, *extra):
+    from ddmr_mj import montecarlo
+
+    return montecarlo.main(["eight", "--runs", "2", "--estimators", "odometry", "--duration",
+                            "1", "--threads", "1", "--quiet", "--out", str(out), *extra])
+
+
+def _tree(d):
+    return {str(p.relative_to(d)): (p.read_bytes() if p.is_file() else None)
+            for p in sorted(d.rglob("*"))}
+
+
+@pytest.fixture(scope="module")
+def a_study(tmp_path_factory):
+    """A real study's directory, made once (copied by each test that changes it)."""
+    d = tmp_path_factory.mktemp("study") / "mc"
+    assert _mc(d) == 0
+    return d
+
+
+def test_a_directory_with_a_studys_summary_beside_a_users_file_is_never_replaced(
+        tmp_path, capsys):
+    """Bug: any summary.json with an "estimators" key made a directory a study: thesis.tex
+    beside it was deleted, exit 0."""
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "summary.json").write_text('{"estimators": {}, "kind": "ddmr_mj.montecarlo"}')
+    (out / "thesis.tex").write_text("\\\\documentclass{article}")
+    before = _tree(out)
+    assert _mc(out) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"error: --out {out} holds thesis.tex, which is not a Monte Carlo study's "
+                   "own file; choose a new or empty directory, or move it out")
+    assert _tree(out) == before
+
+
+@pytest.mark.parametrize("added", ["NOTES.md", "analysis/fit.py", "runs.csv"])
+def test_a_study_to_which_the_user_added_or_edited_a_file_is_never_replaced(
+        a_study, tmp_path, capsys, added):
+    """Bug: a real study's directory lost the NOTES.md and analysis/ the user added. Its
+    manifest lists what it wrote, with each file's hash: anything else, or a file of its
+    own that the user edited, refuses the run, exit 2, and nothing is touched."""
+    out = tmp_path / "mc"
+    shutil.copytree(a_study, out)
+    (out / added).parent.mkdir(exist_ok=True)
+    (out / added).write_text("mine")
+    before = _tree(out)
+    assert _mc(out) == 2
+    assert f"holds {added.split('/')[0]}, which is not" in capsys.readouterr().err
+    assert _tree(out) == before
+
+
+def test_an_unchanged_study_is_replaced_and_a_study_without_a_manifest_too(a_study, tmp_path):
+    out = tmp_path / "mc"
+    shutil.copytree(a_study, out)
+    assert _mc(out, "--seed", "5") == 0
+    assert json.loads((out / "summary.json").read_text())["seed"] == 5
+    (out / "files.json").unlink()  # as the studies written before the manifest are
+    assert _mc(out, "--seed", "6") == 0
+    assert json.loads((out / "summary.json").read_text())["seed"] == 6
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o777 & ~umask  # not mkdtemp's 0700
+
+
+def test_a_second_writer_of_the_same_output_is_refused_naming_the_first(tmp_path, capsys):
+    """Bug: two studies on one --out both said they succeeded; the first set was lost."""
+    from ddmr_mj.study_outputs import OutputLock
+
+    out = tmp_path / "mc"
+    with OutputLock(out):
+        assert _mc(out) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"error: {out} is being written by process {os.getpid()}; wait for it to finish, "
+        "or choose another --out")
+    assert not out.exists()
+    assert _mc(out) == 0  # released: the next run writes it
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mc"]  # no lock file left
+
+
+def test_a_dead_writers_leftovers_are_cleaned_and_a_half_swapped_set_put_back(a_study,
+                                                                               tmp_path):
+    """Bug: kill -9 left .OUT.*.staging (and a swap cut between its renames, the old set in
+    .OUT.*.old) that nothing cleaned. The next writer puts the old set back and removes
+    both; another output's leftovers (``mc.2``) are not its own and stay."""
+    from ddmr_mj.study_outputs import OutputLock
+
+    out = tmp_path / "mc"
+    (tmp_path / ".mc.abcd1234.staging").mkdir()
+    (tmp_path / ".mc.abcd1234.staging" / "summary.json").write_text("{}")
+    (tmp_path / ".mc.zz_00000.old").mkdir()
+    shutil.copytree(a_study, tmp_path / ".mc.zz_00000.old" / "mc")
+    (tmp_path / ".mc.2.abcd1234.staging").mkdir()
+    with OutputLock(out):
+        assert _tree(out) == _tree(a_study)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".mc.2.abcd1234.staging", "mc"]
+
+
+def test_a_signal_during_the_swap_completes_it_and_says_so(a_study, tmp_path, monkeypatch,
+                                                           capsys):
+    """Bug: SIGINT during the output swap published the new set, yet said "interrupted"
+    and left .OUT.*.old behind. Now the swap completes, the old set is removed, and the
+    message says the study was written."""
+    import signal
+
+    from ddmr_mj import study_outputs
+
+    out = tmp_path / "mc"
+    shutil.copytree(a_study, out)
+
+    class Os:  # study_outputs' os, whose first rename (the old set aside) gets a SIGINT
+        sent = False
+
+        def __getattr__(self, name):
+            return getattr(os, name)
+
+        def replace(self, src, dst):
+            if not Os.sent:
+                Os.sent = True
+                os.kill(os.getpid(), signal.SIGINT)
+            os.replace(src, dst)
+
+    monkeypatch.setattr(study_outputs, "os", Os())
+    assert _mc(out, "--seed", "3") == 130
+    assert capsys.readouterr().err.strip() == (
+        f"error: interrupted after the study was written; wrote {out}/ (complete)")
+    assert json.loads((out / "summary.json").read_text())["seed"] == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mc"]
+
+
+@pytest.mark.parametrize("out", [".", "..", "/"])
+def test_an_out_that_names_no_directory_of_its_own_is_refused(tmp_path, capsys, out,
+                                                              monkeypatch):
+    """Bug: ``montecarlo --out .`` traced back (exit 3)."""
+    monkeypatch.chdir(tmp_path)
+    assert _mc(out) == 2
+    assert "names no directory of its own" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("sig,code", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_a_signal_while_the_console_script_imports_its_subcommand_is_one_line(tmp_path, sig,
+                                                                               code):
+    """Bug: Ctrl-C or SIGTERM in the first 0.3 s of ``ddmr-mj`` (while the subcommand's
+    modules import) printed an 18-29 line KeyboardInterrupt traceback, or died by the
+    signal. The signal is sent as the subcommand's import starts."""
+    script = textwrap.dedent(f"""
+        import importlib, os, signal, sys
+        from ddmr_mj import cli
+        real = importlib.import_module
+        def import_module(name, *a):
+            os.kill(os.getpid(), signal.{sig})
+            return real(name, *a)
+        cli.importlib.import_module = import_module
+        sys.exit(cli.main(["run", "eight", "--duration", "1", "--no-rrd"]))
+    """)
+    p = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == code
+    assert p.stderr == "error: interrupted while starting; nothing was done\n"
+    assert list(tmp_path.iterdir()) == []

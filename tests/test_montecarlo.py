@@ -2,6 +2,7 @@
 
 import csv
 import dataclasses
+import hashlib
 import json
 import subprocess
 import sys
@@ -110,9 +111,13 @@ def test_csv_and_summary_for_a_small_study(tmp_path):
     rb = strips[-1].to_record_batch()
     col = next(n for n in rb.schema.names if n.endswith("LineStrips2D:strips"))
     assert len(rb.column(col).to_pylist()[0]) == 3
-    assert sorted(p.name for p in out.iterdir()) == ["paths.png", "paths.rrd", "paths.svg",
-                                                     "rms.png", "rms.svg", "runs.csv",
-                                                     "summary.json", "timing.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["files.json", "paths.png", "paths.rrd",
+                                                     "paths.svg", "rms.png", "rms.svg",
+                                                     "runs.csv", "summary.json", "timing.json"]
+    # The manifest lists every other file with its SHA-256.
+    listed = json.loads((out / "files.json").read_text())["files"]
+    assert {k: hashlib.sha256((out / k).read_bytes()).hexdigest() for k in listed} == listed
+    assert set(listed) == {p.name for p in out.iterdir()} - {"files.json"}
     # Results only in summary.json (the same bytes anywhere); the wall times beside it.
     assert "wall_time_s" not in json.loads((out / "summary.json").read_text())
     timing = json.loads((out / "timing.json").read_text())
