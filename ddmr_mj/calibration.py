@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 
 from ddmr_mj.exits import UsageError
+from ddmr_mj.files import read_input_text
 from ddmr_mj.robot import calibration_path, load_model, model_path, model_sha256
 
 #: The fields the filters use as process and measurement noise (the rest is geometry).
@@ -106,8 +107,13 @@ class Calibration:
             return float(load_model(model).opt.timestep)
 
         path = path or calibration_path(model, timestep)
+        if not path.exists() and not path.is_symlink():
+            dt = "" if timestep is None else f" --physics-dt {timestep:g}"
+            raise UsageError(
+                f"calibration file {path} is missing; run `ddmr-mj calibrate"
+                f"{'' if model is None else ' --model ' + str(model)}{dt}`")
         try:
-            raw = json.loads(path.read_text())
+            raw = json.loads(read_input_text(path, "calibration file"))
             made = raw["provenance"].get("timestep_s")  # older files: the MJCF's own step
             if made is not None or timestep is not None:
                 step = own() if timestep is None else float(timestep)

@@ -247,12 +247,13 @@ def _build(cls, table: dict, where: str, base=None, exclude=()):
 def from_toml(path: Path | str, base: RunConfig = RunConfig()) -> RunConfig:
     """A RunConfig from ``base`` with the values of the TOML file ``path``."""
     path = Path(path)
+    from ddmr_mj.files import read_input_text
+
+    text = read_input_text(path, "config file", missing="not found")
     try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise UsageError(f"config file {path} not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"config file {path} cannot be read: {exc}") from None
+        doc = tomllib.loads(text)
+    except RecursionError:
+        raise UsageError(f"config file {path} is not valid TOML: nested too deeply") from None
     except tomllib.TOMLDecodeError as exc:
         raise UsageError(f"config file {path} is not valid TOML: {exc}") from None
     return from_dict(doc, str(path), base)

@@ -1,26 +1,29 @@
-"""Small helpers for the command lines: argument types, output checks and atomic writes.
-
-Every output is written to a temporary file beside its destination and renamed into place,
-so that a reader never sees half a file; a write that fails (a full disk, a read-only
-directory) removes its temporary file and raises :class:`UsageError` naming the path.
-"""
+"""Small helpers for the command lines: argument types and output checks; the reading and
+atomic writing of files is :mod:`ddmr_mj.files` (re-exported here)."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import math
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from ddmr_mj.exits import HELP as EXIT_HELP
 from ddmr_mj.exits import UsageError
+from ddmr_mj.files import (
+    atomic_write_bytes,
+    atomic_write_text,
+    check_writable,
+    publish,
+    read_input,
+    read_input_text,
+)
 
 __all__ = ["EXIT_HELP", "OneLineParser", "UsageError", "atomic_write_bytes",
            "atomic_write_text", "check_distinct", "check_out_dir", "check_writable",
-           "int_at_least", "json_safe", "positive_float"]
+           "int_at_least", "json_safe", "positive_float", "publish", "read_input",
+           "read_input_text"]
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -157,36 +160,6 @@ def int_at_least(name: str, minimum: int):
     return parse
 
 
-def check_writable(path: Path) -> None:
-    """Raise UsageError unless a file can be created at ``path`` (leaves nothing behind).
-
-    The parent directory must exist; writability is probed by creating and removing a
-    temporary file there (``os.access`` says yes to root for read-only mounts).
-    """
-    path = Path(path)
-    parent = path.parent
-    if parent.exists() and not parent.is_dir():
-        raise UsageError(f"output path {path}: {parent} exists and is not a directory")
-    if path.is_dir():
-        raise UsageError(f"output path {path} is a directory")
-    if not parent.is_dir():
-        raise UsageError(f"output path {path}: directory {parent} does not exist")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=parent)
-        os.close(fd)
-        os.unlink(tmp)
-    except OSError as exc:
-        raise UsageError(f"output path {path} is not writable: {exc.strerror}") from None
-
-
-def publish(tmp: Path, path: Path) -> None:
-    """Give ``tmp`` the permissions a plain ``open()`` would, then rename it to ``path``."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    os.replace(tmp, path)
-
-
 def json_safe(value):
     """``value`` with every non-finite float (NaN, inf) replaced by None, recursively, and
     NumPy scalars made Python numbers: strict JSON has no NaN."""
@@ -230,41 +203,14 @@ def check_distinct(**paths: Path | None) -> None:
 
 
 def read_saved_json(path: Path):
-    """A result an earlier run saved (``--replot``); UsageError, one line, if it is missing
-    or not JSON."""
+    """A result an earlier run saved (``--replot``); UsageError, one line, if it is missing,
+    not a file, too large or not JSON."""
     try:
-        return json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
-        raise UsageError(f"{path}: cannot read the saved result ({why}); run once without "
-                         "--replot") from None
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path``, then rename it into place.
-
-    On any failure the temporary file is removed and the destination is untouched; an
-    OSError (a full disk, a read-only directory) becomes a UsageError naming ``path``.
-    """
-    path = Path(path)
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        publish(Path(tmp), path)
-    except BaseException as exc:
-        if tmp is not None:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
-        if isinstance(exc, OSError):
-            raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
-        raise
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode())
+        text = read_input_text(path, "saved result", missing="No such file or directory")
+        return json.loads(text)
+    except UsageError as exc:
+        why = str(exc).removeprefix(f"saved result {path} ")
+    except ValueError as exc:
+        why = exc
+    raise UsageError(f"{path}: cannot read the saved result ({why}); run once without "
+                     "--replot")

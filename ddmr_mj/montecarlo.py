@@ -38,7 +38,6 @@ from ddmr_mj import exits, report
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
-import numpy as np
 
 from ddmr_mj.config import (
     RunConfig,
@@ -58,17 +57,19 @@ from ddmr_mj.io import (
     positive_float,
     prog_name,
 )
-from ddmr_mj.metrics import nees, nees_components, nees_summary, tracking_metrics
+from ddmr_mj.metrics import tracking_metrics
 from ddmr_mj.prepare import control_steps
 from ddmr_mj.progress import progress_bar
 from ddmr_mj.provenance import environment
 from ddmr_mj.simulation import run
-from ddmr_mj.study_outputs import (
+from ddmr_mj.study_outputs import (  # noqa: F401 -- FIGURES, summarise: where callers look
+    FIGURES,
     STUDY_KIND,
     OutputLock,
     _ok,
     check_out,
     publish_dir,
+    summarise,
     write_set,
 )
 from ddmr_mj.trace import Trace
@@ -77,11 +78,6 @@ from ddmr_mj.trajectories import BUILTIN
 SCENARIOS = ("square", "eight", "flower")
 #: Robots per task of a chunked study when --chunk is not given.
 DEFAULT_CHUNK = 32
-
-FIGURES = ("rms_position_error_m", "max_position_error_m", "final_position_error_m",
-           "rms_heading_error_rad", "rms_estimation_error_m", "mean_belief", "min_belief",
-           "max_abs_voltage_v", "mean_position_std_mm", "coverage_3sigma",
-           "mean_one_minus_belief")
 
 
 def _estimators(text: str) -> list[str]:
@@ -250,41 +246,6 @@ def study(scenario: str, runs: int, estimators: list[str], seed: int = 0, thread
     return rows, traces, walls
 
 
-
-
-def summarise(rows: list[dict], traces: dict) -> dict:
-    """Statistics per estimator over the robots that did not diverge (JSON-safe)."""
-    from ddmr_mj.estimators import BASELINE, ESTIMATORS
-    out = {}
-    for est, trace in traces.items():
-        mine = [r for r in rows if r["estimator"] == est]
-        ok = _ok(rows, est)
-        fig = {}
-        for k in FIGURES:
-            v = np.array([mine[i][k] for i in ok])
-            fig[k] = ({"median": float(np.median(v)), "mean": float(np.mean(v)),
-                       "p95": float(np.percentile(v, 95)), "max": float(np.max(v))}
-                      if len(v) else None)
-        entry = {"runs": len(mine), "diverged": len(mine) - len(ok), "figures": fig}
-        if ESTIMATORS[est].capabilities.get("nees"):
-            kept = trace.robots(ok) if ok else None
-            entry["nees"] = nees_summary(nees(kept)) if ok else None
-            if ok:
-                pos, head = nees_components(kept)
-                entry["nees_position"] = nees_summary(pos, 2)
-                entry["nees_heading"] = nees_summary(head, 1)
-                nis = kept.nis[:, 1:]
-                for i, sensor in enumerate(("gyro", "accel")):
-                    if np.isfinite(nis[..., i]).all():  # the sensors the filter reads
-                        entry[f"nis_{sensor}"] = nees_summary(nis[..., i], 1)
-        out[est] = entry
-    for est in ESTIMATORS.having("nees"):
-        if est in out and BASELINE in out:
-            a = out[BASELINE]["figures"]["rms_position_error_m"]
-            b = out[est]["figures"]["rms_position_error_m"]
-            out[f"{BASELINE}_over_{est}_median_rms"] = (a["median"] / b["median"]
-                                                      if a and b else None)
-    return out
 
 
 def _summary(args, rows, traces, walls, complete: bool = True, where: str | None = None):

@@ -41,6 +41,7 @@ import mujoco
 import numpy as np
 
 from ddmr_mj.exits import UsageError
+from ddmr_mj.files import read_input_text
 from ddmr_mj.names import (
     ACCEL,
     CHASSIS,
@@ -122,9 +123,10 @@ def robot_file(model: Path | str | None = None) -> dict:
     path = robot_file_path(model)
     if not path.is_file():
         return {}
+    text = read_input_text(path, "robot file")
     try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        doc = tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, RecursionError) as exc:
         raise UsageError(f"robot file {path} cannot be read: {exc}") from None
     unknown = set(doc) - {"rename", "dcmotor", "encoder", "source"}
     if unknown:
@@ -134,11 +136,12 @@ def robot_file(model: Path | str | None = None) -> dict:
 
 
 def _plugins_for(path: Path) -> None:
-    """Register the engine plugins of ours that the MJCF at ``path`` declares (the
-    explicit tyre, :mod:`ddmr_mj.tyre`); a model without them needs no C compiler."""
+    """Check that the MJCF at ``path`` is a readable text file of a sane size, and register
+    the engine plugins of ours that it declares (the explicit tyre, :mod:`ddmr_mj.tyre`); a
+    model without them needs no C compiler."""
     from ddmr_mj import tyre_plugin
 
-    if tyre_plugin.PLUGIN.encode() in path.read_bytes():
+    if tyre_plugin.PLUGIN in read_input_text(path, "model", missing="not found"):
         tyre_plugin.ensure_loaded()
 
 
@@ -146,8 +149,6 @@ def load_spec(model: Path | str | None = None, timestep: float | None = None) ->
     """The robot's MjSpec, adapted to the naming convention by its robot file; with
     ``timestep``, at that physics step (s) instead of the MJCF's."""
     path = model_path(model)
-    if not path.is_file():
-        raise UsageError(f"model {path} not found")
     _plugins_for(path)
     try:
         spec = mujoco.MjSpec.from_file(str(path))
@@ -168,8 +169,6 @@ def load_model(model: Path | str | None = None, timestep: float | None = None
     """Compile the nominal robot (at ``timestep``, if given, instead of the MJCF's step);
     a missing or malformed MJCF is a UsageError naming it."""
     path = model_path(model)
-    if not path.is_file():
-        raise UsageError(f"model {path} not found")
     _plugins_for(path)
     if robot_file_path(path).is_file() or timestep is not None:
         compiled = load_spec(path, timestep).compile()

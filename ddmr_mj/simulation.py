@@ -24,17 +24,16 @@ from __future__ import annotations
 
 import dataclasses
 import operator
-import traceback
 from collections.abc import Callable, Sequence
-from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from ddmr_mj.config import RunConfig
 from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
+from ddmr_mj.divergence import check_shapes, guarded, not_finite
 from ddmr_mj.estimators import ESTIMATORS, belief
-from ddmr_mj.exits import PluginError, interrupt_word
+from ddmr_mj.exits import interrupt_word
 from ddmr_mj.kinematics import wheel_speeds
 from ddmr_mj.perturbation import PerturbationFactors, perturb
 from ddmr_mj.plant import BatchPlant, SinglePlant, initial_qpos
@@ -56,68 +55,6 @@ def side_means(idx: RobotIndex) -> Callable:
     (r0,), (l0,) = idx.right, idx.left
     return lambda now, before, scale: ((now[r0] - before[r0]) * scale,
                                        (now[l0] - before[l0]) * scale)
-
-
-def _guarded(component, method: str, kind: str, name: str, clock: Callable[[], float]):
-    """``component.method``, or, for a plugin's component (a class from outside the
-    package), the same call with any exception it raises turned into a
-    :class:`~ddmr_mj.exits.PluginError` naming the plugin, its class, the call, the time and
-    the plugin's own line. Ctrl-C and SIGTERM pass through as they are."""
-    call = getattr(component, method)
-    cls = type(component)
-    if cls.__module__.split(".")[0] == "ddmr_mj":
-        return call
-
-    def guarded(*args):
-        try:
-            return call(*args)
-        except KeyboardInterrupt:
-            raise
-        except BaseException as exc:
-            raise PluginError(f"{kind} {name!r} ({plugin_name(cls)}).{method} raised "
-                              f"{type(exc).__name__}: {exc} at t = {clock():.3f} s"
-                              f"{plugin_frame(exc)}") from None
-
-    return guarded
-
-
-def plugin_name(cls) -> str:
-    """``module.Class`` of a plugin's class, without the prefix a plugin file's module gets
-    (:func:`ddmr_mj.registry.load_plugin`)."""
-    module = cls.__module__.removeprefix("ddmr_mj_plugin_")
-    return f"{module}.{cls.__qualname__}"
-
-
-def plugin_frame(exc: BaseException) -> str:
-    """``" (file:line in function)"``: the innermost frame of ``exc`` outside this package
-    (the plugin's own line), or "" if there is none."""
-    package = str(Path(__file__).resolve().parent)
-    frame = ""
-    for fs in traceback.extract_tb(exc.__traceback__):
-        if not str(Path(fs.filename).resolve()).startswith(package):
-            frame = f" ({fs.filename}:{fs.lineno} in {fs.name})"
-    return frame
-
-
-def _check_shapes(name: str, estimator, n: int, pose, p_pose) -> None:
-    """A plugin estimator's first output: ``pose (n, 3)`` and ``P (n, 3, 3)``, or a
-    PluginError saying what it returned."""
-    for what, value, shape in (("pose", pose, (n, 3)), ("covariance", p_pose, (n, 3, 3))):
-        got = np.shape(value)
-        if got != shape:
-            raise PluginError(f"estimator {name!r} ({plugin_name(type(estimator))}).step "
-                              f"returned a {what} of shape {got}; the loop needs {shape} "
-                              f"(see ddmr_mj.estimators.Estimator)")
-
-
-def _not_finite(n: int, *values) -> np.ndarray:
-    """(n,) True for each robot any of whose ``values`` (floats, or arrays with a leading
-    robot axis) is not finite."""
-    bad = np.zeros(n, dtype=bool)
-    for v in values:
-        a = np.asarray(v, dtype=float)
-        bad |= ~np.isfinite(a.reshape(n, -1) if a.ndim else np.full((n, 1), a)).all(axis=1)
-    return bad
 
 
 def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
@@ -211,9 +148,9 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     def clock():
         return tr.n_done * ts
 
-    estimate = _guarded(estimator, "step", "estimator", config.estimator, clock)
-    steer = _guarded(high, "command", "high-level controller", config.controller, clock)
-    drive = _guarded(low, "step_sides", "low-level controller", config.low_level_controller,
+    estimate = guarded(estimator, "step", "estimator", config.estimator, clock)
+    steer = guarded(high, "command", "high-level controller", config.controller, clock)
+    drive = guarded(low, "step_sides", "low-level controller", config.low_level_controller,
                      clock)
     plugin_estimator = estimate is not estimator.step
 
@@ -221,7 +158,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
         """Mark the robots whose ``values`` are not finite as diverged at step ``j``
         (``what`` says which quantity); True if no robot is left."""
         nonlocal any_dead
-        bad = _not_finite(n, *values) & ~dead
+        bad = not_finite(n, *values) & ~dead
         tr.diverged_at[bad] = j
         tr.diverged_why[bad] = what
         dead[:] |= bad
@@ -275,7 +212,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                     pose_in = np.where(dead[:, None], 0.0, pose_in)
                 est, p_pose = estimate(d_r, d_l, gyro, acc_y, pose_in)
                 if plugin_estimator and j == 1:
-                    _check_shapes(config.estimator, estimator, n, est, p_pose)
+                    check_shapes(config.estimator, estimator, n, est, p_pose)
                 if not (np.isfinite(est).all() and np.isfinite(p_pose).all()) and diverge(
                         j, f"the estimator {config.estimator}'s pose or covariance is not "
                            "finite", est, p_pose):

@@ -19,12 +19,54 @@ import numpy as np
 
 from ddmr_mj import exits
 from ddmr_mj.io import UsageError, atomic_write_bytes, check_writable, json_safe
+from ddmr_mj.metrics import nees, nees_components, nees_summary
+
+#: The per-robot figures of runs.csv and the summary (ddmr_mj.metrics.tracking_metrics).
+FIGURES = ("rms_position_error_m", "max_position_error_m", "final_position_error_m",
+           "rms_heading_error_rad", "rms_estimation_error_m", "mean_belief", "min_belief",
+           "max_abs_voltage_v", "mean_position_std_mm", "coverage_3sigma",
+           "mean_one_minus_belief")
 
 
 def _ok(rows: list[dict], est: str) -> list[int]:
     """Indices, among ``est``'s rows, of the robots that did not diverge."""
     mine = [r for r in rows if r["estimator"] == est]
     return [i for i, r in enumerate(mine) if r["status"] == "ok"]
+
+
+def summarise(rows: list[dict], traces: dict) -> dict:
+    """Statistics per estimator over the robots that did not diverge (JSON-safe)."""
+    from ddmr_mj.estimators import BASELINE, ESTIMATORS
+    out = {}
+    for est, trace in traces.items():
+        mine = [r for r in rows if r["estimator"] == est]
+        ok = _ok(rows, est)
+        fig = {}
+        for k in FIGURES:
+            v = np.array([mine[i][k] for i in ok])
+            fig[k] = ({"median": float(np.median(v)), "mean": float(np.mean(v)),
+                       "p95": float(np.percentile(v, 95)), "max": float(np.max(v))}
+                      if len(v) else None)
+        entry = {"runs": len(mine), "diverged": len(mine) - len(ok), "figures": fig}
+        if ESTIMATORS[est].capabilities.get("nees"):
+            kept = trace.robots(ok) if ok else None
+            entry["nees"] = nees_summary(nees(kept)) if ok else None
+            if ok:
+                pos, head = nees_components(kept)
+                entry["nees_position"] = nees_summary(pos, 2)
+                entry["nees_heading"] = nees_summary(head, 1)
+                nis = kept.nis[:, 1:]
+                for i, sensor in enumerate(("gyro", "accel")):
+                    if np.isfinite(nis[..., i]).all():  # the sensors the filter reads
+                        entry[f"nis_{sensor}"] = nees_summary(nis[..., i], 1)
+        out[est] = entry
+    for est in ESTIMATORS.having("nees"):
+        if est in out and BASELINE in out:
+            a = out[BASELINE]["figures"]["rms_position_error_m"]
+            b = out[est]["figures"]["rms_position_error_m"]
+            out[f"{BASELINE}_over_{est}_median_rms"] = (a["median"] / b["median"]
+                                                      if a and b else None)
+    return out
 
 
 #: Robots drawn in a paths panel: chosen at evenly spaced quantiles of their RMS error

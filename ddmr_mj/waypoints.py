@@ -11,6 +11,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ddmr_mj.exits import UsageError
+from ddmr_mj.files import read_input_text
+
 
 class WaypointError(ValueError):
     """A waypoint file or path that cannot be used; the message names the problem."""
@@ -36,16 +39,10 @@ def read_waypoints(path: str | Path) -> np.ndarray:
     """
     path = Path(path)
     try:
-        size = path.stat().st_size
-        if size > WAYPOINT_FILE_LIMIT_BYTES:
-            raise WaypointError(f"waypoint file {path} is {size / 2**20:.0f} MiB; the limit "
-                                f"is {WAYPOINT_FILE_LIMIT_BYTES / 2**20:.0f} MiB")
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise WaypointError(f"waypoint file {path} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise WaypointError(f"waypoint file {path} cannot be read: "
-                            f"{getattr(exc, 'strerror', None) or exc}") from None
+        text = read_input_text(path, "waypoint file", WAYPOINT_FILE_LIMIT_BYTES,
+                               encoding="utf-8-sig")
+    except UsageError as exc:
+        raise WaypointError(str(exc)) from None
     lines = ((n, row) for n, row in enumerate(csv.reader(text.splitlines()), start=1)
              if any(c.strip() for c in row))
     first = next(lines, None)

@@ -63,12 +63,12 @@ def identification():
 
 @pytest.fixture
 def failing_writes(monkeypatch):
-    """``install(write, after=0)``: every file ``ddmr_mj.io`` writes after the first
+    """``install(write, after=0)``: every file ``ddmr_mj.files`` writes after the first
     ``after`` calls ``write(fh, data)`` instead of writing (to fail as a full disk, or to be
     cut off half-way)."""
 
     def install(write, after: int = 0) -> None:
-        from ddmr_mj import io as ddmr_io
+        from ddmr_mj import files as ddmr_files
 
         orig, count = os.fdopen, {"n": 0}
 
@@ -90,7 +90,7 @@ def failing_writes(monkeypatch):
             fh = orig(fd, *a, **k)
             return fh if count["n"] <= after else Failing(fh)
 
-        monkeypatch.setattr(ddmr_io.os, "fdopen", fdopen)
+        monkeypatch.setattr(ddmr_files.os, "fdopen", fdopen)
 
     return install
 

@@ -326,3 +326,97 @@ def test_a_signal_while_the_console_script_imports_its_subcommand_is_one_line(tm
     assert p.returncode == code
     assert p.stderr == "error: interrupted while starting; nothing was done\n"
     assert list(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------- special files
+
+
+def _run(*args):
+    from ddmr_mj import run
+
+    return run.main(["eight", "--duration", "0.2", "--no-rrd", "--quiet", *map(str, args)])
+
+
+def test_a_link_named_as_an_output_stays_a_link_and_its_file_gets_the_output(tmp_path):
+    """Bug: the atomic rename replaced the link itself with a regular file."""
+    target = tmp_path / "real.json"
+    target.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    assert _run("--summary-json", link) == 0
+    assert link.is_symlink() and json.loads(target.read_text())["duration_s"] == 0.2
+
+
+def test_a_device_named_as_an_output_is_written_in_place_never_replaced(tmp_path, capsys):
+    """Bug: --summary-json /dev/null (or a link to it) replaced the node by a regular file,
+    and /dev/full "succeeded" because it was never written. Links here, so that the old
+    behaviour would replace the links, never the machine's devices."""
+    null, full = tmp_path / "null", tmp_path / "full"
+    null.symlink_to("/dev/null")
+    full.symlink_to("/dev/full")
+    assert _run("--summary-json", null) == 0
+    assert null.is_symlink() and stat.S_ISCHR(os.stat("/dev/null").st_mode)
+    capsys.readouterr()
+    assert _run("--summary-json", full) == 2
+    assert capsys.readouterr().err.strip() == (f"error: cannot write {full}: No space left on "
+                                               "device")
+    assert full.is_symlink()
+
+
+def test_standard_output_named_as_an_output_gets_the_output(tmp_path):
+    """Bug: output meant for stdout (/dev/stdout, a link to /proc/self/fd/1) vanished into
+    a file that replaced the link."""
+    link = tmp_path / "stdout"
+    link.symlink_to("/proc/self/fd/1")
+    p = _cli("ddmr_mj.run", "eight", "--duration", 0.2, "--no-rrd", "--quiet",
+             "--summary-json", link, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["duration_s"] == 0.2 and link.is_symlink()
+
+
+def test_a_fifo_output_is_written_to_its_reader_or_refused_without_one(tmp_path, capsys):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    assert _run("--summary-json", fifo) == 2  # no reader: refused at once, never a hang
+    assert capsys.readouterr().err.strip() == (f"error: cannot write {fifo}: it is a FIFO "
+                                               "that no process reads")
+    reader = subprocess.Popen(["cat", str(fifo)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert _run("--summary-json", fifo) == 0
+        assert json.loads(reader.communicate(timeout=60)[0])["duration_s"] == 0.2
+    finally:
+        reader.kill()
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+
+
+# ----------------------------------------------------------------- bounded reads
+
+
+@pytest.mark.parametrize("option", ["--waypoints", "--config", "--model"])
+@pytest.mark.parametrize("kind", ["fifo", "device", "directory", "sparse"])
+def test_an_input_that_is_not_a_file_or_too_large_is_refused_before_it_is_read(
+        tmp_path, option, kind):
+    """Bug: the 64 MiB check used st_size, 0 for a device: --waypoints /dev/zero was read
+    until the kernel killed it at 23.7 GB, a FIFO hung for ever, a 2 GB sparse MJCF was
+    read whole and then called empty, a directory was "not found". Each is refused in one
+    line, before anything is read (a FIFO with no writer would hang an open())."""
+    path = tmp_path / "input"
+    if kind == "fifo":
+        os.mkfifo(path)
+        says = "is a FIFO, not a file"
+    elif kind == "device":
+        path.symlink_to("/dev/zero")
+        says = "is a character device, not a file"
+    elif kind == "directory":
+        path.mkdir()
+        says = "is a directory, not a file"
+    else:
+        with open(path, "wb") as fh:
+            fh.truncate(2 * 2**30)
+        says = "is 2048 MiB; the limit is 64 MiB"
+    args = ["waypoints", "--waypoints", path] if option == "--waypoints" else \
+        ["eight", option, path]
+    p = _cli("ddmr_mj.run", *args, "--duration", 0.2, "--no-rrd", cwd=tmp_path, timeout=30)
+    assert p.returncode == 2
+    line = p.stderr.strip()
+    assert "\n" not in line and says in line and str(path) in line, line

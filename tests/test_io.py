@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from ddmr_mj import io
+from ddmr_mj import files, io
 from ddmr_mj.exits import UsageError
 
 
@@ -82,7 +82,7 @@ def test_check_writable_probes_by_writing(tmp_path, monkeypatch):
     def refuse(*_a, **_k):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(io.tempfile, "mkstemp", refuse)
+    monkeypatch.setattr(files.tempfile, "mkstemp", refuse)
     with pytest.raises(UsageError) as info:
         io.check_writable(tmp_path / "a.json")
     assert str(info.value) == f"output path {tmp_path / 'a.json'} is not writable: " \
@@ -142,7 +142,7 @@ def test_a_failed_atomic_write_removes_its_temporary_and_names_the_path(tmp_path
     def full(_fd):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(io.os, "fsync", full)
+    monkeypatch.setattr(files.os, "fsync", full)
     with pytest.raises(UsageError) as info:
         io.atomic_write_bytes(path, b"new")
     assert str(info.value) == f"cannot write {path}: No space left on device"
@@ -155,7 +155,7 @@ def test_an_interrupted_atomic_write_is_re_raised_as_it_was(tmp_path, monkeypatc
     def interrupt(_fd):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(io.os, "fsync", interrupt)
+    monkeypatch.setattr(files.os, "fsync", interrupt)
     with pytest.raises(KeyboardInterrupt):
         io.atomic_write_bytes(path, b"new")
     assert os.listdir(tmp_path) == []
@@ -165,13 +165,13 @@ def test_temporary_files_are_hidden_beside_their_destination(tmp_path, monkeypat
     """Probes and atomic writes create ``.NAME.*`` files in the destination's own directory
     (hidden, and on its file system, so the rename is atomic), never elsewhere."""
     made = []
-    real = io.tempfile.mkstemp
+    real = files.tempfile.mkstemp
 
     def spy(**kw):
         made.append(kw)
         return real(**kw)
 
-    monkeypatch.setattr(io.tempfile, "mkstemp", spy)
+    monkeypatch.setattr(files.tempfile, "mkstemp", spy)
     io.check_writable(tmp_path / "a.json")
     io.atomic_write_text(tmp_path / "b.json", "x")
     io.check_out_dir(tmp_path)

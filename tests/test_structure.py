@@ -8,8 +8,8 @@ PACKAGE = Path(__file__).resolve().parent.parent / "ddmr_mj"
 #: The stages, lowest first (docs/design.md). A module may import modules of its own stage
 #: or a lower one, never a higher one. Written out here, not derived from the code.
 STAGES = [
-    {"exits", "kinematics", "trace", "layout", "waypoints", "progress", "report", "names",
-     "provenance"},
+    {"exits", "files", "divergence", "kinematics", "trace", "layout", "waypoints", "progress",
+     "report", "names", "provenance"},
     {"io", "backend", "registry", "adapt", "tyre_plugin"},
     {"robot"},
     {"calibration", "perturbation", "sensors", "trajectories", "viewer", "plotting",
