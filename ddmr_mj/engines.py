@@ -22,11 +22,13 @@ import io
 import json
 import shutil
 import time
+import zipfile
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
+from ddmr_mj import provenance
 from ddmr_mj.config import RunConfig, as_dict
 from ddmr_mj.exits import UsageError
 from ddmr_mj.io import atomic_write_bytes, atomic_write_text
@@ -225,6 +227,11 @@ def _trace_from(data) -> Trace:
     return Trace(**values, n_done=int(data["n_done"]), stopped=stopped or None)
 
 
+#: Manifest entries recorded for the reader but not compared on a resume: the commit moves
+#: with every commit, the code's own hash (``code_sha256``) is what decides.
+RECORDED_ONLY = frozenset({"git_commit"})
+
+
 class ChunkStore:
     """Finished chunks of one study, under ``root`` (``OUT.chunks``), with a manifest; or
     the finished points of a sweep (:meth:`save_point`), which a resumed sweep skips."""
@@ -240,10 +247,12 @@ class ChunkStore:
             if not resume:
                 raise UsageError(f"{self.root} holds the chunks of an unfinished study: "
                                  f"--resume to finish it, or remove {self.root}")
-            if old != manifest:
+            differ = None if old is None else [
+                k for k in sorted(set(manifest) | set(old))
+                if k not in RECORDED_ONLY and old.get(k) != manifest.get(k)]
+            if differ is None or differ:
                 what = ("no readable manifest" if old is None else
-                        "another configuration: " + ", ".join(
-                            k for k in manifest if old.get(k) != manifest[k]))
+                        "another configuration: " + ", ".join(differ))
                 raise UsageError(f"cannot resume from {self.root}: it holds {what}; "
                                  f"remove it or run the study as it was")
         else:
@@ -260,8 +269,8 @@ class ChunkStore:
             meta = json.loads((self.root / f"{name}.json").read_text())
             with np.load(self.root / f"{name}.npz") as data:
                 trace = _trace_from(data)
-        except (OSError, ValueError, KeyError):
-            return None
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            return None  # not stored, or cut short or corrupted: computed again
         if meta.get("seeds") != seeds or trace.true_pose.shape[0] != len(seeds):
             return None
         factors = [PerturbationFactors(**f) for f in meta["factors"]]
@@ -302,6 +311,24 @@ def remove_stores(stores) -> None:
         shutil.rmtree(store.root, ignore_errors=True)
 
 
+def code_sha256() -> str:
+    """SHA-256 of the package's own source (every module and the tyre plugin's C), in
+    path order."""
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for path in sorted([*root.rglob("*.py"), *root.rglob("*.c")]):
+        h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def plugin_sha256s() -> dict[str, str]:
+    """Each loaded plugin (``--plugin`` and entry points) -> SHA-256 of its source file."""
+    from ddmr_mj.registry import plugin_files
+
+    return {spec: hashlib.sha256(path.read_bytes()).hexdigest()
+            for spec, path in plugin_files().items()}
+
+
 def manifest(scenario: str, laps: int, base: RunConfig, estimators: list[str],
              seeds: list[int], chunk: int) -> dict:
     from ddmr_mj import __version__
@@ -314,5 +341,9 @@ def manifest(scenario: str, laps: int, base: RunConfig, estimators: list[str],
             "estimators": list(estimators), "seeds": [seeds[0], seeds[-1]],
             "chunk": chunk, "config_sha256": digest, "model_sha256": model_sha256(base.model),
             "code_version": __version__,
+            # What computed the chunks: an edit to the package or to a plugin is another
+            # study (a resume would mix the two versions' robots).
+            "code_sha256": code_sha256(), "git_commit": provenance.git_commit(),
+            "plugins_sha256": plugin_sha256s(),
             # Another MuJoCo or numpy gives other bits: chunks of two would not be one study.
             "environment": environment()}

@@ -10,7 +10,9 @@ records :func:`environment`, and a chunked study refuses to resume under another
 from __future__ import annotations
 
 import platform
+import subprocess
 from importlib import metadata
+from pathlib import Path
 
 #: The distributions whose versions decide the bits of a result.
 PACKAGES = ("mujoco", "numpy", "scipy", "control", "filterpy")
@@ -27,3 +29,21 @@ def environment() -> dict[str, str]:
         except metadata.PackageNotFoundError:  # pragma: no cover - a dependency
             out[name] = "missing"
     return out
+
+
+def git_commit() -> str | None:
+    """The commit of the source checkout the package runs from (with ``+dirty`` if it has
+    uncommitted changes), or None for an installed copy or where git is missing."""
+    root = Path(__file__).resolve().parent.parent
+    if not (root / ".git").exists():
+        return None
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"],
+                              capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--",
+                                "ddmr_mj"], capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    if head.returncode != 0:
+        return None
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")

@@ -134,6 +134,20 @@ def load_plugin(spec: str) -> None:
     _loaded.add(spec)
 
 
+def plugin_files() -> dict[str, Path]:
+    """Each plugin loaded so far (a ``.py`` path or a module name) -> its source file."""
+    out = {}
+    for spec in sorted(_loaded):
+        if spec.endswith(".py"):
+            out[spec] = Path(spec).resolve()
+            continue
+        module = sys.modules.get(spec.split(":")[0])
+        origin = getattr(module, "__file__", None)
+        if origin:
+            out[spec] = Path(origin)
+    return out
+
+
 def load_plugins(specs: Iterable[str] = (), entry_points: bool = True) -> None:
     """Import the installed entry-point plugins, then ``specs`` (each once)."""
     if entry_points:

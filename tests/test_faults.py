@@ -420,3 +420,89 @@ def test_an_input_that_is_not_a_file_or_too_large_is_refused_before_it_is_read(
     assert p.returncode == 2
     line = p.stderr.strip()
     assert "\n" not in line and says in line and str(path) in line, line
+
+
+# ----------------------------------------------------------------- resume
+
+
+RESUMED = ["eight", "--runs", "4", "--duration", "1", "--quiet", "--estimators",
+           "ekf-plugin", "--chunk", "2"]
+
+
+def _stop_after_first_chunk(monkeypatch):
+    from ddmr_mj import engines
+
+    real, calls = engines.run_chunk, []
+
+    def first_only(*task):
+        calls.append(task[3])
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*task)
+
+    monkeypatch.setattr(engines, "run_chunk", first_only)
+    return lambda: monkeypatch.setattr(engines, "run_chunk", real)
+
+
+@pytest.fixture
+def ekf_plugin(tmp_path):
+    path = tmp_path / "myfilter.py"
+    path.write_text(textwrap.dedent('''
+        from ddmr_mj.estimators import ESTIMATORS, OdometryEstimator
+        GAIN = 1.0
+        class Mine(OdometryEstimator):
+            def step(self, dr, dl, gyro, accel_y, true_pose):
+                return super().step(GAIN * dr, GAIN * dl, gyro, accel_y, true_pose)
+        ESTIMATORS.register("ekf-plugin", Mine, batched=Mine)
+    '''), encoding="utf-8")
+    from ddmr_mj import registry
+
+    registry.load_plugin(str(path))
+    yield path
+    registry._loaded.discard(str(path))
+    from ddmr_mj.estimators import ESTIMATORS
+
+    ESTIMATORS.unregister("ekf-plugin")
+
+
+def test_a_resume_after_the_plugin_changed_is_refused_never_mixed(tmp_path, monkeypatch,
+                                                                  capsys, ekf_plugin):
+    """Bug: kill a chunked study, edit the plugin estimator, --resume: chunks of two
+    versions of the estimator in one study (54 mm apart), exit 0. The manifest records
+    each plugin's source hash (and the package's), and a resume under other code is
+    refused, naming what changed."""
+    from ddmr_mj import montecarlo
+
+    out = tmp_path / "mc"
+    args = [*RESUMED, "--plugin", str(ekf_plugin), "--out", str(out)]
+    restore = _stop_after_first_chunk(monkeypatch)
+    assert montecarlo.main(args) == 130
+    restore()
+    manifest = json.loads((tmp_path / "mc.chunks" / "manifest.json").read_text())
+    assert set(manifest["plugins_sha256"]) == {str(ekf_plugin)}
+    assert len(manifest["code_sha256"]) == 64 and "git_commit" in manifest
+    ekf_plugin.write_text(ekf_plugin.read_text().replace("GAIN = 1.0", "GAIN = 1.01"))
+    capsys.readouterr()
+    assert montecarlo.main([*args, "--resume"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: cannot resume from") and "plugins_sha256" in err
+    assert not out.exists()
+
+
+def test_a_corrupt_chunk_is_computed_again_on_resume(tmp_path, monkeypatch, ekf_plugin):
+    """Bug: a corrupted chunk .npz on --resume was a BadZipFile traceback, and the chunk
+    was not recomputed. The resumed study is the bytes of one run straight through."""
+    from ddmr_mj import montecarlo
+
+    straight = tmp_path / "straight"
+    args = [*RESUMED, "--plugin", str(ekf_plugin)]
+    assert montecarlo.main([*args, "--out", str(straight)]) == 0
+    out = tmp_path / "mc"
+    restore = _stop_after_first_chunk(monkeypatch)
+    assert montecarlo.main([*args, "--out", str(out)]) == 130
+    restore()
+    chunk = tmp_path / "mc.chunks" / "ekf-plugin-0-1.npz"
+    chunk.write_bytes(chunk.read_bytes()[: len(chunk.read_bytes()) // 2])  # cut short
+    assert montecarlo.main([*args, "--out", str(out), "--resume"]) == 0
+    for name in ("runs.csv", "summary.json"):
+        assert (out / name).read_bytes() == (straight / name).read_bytes(), name
