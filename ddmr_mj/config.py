@@ -75,11 +75,19 @@ class RunConfig:
         for registry, name in ((ESTIMATORS, self.estimator), (HIGH_LEVEL, self.controller),
                                (LOW_LEVEL, self.low_level_controller)):
             registry[name]
+        for name in ("low_level_period", "high_level_period"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+                    math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
         if self.duration is not None:
             if not (math.isfinite(self.duration) and self.duration > 0):
                 raise ValueError(f"duration must be a positive number of seconds, "
                                  f"got {self.duration}")
             steps = self.duration / self.high_level_period
+            if not steps <= 1e12:  # before round(): an infinite count would overflow
+                raise ValueError(f"duration {self.duration:g} s is {steps:.3g} control "
+                                 "periods: far beyond any run; shorten it")
             if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
                 raise ValueError(
                     f"duration {self.duration} s is not a whole number of "
@@ -225,7 +233,11 @@ def _value(value, hint, where: str):
     names = " or ".join({float: "a number", int: "an integer", str: "a string",
                          bool: "true or false"}.get(t, f"a list of {len(typing.get_args(t))}"
                                                        " numbers") for t in _options(hint))
-    raise UsageError(f"{where}: expected {names}, got {value!r}")
+    shown = repr(value)
+    if len(shown) > 60:
+        shown = shown[:60] + f"... ({len(value)} entries)" if isinstance(value, list) \
+            else shown[:60] + "..."
+    raise UsageError(f"{where}: expected {names}, got {shown}")
 
 
 def _build(cls, table: dict, where: str, base=None, exclude=()):

@@ -120,6 +120,29 @@ def deferred() -> Iterator[None]:
         raise exc
 
 
+#: The address space the commands need: their libraries (OpenBLAS's per-thread buffers,
+#: MuJoCo, Arrow under Rerun) map about 2.5 GiB as they load. Measured on 2 cores: a run
+#: works under ``ulimit -v`` of 2.5 GiB and more, and below it fails some way or other (a
+#: segmentation fault at 0.5 GiB, an OpenBLAS abort at 0.9, an ImportError at 1.5 and 2.0).
+MIN_ADDRESS_SPACE = 3 * 2**30
+
+
+def check_address_space() -> None:
+    """Exit 2 with one line, before any heavy library loads, if the process may map less
+    than :data:`MIN_ADDRESS_SPACE` (``ulimit -v``)."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not POSIX
+        return
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft != resource.RLIM_INFINITY and soft < MIN_ADDRESS_SPACE:
+        os.write(2, (f"error: the address-space limit (ulimit -v) is {soft / 2**30:.2f} GiB; "
+                     f"ddmr_mj needs {MIN_ADDRESS_SPACE / 2**30:.0f} GiB (its libraries map "
+                     f"about 2.5 GiB as they load): raise it, for example ulimit -v "
+                     f"unlimited\n").encode())
+        raise SystemExit(USAGE)
+
+
 def quit_on_signal_while_starting() -> dict:
     """For a ``__main__`` module, before its heavy imports: SIGINT or SIGTERM during them
     prints one line and exits 130 (143) instead of a 40-line import traceback. Returns the
@@ -132,6 +155,7 @@ def quit_on_signal_while_starting() -> dict:
         os.write(2, b"error: interrupted while starting; nothing was done\n")
         os._exit(TERMINATED if signum == signal.SIGTERM else INTERRUPTED)
 
+    check_address_space()
     if threading.current_thread() is not threading.main_thread():
         return {}
     return {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -172,6 +196,11 @@ def run_main(body: Callable[[], int | None]) -> int:
         return interrupt_code(exc)
     except MemoryError:
         return fail("out of memory; shorten the run or use fewer robots")
+    except ImportError as exc:
+        if "failed to map" not in str(exc) and "allocate memory" not in str(exc):
+            raise
+        return fail(f"out of memory while loading a library ({exc}); is the address space "
+                    "limited (ulimit -v)?")
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
         return fail(f"{where}{exc.strerror or exc}")

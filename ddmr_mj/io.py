@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -20,10 +21,24 @@ from ddmr_mj.files import (
     read_input_text,
 )
 
-__all__ = ["EXIT_HELP", "OneLineParser", "UsageError", "atomic_write_bytes",
-           "atomic_write_text", "check_distinct", "check_out_dir", "check_writable",
-           "int_at_least", "json_safe", "positive_float", "publish", "read_input",
-           "read_input_text"]
+__all__ = [
+    "EXIT_HELP",
+    "MAX_LAPS",
+    "MAX_RUNS",
+    "OneLineParser",
+    "UsageError",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "check_distinct",
+    "check_out_dir",
+    "check_writable",
+    "int_at_least",
+    "json_safe",
+    "positive_float",
+    "publish",
+    "read_input",
+    "read_input_text",
+]
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -36,7 +51,25 @@ class OneLineParser(argparse.ArgumentParser):
                          **kwargs)
 
     def error(self, message: str):
-        raise UsageError(message)
+        raise UsageError(short_choices(message))
+
+
+#: Choices listed in an invalid-choice error before the rest are counted.
+CHOICES_SHOWN = 6
+
+
+def short_choices(message: str) -> str:
+    """argparse's ``invalid choice: 'x' (choose from 'a', 'b', ...)`` with at most
+    :data:`CHOICES_SHOWN` names and the command that lists them all; other messages as
+    they are."""
+    m = re.fullmatch(r"(.*invalid choice: .*?) \(choose from (.*)\)", message, flags=re.S)
+    if m is None:
+        return message
+    names = [n.strip().strip("'") for n in m.group(2).split(",")]
+    if len(names) <= CHOICES_SHOWN:
+        return f"{m.group(1)} (choose from {', '.join(names)})"
+    return (f"{m.group(1)} (choose from {', '.join(names[:CHOICES_SHOWN])} and "
+            f"{len(names) - CHOICES_SHOWN} more; --help lists them all)")
 
 
 def add_robot_options(parser: argparse.ArgumentParser, shipped, config_help: str | None = None,
@@ -57,6 +90,8 @@ def add_robot_options(parser: argparse.ArgumentParser, shipped, config_help: str
 
 #: The periods a physics step must divide: the low-level (and so the high-level) period.
 BASE_PERIOD_S = 0.01
+#: The finest physics step accepted (10 us, a hundredth of the tyre's fastest mode).
+MIN_PHYSICS_DT_S = 1e-5
 
 
 def add_physics_dt_option(parser: argparse.ArgumentParser) -> None:
@@ -72,6 +107,10 @@ def checked_physics_dt(value: float | None) -> float | None:
     its usual calibration file: :func:`ddmr_mj.robot.calibration_path`.)"""
     if value is None:
         return None
+    if value < MIN_PHYSICS_DT_S:
+        raise UsageError(f"--physics-dt {value:g} s is below {MIN_PHYSICS_DT_S:g} s: the "
+                         f"fastest tyre mode is about 1.1 ms, and a {value:g} s step would "
+                         f"take {BASE_PERIOD_S / value:.3g} steps per 10 ms")
     ratio = BASE_PERIOD_S / value
     if value > BASE_PERIOD_S or abs(ratio - round(ratio)) > 1e-9 * ratio:
         raise UsageError(f"--physics-dt {value:g} s is not a whole fraction of the "
@@ -79,11 +118,17 @@ def checked_physics_dt(value: float | None) -> float | None:
     return value
 
 
+#: The largest left/right wheel-radius asymmetry accepted (a fraction), on the command line
+#: and in :class:`ddmr_mj.perturbation.PerturbationFactors`.
+MAX_ASYMMETRY = 0.1
+
+
 def add_actuator_options(parser: argparse.ArgumentParser) -> None:
     """Explicit left/right asymmetry and motor factors of one run (like ``--mass-scale``)."""
     parser.add_argument("--wheel-radius-asymmetry", metavar="A", default=None,
-                        type=fraction("--wheel-radius-asymmetry"),
-                        help="right wheels' radius (1 + A) times the left ones' (0.01 for 1%%)")
+                        type=fraction("--wheel-radius-asymmetry", MAX_ASYMMETRY),
+                        help="right wheels' radius (1 + A) times the left ones', |A| < "
+                             f"{MAX_ASYMMETRY:g} (0.01 for 1%%)")
     parser.add_argument("--motor-constant-scale", metavar="F[,L]", default=None,
                         type=side_factors("--motor-constant-scale"),
                         help="explicit dcmotor K factor: both sides, or right,left")
@@ -106,13 +151,13 @@ def side_factors(name: str):
     return parse
 
 
-def fraction(name: str):
-    """An argparse ``type`` for a signed fraction, |F| < 0.5, naming ``name``."""
+def fraction(name: str, limit: float = 0.5):
+    """An argparse ``type`` for a signed fraction, |F| < ``limit``, naming ``name``."""
 
     def parse(text: str) -> float:
         value = _number(name, text)
-        if not math.isfinite(value) or abs(value) >= 0.5:
-            raise argparse.ArgumentTypeError(f"{name} must be a fraction with |F| < 0.5 "
+        if not math.isfinite(value) or abs(value) >= limit:
+            raise argparse.ArgumentTypeError(f"{name} must be a fraction with |F| < {limit:g} "
                                              f"(0.01 for 1%), got {text!r}")
         return value
 
@@ -127,6 +172,8 @@ def prog_name(subcommand: str, module_form: str) -> str:
 
 def _number(name: str, text: str) -> float:
     try:
+        if "_" in text:  # Python reads 1_0 as 10; a command line should not
+            raise ValueError
         return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
@@ -144,17 +191,29 @@ def positive_float(name: str):
     return parse
 
 
-def int_at_least(name: str, minimum: int):
-    """An argparse ``type`` for a whole number >= ``minimum``, naming ``name``."""
+#: Laps of a path and robots of a study beyond which no run fits any machine: refused as
+#: arguments, before they become counts (10**310 laps would overflow a float).
+MAX_LAPS = 10**6
+MAX_RUNS = 10**7
+
+
+def int_at_least(name: str, minimum: int, maximum: int = 2**63 - 1):
+    """An argparse ``type`` for a whole number from ``minimum`` to ``maximum`` (no
+    underscores, so that ``1_0`` is not ten), naming ``name``."""
 
     def parse(text: str) -> int:
         try:
+            if "_" in text:
+                raise ValueError
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"{name} must be a whole number, got {text!r}") from None
+                f"{name} must be a whole number, got {text[:40]!r}") from None
         if value < minimum:
             raise argparse.ArgumentTypeError(f"{name} must be >= {minimum}, got {text!r}")
+        if value > maximum:
+            raise argparse.ArgumentTypeError(f"{name} must be at most {maximum:g}, got "
+                                             f"{text[:40]}{'...' if len(text) > 40 else ''}")
         return value
 
     return parse

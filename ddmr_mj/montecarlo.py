@@ -48,6 +48,8 @@ from ddmr_mj.config import (
 )
 from ddmr_mj.engines import StudyInterrupted, chunked, study_engine
 from ddmr_mj.io import (
+    MAX_LAPS,
+    MAX_RUNS,
     OneLineParser,
     UsageError,
     add_physics_dt_option,
@@ -114,7 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_imu_options(p)
     add_uncertainty_option(p)
     add_physics_dt_option(p)
-    p.add_argument("--runs", metavar="N", type=int_at_least("--runs", 1), required=True,
+    p.add_argument("--runs", metavar="N", type=int_at_least("--runs", 1, MAX_RUNS), required=True,
                    help="perturbed robots per estimator")
     p.add_argument("--estimators", metavar="LIST", type=_estimators, default=["ekf", "odometry"],
                    help="comma-separated, from: " + ", ".join(ESTIMATORS.names()) +
@@ -128,7 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", metavar="S", type=positive_float("--duration"), default=None,
                    help="simulated seconds, a whole number of 20 ms control periods "
                         "(default: every lap, to the stop)")
-    p.add_argument("--laps", metavar="N", type=int_at_least("--laps", 1), default=1,
+    p.add_argument("--laps", metavar="N", type=int_at_least("--laps", 1, MAX_LAPS), default=1,
                    help="laps of the trajectory in one run (1)")
     p.add_argument("--engine", choices=("local", "dask"), default="local",
                    help="where the robots run: local (this process, default) or dask (a "

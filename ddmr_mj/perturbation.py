@@ -14,12 +14,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from ddmr_mj.io import MAX_ASYMMETRY
 from ddmr_mj.robot import CHASSIS, RobotIndex, load_model, load_spec, robot_bodies
 
 #: Sane bounds for any perturbation factor; beyond them the robot is a different robot.
 FACTOR_BOUNDS = (0.5, 2.0)
-#: Largest left/right wheel-radius asymmetry accepted (a fraction).
-MAX_ASYMMETRY = 0.1
 #: The multiplicative factors of PerturbationFactors.
 SCALES = ("mass_scale", "inertia_scale", "wheel_radius_scale", "motor_constant_right_scale",
           "motor_constant_left_scale", "resistance_right_scale", "resistance_left_scale")

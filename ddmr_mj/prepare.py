@@ -113,10 +113,21 @@ def check_size(n_hl: int, per_hl: int, robots: int, nq: int = 0, extra_per_hl: i
             f"robots")
 
 
+#: More control steps than this (a 20 ms period: 230 days) is no run any machine holds;
+#: refused before the count is formed (an infinite or 1e300-step count would overflow).
+MAX_CONTROL_STEPS = 10**9
+
+
 def control_steps(traj: Trajectory, config: RunConfig) -> int:
-    """High-level steps of a run: its duration (or the trajectory's) over the period."""
+    """High-level steps of a run: its duration (or the trajectory's) over the period; a
+    UsageError if there would be more than :data:`MAX_CONTROL_STEPS`."""
     duration = traj.duration if config.duration is None else config.duration
-    return max(1, round(duration / config.high_level_period))
+    steps = duration / config.high_level_period
+    if not steps <= MAX_CONTROL_STEPS:
+        raise UsageError(f"the run would last {duration:.3g} s, {steps:.3g} control steps of "
+                         f"{config.high_level_period * 1e3:g} ms; at most "
+                         f"{MAX_CONTROL_STEPS:.0e} steps: shorten it (duration, laps, speed)")
+    return max(1, round(steps))
 
 
 def prepare(traj: Trajectory, config: RunConfig, calib: Calibration | None = None,

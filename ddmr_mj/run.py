@@ -18,7 +18,12 @@ import time
 from pathlib import Path
 
 from ddmr_mj import exits, report
+
+if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
+    exits.quit_on_signal_while_starting()
+
 from ddmr_mj.io import (
+    MAX_LAPS,
     OneLineParser,
     UsageError,
     add_actuator_options,
@@ -99,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", metavar="S", type=positive_float("--duration"), default=None,
                    help="simulated seconds, a whole number of 20 ms control periods "
                         "(default: every lap, to the stop)")
-    p.add_argument("--laps", metavar="N", type=int_at_least("--laps", 1), default=1,
+    p.add_argument("--laps", metavar="N", type=int_at_least("--laps", 1, MAX_LAPS), default=1,
                    help="laps of the square, eight or flower in one run (1)")
     p.add_argument("--waypoints", metavar="FILE", type=Path, default=None,
                    help="CSV with header x,y (metres), for the waypoints scenario")
@@ -329,8 +334,6 @@ def _validate(args, stream: Sink) -> None:
                 raise UsageError(f"{option} applies only to the waypoints scenario")
     if args.laps != 1 and args.scenario == "step":
         raise UsageError("--laps does not apply to the step scenario")
-    if args.laps != 1 and args.scenario == "waypoints" and not args.closed:
-        raise UsageError("--laps on waypoints needs a closed path: pass --closed")
     check_distinct(**{"--rrd": stream.rrd, "--summary-json": args.summary_json})
     if args.summary_json is not None:
         check_writable(args.summary_json)

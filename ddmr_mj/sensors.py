@@ -25,6 +25,16 @@ import numpy as np
 
 from ddmr_mj.backend import VectorOps
 
+#: The largest value each noise or error term may take: a hundred times the worst consumer
+#: MEMS part's, or its full scale (an ADC step above it reads nothing but zero). The
+#: MPU-6050 (the defaults): 1.75e-4 rad/s/sqrt(Hz), 2e-5 rad/s/sqrt(s), 1e-3 rad/s,
+#: 3.9e-3 m/s^2/sqrt(Hz); its full scales 4.4 rad/s and 19.6 m/s^2.
+SENSOR_LIMITS = {"gyro_noise_density": 0.1, "gyro_bias_walk": 0.01, "gyro_bias_init_std": 0.5,
+                 "accel_noise_density": 1.0, "gyro_scale_std": 0.2,
+                 "gyro_misalignment_std": 0.2, "gyro_bias_instability": 0.5,
+                 "gyro_quantum": 0.1, "accel_bias_std": 2.0, "accel_scale_std": 0.2,
+                 "accel_quantum": 1.0}
+
 
 @dataclasses.dataclass(frozen=True)
 class SensorConfig:
@@ -97,6 +107,10 @@ class SensorConfig:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
                     math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {value}")
+        for name, limit in SENSOR_LIMITS.items():
+            if getattr(self, name) > limit:
+                raise ValueError(f"{name} = {getattr(self, name):g} is beyond {limit:g}, the "
+                                 f"largest a working sensor could have")
         if not (math.isfinite(self.gyro_bias_tau) and self.gyro_bias_tau > 0):
             raise ValueError(f"gyro_bias_tau must be > 0 s, got {self.gyro_bias_tau}")
         scale = self.gyro_scale_error

@@ -58,6 +58,11 @@ def constants(model: mujoco.MjModel, deflection_m: float = STATIC_DEFLECTION_M
     return k, 2.0 * math.sqrt(k * share)
 
 
+#: The largest static deflection accepted, as a share of the tyre's radius (a car tyre
+#: deflects about 10% of its section height, a small robot's rubber tyre far less).
+MAX_DEFLECTION_SHARE = 0.2
+
+
 def explicit(spec: mujoco.MjSpec, deflection_m: float = STATIC_DEFLECTION_M,
              slip_eps: float = SLIP_EPS) -> mujoco.MjSpec:
     """``spec`` (changed in place, and returned) with its tyres on the explicit tyre: each
@@ -78,6 +83,10 @@ def explicit(spec: mujoco.MjSpec, deflection_m: float = STATIC_DEFLECTION_M,
         geom = spec.geom(name)
         if geom.type != mujoco.mjtGeom.mjGEOM_SPHERE:
             raise UsageError(f"the explicit tyre needs sphere tyres; {name} is not one")
+        if deflection_m > MAX_DEFLECTION_SHARE * float(geom.size[0]):
+            raise UsageError(f"--deflection {deflection_m:g} m is more than "
+                             f"{MAX_DEFLECTION_SHARE:.0%} of {name}'s radius "
+                             f"({float(geom.size[0]):g} m): a tyre, not a spring")
         geom.contype, geom.conaffinity = 0, 0
     ensure_loaded()
     spec.activate_plugin(PLUGIN)

@@ -61,6 +61,8 @@ def read_waypoints(path: str | Path) -> np.ndarray:
     pts, where = [], []
     for lineno, row in lines:
         try:
+            if "_" in row[ix] or "_" in row[iy]:  # float() reads 1_0 as 10; a CSV does not
+                raise ValueError
             x, y = float(row[ix]), float(row[iy])
         except IndexError:
             raise WaypointError(f"waypoint file {path} line {lineno}: missing a column") from None

@@ -506,3 +506,90 @@ def test_a_corrupt_chunk_is_computed_again_on_resume(tmp_path, monkeypatch, ekf_
     assert montecarlo.main([*args, "--out", str(out), "--resume"]) == 0
     for name in ("runs.csv", "summary.json"):
         assert (out / name).read_bytes() == (straight / name).read_bytes(), name
+
+
+# ----------------------------------------------------------------- bad input, one line
+
+_BIG = "1" + "0" * 310
+_LONG_OFFSET = "[run]\ninitial_offset = [" + ",".join(["0.0"] * 200000) + "]\n"
+_DEEP = "[run]\nseed = " + "[" * 100000 + "]" * 100000 + "\n"
+
+
+@pytest.mark.parametrize("command,args,files,says", [
+    # 6: overflow where a number becomes a count, and a parse that recursed
+    ("run", ["eight", "--duration", "1e308"], {}, "far beyond any run"),
+    ("run", ["eight", "--laps", _BIG], {}, "--laps must be at most 1e+06"),
+    ("montecarlo", ["eight", "--laps", _BIG, "--runs", "1"], {}, "--laps must be at most"),
+    ("montecarlo", ["eight", "--runs", _BIG], {}, "--runs must be at most 1e+07"),
+    ("run", ["waypoints", "--waypoints", "w.csv", "--speed", "1e-300", "--laps", "1000000"],
+     {"w.csv": "x,y\n0,0\n1,0\n1,1\n0,0\n"}, "at most 1e+09 steps: shorten it"),
+    ("run", ["eight", "--config", "deep.toml"], {"deep.toml": _DEEP}, "nested too deeply"),
+    # 8: messages that name the file, table and key, and stay short
+    ("run", ["eight", "--config", "c.toml"], {"c.toml": "[run]\nhigh_level_period = nan\n"},
+     "c.toml [run]: high_level_period must be a positive number of seconds, got nan"),
+    ("run", ["eight", "--config", "c.toml"], {"c.toml": "[run]\nlow_level_period = 0\n"},
+     "c.toml [run]: low_level_period must be a positive number of seconds, got 0.0"),
+    ("run", ["eight", "--config", "c.toml"], {"c.toml": "[run]\nlow_level_period = -0.02\n"},
+     "c.toml [run]: low_level_period must be"),
+    ("run", ["eight", "--config", "c.toml"], {"c.toml": _LONG_OFFSET}, "(200000 entries)"),
+    ("run", ["eight", "--model", "."], {}, "is a directory, not a file"),
+    ("calibrate", ["--physics-dt", "1e-9"], {}, "--physics-dt 1e-09 s is below 1e-05 s"),
+    ("run", ["eight", "--wheel-radius-asymmetry", "0.3"], {}, "|F| < 0.1"),
+    ("run", ["eight", "--estimator", "nope"], {}, "more; --help lists them all)"),
+    # 9: nonsense accepted
+    ("run", ["eight", "--config", "c.toml"], {"c.toml": "[sensors]\ngyro_quantum = 1e300\n"},
+     "gyro_quantum = 1e+300 is beyond 0.1"),
+    ("tyre", ["--model", "hbe_robocar", "--deflection", "1e9", "--check"], {},
+     "is more than 20% of wheel_fl_tyre's radius"),
+    ("run", ["waypoints", "--waypoints", "w.csv"], {"w.csv": "x,y,x\n0,0,0\n1,0,0\n1,1,0\n"},
+     "the header names column x 2 times"),
+    ("run", ["eight", "--seed", "1_0"], {}, "--seed must be a whole number, got '1_0'"),
+    ("run", ["waypoints", "--waypoints", "w.csv"], {"w.csv": "x,y\n0,0\n1_0,0\n1,1\n"},
+     "line 3: non-numeric value"),
+])
+def test_bad_input_is_one_short_line_naming_it_and_exit_2(tmp_path, monkeypatch, capsys,
+                                                          command, args, files, says):
+    """Bugs: overflow tracebacks (exit 3), messages that named no file or key or ran to
+    10 MB, and nonsense accepted (exit 0). Each is now one line of at most 400 characters
+    that says what is wrong, exit 2."""
+    import importlib
+
+    monkeypatch.chdir(tmp_path)
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    main = importlib.import_module(f"ddmr_mj.{command}").main
+    assert main([*args, *(["--no-rrd"] if command == "run" else [])]) == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and len(lines[0]) <= 400 and says in lines[0], err[:500]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(files)
+
+
+def test_a_closed_waypoint_file_is_a_loop_that_can_be_lapped(tmp_path, capsys):
+    """Bug: a file whose last point is its first (the README's closed loop) was refused
+    with --laps 3 unless --closed was passed too."""
+    from ddmr_mj import run
+
+    path = tmp_path / "loop.csv"
+    path.write_text("x,y\n0,0\n0.5,0\n0.5,0.5\n0,0.5\n0,0\n")
+    assert run.main(["waypoints", "--waypoints", str(path), "--laps", "3", "--duration",
+                     "0.2", "--no-rrd", "--quiet"]) == 0
+
+
+def test_a_too_small_address_space_is_one_line_before_any_library_loads(tmp_path):
+    """Bug: under ulimit -v of 500 MB the command line segfaulted, at 700-900 MB it gave
+    an ImportError traceback. Each command form now checks the limit first."""
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (500 * 2**20, resource.RLIM_INFINITY))
+
+    for cmd in ([sys.executable, "-m", "ddmr_mj.run", "eight"],
+                [sys.executable, "-m", "ddmr_mj.montecarlo", "eight", "--runs", "1"],
+                [sys.executable, "-c", "import sys; from ddmr_mj import cli; "
+                                       "sys.exit(cli.main(['run', 'eight']))"]):
+        p = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=60,
+                           preexec_fn=limit)
+        assert p.returncode == 2, p.stderr[-500:]
+        assert p.stderr.startswith("error: the address-space limit (ulimit -v) is 0.49 GiB")
+        assert len(p.stderr.strip().splitlines()) == 1
