@@ -21,7 +21,6 @@ from ddmr_mj import exits, report
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
-
 from ddmr_mj.io import (
     MAX_LAPS,
     OneLineParser,
@@ -49,7 +48,7 @@ EXAMPLES = """examples:
   python -m ddmr_mj.run eight --config run.toml --plugin examples/pure_pursuit.py
   python -m ddmr_mj.run flower --estimator odometry --perturb --seed 4 --summary-json s.json
   python -m ddmr_mj.run waypoints --waypoints path.csv --speed 0.1 --estimator truth
-  python -m ddmr_mj.run waypoints --waypoints loop.csv --closed --laps 3
+  python -m ddmr_mj.run waypoints --waypoints loop.csv --laps 3   (its last point its first)
 """
 #: Cruise speed of the waypoints scenario when --speed is not given (m/s).
 DEFAULT_SPEED = 0.1
@@ -155,8 +154,7 @@ PROGRESS_DELAY = 2.0
 
 
 def _progress(duration_s: float, quiet: bool):
-    """Progress in seconds simulated (a bar on a terminal, lines elsewhere), or None. The
-    run's deferred imports (2 to 4 s) are made first: a short run shows no bar."""
+    """Progress in seconds simulated (a bar or lines), or None; deferred imports first."""
     for deferred in ("control", "scipy.signal", "scipy.stats"):
         __import__(deferred)
     if quiet:
@@ -324,16 +322,15 @@ def _validate(args, stream: Sink) -> None:
         raise UsageError("--rrd and --no-rrd contradict each other")
     if args.serve and args.no_rrd:
         raise UsageError("--serve hosts the recording file, and --no-rrd writes none")
-    if args.duration is not None and args.scenario == "step":
-        raise UsageError("--duration does not apply to the step scenario")
+    for given, option in ((args.duration is not None, "--duration"), (args.laps != 1, "--laps")):
+        if given and args.scenario == "step":
+            raise UsageError(f"{option} does not apply to the step scenario")
     if args.scenario != "waypoints":
         for given, option in ((args.waypoints is not None, "--waypoints"),
                               (args.speed is not None, "--speed"),
                               (args.closed, "--closed")):
             if given:
                 raise UsageError(f"{option} applies only to the waypoints scenario")
-    if args.laps != 1 and args.scenario == "step":
-        raise UsageError("--laps does not apply to the step scenario")
     check_distinct(**{"--rrd": stream.rrd, "--summary-json": args.summary_json})
     if args.summary_json is not None:
         check_writable(args.summary_json)

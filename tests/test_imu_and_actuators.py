@@ -349,7 +349,7 @@ def test_a_calibration_made_at_another_step_is_refused(tmp_path):
     (["--gyro-scale-error", "-0.7"], "--gyro-scale-error must be a fraction"),
     (["--motor-constant-scale", "1,2,3"], "takes F or RIGHT,LEFT"),
     (["--resistance-scale", "-1"], "--resistance-scale must be positive"),
-    (["--wheel-radius-asymmetry", "0.2"], "within +-0.1"),
+    (["--wheel-radius-asymmetry", "0.2"], "|F| < 0.1"),
 ])
 def test_bad_imu_dt_and_actuator_options_get_one_line_and_exit_2(argv, message):
     p = subprocess.run([sys.executable, "-m", "ddmr_mj.run", "eight", "--no-rrd",

@@ -349,23 +349,23 @@ def test_a_full_disk_is_exit_2_naming_the_path_and_leaves_no_file(tmp_path, caps
 # ------------------------------------------------------------ 7: sizes, before allocation
 
 
-@pytest.mark.parametrize("args", [
-    ["eight", "--duration", "1e9"],
-    ["eight", "--duration", "1e300"],
-    ["eight", "--duration", "1e6"],
-    ["eight", "--laps", "1000000000"],
-    ["waypoints", "--waypoints", "w.csv", "--speed", "1e-9"],
+@pytest.mark.parametrize("args,says", [
+    (["eight", "--duration", "1e9"], "control steps of 20 ms; at most 1e+09 steps"),
+    (["eight", "--duration", "1e300"], "far beyond any run"),
+    (["eight", "--duration", "1e6"], "this machine has"),  # within the count, not memory
+    (["eight", "--laps", "1000000000"], "--laps must be at most 1e+06"),
+    (["waypoints", "--waypoints", "w.csv", "--speed", "1e-9"], "at most 1e+09 steps"),
 ])
-def test_oversized_runs_are_refused_before_allocation(tmp_path, monkeypatch, capsys, args):
+def test_oversized_runs_are_refused_before_allocation(tmp_path, monkeypatch, capsys, args,
+                                                      says):
     monkeypatch.chdir(tmp_path)
     Path("w.csv").write_text("x,y\n0,0\n1,0.5\n2,0\n")
     assert run_cli.main([*args, "--no-rrd", "--quiet"]) == exits.USAGE
-    line = _error_line(capsys.readouterr().err)
-    assert "GiB" in line and "this machine has" in line
+    assert says in _error_line(capsys.readouterr().err)
 
 
 def test_an_oversized_study_is_refused_before_allocation(tmp_path, capsys):
-    assert montecarlo.main(["eight", "--runs", "1000000000", "--out",
+    assert montecarlo.main(["eight", "--runs", "1000000", "--out",
                             str(tmp_path / "mc")]) == exits.USAGE
     assert "GiB" in _error_line(capsys.readouterr().err)
     assert list(tmp_path.iterdir()) == []
