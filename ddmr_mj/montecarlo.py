@@ -361,8 +361,7 @@ def _study(args, out: Path) -> int:
         print(f"wrote {out}/ in {time.perf_counter() - t0:.1f} s")
     bad = summary["diverged"]
     if bad:
-        listed = ", ".join(f"{b['estimator']} seed {b['seed']} {b['status']}" for b in bad[:5])
-        more = f" and {len(bad) - 5} more" if len(bad) > 5 else ""
+        listed, more = _diverged_list(bad), ""
         if args.allow_diverged:
             print(f"warning: {len(bad)} robot(s) diverged ({listed}{more}); they are marked "
                   f"in {out}/runs.csv and left out of the statistics", file=sys.stderr)
@@ -372,6 +371,21 @@ def _study(args, out: Path) -> int:
                   f"accept)", file=sys.stderr)
             return exits.DIVERGED
     return exits.OK
+
+
+def _diverged_list(bad: list[dict], groups: int = 3, seeds: int = 6) -> str:
+    """The diverged robots, one group per estimator and status: ``ekf seeds 1, 3 diverged
+    at t = 1.000 s (why)``, at most ``groups`` groups of ``seeds`` seeds each."""
+    grouped: dict[tuple[str, str], list[int]] = {}
+    for b in bad:
+        grouped.setdefault((b["estimator"], b["status"]), []).append(b["seed"])
+    parts = []
+    for (est, status), ss in list(grouped.items())[:groups]:
+        shown = ", ".join(map(str, ss[:seeds])) + (f" and {len(ss) - seeds} more"
+                                                    if len(ss) > seeds else "")
+        parts.append(f"{est} seed{'s' if len(ss) > 1 else ''} {shown} {status}")
+    rest = len(grouped) - groups
+    return "; ".join(parts) + (f"; and {rest} other group(s) in runs.csv" if rest > 0 else "")
 
 
 def main(argv: list[str] | None = None) -> int:
