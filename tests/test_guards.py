@@ -584,3 +584,64 @@ def test_the_gain_recursion_stays_bounded_over_many_laps():
                                               setup.params.d)).max()
 
     assert largest(3) < 1.5 * largest(1)
+
+
+# ---------------------------------------------------------------- survivors of the first set
+# (docs/mutation.md, "Hand-written bugs": each test below was written after its bug survived)
+
+
+def test_the_nees_band_fraction_is_over_steps_of_the_robot_average():
+    """Survivor H16: the NEES averaged over time per robot instead of over the robots per
+    step. Two robots, four steps: per step the averages are 3, 3, 30, 30 (robot 0 at 1, 1,
+    30, 30; robot 1 at 5, 5, 30, 30), so half the steps are inside the 3-dof band for two
+    runs, whereas the robots' time averages (15.5, 17.5) are both outside."""
+    values = np.array([[1.0, 1.0, 30.0, 30.0], [5.0, 5.0, 30.0, 30.0]])
+    out = metrics.nees_summary(values, dof=3)
+    lo, hi = out["bounds_95"]
+    assert lo < 3.0 < hi < 15.5
+    assert out["fraction_of_time_within_bounds"] == 0.5
+    assert out["average_nees"] == pytest.approx(16.5, rel=1e-12) and out["runs"] == 2
+
+
+def test_a_config_file_may_give_a_float_key_as_a_whole_number(tmp_path):
+    """Survivor H23: an integer refused for a float key (``gyro_bias_tau = 100``,
+    ``duration = 30``): TOML writes whole numbers so, and the value is the float."""
+    from ddmr_mj.config import from_toml
+
+    path = _write(tmp_path, "[run]\nduration = 30\nlow_level_pole = 20\n[sensors]\n"
+                            "gyro_bias_tau = 100\n", "c.toml")
+    cfg = from_toml(path)
+    assert (cfg.duration, cfg.low_level_pole, cfg.sensors.gyro_bias_tau) == (30.0, 20.0, 100.0)
+    assert isinstance(cfg.duration, float) and isinstance(cfg.sensors.gyro_bias_tau, float)
+
+
+def test_a_config_file_over_a_base_keeps_the_bases_other_settings(tmp_path):
+    """Survivor H24: a table built from the defaults, not from the base: ``from_toml(path,
+    base)`` must change only the keys the file gives."""
+    from ddmr_mj.config import from_toml
+
+    base = dataclasses.replace(RunConfig(), seed=7, low_level_pole=22.0,
+                               sensors=dataclasses.replace(SensorConfig(), gyro_bias_tau=50.0,
+                                                           accel_bias_std=0.02))
+    path = _write(tmp_path, "[run]\nperturb = true\n[sensors]\naccel_bias_std = 0.03\n",
+                  "c.toml")
+    cfg = from_toml(path, base)
+    assert cfg.perturb and cfg.seed == 7 and cfg.low_level_pole == 22.0
+    assert cfg.sensors.accel_bias_std == 0.03 and cfg.sensors.gyro_bias_tau == 50.0
+
+
+def test_the_loops_disturbance_torque_has_its_corner_frequency_at_the_low_level_rate():
+    """Survivor H26: the disturbance sampled at the high-level period, not the low-level
+    one (its corner then at 2 Hz, not 1). The pre-drawn torques of a run, one row per
+    10 ms tick, have the lag-one autocorrelation exp(-2 pi f_c T_ll) = 0.939 (0.882 with
+    the bug; the estimate's sampling std over 120 s and four wheels is 0.002: bound 0.01)
+    and the stationary std of the config."""
+    cfg = RunConfig(duration=120.0, perturb=True, seed=3)
+    setup = prepare(eight(), cfg)
+    tq = Streams.draw(setup, cfg, [cfg.seed]).torque[0]
+    assert tq.shape == (setup.n_hl * setup.per_hl, 4)
+    x = tq - tq.mean(axis=0)
+    rho = np.sum(x[1:] * x[:-1]) / np.sum(x * x)
+    a = math.exp(-2 * math.pi * cfg.disturbance_config.cutoff_hz * setup.t_ll)
+    assert abs(rho - a) < 0.01, (rho, a)
+    assert np.std(tq) == pytest.approx(cfg.disturbance_config.std_nm, rel=0.2)

@@ -233,8 +233,8 @@ def test_the_shared_options_parse_their_values_and_document_themselves():
         "controllers (repeatable) --physics-dt S physics step in seconds instead of the "
         "MJCF's (e.g. 0.0005); a whole fraction of 10 ms, with its own calibration file "
         "--wheel-radius-asymmetry A right wheels' radius (1 + A) times the left ones', |A| "
-        "< 0.1 (0.01 for 1%) --motor-constant-scale F[,L] explicit dcmotor K factor: both sides, or "
-        "right,left --resistance-scale F[,L] explicit dcmotor resistance factor: both "
+        "< 0.1 (0.01 for 1%) --motor-constant-scale F[,L] explicit dcmotor K factor: both "
+        "sides, or right,left --resistance-scale F[,L] explicit dcmotor resistance factor: both "
         "sides, or right,left exit status:") in text
     bare = io.OneLineParser(prog="y")
     io.add_robot_options(bare, ["a"], plugins=False)  # no --config, no --plugin
