@@ -9,7 +9,8 @@ For each bug the tool applies the edit to the working tree, runs ``pytest -x`` o
 tests in a fresh process, and restores the file whatever happens. A bug that fails a test
 is **killed** (the first failing test is named); one that passes its tests is run again
 against the whole suite (``--full``, or always when ``tests`` is empty) and is a
-**survivor** only if the whole suite passes. A bug whose ``old`` text is missing is
+**survivor** only if the whole suite passes (a run that times out gives no verdict:
+**timeout**, to be run again). A bug whose ``old`` text is missing is
 reported as **stale** (the code moved on; rewrite the bug). The verdicts go to stdout as a
 Markdown table and, with ``--out``, to a JSON file.
 
@@ -30,8 +31,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _pytest(args: list[str], timeout: float) -> tuple[bool, str]:
-    """(passed, first failing test or the tail of the output)."""
+def _pytest(args: list[str], timeout: float) -> tuple[bool | None, str]:
+    """(passed, first failing test or the tail of the output); passed is None when the
+    run timed out (no verdict: a slow machine is no kill)."""
     cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *args]
     try:
         # This tree's package first, even where another checkout is installed editable.
@@ -39,7 +41,7 @@ def _pytest(args: list[str], timeout: float) -> tuple[bool, str]:
         p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout,
                            env=env)
     except subprocess.TimeoutExpired:
-        return False, f"timeout after {timeout:.0f} s"
+        return None, f"timeout after {timeout:.0f} s"
     if p.returncode == 0:
         return True, ""
     failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", p.stdout, flags=re.M)
@@ -58,11 +60,15 @@ def run_bug(bug: dict, full: bool, timeout: float) -> dict:
         path.write_text(text.replace(bug["old"], bug["new"]), encoding="utf-8")
         if tests:
             passed, by = _pytest(tests, timeout)
+            if passed is None:
+                return {**verdict, "verdict": "timeout", "by": by}
             if not passed:
                 return {**verdict, "verdict": "killed", "by": by}
         if tests and not full:
             return {**verdict, "verdict": "survived its tests", "by": " ".join(tests)}
         passed, by = _pytest(["-n", "2"], timeout * 4)
+        if passed is None:
+            return {**verdict, "verdict": "timeout", "by": by}
         return {**verdict, "verdict": "survived" if passed else "killed", "by": by}
     finally:
         path.write_text(text, encoding="utf-8")
