@@ -5,4 +5,4 @@ and an installed copy are never mixed: ``python -m ddmr_mj.run`` in a checkout r
 checkout's ``models/``, an installed copy its own package data (:func:`ddmr_mj.robot.model_path`).
 """
 
-__version__ = "0.7.0"
+__version__ = "0.7.1"
