@@ -114,14 +114,29 @@ def test_a_nan_estimate_is_a_divergence_in_a_study(plugin, tmp_path, estimator, 
 
 
 def test_a_nan_estimate_stops_a_run_with_exit_1(plugin, tmp_path):
+    """The stopped run's summary is its rows' figures: the RMS tracking error over the
+    samples done (read back from its recording), not over the zeros of the rest."""
+    import numpy as np
+    import rerun.chunk as rrc
+
     p = _cli("ddmr_mj.run", "eight", "--estimator", "nan-after-1s", "--plugin", plugin,
-             "--duration", 2.0, "--no-rrd", "--summary-json", "s.json", "--quiet",
+             "--duration", 2.0, "--rrd", "r.rrd", "--summary-json", "s.json", "--quiet",
              cwd=tmp_path)
     assert p.returncode == 1, p.stderr
     assert p.stderr.strip().splitlines()[-1].startswith("error: robot with seed 0: diverged "
                                                         "at t = 1.000 s (the estimator")
     summary = json.loads((tmp_path / "s.json").read_text())
     assert summary["duration_s"] == 1.0 and "not finite" in summary["stopped"]
+    rows = []
+    for c in rrc.RrdReader(str(tmp_path / "r.rrd")).stream():
+        if c.entity_path == "/plots/error/position/tracking_cm" and not c.is_static:
+            rb = c.to_record_batch()
+            rows += list(zip(rb.column("sim_time").cast("int64").to_pylist(),
+                             rb.column("Scalars:scalars").to_pylist(), strict=True))
+    err = np.ravel([v for _, v in sorted(rows)]) / 100
+    assert len(err) == 51  # t = 0 to 1.00 s
+    assert summary["rms_position_error_m"] == pytest.approx(np.sqrt(np.mean(err**2)),
+                                                            rel=1e-12)
 
 
 @pytest.mark.parametrize("estimator,says", [
