@@ -45,7 +45,8 @@ def _pytest(args: list[str], timeout: float) -> tuple[bool | None, str]:
     if p.returncode == 0:
         return True, ""
     failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", p.stdout, flags=re.M)
-    return False, failed[0] if failed else p.stdout.strip().splitlines()[-1:][0]
+    tail = (p.stdout.strip() or p.stderr.strip() or f"exit {p.returncode}").splitlines()[-1]
+    return False, failed[0] if failed else tail
 
 
 def run_bug(bug: dict, full: bool, timeout: float) -> dict:
