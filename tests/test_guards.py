@@ -645,3 +645,18 @@ def test_the_loops_disturbance_torque_has_its_corner_frequency_at_the_low_level_
     a = math.exp(-2 * math.pi * cfg.disturbance_config.cutoff_hz * setup.t_ll)
     assert abs(rho - a) < 0.01, (rho, a)
     assert np.std(tq) == pytest.approx(cfg.disturbance_config.std_nm, rel=0.2)
+
+
+def test_a_remembered_gain_schedule_is_keyed_by_its_period():
+    """Survivor H33: the remembered schedule keyed without the period. The same reference
+    arrays at two periods are two error models (F_u scales with Ts): each call returns the
+    schedule of its own period."""
+    from ddmr_mj import highlevel
+    from ddmr_mj.trajectories import sample_schedule
+
+    ref, u_d = sample_schedule(eight(), 0.02, 200)
+    cfg = highlevel.HighLevelConfig()
+    a = highlevel.cached_gain_schedule(ref.theta, u_d, 0.02, 0.0, cfg)
+    b = highlevel.cached_gain_schedule(ref.theta, u_d, 0.04, 0.0, cfg)
+    np.testing.assert_array_equal(b, highlevel.gain_schedule(ref.theta, u_d, 0.04, 0.0, cfg))
+    assert not np.array_equal(a, b)
