@@ -134,3 +134,26 @@ def nan_into_robot(monkeypatch):
         monkeypatch.setattr(BatchPlant, "step", step)
 
     return install
+
+
+@pytest.fixture
+def interrupt_after_chunks(monkeypatch):
+    """``install(done=1)``: ``engines.run_chunk`` raises KeyboardInterrupt when asked for
+    chunk ``done + 1`` (the first ``done`` finish, as before a Ctrl-C); returns the list of
+    the seeds each call was given. ``install.restore()`` puts the real one back."""
+    from ddmr_mj import engines
+
+    real, calls = engines.run_chunk, []
+
+    def install(done: int = 1) -> list:
+        def cut(*task):
+            calls.append(task[3])
+            if len(calls) == done + 1:
+                raise KeyboardInterrupt
+            return real(*task)
+
+        monkeypatch.setattr(engines, "run_chunk", cut)
+        return calls
+
+    install.restore = lambda: monkeypatch.setattr(engines, "run_chunk", real)
+    return install

@@ -444,21 +444,6 @@ RESUMED = ["eight", "--runs", "4", "--duration", "1", "--quiet", "--estimators",
            "ekf-plugin", "--chunk", "2"]
 
 
-def _stop_after_first_chunk(monkeypatch):
-    from ddmr_mj import engines
-
-    real, calls = engines.run_chunk, []
-
-    def first_only(*task):
-        calls.append(task[3])
-        if len(calls) == 2:
-            raise KeyboardInterrupt
-        return real(*task)
-
-    monkeypatch.setattr(engines, "run_chunk", first_only)
-    return lambda: monkeypatch.setattr(engines, "run_chunk", real)
-
-
 @pytest.fixture
 def ekf_plugin(tmp_path):
     path = tmp_path / "myfilter.py"
@@ -480,8 +465,8 @@ def ekf_plugin(tmp_path):
     ESTIMATORS.unregister("ekf-plugin")
 
 
-def test_a_resume_after_the_plugin_changed_is_refused_never_mixed(tmp_path, monkeypatch,
-                                                                  capsys, ekf_plugin):
+def test_a_resume_after_the_plugin_changed_is_refused_never_mixed(
+        tmp_path, capsys, ekf_plugin, interrupt_after_chunks):
     """Bug: kill a chunked study, edit the plugin estimator, --resume: chunks of two
     versions of the estimator in one study (54 mm apart), exit 0. The manifest records
     each plugin's source hash (and the package's), and a resume under other code is
@@ -490,9 +475,9 @@ def test_a_resume_after_the_plugin_changed_is_refused_never_mixed(tmp_path, monk
 
     out = tmp_path / "mc"
     args = [*RESUMED, "--plugin", str(ekf_plugin), "--out", str(out)]
-    restore = _stop_after_first_chunk(monkeypatch)
+    interrupt_after_chunks()
     assert montecarlo.main(args) == 130
-    restore()
+    interrupt_after_chunks.restore()
     manifest = json.loads((tmp_path / "mc.chunks" / "manifest.json").read_text())
     assert set(manifest["plugins_sha256"]) == {str(ekf_plugin)}
     assert len(manifest["code_sha256"]) == 64 and "git_commit" in manifest
@@ -504,7 +489,8 @@ def test_a_resume_after_the_plugin_changed_is_refused_never_mixed(tmp_path, monk
     assert not out.exists()
 
 
-def test_a_corrupt_chunk_is_computed_again_on_resume(tmp_path, monkeypatch, ekf_plugin):
+def test_a_corrupt_chunk_is_computed_again_on_resume(tmp_path, ekf_plugin,
+                                                     interrupt_after_chunks):
     """Bug: a corrupted chunk .npz on --resume was a BadZipFile traceback, and the chunk
     was not recomputed. The resumed study is the bytes of one run straight through."""
     from ddmr_mj import montecarlo
@@ -513,9 +499,9 @@ def test_a_corrupt_chunk_is_computed_again_on_resume(tmp_path, monkeypatch, ekf_
     args = [*RESUMED, "--plugin", str(ekf_plugin)]
     assert montecarlo.main([*args, "--out", str(straight)]) == 0
     out = tmp_path / "mc"
-    restore = _stop_after_first_chunk(monkeypatch)
+    interrupt_after_chunks()
     assert montecarlo.main([*args, "--out", str(out)]) == 130
-    restore()
+    interrupt_after_chunks.restore()
     chunk = tmp_path / "mc.chunks" / "ekf-plugin-0-1.npz"
     chunk.write_bytes(chunk.read_bytes()[: len(chunk.read_bytes()) // 2])  # cut short
     assert montecarlo.main([*args, "--out", str(out), "--resume"]) == 0
