@@ -660,3 +660,19 @@ def test_a_remembered_gain_schedule_is_keyed_by_its_period():
     b = highlevel.cached_gain_schedule(ref.theta, u_d, 0.04, 0.0, cfg)
     np.testing.assert_array_equal(b, highlevel.gain_schedule(ref.theta, u_d, 0.04, 0.0, cfg))
     assert not np.array_equal(a, b)
+
+
+def test_the_position_nees_uses_the_position_block_alone_when_heading_correlates():
+    """Survivor S12 (second set): the position component taken from the full pose block's
+    inverse, which differs from the position block's own inverse as soon as the heading
+    correlates with the position (always, once a robot has turned). Hand-built: P with a
+    0.9 correlation between y and theta."""
+    p = np.array([[1e-4, 0.0, 0.0], [0.0, 4e-4, 0.9 * 2e-2 * 1e-2], [0.0, 0.9 * 2e-2 * 1e-2,
+                                                                       1e-4]])
+    e = np.array([0.01, 0.02, 0.005])
+    tr = _trace_of(np.stack([np.zeros(3), e]), np.zeros((2, 3)), np.stack([np.eye(3), p]))
+    pos, head = metrics.nees_components(tr)
+    assert pos[0, 0] == pytest.approx(0.01**2 / 1e-4 + 0.02**2 / 4e-4, rel=1e-12)
+    assert head[0, 0] == pytest.approx(0.005**2 / 1e-4, rel=1e-12)
+    full = e @ np.linalg.solve(p, e)
+    assert metrics.nees(tr)[0, 0] == pytest.approx(full, rel=1e-12) and full != pos + head
