@@ -676,3 +676,13 @@ def test_the_position_nees_uses_the_position_block_alone_when_heading_correlates
     assert head[0, 0] == pytest.approx(0.005**2 / 1e-4, rel=1e-12)
     full = e @ np.linalg.solve(p, e)
     assert metrics.nees(tr)[0, 0] == pytest.approx(full, rel=1e-12) and full != pos + head
+
+
+def test_the_mean_and_least_belief_are_over_every_sample_of_the_run():
+    """Survivor S14 (second set): the mean belief over the samples after the first. The
+    figures are over the whole run, its start included (bel = 0.2 at t = 0 here)."""
+    tr = _trace_of(np.zeros((3, 3)), np.zeros((3, 3)), np.broadcast_to(np.eye(3), (3, 3, 3)))
+    tr.belief = np.array([[0.2, 0.8, 0.8]])
+    fig = metrics.tracking_metrics(tr)
+    assert fig["mean_belief"][0] == pytest.approx(0.6, rel=1e-12)
+    assert fig["min_belief"][0] == 0.2
