@@ -686,3 +686,47 @@ def test_the_mean_and_least_belief_are_over_every_sample_of_the_run():
     fig = metrics.tracking_metrics(tr)
     assert fig["mean_belief"][0] == pytest.approx(0.6, rel=1e-12)
     assert fig["min_belief"][0] == 0.2
+
+
+def test_every_per_robot_figure_is_its_definition_on_a_hand_built_run():
+    """Survivors S11, S12, S14 (second set) showed that the summary was checked against
+    tracking_metrics, the very function that makes the rows, and tracking_metrics itself
+    only through the runs it scores. Here each figure of a hand-built two-robot run is
+    computed from its definition, independently: RMS, maximum and final distance to the
+    reference, the RMS heading error across +-pi, the RMS estimation error, the mean and
+    least belief, the largest |voltage|."""
+    n = 6
+    t = np.arange(n)
+    ref = np.stack([0.1 * t, np.zeros(n), np.full(n, math.pi - 0.01)], axis=1)
+    true = np.stack([ref, ref], axis=0).copy()
+    true[0, :, 1] = [0.0, 0.01, 0.03, 0.02, 0.0, 0.005]  # off the reference in y
+    true[1, :, 1] = [0.0, 0.0, 0.0, 0.05, 0.0, 0.0]  # its maximum mid-run, not at the end
+    true[:, :, 2] = wrap_angle(ref[:, 2] + 0.02)  # 0.02 rad past +pi
+    est = true.copy()
+    est[:, :, 0] += 0.004
+    tr = Trace.empty(2, n - 1, 1, 0.02, 0.02, ref, {"true_pose": (3,), "est_pose": (3,),
+                                                     "p_pose": (3, 3), "voltage": (4,)}, None)
+    tr.true_pose[:], tr.est_pose[:] = true, est
+    tr.p_pose[:] = np.eye(3) * 1e-4
+    tr.belief = np.array([[0.2, 0.9, 0.9, 0.9, 0.9, 0.9], [1.0] * n])
+    tr.voltage = np.zeros((2, n - 1, 4))
+    tr.voltage[0, 2, 1], tr.voltage[1, 4, 3] = -11.5, 3.0
+    fig = metrics.tracking_metrics(tr)
+    for i in range(2):
+        dy = true[i, :, 1]
+        assert fig["rms_position_error_m"][i] == pytest.approx(math.sqrt(np.mean(dy**2)),
+                                                               rel=1e-12)
+        assert fig["max_position_error_m"][i] == pytest.approx(max(dy), rel=1e-12)
+        assert fig["final_position_error_m"][i] == pytest.approx(dy[-1], rel=1e-12, abs=0)
+        assert fig["rms_heading_error_rad"][i] == pytest.approx(0.02, rel=1e-9)
+        assert fig["rms_estimation_error_m"][i] == pytest.approx(0.004, rel=1e-9)
+    assert fig["mean_belief"].tolist() == pytest.approx([(0.2 + 5 * 0.9) / 6, 1.0], rel=1e-12)
+    assert fig["min_belief"].tolist() == [0.2, 1.0]
+    assert fig["max_abs_voltage_v"].tolist() == [11.5, 3.0]
+
+
+def test_a_waypoint_beyond_the_limit_in_either_coordinate_is_refused(tmp_path):
+    """Survivor S16 (second set): the +-10 km limit checked on x only."""
+    for row in ("20000,0", "0,20000", "0,-20000"):
+        with pytest.raises(WaypointError, match="lies beyond the 10000 m limit"):
+            read_waypoints(_write(tmp_path, f"x,y\n0,0\n1,0\n{row}\n"))
