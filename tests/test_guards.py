@@ -730,3 +730,29 @@ def test_a_waypoint_beyond_the_limit_in_either_coordinate_is_refused(tmp_path):
     for row in ("20000,0", "0,20000", "0,-20000"):
         with pytest.raises(WaypointError, match="lies beyond the 10000 m limit"):
             read_waypoints(_write(tmp_path, f"x,y\n0,0\n1,0\n{row}\n"))
+
+
+def test_the_nees_band_holds_the_central_95_percent_of_a_consistent_average():
+    """Survivor T10 (third set): the band's lower bound at the 5th percentile. For n runs
+    of a consistent filter the average NEES over the runs is chi-square(n dof) / n: over
+    20000 draws, 2.5% fall below the band and 2.5% above it (each within 0.5%, 4.5
+    sampling stds)."""
+    rng = np.random.default_rng(7)
+    for n, dof in ((4, 3), (16, 1), (64, 2)):
+        lo, hi = metrics.nees_summary(np.ones((n, 1)) * dof, dof)["bounds_95"]
+        avg = rng.chisquare(dof, size=(20000, n)).mean(axis=1)
+        assert abs(np.mean(avg < lo) - 0.025) < 0.005 and abs(np.mean(avg > hi) - 0.025) < 0.005
+
+
+def test_one_non_finite_entry_anywhere_marks_its_robot_diverged():
+    """Survivor T26 (third set): a robot counted diverged from its value's first entry
+    only. A NaN or an infinity in any entry of a robot's pose or covariance marks that
+    robot, and only it."""
+    from ddmr_mj.divergence import not_finite
+
+    pose, p = np.zeros((3, 3)), np.zeros((3, 3, 3))
+    pose[1, 2] = np.nan
+    p[2, 2, 1] = np.inf
+    assert not_finite(3, pose, p).tolist() == [False, True, True]
+    assert not_finite(1, 0.1, float("nan")).tolist() == [True]
+    assert not_finite(2, np.array([0.0, 1.0])).tolist() == [False, False]

@@ -421,16 +421,27 @@ def test_an_oversized_waypoint_file_is_refused_before_it_is_read(tmp_path, monke
 
 
 def test_a_1e5_row_waypoint_file_loads_in_linear_time(tmp_path):
-    # Measured here: 0.27 s to read and 0.36 s to build; the quadratic reader took 252 s.
-    # The bound, 2 s, is the issue's, three times the measured total.
+    """Linear, not quadratic: ten times the rows take about ten times as long (measured
+    here 9 to 11x; the quadratic reader took 100x: 252 s for 1e5 rows). The bound, 30x,
+    lies between the two on a log scale, and being a ratio of two timings made in the same
+    run it holds on a loaded machine too (a wall-clock bound did not: it failed with two
+    other test runs beside it). Best of three of each."""
     import time
 
-    a = np.linspace(0, 100 * np.pi, 100_000)
-    f = tmp_path / "big.csv"
-    np.savetxt(f, np.c_[a, np.sin(a)], delimiter=",", header="x,y", comments="")
-    t0 = time.perf_counter()
-    traj = waypoints(f)
-    assert time.perf_counter() - t0 < 2.0
+    def load(n):
+        a = np.linspace(0, n * np.pi / 1000, n)
+        f = tmp_path / f"w{n}.csv"
+        np.savetxt(f, np.c_[a, np.sin(a)], delimiter=",", header="x,y", comments="")
+        best = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            traj = waypoints(f)
+            best = min(best, time.perf_counter() - t0)
+        return best, traj
+
+    small, _ = load(10_000)
+    big, traj = load(100_000)
+    assert big < 30 * small, (big, small)
     assert traj.length > 300
 
 
