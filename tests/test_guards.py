@@ -756,3 +756,20 @@ def test_one_non_finite_entry_anywhere_marks_its_robot_diverged():
     assert not_finite(3, pose, p).tolist() == [False, True, True]
     assert not_finite(1, 0.1, float("nan")).tolist() == [True]
     assert not_finite(2, np.array([0.0, 1.0])).tolist() == [False, False]
+
+
+def test_the_baseline_ratio_is_of_the_medians():
+    """Survivor T12 (third set): the baseline-over-EKF ratio of the means, not the
+    medians. Hand-built rows whose means and medians differ (one poor robot each)."""
+    from ddmr_mj.montecarlo import FIGURES, summarise
+
+    widths = {"true_pose": (3,), "est_pose": (3,), "p_pose": (3, 3), "nis": (2,)}
+    tr = Trace.empty(3, 2, 1, 0.02, 0.02, np.zeros((3, 3)), widths, None)
+    tr.p_pose[:] = np.eye(3)
+    rows = []
+    for est, rms in (("odometry", (0.10, 0.12, 0.50)), ("ekf", (0.03, 0.04, 0.30))):
+        for r in rms:
+            rows.append({"estimator": est, "status": "ok", **dict.fromkeys(FIGURES, 0.0),
+                         "rms_position_error_m": r})
+    out = summarise(rows, {"odometry": tr, "ekf": tr})
+    assert out["odometry_over_ekf_median_rms"] == pytest.approx(0.12 / 0.04, rel=1e-12)
