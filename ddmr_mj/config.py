@@ -26,6 +26,7 @@ from pathlib import Path
 from ddmr_mj import highlevel
 from ddmr_mj.exits import UsageError
 from ddmr_mj.gates import GateConfig, threshold_for
+from ddmr_mj.ground import SURFACES
 from ddmr_mj.io import fraction
 from ddmr_mj.perturbation import (
     DisturbanceConfig,
@@ -70,6 +71,7 @@ class RunConfig:
     low_level_pole: float = 15.0
     initial_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # (dx, dy, dtheta)
     physics_dt: float | None = None  # the physics step (s); None: the MJCF's own
+    surface: str = "model"  # the floor under the simulated robot (ddmr_mj.ground)
 
     def __post_init__(self) -> None:
         from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
@@ -105,6 +107,8 @@ class RunConfig:
                              f"low-level period, got {self.physics_dt!r}")
         if not (math.isfinite(self.low_level_pole) and self.low_level_pole > 0):
             raise ValueError(f"low_level_pole must be positive, got {self.low_level_pole}")
+        if self.surface not in SURFACES:
+            raise ValueError(f"unknown surface {self.surface!r}; known: {', '.join(SURFACES)}")
         if len(self.initial_offset) != 3 or not all(math.isfinite(v)
                                                     for v in self.initial_offset):
             raise ValueError("initial_offset must be three finite numbers (dx, dy, dtheta)")
@@ -115,11 +119,15 @@ class RunConfig:
 
     def robot_factors(self) -> PerturbationFactors:
         """The factors of this run: explicit, else drawn from the seed if perturbed."""
+        from ddmr_mj import ground
+
         if self.factors is not None:
             return self.factors
-        if self.perturb:
-            return self.ranges.draw(SeedStreams.from_seed(self.seed).perturbation)
-        return PerturbationFactors()
+        if not self.perturb:
+            return ground.on(self.surface, PerturbationFactors())
+        rng = SeedStreams.from_seed(self.seed).perturbation
+        drawn = ground.on(self.surface, self.ranges.draw(rng))
+        return self.ranges.draw_ground(rng, drawn)
 
 
 def as_dict(config: RunConfig) -> dict:
@@ -190,7 +198,16 @@ IDEAL_IMU_PAPER_RANGES = {"sensors": SensorConfig.profile("ideal"),
                           "ranges": PerturbationRanges.paper()}
 
 #: ``--uncertainty``: the perturbation ranges of a perturbed robot.
-UNCERTAINTIES = {"extended": PerturbationRanges.extended, "paper": PerturbationRanges.paper}
+UNCERTAINTIES = {"extended": PerturbationRanges.extended, "paper": PerturbationRanges.paper,
+                 "ground": PerturbationRanges.ground}
+
+
+def add_surface_option(parser) -> None:
+    """``--surface``, for every command that runs robots."""
+    parser.add_argument("--surface", choices=tuple(SURFACES), default=None, metavar="NAME",
+                        help="the floor under the simulated robot: "
+                             + "; ".join(f"{k} ({v.about})" for k, v in SURFACES.items())
+                             + " (default model; the filter keeps the model's calibration)")
 
 
 def add_uncertainty_option(parser) -> None:
@@ -199,7 +216,10 @@ def add_uncertainty_option(parser) -> None:
                         help="what a perturbed robot's draw varies (default extended: "
                              "mass, inertia +-20%%, wheel radius +-5%%, left/right radius "
                              "asymmetry +-0.5%%, motor constant and resistance +-10%% per "
-                             "side; paper: the first three only)")
+                             "side; paper: the first three only; ground: extended and the "
+                             "floor's friction +-20%%, each wheel's +-5%%, its anisotropy and "
+                             "the centre of mass, docs/ground_truth.md)")
+    add_surface_option(parser)
 
 
 def ranges_with(ranges, uncertainty: str | None):
@@ -266,12 +286,14 @@ def _value(value, hint, where: str):
             return value
         if origin is tuple and isinstance(value, list):
             args = typing.get_args(t)
-            if len(value) == len(args) and all(
+            if (len(value) == len(args) or args[-1:] == (Ellipsis,)) and all(
                     isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
                 return tuple(float(v) for v in value)
     names = " or ".join({float: "a number", int: "an integer", str: "a string",
-                         bool: "true or false"}.get(t, f"a list of {len(typing.get_args(t))}"
-                                                       " numbers") for t in _options(hint))
+                         bool: "true or false"}.get(t, "a list of numbers" if
+                                                    typing.get_args(t)[-1:] == (Ellipsis,)
+                                                    else f"a list of {len(typing.get_args(t))}"
+                                                    " numbers") for t in _options(hint))
     shown = repr(value)
     if len(shown) > 60:
         shown = shown[:60] + f"... ({len(value)} entries)" if isinstance(value, list) \

@@ -281,6 +281,7 @@ def _study(args, out: Path) -> int:
         base = dataclasses.replace(base, sensors=sensors_with(base.sensors, args.imu,
                                                               args.gyro_scale_error),
                                    ranges=ranges_with(base.ranges, args.uncertainty),
+                                   surface=args.surface or base.surface,
                                    gates=gates_with(base.gates, args.gate))
         if args.physics_dt is not None:
             base = dataclasses.replace(base, physics_dt=checked_physics_dt(args.physics_dt))

@@ -35,6 +35,16 @@ class PerturbationFactors:
     (Borenstein and Feng's E_d = D_R / D_L = 1 + a); the left side keeps its radius.
     The motor factors scale each side's dcmotor constant K (torque and back-EMF alike) and
     terminal resistance R (``actuator_gainprm`` columns 1 and 0).
+
+    The ground (docs/ground_truth.md, "The ground"): ``tyre_friction`` is the tyres'
+    sliding friction (None: the MJCF's), scaled by ``friction_scale`` (the surface's
+    variation) and per wheel by ``wheel_friction`` (one factor per wheel in the model's
+    wheel order; empty: none); ``lateral_friction`` and ``cornering_slip`` are the explicit
+    tyre's anisotropy (the ratio of its lateral to its longitudinal friction, and the slip
+    angle in rad below which its lateral force is linear; 1 and 0: isotropic, the plugin's
+    law as it always was); ``com_offset`` moves the chassis's centre of mass in its frame
+    by (x, y, z) shares of the half wheelbase, the half track and the wheel radius, so that
+    the tyres carry unequal loads.
     """
 
     mass_scale: float = 1.0
@@ -45,10 +55,16 @@ class PerturbationFactors:
     motor_constant_left_scale: float = 1.0
     resistance_right_scale: float = 1.0
     resistance_left_scale: float = 1.0
+    tyre_friction: float | None = None
+    friction_scale: float = 1.0
+    wheel_friction: tuple[float, ...] = ()
+    lateral_friction: float = 1.0
+    cornering_slip: float = 0.0
+    com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         lo, hi = FACTOR_BOUNDS
-        for name in SCALES:
+        for name in SCALES + ("friction_scale",):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
                 raise ValueError(f"{name} must be a number, got {value!r}")
@@ -61,14 +77,64 @@ class PerturbationFactors:
                 or not math.isfinite(a) or abs(a) > MAX_ASYMMETRY:
             raise ValueError(f"wheel_radius_asymmetry must be a fraction within "
                              f"+-{MAX_ASYMMETRY} (0.01 for 1%), got {a!r}")
+        _check_ground(self)
 
     @property
     def is_nominal(self) -> bool:
-        return self.wheel_radius_asymmetry == 0.0 and all(getattr(self, n) == 1.0
-                                                          for n in SCALES)
+        return self.wheel_radius_asymmetry == 0.0 and all(
+            getattr(self, n) == 1.0 for n in SCALES) and self.on_the_models_ground
+
+    @property
+    def on_the_models_ground(self) -> bool:
+        """True if the ground is the MJCF's own: its friction, isotropic, its loads."""
+        return (self.tyre_friction is None and self.friction_scale == 1.0
+                and all(w == 1.0 for w in self.wheel_friction)
+                and self.lateral_friction == 1.0 and self.cornering_slip == 0.0
+                and all(v == 0.0 for v in self.com_offset))
 
     def as_dict(self) -> dict[str, float]:
         return dataclasses.asdict(self)
+
+
+#: The largest centre-of-mass offset accepted, as a share of the half wheelbase, half
+#: track and wheel radius (beyond it the robot tips, not turns).
+MAX_COM_OFFSET = 0.5
+#: The most wheels a drawn ground varies one by one.
+MAX_WHEELS = 8
+#: The ground's ranges (PerturbationRanges fields), drawn after the others.
+GROUND_RANGES = ("friction", "wheel_friction", "lateral_friction", "cornering_slip",
+                 "com_xy", "com_z")
+
+
+def _number(v) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float, np.floating)) \
+        and math.isfinite(v)
+
+
+def _check_ground(f: PerturbationFactors) -> None:
+    lo, hi = FACTOR_BOUNDS
+    for name in ("wheel_friction", "com_offset"):  # a JSON round trip gives lists
+        if isinstance(getattr(f, name), list):
+            object.__setattr__(f, name, tuple(getattr(f, name)))
+    if f.tyre_friction is not None and not (_number(f.tyre_friction)
+                                            and 0 < f.tyre_friction <= 3):
+        raise ValueError(f"tyre_friction must be a friction coefficient in (0, 3], "
+                         f"got {f.tyre_friction!r}")
+    if not isinstance(f.wheel_friction, tuple) or not all(
+            _number(w) and lo <= w <= hi for w in f.wheel_friction):
+        raise ValueError(f"wheel_friction must be a tuple of factors in [{lo}, {hi}], got "
+                         f"{f.wheel_friction!r}")
+    if not (_number(f.lateral_friction) and 0.2 <= f.lateral_friction <= 1.5):
+        raise ValueError(f"lateral_friction must be a ratio in [0.2, 1.5], "
+                         f"got {f.lateral_friction!r}")
+    if not (_number(f.cornering_slip) and 0 <= f.cornering_slip <= 1):
+        raise ValueError(f"cornering_slip must be a slip angle in [0, 1] rad, "
+                         f"got {f.cornering_slip!r}")
+    if not (isinstance(f.com_offset, tuple) and len(f.com_offset) == 3 and all(
+            _number(v) and abs(v) <= MAX_COM_OFFSET for v in f.com_offset)):
+        raise ValueError(f"com_offset must be three shares (of the half wheelbase, half "
+                         f"track, wheel radius) within +-{MAX_COM_OFFSET}, "
+                         f"got {f.com_offset!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,12 +158,32 @@ class PerturbationRanges:
     wheel_radius_asymmetry: float = 0.005
     motor_constant: float = 0.10
     resistance: float = 0.10
+    friction: float = 0.0
+    wheel_friction: float = 0.0
+    lateral_friction: float = 0.0
+    cornering_slip: float = 0.0
+    com_xy: float = 0.0
+    com_z: float = 0.0
 
     @classmethod
     def extended(cls) -> PerturbationRanges:
         """The defaults: the paper's three plus asymmetry (+-0.5%) and per-side motor K and
         R (+-10%)."""
         return cls()
+
+    @classmethod
+    def ground(cls) -> PerturbationRanges:
+        """The extended ranges and the ground's (docs/ground_truth.md, "The ground"): the
+        surface's friction +-20% and each wheel's +-5% about it, the lateral-to-
+        longitudinal friction ratio and the cornering slip angle +-15% and +-30% of the
+        surface's, and the centre of mass moved by up to 10% of the half wheelbase and
+        half track and 20% of the wheel radius up or down."""
+        return cls(friction=0.20, wheel_friction=0.05, lateral_friction=0.15,
+                   cornering_slip=0.30, com_xy=0.10, com_z=0.20)
+
+    @property
+    def varies_the_ground(self) -> bool:
+        return any(getattr(self, n) != 0.0 for n in GROUND_RANGES)
 
     @classmethod
     def paper(cls) -> PerturbationRanges:
@@ -125,6 +211,24 @@ class PerturbationRanges:
             resistance_right_scale=float(1.0 + self.resistance * v[3]),
             resistance_left_scale=float(1.0 + self.resistance * v[4]),
         )
+
+    def draw_ground(self, rng: np.random.Generator, base: PerturbationFactors
+                    ) -> PerturbationFactors:
+        """``base`` (a draw, and the surface's ground) with the ground's variation drawn
+        from ``rng`` after it; ``base`` itself if no ground range is set, so that the
+        stream's other users see the same draws as before the ground existed."""
+        if not self.varies_the_ground:
+            return base
+        u = rng.uniform(-1.0, 1.0, size=6)
+        w = rng.uniform(-1.0, 1.0, size=MAX_WHEELS)
+        return dataclasses.replace(
+            base, friction_scale=float(base.friction_scale * (1.0 + self.friction * u[0])),
+            wheel_friction=tuple(float(1.0 + self.wheel_friction * x) for x in w),
+            lateral_friction=float(min(1.5, base.lateral_friction
+                                       * (1.0 + self.lateral_friction * u[1]))),
+            cornering_slip=float(base.cornering_slip * (1.0 + self.cornering_slip * u[2])),
+            com_offset=(float(self.com_xy * u[3]), float(self.com_xy * u[4]),
+                        float(self.com_z * u[5])))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -167,6 +271,10 @@ def perturbed_spec(factors: PerturbationFactors, model: Path | str | None = None
         1.0 + 0.5 * factors.wheel_radius_asymmetry)
     chassis.pos = pos
     _scale_motors(spec, nominal, idx, factors)
+    if not factors.on_the_models_ground:
+        from ddmr_mj.ground import apply
+
+        apply(spec, nominal, idx, factors)
     return spec
 
 

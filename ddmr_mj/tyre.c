@@ -5,18 +5,37 @@
 // slides its wheels sideways in every turn, hops: its wheels leave the floor in a fifth of
 // the eight's wheel-steps, and the plant does not converge in the physics step
 // (experiments/contact_hop.py). The tyres' own MuJoCo contacts are turned off in the MJCF
-// (contype = conaffinity = 0) and this plugin applies, at each physics step, to each tyre
-// sphere of radius r whose centre is at height z:
+// (contype = conaffinity = 0) and this plugin applies, at each physics step, at each
+// contact point of each tyre, a point of depth d = -z below the floor plane:
 //
-//   normal      N = max(k (r - z) - c dz/dt, 0)          while r - z > 0, else no force
+//   normal      N = max(k d - c dz/dt, 0)                while d > 0, else no force
 //   tangential  F = -mu N v / sqrt(|v|^2 + eps^2)          v: the contact point's velocity
 //                                                          in the floor plane
 //
+// The contact points: a sphere (radius r) has one, r below its centre, and carries the
+// whole k and c. A cylinder (radius r, half-length h, axis a: a wheel's disc) has two, the
+// lowest points of its two rims, c + r u +- h a with u the unit vector in the disc's plane
+// pointing most downward; a capsule has two, r below the ends of its segment, c +- h a.
+// Each of the two carries k/2 and c/2, so a level tyre gets the sphere's force, and a
+// tilted one a roll stiffness. The force acts at (x, y, 0) below the contact point.
+//
+// With the optional config "lateral_friction" (mu_t / mu) or "cornering_slip" (alpha*, rad)
+// the friction is anisotropic, in the wheel's own frame (l along its heading, the floor-
+// plane direction normal to its hinge's axis; t across it):
+//
+//   u_l = v_l / eps,  u_t = v_t / max(eps, alpha* |V_l|),  V_l the wheel centre's forward
+//   F_l = -mu N u_l / sqrt(u_l^2 + u_t^2 + 1),   F_t = -mu_t N u_t / sqrt(u_l^2 + u_t^2 + 1)
+//
+// so that below a slip angle of about alpha* the lateral force is linear in the slip angle
+// (a cornering stiffness of mu_t / alpha* per unit load, as a brush tyre's linear region),
+// and above it saturates at mu_t N on an ellipse of friction. Without either attribute the
+// law is the isotropic one above, computed as it always was.
+//
 // k, c and eps are the instance's config attributes "stiffness" (N/m), "damping" (N s/m)
 // and "slip_eps" (m/s); mu is the tyre geom's sliding friction (geom_friction[0], so a
-// perturbed friction reaches the tyre); r is geom_size[0]; the tyres are the
-// space-separated geom names of "tyres". The force acts at the contact point, (x, y, 0)
-// below the sphere's centre, on the tyre's body, through mj_applyFT into qfrc_passive.
+// perturbed friction reaches the tyre); r (and h) are geom_size; the tyres are the
+// space-separated geom names of "tyres". The force acts on the tyre's body, through
+// mj_applyFT into qfrc_passive.
 //
 // Built and loaded by ddmr_mj.tyre (ddmr_mj/tyre.py) against the installed MuJoCo.
 
@@ -33,16 +52,22 @@ typedef struct {
   int ntyre;
   int geom[TYRE_MAX];
   int body[TYRE_MAX];
-  mjtNum stiffness, damping, eps2;
+  int joint[TYRE_MAX];  // the tyre body's hinge (its spin axis), or -1
+  mjtNum stiffness, damping, eps, eps2;
+  int anisotropic;
+  mjtNum lateral_friction, cornering_slip;
 } Tyres;
 
-static const char* attributes[] = {"tyres", "stiffness", "damping", "slip_eps"};
+static const char* attributes[] = {"tyres", "stiffness", "damping", "slip_eps",
+                                   "lateral_friction", "cornering_slip"};
 
-static int parse_positive(const mjModel* m, int instance, const char* key, mjtNum* out) {
+static int parse_number(const mjModel* m, int instance, const char* key, int optional,
+                        mjtNum* out) {
   const char* text = mj_getPluginConfig(m, instance, key);
   char* end = NULL;
   double value;
   if (!text || !*text) {
+    if (optional) return 1;
     mju_warning("ddmr_mj.tyre: config '%s' is missing", key);
     return -1;
   }
@@ -56,24 +81,46 @@ static int parse_positive(const mjModel* m, int instance, const char* key, mjtNu
   return 0;
 }
 
+static int parse_positive(const mjModel* m, int instance, const char* key, mjtNum* out) {
+  return parse_number(m, instance, key, 0, out);
+}
+
 static int tyre_nstate(const mjModel* m, int instance) { return 0; }
+
+static int hinge_of(const mjModel* m, int body) {
+  int j;
+  for (j = m->body_jntadr[body]; j >= 0 && j < m->body_jntadr[body] + m->body_jntnum[body];
+       j++) {
+    if (m->jnt_type[j] == mjJNT_HINGE) return j;
+  }
+  return -1;
+}
 
 static int tyre_init(const mjModel* m, mjData* d, int instance) {
   Tyres* t = (Tyres*)calloc(1, sizeof(Tyres));
   const char* names = mj_getPluginConfig(m, instance, "tyres");
-  mjtNum eps;
+  int lateral, cornering;
   char name[256];
   if (!t) return -1;
   if (parse_positive(m, instance, "stiffness", &t->stiffness) ||
       parse_positive(m, instance, "damping", &t->damping) ||
-      parse_positive(m, instance, "slip_eps", &eps)) {
+      parse_positive(m, instance, "slip_eps", &t->eps)) {
     free(t);
     return -1;
   }
-  t->eps2 = eps * eps;
+  t->eps2 = t->eps * t->eps;
+  t->lateral_friction = 1;
+  t->cornering_slip = 0;
+  lateral = parse_number(m, instance, "lateral_friction", 1, &t->lateral_friction);
+  cornering = parse_number(m, instance, "cornering_slip", 1, &t->cornering_slip);
+  if (lateral < 0 || cornering < 0) {
+    free(t);
+    return -1;
+  }
+  t->anisotropic = lateral == 0 || cornering == 0;
   while (names && *names) {
     size_t n;
-    int g;
+    int g, type;
     while (*names == ' ' || *names == '\t') names++;
     n = strcspn(names, " \t");
     if (n == 0) break;
@@ -86,13 +133,22 @@ static int tyre_init(const mjModel* m, mjData* d, int instance) {
     name[n] = '\0';
     names += n;
     g = mj_name2id(m, mjOBJ_GEOM, name);
-    if (g < 0 || m->geom_type[g] != mjGEOM_SPHERE) {
-      mju_warning("ddmr_mj.tyre: '%s' is not a sphere geom of the model", name);
+    type = g < 0 ? -1 : m->geom_type[g];
+    if (type != mjGEOM_SPHERE && type != mjGEOM_CYLINDER && type != mjGEOM_CAPSULE) {
+      mju_warning("ddmr_mj.tyre: '%s' is not a sphere, cylinder or capsule geom of the model",
+                  name);
       free(t);
       return -1;
     }
     t->geom[t->ntyre] = g;
     t->body[t->ntyre] = m->geom_bodyid[g];
+    t->joint[t->ntyre] = hinge_of(m, m->geom_bodyid[g]);
+    if (t->anisotropic && t->joint[t->ntyre] < 0) {
+      mju_warning("ddmr_mj.tyre: '%s' has no hinge joint, so no heading for the anisotropic "
+                  "friction", name);
+      free(t);
+      return -1;
+    }
     t->ntyre++;
   }
   if (t->ntyre == 0) {
@@ -117,6 +173,44 @@ static void tyre_copy(mjData* dest, const mjModel* m, const mjData* src, int ins
 
 static void tyre_reset(const mjModel* m, mjtNum* state, void* data, int instance) {}
 
+// The friction force (fx, fy) of one contact point with floor-plane slip (sx, sy) and
+// normal load `normal`, for tyre i whose centre moves at `centre_vel` (world axes).
+static void friction(const mjModel* m, const mjData* d, const Tyres* t, int i, mjtNum sx,
+                     mjtNum sy, mjtNum normal, const mjtNum* centre_vel, mjtNum* f) {
+  mjtNum mu = m->geom_friction[3 * t->geom[i]];
+  if (!t->anisotropic) {
+    mjtNum scale = -mu * normal / sqrt(sx * sx + sy * sy + t->eps2);
+    f[0] = scale * sx;
+    f[1] = scale * sy;
+    return;
+  }
+  {
+    const mjtNum* axis = d->xaxis + 3 * t->joint[i];
+    mjtNum lx = -axis[1], ly = axis[0], norm = sqrt(lx * lx + ly * ly);
+    mjtNum vl, vt, forward, eps_t, ul, ut, scale;
+    if (norm < 1e-9) {  // the hinge is vertical: no heading, so isotropic
+      scale = -mu * normal / sqrt(sx * sx + sy * sy + t->eps2);
+      f[0] = scale * sx;
+      f[1] = scale * sy;
+      return;
+    }
+    lx /= norm;
+    ly /= norm;
+    vl = sx * lx + sy * ly;
+    vt = -sx * ly + sy * lx;
+    forward = fabs(centre_vel[0] * lx + centre_vel[1] * ly);
+    eps_t = t->cornering_slip * forward;
+    if (eps_t < t->eps) eps_t = t->eps;
+    ul = vl / t->eps;
+    ut = vt / eps_t;
+    scale = -normal / sqrt(ul * ul + ut * ut + 1);
+    ul *= scale * mu;
+    ut *= scale * mu * t->lateral_friction;
+    f[0] = ul * lx - ut * ly;
+    f[1] = ul * ly + ut * lx;
+  }
+}
+
 static void tyre_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
   const Tyres* t = (const Tyres*)d->plugin_data[instance];
   mjtNum vel[6], force[3], torque[3] = {0, 0, 0}, point[3];
@@ -125,24 +219,62 @@ static void tyre_compute(const mjModel* m, mjData* d, int instance, int capabili
   for (i = 0; i < t->ntyre; i++) {
     int g = t->geom[i];
     const mjtNum* centre = d->geom_xpos + 3 * g;
-    mjtNum depth = m->geom_size[3 * g] - centre[2];
-    mjtNum sx, sy, normal, scale;
-    if (depth <= 0) continue;
-    // The velocity at the sphere's centre (rotation first, world axes), then at the
-    // contact point, centre[2] below it: v + w x (0, 0, -z).
-    mj_objectVelocity(m, d, mjOBJ_GEOM, g, vel, 0);
-    sx = vel[3] - vel[1] * centre[2];
-    sy = vel[4] + vel[0] * centre[2];
-    normal = t->stiffness * depth - t->damping * vel[5];
-    if (normal <= 0) continue;
-    scale = -m->geom_friction[3 * g] * normal / sqrt(sx * sx + sy * sy + t->eps2);
-    force[0] = scale * sx;
-    force[1] = scale * sy;
-    force[2] = normal;
-    point[0] = centre[0];
-    point[1] = centre[1];
-    point[2] = 0;
-    mj_applyFT(m, d, force, torque, point, t->body[i], d->qfrc_passive);
+    mjtNum sx, sy, normal;
+    if (m->geom_type[g] == mjGEOM_SPHERE) {
+      mjtNum depth = m->geom_size[3 * g] - centre[2];
+      if (depth <= 0) continue;
+      // The velocity at the sphere's centre (rotation first, world axes), then at the
+      // contact point, centre[2] below it: v + w x (0, 0, -z).
+      mj_objectVelocity(m, d, mjOBJ_GEOM, g, vel, 0);
+      sx = vel[3] - vel[1] * centre[2];
+      sy = vel[4] + vel[0] * centre[2];
+      normal = t->stiffness * depth - t->damping * vel[5];
+      if (normal <= 0) continue;
+      friction(m, d, t, i, sx, sy, normal, vel + 3, force);
+      force[2] = normal;
+      point[0] = centre[0];
+      point[1] = centre[1];
+      point[2] = 0;
+      mj_applyFT(m, d, force, torque, point, t->body[i], d->qfrc_passive);
+    } else {
+      // Two contact points, one per rim (cylinder) or per end (capsule), each with half
+      // the stiffness and damping.
+      const mjtNum* mat = d->geom_xmat + 9 * g;
+      mjtNum a[3] = {mat[2], mat[5], mat[8]};
+      mjtNum r = m->geom_size[3 * g], h = m->geom_size[3 * g + 1];
+      mjtNum down[3] = {0, 0, -r};
+      int side;
+      if (m->geom_type[g] == mjGEOM_CYLINDER) {
+        // -z projected on the disc's plane: (a_z a_x, a_z a_y, a_z^2 - 1), normalised.
+        mjtNum u[3] = {a[2] * a[0], a[2] * a[1], a[2] * a[2] - 1};
+        mjtNum n = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+        if (n < 1e-9) continue;  // the disc lies flat: not a wheel
+        down[0] = r * u[0] / n;
+        down[1] = r * u[1] / n;
+        down[2] = r * u[2] / n;
+      }
+      mj_objectVelocity(m, d, mjOBJ_GEOM, g, vel, 0);
+      for (side = -1; side <= 1; side += 2) {
+        mjtNum off[3], p[3], vp[3], depth;
+        int k;
+        for (k = 0; k < 3; k++) off[k] = down[k] + side * h * a[k];
+        for (k = 0; k < 3; k++) p[k] = centre[k] + off[k];
+        depth = -p[2];
+        if (depth <= 0) continue;
+        // v + w x off at the contact point.
+        vp[0] = vel[3] + vel[1] * off[2] - vel[2] * off[1];
+        vp[1] = vel[4] + vel[2] * off[0] - vel[0] * off[2];
+        vp[2] = vel[5] + vel[0] * off[1] - vel[1] * off[0];
+        normal = 0.5 * (t->stiffness * depth - t->damping * vp[2]);
+        if (normal <= 0) continue;
+        friction(m, d, t, i, vp[0], vp[1], normal, vel + 3, force);
+        force[2] = normal;
+        point[0] = p[0];
+        point[1] = p[1];
+        point[2] = 0;
+        mj_applyFT(m, d, force, torque, point, t->body[i], d->qfrc_passive);
+      }
+    }
   }
 }
 

@@ -58,6 +58,11 @@ def constants(model: mujoco.MjModel, deflection_m: float = STATIC_DEFLECTION_M
     return k, 2.0 * math.sqrt(k * share)
 
 
+#: The tyre shapes the plugin takes: a sphere touches the floor at one point; a cylinder at
+#: the lowest points of its two rims, a capsule below its two ends, each with half the force.
+TYRE_SHAPES = (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CYLINDER,
+               mujoco.mjtGeom.mjGEOM_CAPSULE)
+
 #: The largest static deflection accepted, as a share of the tyre's radius (a car tyre
 #: deflects about 10% of its section height, a small robot's rubber tyre far less).
 MAX_DEFLECTION_SHARE = 0.2
@@ -81,8 +86,9 @@ def explicit(spec: mujoco.MjSpec, deflection_m: float = STATIC_DEFLECTION_M,
     names = [f"wheel_{w}_tyre" for w in RobotIndex.from_model(nominal).wheels]
     for name in names:
         geom = spec.geom(name)
-        if geom.type != mujoco.mjtGeom.mjGEOM_SPHERE:
-            raise UsageError(f"the explicit tyre needs sphere tyres; {name} is not one")
+        if geom.type not in TYRE_SHAPES:
+            raise UsageError(f"the explicit tyre needs sphere, cylinder or capsule tyres; "
+                             f"{name} is none of them")
         if deflection_m > MAX_DEFLECTION_SHARE * float(geom.size[0]):
             raise UsageError(f"--deflection {deflection_m:g} m is more than "
                              f"{MAX_DEFLECTION_SHARE:.0%} of {name}'s radius "

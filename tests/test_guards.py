@@ -31,6 +31,7 @@ from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
 from ddmr_mj.estimators import ESTIMATORS, PaperEKF
 from ddmr_mj.kinematics import wrap_angle
 from ddmr_mj.perturbation import (
+    MAX_WHEELS,
     DisturbanceConfig,
     PerturbationFactors,
     PerturbationRanges,
@@ -225,9 +226,16 @@ DRAW_SEEDS = 1000
 def _draws(seed: int) -> dict[str, float]:
     """Every random quantity one seed draws, one scalar each (the whole vector for the
     perturbation and the IMU unit, the first samples for the noise and the torque)."""
+    from ddmr_mj import ground
+
     streams = SeedStreams.from_seed(seed)
-    f = PerturbationRanges().draw(streams.perturbation)
-    out = dict(f.as_dict())
+    ranges = PerturbationRanges.ground()  # every factor, the ground's too, on tile
+    f = ranges.draw_ground(streams.perturbation,
+                           ground.on("tile", ranges.draw(streams.perturbation)))
+    out = {k: v for k, v in f.as_dict().items()
+           if k not in ("tyre_friction", "wheel_friction", "com_offset")}
+    out.update({f"wheel_friction_{i}": w for i, w in enumerate(f.wheel_friction)})
+    out.update({f"com_{a}": c for a, c in zip("xyz", f.com_offset, strict=True)})
     imu = ImuNoise.draw(SensorConfig(), streams.sensors, 3, 0.02, streams.imu)
     out.update(gyro_bias0=imu.gyro_bias[0], gyro_walk1=imu.gyro_bias[1] - imu.gyro_bias[0],
                gyro_white1=imu.gyro_white[1], accel_white_x=imu.accel_white[1, 0],
@@ -244,9 +252,9 @@ def _draws(seed: int) -> dict[str, float]:
 def test_every_random_draw_is_independent_of_every_other():
     """Bug: the wheel radius drawn from the mass's sample (or one stream used for two
     purposes: the IMU unit from the sensor stream's first draws). Over 1000 seeds, every
-    pair of the 24 quantities a seed draws has a sample correlation within 4.5 / sqrt(N)
-    = 0.142 (its sampling std under independence is 1/sqrt(N) = 0.032; the largest of the
-    276 pairs measured here is 0.098), and each varies."""
+    pair of the 38 quantities a seed draws (the ground's too) has a sample correlation
+    within 4.5 / sqrt(N) = 0.142 (its sampling std under independence is 1/sqrt(N) =
+    0.032; the largest of the 703 pairs measured here is 0.098), and each varies."""
     rows = [_draws(s) for s in range(DRAW_SEEDS)]
     names = list(rows[0])
     x = np.array([[r[k] for k in names] for r in rows])
@@ -878,14 +886,35 @@ def test_a_robots_factors_are_its_streams_draws_in_the_documented_order():
     ranges = PerturbationRanges(mass=0.2, inertia=0.15, wheel_radius=0.05,
                                 wheel_radius_asymmetry=0.004, motor_constant=0.1,
                                 resistance=0.08)
-    got = ranges.draw(np.random.default_rng(21))
+    rng = np.random.default_rng(21)
+    got = ranges.draw(rng)
     again = np.random.default_rng(21)
     u, v = again.uniform(-1.0, 1.0, size=3), again.uniform(-1.0, 1.0, size=5)
+    model_ground = {"tyre_friction": None, "friction_scale": 1.0, "wheel_friction": (),
+                    "lateral_friction": 1.0, "cornering_slip": 0.0,
+                    "com_offset": (0.0, 0.0, 0.0)}
     assert got.as_dict() == {
         "mass_scale": 1 + 0.2 * u[0], "inertia_scale": 1 + 0.15 * u[1],
         "wheel_radius_scale": 1 + 0.05 * u[2], "wheel_radius_asymmetry": 0.004 * v[0],
         "motor_constant_right_scale": 1 + 0.1 * v[1], "motor_constant_left_scale": 1 + 0.1 * v[2],
-        "resistance_right_scale": 1 + 0.08 * v[3], "resistance_left_scale": 1 + 0.08 * v[4]}
+        "resistance_right_scale": 1 + 0.08 * v[3], "resistance_left_scale": 1 + 0.08 * v[4],
+        **model_ground}
+    # With no ground range the ground draws nothing (the stream is left where it was);
+    # with them, after the others: six uniforms (friction, lateral ratio, cornering slip,
+    # centre of mass x, y, z) and one per wheel up to MAX_WHEELS.
+    assert ranges.draw_ground(rng, got) is got
+    assert rng.uniform() == again.uniform()
+    g = dataclasses.replace(ranges, friction=0.2, wheel_friction=0.05, lateral_friction=0.1,
+                            cornering_slip=0.3, com_xy=0.1, com_z=0.2)
+    base = dataclasses.replace(got, lateral_friction=0.9, cornering_slip=0.1)
+    rng, again = np.random.default_rng(4), np.random.default_rng(4)
+    drawn = g.draw_ground(rng, base)
+    a, w = again.uniform(-1.0, 1.0, size=6), again.uniform(-1.0, 1.0, size=MAX_WHEELS)
+    assert drawn.friction_scale == 1 + 0.2 * a[0]
+    assert drawn.lateral_friction == 0.9 * (1 + 0.1 * a[1])
+    assert drawn.cornering_slip == 0.1 * (1 + 0.3 * a[2])
+    assert drawn.com_offset == (0.1 * a[3], 0.1 * a[4], 0.2 * a[5])
+    assert drawn.wheel_friction == tuple(1 + 0.05 * w)
 
 
 def test_the_step_figures_are_their_definitions_on_a_first_order_response():

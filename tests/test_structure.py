@@ -13,7 +13,7 @@ STAGES = [
      "report", "names", "provenance", "gates"},
     {"io", "backend", "registry", "adapt", "tyre_plugin"},
     {"robot"},
-    {"calibration", "perturbation", "sensors", "trajectories", "viewer", "plotting",
+    {"calibration", "perturbation", "ground", "sensors", "trajectories", "viewer", "plotting",
      "manoeuvres"},
     {"estimators.navmodel", "estimators.filters", "estimators.ukf", "estimators.paper",
      "estimators", "lowlevel",

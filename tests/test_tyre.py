@@ -142,8 +142,8 @@ def test_a_batch_runs_the_plugin_and_gives_each_robot_its_single_run():
 @pytest.mark.parametrize("key, value, says", [
     ("stiffness", "-5", "'stiffness' must be a positive number"),
     ("damping", "fast", "'damping' must be a positive number"),
-    ("tyres", "wheel_fl_visual", "'wheel_fl_visual' is not a sphere geom"),
-    ("tyres", "no_such_geom", "'no_such_geom' is not a sphere geom"),
+    ("tyres", "chassis_deck", "'chassis_deck' is not a sphere, cylinder or capsule geom"),
+    ("tyres", "no_such_geom", "'no_such_geom' is not a sphere, cylinder or capsule geom"),
 ])
 def test_a_bad_tyre_configuration_is_one_line_naming_it(tmp_path, key, value, says):
     text = model_path("hbe_robocar_tyre").read_text()

@@ -1,0 +1,146 @@
+"""The effective-track ratio chi against turning radius and speed, on each ground.
+
+    python experiments/chi_sweep.py [--out experiments/figures/ground] [--quick]
+
+Issue 32, item 4 (docs/ground_truth.md, "The ground"). For the HBE-RoboCar and the
+Husky-class robot, both on the explicit tyre, and for each floor of ``ddmr_mj.ground``
+(the MJCF's own isotropic ground, and tile, concrete and carpet with their anisotropic
+tyres), a grid of steady arcs is held by the calibration's PI loop on the encoder side
+speeds (``manoeuvres.drive_steady``: 3 s to settle, 3 s measured): commanded radii
+``RADII`` times each robot's half track, at forward speeds ``SPEEDS`` times its top
+speed, and the turn in place. Each point's chi is (V_R - V_L) / (2 L omega) with the true
+rim speeds and yaw rate; its radius is the true forward speed over the yaw rate. Writes
+``chi_sweep.json``, ``chi_sweep.md`` (the table) and ``chi_sweep.png``/``.svg`` (chi
+against radius, one line per speed, a panel per robot and floor). About 2 minutes.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from ddmr_mj import exits
+
+if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
+    exits.quit_on_signal_while_starting()
+
+import numpy as np
+
+from ddmr_mj import ground, plotting, tyre
+from ddmr_mj.io import OneLineParser, atomic_write_text, check_writable
+from ddmr_mj.manoeuvres import CHI_GUESS, drive_steady
+from ddmr_mj.perturbation import PerturbationFactors
+from ddmr_mj.robot import NominalParameters, load_spec, model_path
+
+#: Commanded turn radii, in half tracks (the turn in place is added).
+RADII = (2.0, 4.0, 8.0, 16.0, 32.0)
+#: Forward speeds as shares of each robot's top rim speed at 12 V with no load.
+SPEEDS = (0.15, 0.3, 0.45)
+ROBOTS = {"hbe_robocar": "hbe_robocar_tyre", "husky": None}  # None: made here from husky.xml
+
+
+def robot(name: str, surface: str):
+    """The robot on the explicit tyre, on ``surface``."""
+    from ddmr_mj.ground import apply
+    from ddmr_mj.robot import RobotIndex
+
+    spec = load_spec(ROBOTS[name]) if ROBOTS[name] else tyre.explicit(load_spec(
+        model_path(name)))
+    factors = ground.on(surface, PerturbationFactors())
+    if not factors.on_the_models_ground:
+        nominal = spec.compile()
+        apply(spec, nominal, RobotIndex.from_model(nominal), factors)
+    return spec.compile()
+
+
+def top_speed(model) -> float:
+    p = NominalParameters.from_model(model)
+    return p.voltage_limit / (p.emf_constant * p.gear) * p.wheel_radius
+
+
+def sweep(name: str, surface: str, quick: bool = False) -> list[dict]:
+    model = robot(name, surface)
+    p = NominalParameters.from_model(model)
+    half = p.half_track
+    vmax = top_speed(model)
+    rows = []
+    speeds = SPEEDS[:2] if quick else SPEEDS
+    radii = RADII[::2] if quick else RADII
+    for share in speeds:
+        v = share * vmax
+        for k in radii:
+            dv = v / (k * half) * half * CHI_GUESS
+            rows.append((share, k, v + dv, v - dv))
+        rows.append((share, 0.0, v, -v))  # in place at the same rim speed
+    out = []
+    for share, k, vr, vl in rows:
+        s = drive_steady(model, vr, vl)
+        radius = abs(s.forward_speed / s.omega) if s.omega else float("inf")
+        out.append({"robot": name, "surface": surface, "speed_share": share,
+                    "radius_cmd_half_tracks": k, "v_right": vr, "v_left": vl,
+                    "chi": s.ratio(half), "radius_m": radius,
+                    "forward_speed": s.forward_speed, "yaw_rate": s.omega,
+                    "geometry_chi": 1 + (p.half_wheelbase / half) ** 2})
+    return out
+
+
+def table(rows: list[dict]) -> str:
+    lines = ["| robot | floor | speed (share of top) | commanded R / L | radius (m) | chi |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        k = "in place" if r["radius_cmd_half_tracks"] == 0 else f"{r['radius_cmd_half_tracks']:g}"
+        lines.append(f"| {r['robot']} | {r['surface']} | {r['speed_share']:g} | {k} | "
+                     f"{r['radius_m']:.3f} | {r['chi']:.4f} |")
+    return "\n".join(lines) + "\n"
+
+
+def figure(rows: list[dict]):
+    import matplotlib.pyplot as plt
+
+    robots = list(dict.fromkeys(r["robot"] for r in rows))
+    floors = list(dict.fromkeys(r["surface"] for r in rows))
+    fig, axes = plt.subplots(len(robots), 1, figsize=(7, 3.2 * len(robots)), squeeze=False)
+    for ax, name in zip(axes[:, 0], robots, strict=True):
+        for fi, floor in enumerate(floors):
+            for si, share in enumerate(sorted({r["speed_share"] for r in rows})):
+                pts = sorted((r["radius_m"], r["chi"]) for r in rows
+                             if r["robot"] == name and r["surface"] == floor
+                             and r["speed_share"] == share)
+                if not pts:
+                    continue
+                x, y = zip(*pts, strict=True)
+                ax.plot(np.maximum(x, 1e-3), y, marker="o", color=f"C{fi}",
+                        alpha=0.4 + 0.3 * si, label=f"{floor}, {share:g} of top speed")
+        ax.set_xscale("log")
+        ax.set_xlabel("true turning radius (m; the turn in place at 1 mm)")
+        ax.set_ylabel("chi = (V_R - V_L) / (2 L omega)")
+        ax.set_title(name)
+        ax.legend(fontsize=6, ncol=2)
+    return fig
+
+
+def main(argv=None) -> int:
+    parser = OneLineParser(prog="python experiments/chi_sweep.py", description=__doc__.split(
+        "\n\n")[0])
+    parser.add_argument("--out", type=Path, default=Path("experiments/figures/ground"))
+    parser.add_argument("--quick", action="store_true",
+                        help="two speeds and three radii (a test's grid)")
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    check_writable(args.out / "chi_sweep.json")
+    rows = []
+    for name in ROBOTS:
+        for surface in ground.SURFACES:
+            print(f"{name} on {surface} ...", file=sys.stderr, flush=True)
+            rows += sweep(name, surface, args.quick)
+    with exits.deferred():
+        atomic_write_text(args.out / "chi_sweep.json", json.dumps(rows, indent=1) + "\n")
+        atomic_write_text(args.out / "chi_sweep.md", table(rows))
+        plotting.save(figure(rows), args.out / "chi_sweep")
+    print(table(rows))
+    return exits.OK
+
+
+if __name__ == "__main__":
+    sys.exit(exits.run_main(lambda: main(sys.argv[1:])))

@@ -1,0 +1,148 @@
+"""The ground (issue 32, item 1): surfaces, the tyres' friction per wheel, the explicit
+tyre's anisotropy and the centre of mass, each changing the physics in the direction
+physics says; their draws and their refusals."""
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from ddmr_mj import ground
+from ddmr_mj.config import RunConfig
+from ddmr_mj.manoeuvres import drive_steady
+from ddmr_mj.perturbation import PerturbationFactors, PerturbationRanges, perturb
+from ddmr_mj.robot import NominalParameters, RobotIndex, load_model
+from ddmr_mj.tyre import STATIC_DEFLECTION_M
+
+WHEELS = ("fl", "fr", "rl", "rr")
+
+
+def _tyre_loads(model, steps=1500):
+    """Each tyre's share of the load at rest: the plugin's normal force is k x depth with
+    one k for all four, so the shares are the depths'."""
+    data = mujoco.MjData(model)
+    mujoco.mj_step(model, data, steps)
+    ids = [model.geom(f"wheel_{w}_tyre").id for w in WHEELS]
+    depth = model.geom_size[ids, 0] - data.geom_xpos[ids, 2]
+    return depth / depth.sum()  # the plugin's load is k x depth at rest
+
+
+def test_a_forward_centre_of_mass_loads_the_front_tyres_by_the_lever_rule():
+    """At rest, a centre of mass 20% of the half wheelbase a forward of the axles' middle
+    puts (1 + 0.2) / 2 = 60% of the load on the front pair (the lever rule; measured
+    0.5998, the wheels' own mass is centred; bound 1%), and 10% of the half track to the
+    left puts 55% on the left pair; the nominal robot's split is even (to 1e-6)."""
+    even = _tyre_loads(load_model())
+    np.testing.assert_allclose(even, 0.25, atol=1e-6)
+    m = perturb(PerturbationFactors(com_offset=(0.2, 0.1, 0.0))).model
+    share = _tyre_loads(m)
+    p = NominalParameters.from_model(load_model())
+    chassis = m.body("chassis").mass[0] / (m.body("chassis").mass[0] + 4 * m.body(
+        "wheel_fl").mass[0])
+    want_front = 0.5 + 0.5 * 0.2 * chassis
+    want_left = 0.5 + 0.5 * 0.1 * chassis
+    assert share[0] + share[1] == pytest.approx(want_front, rel=0.01)  # fl + fr
+    assert share[0] + share[2] == pytest.approx(want_left, rel=0.01)  # fl + rl (left: +y)
+    assert p.half_wheelbase > 0
+
+
+def _chi(factors: PerturbationFactors, v: float = 0.0, half_tracks: float = 8.0) -> float:
+    """chi turning in place at 0.1 m/s rim speed (v = 0), or on an arc of ``half_tracks``
+    half tracks at forward speed v."""
+    from ddmr_mj.manoeuvres import CHI_GUESS
+
+    model = perturb(factors).model
+    half = NominalParameters.from_model(model).half_track
+    dv = v / half_tracks * CHI_GUESS
+    right, left = (0.1, -0.1) if v == 0 else (v + dv, v - dv)
+    return drive_steady(model, right, left, settle=2.0, measure=2.0).ratio(half)
+
+
+_chi_in_place = _chi
+
+
+def test_less_lateral_friction_lowers_chi_toward_a_differential_drive():
+    """Turning in place, chi is set by the lateral friction that resists the yaw against
+    the longitudinal friction that drives it: a tyre with 70% of its friction across its
+    heading turns with less skid, so chi falls toward 1 (measured: 1.656 -> 1.464; 1.656 x
+    the loaded radius 0.9846 r is the isotropic Coulomb value 1 + (a/c)^2 = 1.631). On an
+    arc of 8 half tracks at 0.2 m/s, a cornering slip of 0.1 rad lowers it further (1.656
+    -> 1.624; the wheels' lateral slip is then inside the linear region). Bounds: the
+    ordering with a margin of 0.02, and the isotropic chi within 1% of the geometry's."""
+    iso = _chi(PerturbationFactors())
+    p = NominalParameters.from_model(load_model())
+    loaded = (p.wheel_radius - STATIC_DEFLECTION_M) / p.wheel_radius  # the rolling radius
+    assert iso * loaded == pytest.approx(1 + (p.half_wheelbase / p.half_track) ** 2,
+                                         rel=0.01)
+    assert 1.0 < _chi(PerturbationFactors(lateral_friction=0.7)) < iso - 0.1
+    arc = _chi(PerturbationFactors(), v=0.2)
+    assert _chi(PerturbationFactors(cornering_slip=0.1), v=0.2) < arc - 0.02
+
+
+def test_a_lower_friction_floor_keeps_chi_but_a_surface_with_cornering_slip_moves_it():
+    """Coulomb friction scales every force alike, so halving mu leaves the quasi-static chi
+    where it was (measured: 1.656099 -> 1.656106; bound 1%); the tile's anisotropy does
+    not (measured 1.560; bound 0.05 below)."""
+    iso = _chi_in_place(PerturbationFactors())
+    slippery = _chi_in_place(PerturbationFactors(friction_scale=0.5))
+    assert slippery == pytest.approx(iso, rel=0.01)
+    tile = _chi_in_place(ground.on("tile", PerturbationFactors()))
+    assert tile < iso - 0.05
+
+
+def test_the_ground_draw_is_seeded_within_its_ranges_and_leaves_the_other_draws_alone():
+    """--uncertainty ground: the mass, inertia, radius, asymmetry and motor factors are
+    the extended draw's, bit for bit (the ground is drawn after them); the friction and
+    each wheel's factor lie in their ranges and differ between wheels and between seeds;
+    the same seed gives the same bits."""
+    ext = RunConfig(perturb=True, seed=5).robot_factors()
+    gr = RunConfig(perturb=True, seed=5, ranges=PerturbationRanges.ground()).robot_factors()
+    for f in dataclasses.fields(PerturbationFactors):
+        if f.name in ("tyre_friction", "friction_scale", "wheel_friction",
+                      "lateral_friction", "cornering_slip", "com_offset"):
+            continue
+        assert getattr(ext, f.name) == getattr(gr, f.name), f.name
+    assert 0.8 <= gr.friction_scale <= 1.2 and gr.friction_scale != 1.0
+    assert all(0.95 <= w <= 1.05 for w in gr.wheel_friction)
+    assert len(set(gr.wheel_friction)) == len(gr.wheel_friction)
+    assert all(abs(c) <= lim for c, lim in zip(gr.com_offset, (0.1, 0.1, 0.2), strict=True))
+    again = RunConfig(perturb=True, seed=5, ranges=PerturbationRanges.ground()).robot_factors()
+    assert again == gr
+    other = RunConfig(perturb=True, seed=6, ranges=PerturbationRanges.ground()).robot_factors()
+    assert other.friction_scale != gr.friction_scale
+    model = perturb(gr).model
+    mu = model.geom_friction[[model.geom(f"wheel_{w}_tyre").id for w in WHEELS], 0]
+    idx = RobotIndex.from_model(model)
+    want = [0.9 * gr.friction_scale * gr.wheel_friction[i] for i in range(len(idx.wheels))]
+    np.testing.assert_allclose(mu, [want[idx.wheels.index(w)] for w in WHEELS], rtol=1e-12)
+
+
+def test_a_surface_sets_the_simulated_floor_only_and_bad_ground_is_refused():
+    tile = RunConfig(surface="tile").robot_factors()
+    assert tile.tyre_friction == ground.SURFACES["tile"].friction
+    assert RunConfig().robot_factors().on_the_models_ground
+    with pytest.raises(ValueError, match="unknown surface 'ice'"):
+        RunConfig(surface="ice")
+    for bad in ({"lateral_friction": 0.0}, {"cornering_slip": -0.1},
+                {"com_offset": (0.9, 0, 0)}, {"wheel_friction": (1.0, 3.0)},
+                {"tyre_friction": float("nan")}):
+        with pytest.raises(ValueError):
+            PerturbationFactors(**bad)
+    with pytest.raises(ValueError, match="explicit tyre"):
+        perturb(PerturbationFactors(lateral_friction=0.8), "hbe_robocar")
+
+
+def test_the_husky_class_robot_on_the_explicit_tyre_skids_as_clearpath_publishes():
+    """Clearpath's husky_control ships wheel_separation_multiplier 1.875 (docs/robots.md).
+    The shipped Husky on MuJoCo's contact identifies 2.43 (+30%); its explicit-tyre copy
+    turns in place at chi = 1.810 (measured; the calibration's fit gives 1.808): within
+    10% of 1.875, the issue's bound."""
+    from ddmr_mj import tyre
+    from ddmr_mj.robot import load_spec, model_path
+
+    model = tyre.explicit(load_spec(model_path("husky"))).compile()
+    half = NominalParameters.from_model(model).half_track
+    chi = drive_steady(model, 0.3, -0.3, settle=2.0, measure=2.0).ratio(half)
+    assert chi == pytest.approx(1.875, rel=0.10)
+    assert chi == pytest.approx(1.810, rel=0.01)  # what was measured, not only the bound
