@@ -56,10 +56,11 @@ typedef struct {
   mjtNum stiffness, damping, eps, eps2;
   int anisotropic;
   mjtNum lateral_friction, cornering_slip;
+  mjtNum implicit;  // theta of the linearised theta-method; 0: explicit
 } Tyres;
 
 static const char* attributes[] = {"tyres", "stiffness", "damping", "slip_eps",
-                                   "lateral_friction", "cornering_slip"};
+                                   "lateral_friction", "cornering_slip", "implicit"};
 
 static int parse_number(const mjModel* m, int instance, const char* key, int optional,
                         mjtNum* out) {
@@ -85,7 +86,21 @@ static int parse_positive(const mjModel* m, int instance, const char* key, mjtNu
   return parse_number(m, instance, key, 0, out);
 }
 
-static int tyre_nstate(const mjModel* m, int instance) { return 0; }
+// With "implicit", the plugin's state holds the force each contact point applied at the
+// previous step: three numbers for each of two points per tyre.
+static int tyre_nstate(const mjModel* m, int instance) {
+  const char* names = mj_getPluginConfig(m, instance, "tyres");
+  const char* implicit = mj_getPluginConfig(m, instance, "implicit");
+  int n = 0;
+  if (!implicit || !*implicit || !names) return 0;
+  while (*names) {
+    while (*names == ' ' || *names == '\t') names++;
+    if (!*names) break;
+    n++;
+    names += strcspn(names, " \t");
+  }
+  return 6 * n;
+}
 
 static int hinge_of(const mjModel* m, int body) {
   int j;
@@ -99,7 +114,7 @@ static int hinge_of(const mjModel* m, int body) {
 static int tyre_init(const mjModel* m, mjData* d, int instance) {
   Tyres* t = (Tyres*)calloc(1, sizeof(Tyres));
   const char* names = mj_getPluginConfig(m, instance, "tyres");
-  int lateral, cornering;
+  int lateral, cornering, implicit;
   char name[256];
   if (!t) return -1;
   if (parse_positive(m, instance, "stiffness", &t->stiffness) ||
@@ -113,7 +128,14 @@ static int tyre_init(const mjModel* m, mjData* d, int instance) {
   t->cornering_slip = 0;
   lateral = parse_number(m, instance, "lateral_friction", 1, &t->lateral_friction);
   cornering = parse_number(m, instance, "cornering_slip", 1, &t->cornering_slip);
-  if (lateral < 0 || cornering < 0) {
+  t->implicit = 0;
+  implicit = parse_number(m, instance, "implicit", 1, &t->implicit);
+  if (lateral < 0 || cornering < 0 || implicit < 0) {
+    free(t);
+    return -1;
+  }
+  if (t->implicit > 1) {
+    mju_warning("ddmr_mj.tyre: config 'implicit' must be in (0, 1], not %g", t->implicit);
     free(t);
     return -1;
   }
@@ -171,7 +193,10 @@ static void tyre_copy(mjData* dest, const mjModel* m, const mjData* src, int ins
   dest->plugin_data[instance] = (uintptr_t)t;
 }
 
-static void tyre_reset(const mjModel* m, mjtNum* state, void* data, int instance) {}
+static void tyre_reset(const mjModel* m, mjtNum* state, void* data, int instance) {
+  int n = m->plugin_statenum[instance];
+  if (n > 0) mju_zero(state, n);
+}
 
 // The friction force (fx, fy) of one contact point with floor-plane slip (sx, sy) and
 // normal load `normal`, for tyre i whose centre moves at `centre_vel` (world axes).
@@ -211,70 +236,214 @@ static void friction(const mjModel* m, const mjData* d, const Tyres* t, int i, m
   }
 }
 
-static void tyre_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
-  const Tyres* t = (const Tyres*)d->plugin_data[instance];
-  mjtNum vel[6], force[3], torque[3] = {0, 0, 0}, point[3];
-  int i;
-  if (!t || !(capability_bit & mjPLUGIN_PASSIVE)) return;
-  for (i = 0; i < t->ntyre; i++) {
-    int g = t->geom[i];
-    const mjtNum* centre = d->geom_xpos + 3 * g;
-    mjtNum sx, sy, normal;
-    if (m->geom_type[g] == mjGEOM_SPHERE) {
-      mjtNum depth = m->geom_size[3 * g] - centre[2];
-      if (depth <= 0) continue;
-      // The velocity at the sphere's centre (rotation first, world axes), then at the
-      // contact point, centre[2] below it: v + w x (0, 0, -z).
-      mj_objectVelocity(m, d, mjOBJ_GEOM, g, vel, 0);
-      sx = vel[3] - vel[1] * centre[2];
-      sy = vel[4] + vel[0] * centre[2];
-      normal = t->stiffness * depth - t->damping * vel[5];
-      if (normal <= 0) continue;
-      friction(m, d, t, i, sx, sy, normal, vel + 3, force);
-      force[2] = normal;
-      point[0] = centre[0];
-      point[1] = centre[1];
-      point[2] = 0;
-      mj_applyFT(m, d, force, torque, point, t->body[i], d->qfrc_passive);
-    } else {
-      // Two contact points, one per rim (cylinder) or per end (capsule), each with half
-      // the stiffness and damping.
-      const mjtNum* mat = d->geom_xmat + 9 * g;
-      mjtNum a[3] = {mat[2], mat[5], mat[8]};
-      mjtNum r = m->geom_size[3 * g], h = m->geom_size[3 * g + 1];
-      mjtNum down[3] = {0, 0, -r};
-      int side;
-      if (m->geom_type[g] == mjGEOM_CYLINDER) {
-        // -z projected on the disc's plane: (a_z a_x, a_z a_y, a_z^2 - 1), normalised.
-        mjtNum u[3] = {a[2] * a[0], a[2] * a[1], a[2] * a[2] - 1};
-        mjtNum n = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
-        if (n < 1e-9) continue;  // the disc lies flat: not a wheel
-        down[0] = r * u[0] / n;
-        down[1] = r * u[1] / n;
-        down[2] = r * u[2] / n;
+// One contact point: where it is, how deep, how fast, and on which tyre.
+typedef struct {
+  int tyre;
+  int slot;          // 2 tyre + side: where the previous step's force is kept
+  mjtNum share;      // of the stiffness and damping: 1 for a sphere, 1/2 per rim or end
+  mjtNum depth;      // below the floor, m
+  mjtNum vel[3];     // the point's velocity, world axes
+  mjtNum centre[3];  // the tyre centre's linear velocity (the wheel's forward speed)
+  mjtNum point[3];   // where the force acts: (x, y, 0)
+  mjtNum force[3];
+} Contact;
+
+#define CONTACT_MAX (2 * TYRE_MAX)
+
+// The force of one contact point at velocity v and depth `depth`; 0 if it does not push.
+static int point_force(const mjModel* m, const mjData* d, const Tyres* t, const Contact* c,
+                       const mjtNum* v, mjtNum depth, mjtNum* f) {
+  mjtNum normal = c->share * (t->stiffness * depth - t->damping * v[2]);
+  if (depth <= 0 || normal <= 0) {
+    f[0] = f[1] = f[2] = 0;
+    return 0;
+  }
+  friction(m, d, t, c->tyre, v[0], v[1], normal, c->centre, f);
+  f[2] = normal;
+  return 1;
+}
+
+// The contact points of tyre i (a sphere's one, a cylinder's or capsule's two), with the
+// explicit force of each; returns how many were added to `out`.
+static int contacts_of(const mjModel* m, const mjData* d, const Tyres* t, int i,
+                       Contact* out) {
+  int g = t->geom[i], n = 0, side, k;
+  const mjtNum* centre = d->geom_xpos + 3 * g;
+  mjtNum vel[6];
+  if (m->geom_type[g] == mjGEOM_SPHERE) {
+    Contact* c = out;
+    c->depth = m->geom_size[3 * g] - centre[2];
+    if (c->depth <= 0) return 0;
+    // The velocity at the sphere's centre (rotation first, world axes), then at the
+    // contact point, centre[2] below it: v + w x (0, 0, -z).
+    mj_objectVelocity(m, d, mjOBJ_GEOM, g, vel, 0);
+    c->tyre = i;
+    c->slot = 2 * i;
+    c->share = 1;
+    c->vel[0] = vel[3] - vel[1] * centre[2];
+    c->vel[1] = vel[4] + vel[0] * centre[2];
+    c->vel[2] = vel[5];
+    for (k = 0; k < 3; k++) c->centre[k] = vel[3 + k];
+    c->point[0] = centre[0];
+    c->point[1] = centre[1];
+    c->point[2] = 0;
+    return point_force(m, d, t, c, c->vel, c->depth, c->force);
+  }
+  {
+    // Two contact points, one per rim (cylinder) or per end (capsule), each with half
+    // the stiffness and damping.
+    const mjtNum* mat = d->geom_xmat + 9 * g;
+    mjtNum a[3] = {mat[2], mat[5], mat[8]};
+    mjtNum r = m->geom_size[3 * g], h = m->geom_size[3 * g + 1];
+    mjtNum down[3] = {0, 0, -r};
+    if (m->geom_type[g] == mjGEOM_CYLINDER) {
+      // -z projected on the disc's plane: (a_z a_x, a_z a_y, a_z^2 - 1), normalised.
+      mjtNum u[3] = {a[2] * a[0], a[2] * a[1], a[2] * a[2] - 1};
+      mjtNum norm = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+      if (norm < 1e-9) return 0;  // the disc lies flat: not a wheel
+      for (k = 0; k < 3; k++) down[k] = r * u[k] / norm;
+    }
+    mj_objectVelocity(m, d, mjOBJ_GEOM, g, vel, 0);
+    for (side = -1; side <= 1; side += 2) {
+      Contact* c = out + n;
+      mjtNum off[3];
+      for (k = 0; k < 3; k++) off[k] = down[k] + side * h * a[k];
+      c->depth = -(centre[2] + off[2]);
+      if (c->depth <= 0) continue;
+      c->tyre = i;
+      c->slot = 2 * i + (side > 0);
+      c->share = 0.5;
+      // v + w x off at the contact point.
+      c->vel[0] = vel[3] + vel[1] * off[2] - vel[2] * off[1];
+      c->vel[1] = vel[4] + vel[2] * off[0] - vel[0] * off[2];
+      c->vel[2] = vel[5] + vel[0] * off[1] - vel[1] * off[0];
+      for (k = 0; k < 3; k++) c->centre[k] = vel[3 + k];
+      c->point[0] = centre[0] + off[0];
+      c->point[1] = centre[1] + off[1];
+      c->point[2] = 0;
+      n += point_force(m, d, t, c, c->vel, c->depth, c->force);
+    }
+    return n;
+  }
+}
+
+// Solve a x = b in place (b becomes x) for an n x n row-major a, by Gaussian elimination
+// with partial pivoting; returns 0 if a is singular.
+static int solve(mjtNum* a, mjtNum* b, int n) {
+  int i, j, k;
+  for (k = 0; k < n; k++) {
+    int p = k;
+    for (i = k + 1; i < n; i++) {
+      if (fabs(a[i * n + k]) > fabs(a[p * n + k])) p = i;
+    }
+    if (a[p * n + k] == 0) return 0;
+    if (p != k) {
+      for (j = 0; j < n; j++) {
+        mjtNum x = a[k * n + j];
+        a[k * n + j] = a[p * n + j];
+        a[p * n + j] = x;
       }
-      mj_objectVelocity(m, d, mjOBJ_GEOM, g, vel, 0);
-      for (side = -1; side <= 1; side += 2) {
-        mjtNum off[3], p[3], vp[3], depth;
-        int k;
-        for (k = 0; k < 3; k++) off[k] = down[k] + side * h * a[k];
-        for (k = 0; k < 3; k++) p[k] = centre[k] + off[k];
-        depth = -p[2];
-        if (depth <= 0) continue;
-        // v + w x off at the contact point.
-        vp[0] = vel[3] + vel[1] * off[2] - vel[2] * off[1];
-        vp[1] = vel[4] + vel[2] * off[0] - vel[0] * off[2];
-        vp[2] = vel[5] + vel[0] * off[1] - vel[1] * off[0];
-        normal = 0.5 * (t->stiffness * depth - t->damping * vp[2]);
-        if (normal <= 0) continue;
-        friction(m, d, t, i, vp[0], vp[1], normal, vel + 3, force);
-        force[2] = normal;
-        point[0] = p[0];
-        point[1] = p[1];
-        point[2] = 0;
-        mj_applyFT(m, d, force, torque, point, t->body[i], d->qfrc_passive);
+      {
+        mjtNum x = b[k];
+        b[k] = b[p];
+        b[p] = x;
       }
     }
+    for (i = k + 1; i < n; i++) {
+      mjtNum f = a[i * n + k] / a[k * n + k];
+      if (f == 0) continue;
+      for (j = k; j < n; j++) a[i * n + j] -= f * a[k * n + j];
+      b[i] -= f * b[k];
+    }
+  }
+  for (k = n - 1; k >= 0; k--) {
+    for (j = k + 1; j < n; j++) b[k] -= a[k * n + j] * b[j];
+    b[k] /= a[k * n + k];
+  }
+  return 1;
+}
+
+// The linearised theta-method (docs/ground_truth.md, "The implicit tyre"): the forces F
+// the contacts apply over the step are those at the velocity theta of the way through
+// it, v + theta dv, with the spring's depth following the normal velocity. The points'
+// velocity changes by dv = dt (b + A F) over the step: A = J M^-1 J' their inverse
+// inertia, b their acceleration from every other force, estimated as the previous step's
+// J qacc less A F_prev (F_prev the forces the points applied then, kept in the plugin's
+// state). Linearised: (I + theta dt K A) F = F0 - theta dt K b, K = -dF/dv by central
+// differences, F0 the forces at v with the depth theta dt vz ahead. In a steady state
+// (qacc = 0, F = F_prev) F = F0: the scheme changes the transients, not the equilibria.
+static void implicit_forces(const mjModel* m, mjData* d, const Tyres* t, Contact* c,
+                            int nc, const mjtNum* previous) {
+  int nv = m->nv, n = 3 * nc, i, j, k;
+  mjtNum dt = m->opt.timestep, theta = t->implicit;
+  mjtNum *jac, *minv, *a, *kmat, *lhs, *rhs, *b, *fprev;
+  mj_markStack(d);
+  jac = mj_stackAllocNum(d, n * nv);
+  minv = mj_stackAllocNum(d, n * nv);
+  a = mj_stackAllocNum(d, n * n);
+  kmat = mj_stackAllocNum(d, n * n);
+  lhs = mj_stackAllocNum(d, n * n);
+  rhs = mj_stackAllocNum(d, n);
+  b = mj_stackAllocNum(d, n);
+  fprev = mj_stackAllocNum(d, n);
+  for (i = 0; i < nc; i++) {
+    mj_jac(m, d, jac + 3 * i * nv, NULL, c[i].point, t->body[c[i].tyre]);
+    mju_copy3(fprev + 3 * i, previous + 3 * c[i].slot);
+  }
+  mj_solveM(m, d, minv, jac, n);  // rows: M^-1 J' columns
+  for (i = 0; i < n; i++) {
+    for (j = 0; j < n; j++) a[i * n + j] = mju_dot(jac + i * nv, minv + j * nv, nv);
+  }
+  // b = J qacc_prev - A F_prev: the points' acceleration from everything but the tyres.
+  for (i = 0; i < n; i++) {
+    b[i] = mju_dot(jac + i * nv, d->qacc, nv) - mju_dot(a + i * n, fprev, n);
+  }
+  mju_zero(kmat, n * n);
+  for (i = 0; i < nc; i++) {
+    mjtNum f0[3];
+    // The forces at v, with the depth theta dt vz ahead (the spring's part of the step).
+    point_force(m, d, t, c + i, c[i].vel, c[i].depth - theta * dt * c[i].vel[2], f0);
+    for (k = 0; k < 3; k++) {
+      mjtNum vp[3], vm[3], fp[3], fm[3];
+      mjtNum h = 1e-6 + 1e-6 * fabs(c[i].vel[k]);
+      int r;
+      mju_copy3(vp, c[i].vel);
+      mju_copy3(vm, c[i].vel);
+      vp[k] += h;
+      vm[k] -= h;
+      point_force(m, d, t, c + i, vp, c[i].depth - theta * dt * vp[2], fp);
+      point_force(m, d, t, c + i, vm, c[i].depth - theta * dt * vm[2], fm);
+      for (r = 0; r < 3; r++) kmat[(3 * i + r) * n + 3 * i + k] = -(fp[r] - fm[r]) / (2 * h);
+    }
+    mju_copy3(rhs + 3 * i, f0);
+  }
+  // rhs = F0 - theta dt K b; lhs = I + theta dt K A
+  for (i = 0; i < n; i++) rhs[i] -= theta * dt * mju_dot(kmat + i * n, b, n);
+  mju_mulMatMat(lhs, kmat, a, n, n, n);
+  mju_scl(lhs, lhs, theta * dt, n * n);
+  for (i = 0; i < n; i++) lhs[i * n + i] += 1;
+  if (solve(lhs, rhs, n)) {
+    for (i = 0; i < nc; i++) mju_copy3(c[i].force, rhs + 3 * i);
+  }
+  mj_freeStack(d);
+}
+
+static void tyre_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
+  const Tyres* t = (const Tyres*)d->plugin_data[instance];
+  Contact contacts[CONTACT_MAX];
+  mjtNum torque[3] = {0, 0, 0};
+  int i, nc = 0;
+  if (!t || !(capability_bit & mjPLUGIN_PASSIVE)) return;
+  for (i = 0; i < t->ntyre; i++) nc += contacts_of(m, d, t, i, contacts + nc);
+  if (t->implicit > 0) {
+    mjtNum* previous = d->plugin_state + m->plugin_stateadr[instance];
+    if (nc > 0) implicit_forces(m, d, t, contacts, nc, previous);
+    mju_zero(previous, 6 * t->ntyre);
+    for (i = 0; i < nc; i++) mju_copy3(previous + 3 * contacts[i].slot, contacts[i].force);
+  }
+  for (i = 0; i < nc; i++) {
+    mj_applyFT(m, d, contacts[i].force, torque, contacts[i].point, t->body[contacts[i].tyre],
+               d->qfrc_passive);
   }
 }
 

@@ -69,16 +69,20 @@ MAX_DEFLECTION_SHARE = 0.2
 
 
 def explicit(spec: mujoco.MjSpec, deflection_m: float = STATIC_DEFLECTION_M,
-             slip_eps: float = SLIP_EPS) -> mujoco.MjSpec:
+             slip_eps: float = SLIP_EPS, implicit: float | None = None) -> mujoco.MjSpec:
     """``spec`` (changed in place, and returned) with its tyres on the explicit tyre: each
     ``wheel_<w>_tyre`` geom's MuJoCo contacts off (``contype = conaffinity = 0``) and one
-    ``ddmr_mj.tyre`` instance, ``tyres``, acting on all of them."""
+    ``ddmr_mj.tyre`` instance, ``tyres``, acting on all of them; with ``implicit`` (theta in
+    (0, 1]) its forces are integrated by the linearised theta-method (tyre.c)."""
     from ddmr_mj.robot import RobotIndex
 
     if not (deflection_m > 0 and math.isfinite(deflection_m)):
         raise UsageError(f"--deflection must be a positive number of metres, not {deflection_m}")
     if not (slip_eps > 0 and math.isfinite(slip_eps)):
         raise UsageError(f"--slip-eps must be a positive speed in m/s, not {slip_eps}")
+    if implicit is not None and not (0 < implicit <= 1):
+        raise UsageError(f"--implicit must be a theta in (0, 1] (0.5: the trapezoid, 1: "
+                         f"backward Euler), not {implicit}")
     if any(p.plugin_name == PLUGIN for p in spec.plugins):
         raise UsageError("the model is already on the explicit tyre")
     nominal = spec.compile()
@@ -98,7 +102,8 @@ def explicit(spec: mujoco.MjSpec, deflection_m: float = STATIC_DEFLECTION_M,
     spec.activate_plugin(PLUGIN)
     plugin = spec.add_plugin(name="tyres", plugin_name=PLUGIN, active=True)
     plugin.config = {"tyres": " ".join(names), "stiffness": repr(k), "damping": repr(c),
-                     "slip_eps": repr(float(slip_eps))}
+                     "slip_eps": repr(float(slip_eps)),
+                     **({} if implicit is None else {"implicit": repr(float(implicit))})}
     return spec
 
 
@@ -107,7 +112,7 @@ def generated_path(source_path: Path) -> Path:
 
 
 def generate(source_path: Path, deflection_m: float = STATIC_DEFLECTION_M,
-             slip_eps: float = SLIP_EPS) -> str:
+             slip_eps: float = SLIP_EPS, implicit: float | None = None) -> str:
     """The MJCF text of the robot at ``source_path`` on the explicit tyre, with a header
     naming the source and its SHA-256 (so that a stale file is seen)."""
     from ddmr_mj.robot import CONTACT_MODEL, SHIPPED, load_spec, models_dir
@@ -118,8 +123,9 @@ def generate(source_path: Path, deflection_m: float = STATIC_DEFLECTION_M,
                        + ([] if name == CONTACT_MODEL else ["--model", name or source_path.name])
                        + ([] if deflection_m == STATIC_DEFLECTION_M
                           else ["--deflection", f"{deflection_m:g}"])
-                       + ([] if slip_eps == SLIP_EPS else ["--slip-eps", f"{slip_eps:g}"]))
-    spec = explicit(load_spec(source_path), deflection_m, slip_eps)
+                       + ([] if slip_eps == SLIP_EPS else ["--slip-eps", f"{slip_eps:g}"])
+                       + ([] if implicit is None else ["--implicit", f"{implicit:g}"]))
+    spec = explicit(load_spec(source_path), deflection_m, slip_eps, implicit)
     spec.modelname = (spec.modelname or source_path.stem) + SUFFIX
     sha = hashlib.sha256(source_path.read_bytes()).hexdigest()
     header = (
@@ -129,7 +135,10 @@ def generate(source_path: Path, deflection_m: float = STATIC_DEFLECTION_M,
         "  edit the source and regenerate. What differs: the tyres' MuJoCo contacts are off\n"
         "  and the ddmr_mj.tyre plugin (ddmr_mj/tyre.c) applies the tyre forces, with a\n"
         f"  static deflection of {deflection_m:g} m under each tyre's share of the weight,\n"
-        f"  critical damping, and a slip regularisation of {slip_eps:g} m/s\n"
+        f"  critical damping, and a slip regularisation of {slip_eps:g} m/s"
+        + ("" if implicit is None else
+           f",\n  its forces integrated by the linearised theta-method, theta {implicit:g}")
+        + "\n"
         "  (docs/ground_truth.md, \"The explicit tyre\").\n-->\n")
     return header + spec.to_xml()
 
@@ -155,6 +164,9 @@ def _main(argv: list[str] | None) -> int:
                                           f"the weight, m (default {STATIC_DEFLECTION_M:g})")
     parser.add_argument("--slip-eps", type=float, default=SLIP_EPS, metavar="V",
                         help=f"slip speed regularisation, m/s (default {SLIP_EPS:g})")
+    parser.add_argument("--implicit", type=float, default=None, metavar="THETA",
+                        help="integrate the tyre's forces by the linearised theta-method "
+                             "(0.5 the trapezoid, 1 backward Euler; default: explicit)")
     parser.add_argument("--check", action="store_true",
                         help="compare with the file already there instead of writing "
                              "(exit 4 if it is not what the source gives now)")
@@ -174,7 +186,7 @@ def _main(argv: list[str] | None) -> int:
             raise UsageError("the model is an installed copy, not a source checkout: pass "
                              "--out PATH (the installed package is not written to)")
         check_writable(out)
-    text = generate(source, args.deflection, args.slip_eps)
+    text = generate(source, args.deflection, args.slip_eps, args.implicit)
     if args.check:
         try:
             same = out.read_text(encoding="utf-8") == text

@@ -1,7 +1,8 @@
 """A filter's per-step consistency when the physics step is halved, robot by robot.
 
     python experiments/step_nees.py [--scenario flower] [--runs 256] [--estimator ekf]
-        [--steps 0.001,0.0005] [--resamples 4000] [--out experiments/figures/tyre/step_nees]
+        [--steps 0.001,0.0005] [--resamples 4000] [--model NAME]
+        [--out experiments/figures/tyre/step_nees]
 
 Issue 11, item 1 (docs/ground_truth.md, "0.7"). The same perturbed robots (seeds
 0..runs-1, the defaults) at two physics steps, each with its own calibration: the pose,
@@ -44,9 +45,10 @@ from ddmr_mj.trajectories import BUILTIN
 TENTHS = 10
 
 
-def measure(scenario: str, runs: int, estimator: str, step: float) -> dict[str, np.ndarray]:
+def measure(scenario: str, runs: int, estimator: str, step: float,
+            model: str | None = None) -> dict[str, np.ndarray]:
     """Per robot and high-level step: the pose, position and heading NEES and gyro NIS."""
-    cfg = RunConfig(estimator=estimator, perturb=True, physics_dt=step)
+    cfg = RunConfig(estimator=estimator, perturb=True, physics_dt=step, model=model)
     tr = run_batch(BUILTIN[scenario](), cfg, list(range(runs)), nthread=2).trace
     position, heading = nees_components(tr)
     return {"pose": nees(tr), "position": position, "heading": heading,
@@ -108,6 +110,8 @@ def _main(argv: list[str] | None = None) -> None:
     p.add_argument("--steps", default="0.001,0.0005",
                    help="the default step and the halved one, seconds (0.001,0.0005)")
     p.add_argument("--resamples", type=int_at_least("--resamples", 100), default=4000)
+    p.add_argument("--model", default=None, metavar="NAME",
+                   help="the robot (default the default robot), calibrated at both steps")
     p.add_argument("--out", type=Path, default=Path("experiments/figures/tyre/step_nees"))
     args = p.parse_args(argv)
     if args.estimator not in ESTIMATORS.having("nees"):
@@ -121,13 +125,14 @@ def _main(argv: list[str] | None = None) -> None:
     if len(steps) != 2:
         raise UsageError(f"--steps: two steps, not {len(steps)}")
     for s in steps:
-        Calibration.load(timestep=s)  # a missing calibration: one line, before the work
+        Calibration.load(model=args.model, timestep=s)  # a missing one: one line, now
     check_out_dir(args.out)
     if args.out.is_dir():
         for name in ("step_nees.md", "step_nees.json"):
             check_writable(args.out / name)
-    a, b = (measure(args.scenario, args.runs, args.estimator, s) for s in steps)
+    a, b = (measure(args.scenario, args.runs, args.estimator, s, args.model) for s in steps)
     doc = {"scenario": args.scenario, "runs": args.runs, "estimator": args.estimator,
+           "model": args.model,
            "steps": steps, "figures": compare(a, b, args.resamples)}
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "step_nees.json", json.dumps(doc, indent=2) + "\n")

@@ -161,6 +161,7 @@ def test_a_bad_tyre_configuration_is_one_line_naming_it(tmp_path, key, value, sa
 def test_the_tyre_command_refuses_bad_input_with_one_line(tmp_path):
     for args, says in ((["--deflection", "-1"], "--deflection must be a positive"),
                        (["--slip-eps", "nan"], "--slip-eps must be a positive"),
+                       (["--implicit", "2"], "--implicit must be a theta in (0, 1]"),
                        (["--model", "hbe_robocar_tyre"], "already a generated"),
                        (["--model", str(tmp_path / "none.xml")], "not found")):
         done = subprocess.run([sys.executable, "-m", "ddmr_mj.tyre", *args],

@@ -144,3 +144,80 @@ def test_an_anisotropic_tyre_without_a_hinge_and_a_bad_ratio_are_refused():
                                (lateral.replace("0.5", "-1"), True, "must be a positive")):
         with pytest.raises(ValueError, match=says):
             mujoco.MjData(_wheel("sphere", extra, hinge))
+
+
+def _block(implicit: str = "") -> mujoco.MjModel:
+    """A sphere tyre on three slide joints (no rotation): the contact point's inverse
+    inertia is 1/m in each direction, so its slip decays as v' = -(mu g / eps) v."""
+    ensure_loaded()
+    extra = f'\n      <config key="implicit" value="{implicit}"/>' if implicit else ""
+    xml = f"""
+<mujoco>
+  <option timestep="0.002"/>
+  <extension><plugin plugin="ddmr_mj.tyre">
+    <instance name="tyres">
+      <config key="tyres" value="tyre"/>
+      <config key="stiffness" value="{K!r}"/>
+      <config key="damping" value="{C!r}"/>
+      <config key="slip_eps" value="{EPS!r}"/>{extra}
+    </instance></plugin></extension>
+  <worldbody>
+    <body name="block" pos="0 0 {R}">
+      <joint name="x" type="slide" axis="1 0 0"/>
+      <joint name="y" type="slide" axis="0 1 0"/>
+      <joint name="z" type="slide" axis="0 0 1"/>
+      <geom name="tyre" type="sphere" size="{R}" mass="1" friction="{MU} 0.005 0.0001"
+            contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+</mujoco>"""
+    return mujoco.MjModel.from_xml_string(xml)
+
+
+@pytest.mark.parametrize("theta", [None, 0.5, 1.0])
+def test_the_implicit_tyre_decays_a_slip_by_the_theta_methods_factor(theta):
+    """Issue 32, item 3. Settled at rest, then given a lateral slip of 1e-4 m/s (deep in
+    the linear region, |v| << eps), the block's slip decays with x = dt mu g / eps = 0.785
+    per 2 ms step, where the exact factor is exp(-x) = 0.456 a step: the explicit force
+    gives 1 - x = 0.215, the theta-method (1 - (1 - theta) x) / (1 + theta x): 0.436 for
+    the trapezoid (4.4% from exact), 0.560 for backward Euler (measured: each within 1e-5
+    of its formula; bound 1e-3). The normal load is the weight (measured to 2e-14; bound
+    1e-6)."""
+    model = _block("" if theta is None else repr(theta))
+    data = mujoco.MjData(model)
+    data.qpos[2] = model.opt.gravity[2] * 1.0 / K  # sunk by the static deflection
+    mujoco.mj_step(model, data, 1000)
+    assert data.qfrc_passive[2] == pytest.approx(9.81, rel=1e-6)
+    data.qvel[1] = 1e-4
+    factors = []
+    for _ in range(3):
+        before = data.qvel[1]
+        mujoco.mj_step(model, data)
+        factors.append(data.qvel[1] / before)
+    x = model.opt.timestep * MU * 9.81 / EPS
+    want = 1 - x if theta is None else (1 - (1 - theta) * x) / (1 + theta * x)
+    np.testing.assert_allclose(factors, want, atol=1e-3)
+    if theta == 0.5:
+        assert factors[0] == pytest.approx(math.exp(-x), rel=0.05)
+
+
+def test_the_implicit_tyre_keeps_the_explicit_tyres_equilibria():
+    """The scheme changes transients, not steady states: on a steady arc the HBE-RoboCar on
+    the implicit tyre (theta 0.5) turns at the explicit tyre's chi (measured: equal to
+    1e-5; bound 1e-4), and at a 2 ms step, where the explicit one does not converge
+    (docs/ground_truth.md), it still does (to 1e-4)."""
+    from ddmr_mj import tyre
+    from ddmr_mj.manoeuvres import drive_steady
+    from ddmr_mj.robot import NominalParameters, load_spec, model_path
+
+    def chi(implicit, dt=None):
+        spec = tyre.explicit(load_spec(model_path("hbe_robocar")), implicit=implicit)
+        if dt:
+            spec.option.timestep = dt
+        model = spec.compile()
+        half = NominalParameters.from_model(model).half_track
+        return drive_steady(model, 0.25, 0.15, settle=2.0, measure=2.0).ratio(half)
+
+    explicit = chi(None)
+    assert chi(0.5) == pytest.approx(explicit, abs=1e-4)
+    assert chi(0.5, 0.002) == pytest.approx(explicit, abs=1e-4)
