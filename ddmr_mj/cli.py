@@ -35,8 +35,11 @@ SUBCOMMANDS = {
 SHIPPED_NOTES = {
     "hbe_robocar_tyre": "the HBE-RoboCar, a 1.4 kg four-wheel skid-steer, on the explicit tyre",
     "hbe_robocar": "the same robot on MuJoCo's contact (the hand-written MJCF)",
-    "husky": "a Clearpath Husky A200-class four-wheel skid-steer, on MuJoCo's contact",
-    "ddmr_caster": "a two-wheel differential drive with a caster (TurtleBot3 Burger-shaped)"}
+    "husky_tyre": "a Clearpath Husky A200-class four-wheel skid-steer, on the explicit tyre",
+    "ddmr_caster_tyre": "a two-wheel differential drive with a caster (TurtleBot3 "
+                        "Burger-shaped), on the explicit tyre",
+    "husky": "the Husky-class robot on MuJoCo's contact (the adapted source)",
+    "ddmr_caster": "the two-wheel robot on MuJoCo's contact (the adapted source)"}
 
 
 def usage() -> str:

@@ -66,6 +66,8 @@ SHIPPED = {  # the default first
     "hbe_robocar_tyre": "hbe_robocar_tyre.xml",
     # the hand-written source, on MuJoCo's contact
     "hbe_robocar": "hbe_robocar.xml",
+    # the other two robots on the explicit tyre (generated), and their sources
+    "husky_tyre": "husky_tyre.xml", "ddmr_caster_tyre": "ddmr_caster_tyre.xml",
     "husky": "husky.xml", "ddmr_caster": "ddmr_caster.xml"}
 DEFAULT_MODEL_FILE = SHIPPED[DEFAULT_MODEL]
 

@@ -135,13 +135,10 @@ def test_a_surface_sets_the_simulated_floor_only_and_bad_ground_is_refused():
 
 def test_the_husky_class_robot_on_the_explicit_tyre_skids_as_clearpath_publishes():
     """Clearpath's husky_control ships wheel_separation_multiplier 1.875 (docs/robots.md).
-    The shipped Husky on MuJoCo's contact identifies 2.43 (+30%); its explicit-tyre copy
-    turns in place at chi = 1.810 (measured; the calibration's fit gives 1.808): within
-    10% of 1.875, the issue's bound."""
-    from ddmr_mj import tyre
-    from ddmr_mj.robot import load_spec, model_path
-
-    model = tyre.explicit(load_spec(model_path("husky"))).compile()
+    The shipped Husky on MuJoCo's contact identifies 2.43 (+30%); husky_tyre, its
+    explicit-tyre copy, turns in place at chi = 1.810 (measured; the calibration's fit
+    gives 1.808): within 10% of 1.875, the issue's bound."""
+    model = load_model("husky_tyre")
     half = NominalParameters.from_model(model).half_track
     chi = drive_steady(model, 0.3, -0.3, settle=2.0, measure=2.0).ratio(half)
     assert chi == pytest.approx(1.875, rel=0.10)

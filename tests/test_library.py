@@ -67,7 +67,9 @@ def test_actuators_are_matched_to_wheels_by_name_not_by_order(tmp_path):
 
 @pytest.mark.parametrize("name, wheels, per_side", [("hbe_robocar_tyre", 4, 2),
                                                      ("hbe_robocar", 4, 2), ("husky", 4, 2),
-                                                     ("ddmr_caster", 2, 1)])
+                                                     ("ddmr_caster", 2, 1),
+                                                     ("husky_tyre", 4, 2),
+                                                     ("ddmr_caster_tyre", 2, 1)])
 def test_each_shipped_robot_compiles_and_follows_the_convention(name, wheels, per_side):
     model = load_model(name)
     idx = RobotIndex.from_model(model)
@@ -100,10 +102,12 @@ def test_the_published_servo_model_is_adapted_through_mjspec_not_edited():
 
 @pytest.mark.parametrize("name, measured", [("hbe_robocar_tyre", 1.19e-3),
                                             ("hbe_robocar", 2.00e-3), ("husky", 3.38e-3),
-                                            ("ddmr_caster", 1.11e-3)])
+                                            ("ddmr_caster", 1.11e-3), ("husky_tyre", 3.18e-3),
+                                            ("ddmr_caster_tyre", 1.14e-3)])
 def test_each_shipped_robot_tracks_the_eight_with_truth_feedback(name, measured):
     """The issue's bar: within 1 cm RMS. Measured (nominal robot, 1 lap, 0.7.0): 1.19 mm on
-    the explicit tyre, 2.00 on MuJoCo's contact, 3.38 and 1.11 mm; the bound is the
+    the explicit tyre, 2.00 on MuJoCo's contact, 3.38 and 1.11 mm; the Husky and the
+    two-wheel robot on the explicit tyre (0.9.0) 3.18 and 1.14 mm; the bound is the
     measurement x 1.5, well inside 1 cm."""
     res = run(eight(), RunConfig(estimator="truth", model=name))
     rms = tracking_metrics(res.trace)["rms_position_error_m"][0]
@@ -117,6 +121,12 @@ def test_husky_chi_is_compared_with_its_ros_driver():
     assert 2.0 < chi < 2.8  # measured 2.43: the one-point tyres skid more than a Husky's
     ddmr = Calibration.load(model="ddmr_caster").effective_track_ratio
     assert ddmr == pytest.approx(1.0, abs=0.01)  # a differential drive does not skid
+    # On the explicit tyre (issue 32): measured 1.8079, 3.6% under the driver's 1.875;
+    # the bound is the issue's 10%. The two-wheel robot measured 1.0080.
+    tyre = Calibration.load(model="husky_tyre").effective_track_ratio
+    assert tyre == pytest.approx(1.875, rel=0.10) and tyre == pytest.approx(1.8079, abs=1e-3)
+    assert Calibration.load(model="ddmr_caster_tyre").effective_track_ratio == \
+        pytest.approx(1.0, abs=0.01)
 
 
 def test_a_model_off_the_convention_is_one_line_naming_the_element(tmp_path, capsys):
@@ -345,12 +355,14 @@ def test_ddmr_mj_console_script_has_the_subcommands():
 
 
 def test_shipped_robots_are_the_documented_three_and_the_tyre_variant():
-    assert set(SHIPPED) == {"hbe_robocar", "husky", "ddmr_caster", "hbe_robocar_tyre"}
+    assert set(SHIPPED) == {"hbe_robocar", "husky", "ddmr_caster", "hbe_robocar_tyre",
+                            "husky_tyre", "ddmr_caster_tyre"}
     for name in SHIPPED:
         assert model_path(name).is_file()
 
 
-@pytest.mark.parametrize("name", ["hbe_robocar", "husky", "ddmr_caster", "hbe_robocar_tyre"])
+@pytest.mark.parametrize("name", ["hbe_robocar", "husky", "ddmr_caster", "hbe_robocar_tyre",
+                                  "husky_tyre", "ddmr_caster_tyre"])
 def test_the_low_level_design_model_predicts_each_robots_voltage_step(name):
     """Physics, not the design's own inverse: from rest, a quarter of the voltage limit on
     every wheel; the design model's common mode (its mass share M / (4 w) with w wheels a
@@ -359,7 +371,8 @@ def test_the_low_level_design_model_predicts_each_robots_voltage_step(name):
     two-wheel robot designed as if it had two wheels a side is 7.1% off. Bound 0.6%. On
     the explicit tyre 0.80%, bound 1.2% (1.5 times): its friction is regularised below
     2 cm/s of slip, so a wheel pulling the robot creeps, which the rolling design model
-    leaves out."""
+    leaves out; the Husky and the two-wheel robot on it 1.01% and 1.11%, bounds 1.5 and
+    1.7% (1.5 times)."""
     import scipy.linalg
 
     from ddmr_mj.lowlevel import design_model
@@ -380,7 +393,8 @@ def test_the_low_level_design_model_predicts_each_robots_voltage_step(name):
     steady = np.linalg.solve(a_c, b_c @ [u, u])
     predicted = [((scipy.linalg.expm(a_c * tk) - np.eye(2)) @ steady)[0] for tk in t]
     err = np.max(np.abs(np.array(predicted) - measured)) / np.max(np.abs(measured))
-    assert err < (0.012 if name == "hbe_robocar_tyre" else 0.006)
+    assert err < {"hbe_robocar_tyre": 0.012, "husky_tyre": 0.015,
+                  "ddmr_caster_tyre": 0.017}.get(name, 0.006)
 
 
 def test_an_installed_entry_point_plugin_is_loaded_at_startup(monkeypatch, tmp_path, capsys,
@@ -431,7 +445,8 @@ _RECHECKED = ("spin 0.15", "arc v=0.2 R=0.5", "straight 0.1")
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["husky", "ddmr_caster", "hbe_robocar_tyre"])
+@pytest.mark.parametrize("name", ["husky", "ddmr_caster", "hbe_robocar_tyre", "husky_tyre",
+                                  "ddmr_caster_tyre"])
 def test_each_added_robot_reproduces_its_committed_calibration(name):
     """The committed file is this MJCF's (its hash) and this physics' output: three of its
     manoeuvres driven afresh give its rows to 1e-6 relative, and its chi and rolling radius
