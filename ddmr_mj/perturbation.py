@@ -95,6 +95,16 @@ class PerturbationFactors:
     def as_dict(self) -> dict[str, float]:
         return dataclasses.asdict(self)
 
+    def as_row(self) -> dict[str, float | str]:
+        """One flat table row: the centre-of-mass offset as three columns, the wheels'
+        friction factors as one space-separated cell (empty: none)."""
+        row = {k: v for k, v in self.as_dict().items()
+               if k not in ("wheel_friction", "com_offset")}
+        row["wheel_friction"] = " ".join(repr(float(w)) for w in self.wheel_friction)
+        row.update({f"com_offset_{a}": float(v)
+                    for a, v in zip("xyz", self.com_offset, strict=True)})
+        return row
+
 
 #: The largest centre-of-mass offset accepted, as a share of the half wheelbase, half
 #: track and wheel radius (beyond it the robot tips, not turns).

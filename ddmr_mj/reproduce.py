@@ -193,7 +193,7 @@ def _main(argv: list[str] | None = None) -> None:
         m = {k: float(v[0]) for k, v in tracking_metrics(res.trace).items()}
         rows.append({"case": name, "scenario": scenario, "estimator": cfg.estimator,
                      "perturbed": cfg.perturb, "seed": cfg.seed if cfg.perturb else None,
-                     **res.factors.as_dict(), **m})
+                     **res.factors.as_row(), **m})
         _record(res, scenario, args.out / f"{name}.rrd")
         return res.trace
 

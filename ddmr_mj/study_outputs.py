@@ -57,7 +57,7 @@ def rows_of(est: str, seeds: list[int], factors: list, trace: Trace) -> list[dic
         status = status_of(trace, i)
         figures = {k: (float(m[k][i]) if status == "ok" and k in m else math.nan)
                    for k in (*FIGURES, *CONSISTENCY)}
-        rows.append({"seed": s, "estimator": est, "status": status, **factors[i].as_dict(),
+        rows.append({"seed": s, "estimator": est, "status": status, **factors[i].as_row(),
                      **figures})
     return rows
 

@@ -143,3 +143,14 @@ def test_the_husky_class_robot_on_the_explicit_tyre_skids_as_clearpath_publishes
     chi = drive_steady(model, 0.3, -0.3, settle=2.0, measure=2.0).ratio(half)
     assert chi == pytest.approx(1.875, rel=0.10)
     assert chi == pytest.approx(1.810, rel=0.01)  # what was measured, not only the bound
+
+
+def test_a_robots_ground_is_one_flat_row_of_its_study():
+    """runs.csv has one value per cell: the centre-of-mass offset in three columns, the
+    wheels' friction factors space-separated (empty when the ground is the MJCF's)."""
+    f = PerturbationFactors(wheel_friction=(1.0, 0.97), com_offset=(0.1, -0.05, 0.0))
+    row = f.as_row()
+    assert row["wheel_friction"] == "1.0 0.97" and "com_offset" not in row
+    assert (row["com_offset_x"], row["com_offset_y"], row["com_offset_z"]) == (0.1, -0.05, 0.0)
+    assert not any(isinstance(v, tuple) for v in row.values())
+    assert PerturbationFactors().as_row()["wheel_friction"] == ""
