@@ -89,11 +89,13 @@ def disturbance_slip(calib_partial, model: str | None = None,
     Measured on the calibration's own manoeuvres (the arcs, turns in place and straight
     drives, each held by the PI loop), never on a trajectory the study evaluates: each is
     driven without the disturbance and then under tau_d from each of
-    ``DISTURBANCE_SEEDS``. Every 20 ms the true displacement is compared with the odometry
-    model's prediction from the encoder increments, in the robot's frame; the residuals are
-    summed over windows of ``DISTURBANCE_WINDOW`` periods and each manoeuvre's own mean
-    (its steady slip, which is not noise) is removed. Returns white-equivalent standard
-    deviations per period: the disturbance's share, and the undisturbed baseline.
+    ``DISTURBANCE_SEEDS`` of the calibration's own streams (``SeedStreams.for_calibration``,
+    disjoint from every scored robot's). Every 20 ms the true displacement is compared with
+    the odometry model's prediction from the encoder increments, in the robot's frame; the
+    residuals are summed over windows of ``DISTURBANCE_WINDOW`` periods and each
+    manoeuvre's own mean (its steady slip, which is not noise) is removed. Returns
+    white-equivalent standard deviations per period: the disturbance's share, and the
+    undisturbed baseline.
     """
     from ddmr_mj.estimators import NX, NavModel
     from ddmr_mj.perturbation import DisturbanceConfig, SeedStreams
@@ -115,7 +117,7 @@ def disturbance_slip(calib_partial, model: str | None = None,
     dev = {False: ([], []), True: ([], [])}
     for _label, vr, vl, seed in runs:
         torque = None if seed is None else cfg.sample(
-            SeedStreams.from_seed(seed).disturbance, n_total, CONTROL_PERIOD_S,
+            SeedStreams.for_calibration(seed).disturbance, n_total, CONTROL_PERIOD_S,
             len(idx.wheels))
         rows = []
         drive_steady(mj, vr, vl, DISTURBANCE_SETTLE_S, DISTURBANCE_MEASURE_S, torque, rows)
@@ -142,7 +144,8 @@ def disturbance_slip(calib_partial, model: str | None = None,
             "undisturbed_lateral_m": round(std[False][1], 12),
             "period_s": ts, "window_periods": DISTURBANCE_WINDOW,
             "disturbance_std_nm": cfg.std_nm, "disturbance_cutoff_hz": cfg.cutoff_hz,
-            "seeds": list(DISTURBANCE_SEEDS), "settle_s": DISTURBANCE_SETTLE_S,
+            "seeds": list(DISTURBANCE_SEEDS), "seed_stream": "calibration",
+            "settle_s": DISTURBANCE_SETTLE_S,
             "measure_s": DISTURBANCE_MEASURE_S,
             "manoeuvres": "every calibration manoeuvre (arcs, turns in place, straight "
                           "drives), PI-held, once undisturbed and once per seed"}

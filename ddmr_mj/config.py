@@ -122,7 +122,7 @@ class RunConfig:
         from ddmr_mj import ground
 
         if self.factors is not None:
-            return self.factors
+            return ground.on(self.surface, self.factors)
         if not self.perturb:
             return ground.on(self.surface, PerturbationFactors())
         rng = SeedStreams.from_seed(self.seed).perturbation

@@ -72,7 +72,7 @@ def apply(spec: mujoco.MjSpec, nominal: mujoco.MjModel, idx, f) -> None:
     from ddmr_mj.tyre_plugin import PLUGIN
 
     if f.wheel_friction and len(f.wheel_friction) < len(idx.wheels):
-        raise ValueError(f"wheel_friction has {len(f.wheel_friction)} factors for "
+        raise UsageError(f"wheel_friction has {len(f.wheel_friction)} factors for "
                          f"{len(idx.wheels)} wheels")
     for i, w in enumerate(idx.wheels):
         geom = spec.geom(f"wheel_{w}_tyre")
@@ -84,9 +84,10 @@ def apply(spec: mujoco.MjSpec, nominal: mujoco.MjModel, idx, f) -> None:
     if f.lateral_friction != 1.0 or f.cornering_slip != 0.0:
         plugins = [p for p in spec.plugins if p.plugin_name == PLUGIN]
         if not plugins:
-            raise ValueError("lateral_friction and cornering_slip are the explicit tyre's: "
-                             "the robot is on MuJoCo's contact (ddmr-mj tyre makes its "
-                             "explicit-tyre copy)")
+            raise UsageError("an anisotropic floor (a --surface other than model, or "
+                             "lateral_friction, cornering_slip) needs the explicit tyre; "
+                             "the robot is on MuJoCo's contact: choose its _tyre copy, or "
+                             "make one with ddmr-mj tyre")
         config = dict(plugins[0].config)
         if f.lateral_friction != 1.0:
             config["lateral_friction"] = repr(float(f.lateral_friction))

@@ -245,8 +245,10 @@ def _summary(args, rows, traces, walls, complete: bool = True, where: str | None
     if getattr(args, "base", None) is not None:
         from ddmr_mj.config import as_dict
         from ddmr_mj.robot import model_path
+        from ddmr_mj.study_outputs import calibration_set
 
         doc["model"] = model_path(args.base.model).name
+        doc["calibration"] = calibration_set(args.base.model, args.base.physics_dt)
         doc["config"] = as_dict(args.base)  # every robot's, before its seed and estimator
     if where is not None:
         doc["interrupted"] = where

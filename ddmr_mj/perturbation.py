@@ -98,16 +98,15 @@ class PerturbationFactors:
     def as_row(self) -> dict[str, float | str]:
         """One flat table row: the centre-of-mass offset as three columns, the wheels'
         friction factors as one space-separated cell (empty: none)."""
-        row = {k: v for k, v in self.as_dict().items()
-               if k not in ("wheel_friction", "com_offset")}
+        row = {k: v for k, v in self.as_dict().items() if k not in ("wheel_friction",
+                                                                    "com_offset")}
         row["wheel_friction"] = " ".join(repr(float(w)) for w in self.wheel_friction)
         row.update({f"com_offset_{a}": float(v)
                     for a, v in zip("xyz", self.com_offset, strict=True)})
         return row
 
 
-#: The largest centre-of-mass offset accepted, as a share of the half wheelbase, half
-#: track and wheel radius (beyond it the robot tips, not turns).
+#: The largest centre-of-mass offset, a share of the half wheelbase, half track, wheel radius.
 MAX_COM_OFFSET = 0.5
 #: The most wheels a drawn ground varies one by one.
 MAX_WHEELS = 8
@@ -340,10 +339,28 @@ class SeedStreams:
 
     @classmethod
     def from_seed(cls, seed: int) -> SeedStreams:
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-        children = np.random.SeedSequence(int(seed)).spawn(4)
-        return cls(*(np.random.Generator(np.random.PCG64(c)) for c in children))
+        return cls._of(np.random.SeedSequence(_checked_seed(seed)))
+
+    @classmethod
+    def for_calibration(cls, seed: int) -> SeedStreams:
+        """The streams of the calibration's robot number ``seed``: a seed sequence whose
+        entropy, ``(CALIBRATION_ENTROPY, seed)``, no study's robot has (a study's robot
+        ``s`` has the entropy ``s``), so no calibration draw is any scored robot's."""
+        return cls._of(np.random.SeedSequence([CALIBRATION_ENTROPY, _checked_seed(seed)]))
+
+    @classmethod
+    def _of(cls, seq: np.random.SeedSequence) -> SeedStreams:
+        return cls(*(np.random.Generator(np.random.PCG64(c)) for c in seq.spawn(4)))
+
+
+#: The first word of every calibration stream's entropy (``SeedStreams.for_calibration``).
+CALIBRATION_ENTROPY = 0xCA1B
+
+
+def _checked_seed(seed) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    return int(seed)
 
 
 # -------------------------------------------------------------------- disturbance torque

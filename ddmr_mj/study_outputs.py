@@ -61,6 +61,20 @@ def rows_of(est: str, seeds: list[int], factors: list, trace: Trace) -> list[dic
                      **figures})
     return rows
 
+def calibration_set(model, physics_dt) -> dict:
+    """What the study's filters were tuned on: the calibration file, its SHA-256, and the
+    robots, floor and seeds it was identified on (none of them a scored robot's)."""
+    from ddmr_mj.robot import calibration_path
+
+    path = calibration_path(model, physics_dt)
+    data = path.read_bytes()
+    slip = json.loads(data)["identified"].get("disturbance_slip", {})
+    return {"file": path.name, "sha256": hashlib.sha256(data).hexdigest(),
+            "robots": "the nominal robot (no perturbation)", "floor": "the MJCF's own",
+            "disturbance_seeds": slip.get("seeds"),
+            "seed_stream": slip.get("seed_stream", "the study's (seeds shared)")}
+
+
 def summarise(rows: list[dict], traces: dict) -> dict:
     """Statistics per estimator over the robots that did not diverge (JSON-safe)."""
     from ddmr_mj.estimators import BASELINE, ESTIMATORS

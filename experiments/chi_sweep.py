@@ -27,31 +27,22 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 
 import numpy as np
 
-from ddmr_mj import ground, plotting, tyre
+from ddmr_mj import ground, plotting
 from ddmr_mj.io import OneLineParser, atomic_write_text, check_writable
 from ddmr_mj.manoeuvres import CHI_GUESS, drive_steady
-from ddmr_mj.perturbation import PerturbationFactors
-from ddmr_mj.robot import NominalParameters, load_spec, model_path
+from ddmr_mj.perturbation import PerturbationFactors, perturb
+from ddmr_mj.robot import NominalParameters
 
 #: Commanded turn radii, in half tracks (the turn in place is added).
 RADII = (2.0, 4.0, 8.0, 16.0, 32.0)
 #: Forward speeds as shares of each robot's top rim speed at 12 V with no load.
 SPEEDS = (0.15, 0.3, 0.45)
-ROBOTS = {"hbe_robocar": "hbe_robocar_tyre", "husky": None}  # None: made here from husky.xml
+ROBOTS = {"hbe_robocar": "hbe_robocar_tyre", "husky": "husky_tyre"}
 
 
 def robot(name: str, surface: str):
     """The robot on the explicit tyre, on ``surface``."""
-    from ddmr_mj.ground import apply
-    from ddmr_mj.robot import RobotIndex
-
-    spec = load_spec(ROBOTS[name]) if ROBOTS[name] else tyre.explicit(load_spec(
-        model_path(name)))
-    factors = ground.on(surface, PerturbationFactors())
-    if not factors.on_the_models_ground:
-        nominal = spec.compile()
-        apply(spec, nominal, RobotIndex.from_model(nominal), factors)
-    return spec.compile()
+    return perturb(ground.on(surface, PerturbationFactors()), ROBOTS[name]).model
 
 
 def top_speed(model) -> float:

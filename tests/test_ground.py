@@ -10,6 +10,7 @@ import pytest
 
 from ddmr_mj import ground
 from ddmr_mj.config import RunConfig
+from ddmr_mj.exits import UsageError
 from ddmr_mj.manoeuvres import drive_steady
 from ddmr_mj.perturbation import PerturbationFactors, PerturbationRanges, perturb
 from ddmr_mj.robot import NominalParameters, RobotIndex, load_model
@@ -121,6 +122,9 @@ def test_the_ground_draw_is_seeded_within_its_ranges_and_leaves_the_other_draws_
 def test_a_surface_sets_the_simulated_floor_only_and_bad_ground_is_refused():
     tile = RunConfig(surface="tile").robot_factors()
     assert tile.tyre_friction == ground.SURFACES["tile"].friction
+    explicit = RunConfig(surface="tile", factors=PerturbationFactors(mass_scale=1.1))
+    assert explicit.robot_factors().tyre_friction == 0.6  # explicit factors, on the floor
+    assert explicit.robot_factors().mass_scale == 1.1
     assert RunConfig().robot_factors().on_the_models_ground
     with pytest.raises(ValueError, match="unknown surface 'ice'"):
         RunConfig(surface="ice")
@@ -129,8 +133,15 @@ def test_a_surface_sets_the_simulated_floor_only_and_bad_ground_is_refused():
                 {"tyre_friction": float("nan")}):
         with pytest.raises(ValueError):
             PerturbationFactors(**bad)
-    with pytest.raises(ValueError, match="explicit tyre"):
+    with pytest.raises(UsageError, match="needs the explicit tyre"):
         perturb(PerturbationFactors(lateral_friction=0.8), "hbe_robocar")
+    import subprocess
+    import sys
+    done = subprocess.run([sys.executable, "-m", "ddmr_mj.run", "eight", "--model",
+                           "hbe_robocar", "--surface", "tile", "--duration", "1", "--no-rrd",
+                           "--quiet"], capture_output=True, text=True)
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
+    assert "needs the explicit tyre" in done.stderr
 
 
 def test_the_husky_class_robot_on_the_explicit_tyre_skids_as_clearpath_publishes():
@@ -154,3 +165,57 @@ def test_a_robots_ground_is_one_flat_row_of_its_study():
     assert (row["com_offset_x"], row["com_offset_y"], row["com_offset_z"]) == (0.1, -0.05, 0.0)
     assert not any(isinstance(v, tuple) for v in row.values())
     assert PerturbationFactors().as_row()["wheel_friction"] == ""
+
+
+def test_the_calibration_draws_from_streams_no_scored_robot_has(monkeypatch):
+    """Issue 32, item 5 (no inverse crime): the calibration's disturbance torques come from
+    SeedStreams.for_calibration, never from a study robot's streams. The calibration is
+    stopped at its first draw and its generator compared: it is the calibration stream of
+    its first seed, and it is none of the 4 streams of any study seed 0..4095 (their first
+    draws all differ)."""
+    from ddmr_mj import calibrate
+    from ddmr_mj.calibration import Calibration
+    from ddmr_mj.perturbation import DisturbanceConfig, SeedStreams
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def spy(self, rng, n, dt, wheels=4):
+        seen.append(rng.bit_generator.state)
+        raise Stop
+
+    monkeypatch.setattr(DisturbanceConfig, "sample", spy)
+    with pytest.raises(Stop):
+        calibrate.disturbance_slip(Calibration.load())
+    first = calibrate.DISTURBANCE_SEEDS[0]
+    assert seen == [SeedStreams.for_calibration(first).disturbance.bit_generator.state]
+    for k in calibrate.DISTURBANCE_SEEDS:
+        cal = SeedStreams.for_calibration(k)
+        cal_draws = {tuple(g.random(4)) for g in (cal.perturbation, cal.disturbance,
+                                                  cal.sensors, cal.imu)}
+        for s in range(4096):
+            st = SeedStreams.from_seed(s)
+            for g in (st.perturbation, st.disturbance, st.sensors, st.imu):
+                assert tuple(g.random(4)) not in cal_draws, (k, s)
+
+
+def test_a_studys_summary_names_its_calibration_set():
+    """Every committed calibration was identified on the calibration's own streams, and a
+    study's summary names the file (with its SHA-256) and the set it was identified on."""
+    import hashlib
+    import json
+
+    from ddmr_mj.robot import SHIPPED, calibration_path, models_dir
+    from ddmr_mj.study_outputs import calibration_set
+
+    for path in sorted(models_dir().glob("*.calibration.json")):
+        slip = json.loads(path.read_text())["identified"]["disturbance_slip"]
+        assert slip["seed_stream"] == "calibration", path.name
+    got = calibration_set(None, None)
+    path = calibration_path(None)
+    assert got["file"] == path.name == SHIPPED["hbe_robocar_tyre"].replace(".xml",
+                                                                           ".calibration.json")
+    assert got["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert got["seed_stream"] == "calibration" and got["disturbance_seeds"] == [0, 1, 2]
