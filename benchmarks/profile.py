@@ -1,0 +1,186 @@
+"""Where the closed loop's time goes, per control step: a profile of each part.
+
+    python benchmarks/profile.py [--duration 120] [--runs 64] [--reps 3]
+
+Issue 38, item 1 (docs/speed.md, "The loop's profile"). The 120 s eight (EKF, perturbed seed
+0, recording off; a warm run, the gain schedule remembered) and a batch of ``--runs``
+robots over one lap, each run once with every part below wrapped in a timer:
+
+- physics: ``plant.step`` (``mj_step`` for a low-level period; the batch's threads);
+- sensing: the plant's readers (encoders, root pose and velocity, wheel angles) and the
+  encoder count conversion;
+- the IMU model: the integrating IMU and the ADC quantisation;
+- the estimator's step, and inside it ``NavModel.linearise`` (the motion model and its
+  Jacobians); the rest of the step is the covariance predict and the two updates;
+- the high-level law (the LQR command with its gain lookup) and the low-level law;
+- actuation: the wheels' voltages and disturbance torques written to MuJoCo;
+- trace writes (``ops.put``) and divergence checks (``ops.finite``, ``not_finite``, the
+  plant's warning counters);
+- the rest of the loop, by difference with an unwrapped run of the same robot(s).
+
+Each wrapper's own cost (measured on a no-op in the same process) is subtracted per call.
+Prints microseconds per control step (20 ms; per robot for the batch) and each part's
+share, and the machine. Medians of ``--reps`` unwrapped runs give the total.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import dataclasses
+import os
+import platform
+import statistics
+import time
+
+import mujoco
+
+from ddmr_mj import simulation
+from ddmr_mj.backend import ScalarOps, VectorOps
+from ddmr_mj.config import RunConfig
+from ddmr_mj.controllers import AdaptiveLqr
+from ddmr_mj.estimators import filters
+from ddmr_mj.estimators.navmodel import NavModel
+from ddmr_mj.lowlevel import LowLevelController
+from ddmr_mj.plant import BatchPlant, SinglePlant
+from ddmr_mj.sensors import Encoders
+from ddmr_mj.trajectories import eight
+
+PARTS = ("physics", "sensing", "IMU model", "estimator: linearise",
+         "estimator: predict P, updates", "high-level law", "low-level law", "actuation",
+         "trace writes", "divergence checks")
+
+
+class Timers:
+    def __init__(self):
+        self.s = collections.defaultdict(float)
+        self.calls = collections.defaultdict(int)
+        self.overhead = 0.0
+
+    def wrap(self, name, fn):
+        s, calls, clock = self.s, self.calls, time.perf_counter
+
+        def timed(*a, **k):
+            t = clock()
+            try:
+                return fn(*a, **k)
+            finally:
+                s[name] += clock() - t
+                calls[name] += 1
+        return timed
+
+    def measure_overhead(self, n=200_000):
+        """The wrapper's own cost per call, on a no-op."""
+        def g():
+            return None
+
+        f = Timers().wrap("noop", g)
+        t = time.perf_counter()
+        for _ in range(n):
+            f()
+        wrapped = (time.perf_counter() - t) / n
+        t = time.perf_counter()
+        for _ in range(n):
+            g()
+        self.overhead = max(wrapped - (time.perf_counter() - t) / n, 0.0)
+
+    def net(self, name):
+        return self.s[name] - self.calls[name] * self.overhead
+
+
+def patched(timers: Timers):
+    """(owner, attribute, wrapper) for every part; applied and undone by ``instrument``."""
+    out = []
+
+    def method(owner, attr, part):
+        fn = getattr(owner, attr)
+        out.append((owner, attr, staticmethod(timers.wrap(part, fn))
+                    if isinstance(owner.__dict__.get(attr), staticmethod)
+                    else timers.wrap(part, fn)))
+
+    for plant in (SinglePlant, BatchPlant):
+        method(plant, "step", "physics")
+        method(plant, "set_wheel_ctrl", "actuation")
+        method(plant, "set_wheel_torque", "actuation")
+        method(plant, "warnings", "divergence checks")
+        method(plant, "unstable", "divergence checks")
+        reader = plant.reader
+        out.append((plant, "reader", lambda self, field, adr, _r=reader: timers.wrap(
+            "sensing", _r(self, field, adr))))
+    method(Encoders, "counts_each", "sensing")
+    for ops in (ScalarOps, VectorOps):
+        method(ops, "put", "trace writes")
+        method(ops, "finite", "divergence checks")
+    for mod, attr, part in ((simulation, "integrating_imu", "IMU model"),
+                            (simulation, "quantise", "IMU model"),
+                            (simulation, "not_finite", "divergence checks")):
+        out.append((mod, attr, timers.wrap(part, getattr(mod, attr))))
+    for cls in (filters.EKF, filters.BatchEKF):
+        method(cls, "step", "estimator")
+    method(NavModel, "linearise", "estimator: linearise")
+    method(AdaptiveLqr, "command", "high-level law")
+    method(LowLevelController, "step_sides", "low-level law")
+    return out
+
+
+def instrument(timers: Timers, body):
+    saved = [(o, a, o.__dict__[a] if isinstance(o, type) else getattr(o, a))
+             for o, a, _ in patched(timers)]
+    try:
+        for o, a, w in patched(timers):
+            setattr(o, a, w)
+        return body()
+    finally:
+        for o, a, v in saved:
+            setattr(o, a, v)
+
+
+def profile(label: str, body, steps: int, robots: int, reps: int) -> dict:
+    body()  # warm: the gain schedule and the plugin
+    walls = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        body()
+        walls.append(time.perf_counter() - t)
+    timers = Timers()
+    timers.measure_overhead()
+    instrument(timers, body)
+    per = 1e6 / (steps * robots)
+    parts = {p: timers.net(p) * per for p in PARTS if p in timers.s or p.startswith("est")}
+    est = timers.net("estimator") * per
+    parts["estimator: predict P, updates"] = est - parts.get("estimator: linearise", 0.0)
+    total = statistics.median(walls) * per
+    parts["the rest of the loop"] = total - sum(parts.values())
+    print(f"\n{label}: {total:.1f} us per control step{' per robot' if robots > 1 else ''} "
+          f"(median of {reps}; {steps} control steps, {robots} robot(s); the wrapper's "
+          f"{timers.overhead * 1e9:.0f} ns a call subtracted)")
+    print("| part | us per control step | share |")
+    print("| --- | --- | --- |")
+    for p, v in parts.items():
+        print(f"| {p} | {v:.1f} | {100 * v / total:.0f}% |")
+    return {"total_us": total, "parts_us": parts}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--duration", type=float, default=120.0)
+    p.add_argument("--runs", type=int, default=64)
+    p.add_argument("--reps", type=int, default=3)
+    args = p.parse_args()
+    print(f"{platform.machine()}, {os.cpu_count()} cores, MuJoCo {mujoco.__version__}")
+    traj = eight()
+    cfg = RunConfig(estimator="ekf", perturb=True, seed=0, duration=args.duration)
+    steps = round(args.duration / cfg.high_level_period)
+    profile("single run, eight, EKF, recording off",
+            lambda: simulation.run(traj, cfg), steps, 1, args.reps)
+    one = dataclasses.replace(cfg, duration=None)
+    res = simulation.run_batch(traj, one, [0], nthread=2)
+    lap = len(res.trace.t_hl) - 1
+    profile(f"batch of {args.runs}, one lap, EKF, 2 threads",
+            lambda: simulation.run_batch(traj, one, list(range(args.runs)), nthread=2),
+            lap, args.runs, args.reps)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
