@@ -378,3 +378,12 @@ def test_every_ablation_is_of_the_consider_filter_and_the_scale_state_filters_ar
             name
     for name in ("ekf-scale-state", "ukf-scale-state"):
         assert make_estimator(name, nav, pose0, VectorOps).model.consider == (), name
+
+
+@pytest.mark.parametrize("source, generated", [("husky", "husky_tyre"),
+                                               ("ddmr_caster", "ddmr_caster_tyre")])
+def test_the_other_robots_generated_copies_are_what_their_sources_give_now(source,
+                                                                            generated):
+    """models/husky_tyre.xml and ddmr_caster_tyre.xml are ``ddmr-mj tyre --model NAME``'s
+    output for their sources today (the two-wheel robot's through its robot file)."""
+    assert model_path(generated).read_text() == tyre.generate(model_path(source))
