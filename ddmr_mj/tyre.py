@@ -81,8 +81,8 @@ def explicit(spec: mujoco.MjSpec, deflection_m: float = STATIC_DEFLECTION_M,
     if not (slip_eps > 0 and math.isfinite(slip_eps)):
         raise UsageError(f"--slip-eps must be a positive speed in m/s, not {slip_eps}")
     if implicit is not None and not (0 < implicit <= 1):
-        raise UsageError(f"--implicit must be a theta in (0, 1] (0.5: the trapezoid, 1: "
-                         f"backward Euler), not {implicit}")
+        raise UsageError(f"--implicit must be a theta in (0, 1] (the trapezoid is 0.5, "
+                         f"backward Euler 1), not {implicit}")
     if any(p.plugin_name == PLUGIN for p in spec.plugins):
         raise UsageError("the model is already on the explicit tyre")
     nominal = spec.compile()

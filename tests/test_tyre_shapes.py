@@ -14,6 +14,18 @@ K, C, EPS, MU = 4000.0, 30.0, 0.02, 0.8
 R, H = 0.05, 0.02  # the tyre's radius and half-length
 
 
+def _plugin(extra: str = "") -> str:
+    """The tyre plugin's instance on the geom named "tyre", with K, C and EPS and the
+    ``extra`` config lines."""
+    return f"""  <extension><plugin plugin="ddmr_mj.tyre">
+    <instance name="tyres">
+      <config key="tyres" value="tyre"/>
+      <config key="stiffness" value="{K!r}"/>
+      <config key="damping" value="{C!r}"/>
+      <config key="slip_eps" value="{EPS!r}"/>{extra}
+    </instance></plugin></extension>"""
+
+
 def _wheel(shape: str, extra: str = "", hinge: bool = True) -> mujoco.MjModel:
     """One wheel, a hinge about y on a free chassis with no mass of its own to speak of:
     the tyre is a sphere, or a cylinder or capsule whose axis is the hinge's."""
@@ -22,13 +34,7 @@ def _wheel(shape: str, extra: str = "", hinge: bool = True) -> mujoco.MjModel:
     axis = "" if shape == "sphere" else 'zaxis="0 1 0"'
     xml = f"""
 <mujoco>
-  <extension><plugin plugin="ddmr_mj.tyre">
-    <instance name="tyres">
-      <config key="tyres" value="tyre"/>
-      <config key="stiffness" value="{K!r}"/>
-      <config key="damping" value="{C!r}"/>
-      <config key="slip_eps" value="{EPS!r}"/>{extra}
-    </instance></plugin></extension>
+{_plugin(extra)}
   <worldbody>
     <body name="chassis">
       <freejoint/>
@@ -154,13 +160,7 @@ def _block(implicit: str = "") -> mujoco.MjModel:
     xml = f"""
 <mujoco>
   <option timestep="0.002"/>
-  <extension><plugin plugin="ddmr_mj.tyre">
-    <instance name="tyres">
-      <config key="tyres" value="tyre"/>
-      <config key="stiffness" value="{K!r}"/>
-      <config key="damping" value="{C!r}"/>
-      <config key="slip_eps" value="{EPS!r}"/>{extra}
-    </instance></plugin></extension>
+{_plugin(extra)}
   <worldbody>
     <body name="block" pos="0 0 {R}">
       <joint name="x" type="slide" axis="1 0 0"/>
