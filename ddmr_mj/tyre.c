@@ -203,22 +203,21 @@ static void tyre_reset(const mjModel* m, mjtNum* state, void* data, int instance
 static void friction(const mjModel* m, const mjData* d, const Tyres* t, int i, mjtNum sx,
                      mjtNum sy, mjtNum normal, const mjtNum* centre_vel, mjtNum* f) {
   mjtNum mu = m->geom_friction[3 * t->geom[i]];
-  if (!t->anisotropic) {
-    mjtNum scale = -mu * normal / sqrt(sx * sx + sy * sy + t->eps2);
+  mjtNum lx = 0, ly = 0, norm = 0, scale;
+  if (t->anisotropic) {
+    const mjtNum* axis = d->xaxis + 3 * t->joint[i];
+    lx = -axis[1];
+    ly = axis[0];
+    norm = sqrt(lx * lx + ly * ly);
+  }
+  if (!t->anisotropic || norm < 1e-9) {  // isotropic (or a vertical hinge: no heading)
+    scale = -mu * normal / sqrt(sx * sx + sy * sy + t->eps2);
     f[0] = scale * sx;
     f[1] = scale * sy;
     return;
   }
   {
-    const mjtNum* axis = d->xaxis + 3 * t->joint[i];
-    mjtNum lx = -axis[1], ly = axis[0], norm = sqrt(lx * lx + ly * ly);
-    mjtNum vl, vt, forward, eps_t, ul, ut, scale;
-    if (norm < 1e-9) {  // the hinge is vertical: no heading, so isotropic
-      scale = -mu * normal / sqrt(sx * sx + sy * sy + t->eps2);
-      f[0] = scale * sx;
-      f[1] = scale * sy;
-      return;
-    }
+    mjtNum vl, vt, forward, eps_t, ul, ut;
     lx /= norm;
     ly /= norm;
     vl = sx * lx + sy * ly;
