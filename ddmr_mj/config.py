@@ -72,6 +72,7 @@ class RunConfig:
     initial_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # (dx, dy, dtheta)
     physics_dt: float | None = None  # the physics step (s); None: the MJCF's own
     surface: str = "model"  # the floor under the simulated robot (ddmr_mj.ground)
+    gyro_calibration: bool = False  # the gyro's scale from a spin before the run (gyrocal)
 
     def __post_init__(self) -> None:
         from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
@@ -153,6 +154,9 @@ def add_imu_options(parser) -> None:
                         default=None,
                         help="the gyro's scale-factor error for every robot, a fraction "
                              "(0.01 for +1%%), in place of the profile's draw")
+    parser.add_argument("--gyro-calibration", action="store_true", default=None,
+                        help="calibrate each robot's gyro scale by a spin in place both ways "
+                             "before its run (about 1 s of computing per robot)")
 
 
 def add_gate_option(parser) -> None:

@@ -284,6 +284,8 @@ def _study(args, out: Path) -> int:
                                                               args.gyro_scale_error),
                                    ranges=ranges_with(base.ranges, args.uncertainty),
                                    surface=args.surface or base.surface,
+                                   gyro_calibration=bool(args.gyro_calibration
+                                                         or base.gyro_calibration),
                                    gates=gates_with(base.gates, args.gate))
         if args.physics_dt is not None:
             base = dataclasses.replace(base, physics_dt=checked_physics_dt(args.physics_dt))

@@ -17,11 +17,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ddmr_mj import lowlevel
+from ddmr_mj import gyrocal, lowlevel
 from ddmr_mj.calibration import Calibration
 from ddmr_mj.config import RunConfig
 from ddmr_mj.estimators import NavModel
 from ddmr_mj.exits import UsageError
+from ddmr_mj.gyrocal import believed_sensors
 from ddmr_mj.perturbation import PerturbationFactors, SeedStreams
 from ddmr_mj.robot import NominalParameters, RobotIndex, load_model, model_path
 from ddmr_mj.sensors import ImuNoise
@@ -167,7 +168,7 @@ def prepare(traj: Trajectory, config: RunConfig, calib: Calibration | None = Non
     reference_check(ref, calib, params)
     return Setup(
         params=params, calib=calib,
-        nav=NavModel.build(params, calib, config.sensors, ts, config.ranges,
+        nav=NavModel.build(params, calib, believed_sensors(config), ts, config.ranges,
                            disturbance_std=(config.disturbance_config.std_nm
                                             if config.disturbed else 0.0),
                            gates=config.gates),
@@ -235,6 +236,8 @@ class Streams:
     gyro_misalignment: np.ndarray | None = None
     accel_scale: np.ndarray | None = None
     accel_bias: np.ndarray | None = None
+    # Each robot's gyro correction 1 / (1 + s_hat) from its spin calibration (gyrocal).
+    gyro_correction: np.ndarray | None = None
 
     def imu_errors(self, i: int = 0) -> dict[str, float]:
         """Robot ``i``'s constant IMU errors, by name (all zero in the ideal profile): the
@@ -243,7 +246,9 @@ class Streams:
         def at(a, *k):
             return 0.0 if a is None else float(a[(i, *k)])
 
-        return {"gyro_scale_error": at(self.gyro_scale),
+        found = ({} if self.gyro_correction is None else  # the spin calibration's s_hat
+                 {"gyro_scale_identified": 1.0 / float(self.gyro_correction[i]) - 1.0})
+        return {"gyro_scale_error": at(self.gyro_scale), **found,
                 "gyro_misalignment_roll": at(self.gyro_misalignment, 0),
                 "gyro_misalignment_pitch": at(self.gyro_misalignment, 1),
                 "accel_scale_error": at(self.accel_scale),
@@ -276,7 +281,11 @@ class Streams:
                                                         setup.t_ll, wheels))
             else:
                 tq.append(np.zeros((n_ll, wheels)))
-        return cls(np.array(g), np.array(a), np.array(tq),
+        calibrated = [config if configs is None else configs[i] for i in range(len(seeds))]
+        fixes = (gyrocal.corrections([dataclasses.replace(c, seed=s) for c, s in
+                                      zip(calibrated, seeds, strict=True)])
+                 if any(c.gyro_calibration for c in calibrated) else None)
+        return cls(np.array(g), np.array(a), np.array(tq), gyro_correction=fixes,
                    gyro_scale=np.array([i.gyro_scale for i in imus]),
                    gyro_misalignment=np.array([i.gyro_misalignment for i in imus]),
                    accel_scale=np.array([i.accel_scale[1] for i in imus]),

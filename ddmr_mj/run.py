@@ -149,7 +149,8 @@ def run_config(args, factors):
     over = {k: v for k, v in (("estimator", args.estimator), ("controller", args.controller),
                               ("low_level_controller", args.low_level),
                               ("model", args.model), ("duration", args.duration),
-                              ("seed", args.seed), ("surface", args.surface))
+                              ("seed", args.seed), ("surface", args.surface),
+                              ("gyro_calibration", args.gyro_calibration))
             if v is not None}
     if args.highlevel is not None:
         over["highlevel"] = dataclasses.replace(base.highlevel, method=args.highlevel)

@@ -110,6 +110,8 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
             1.0 + streams.gyro_scale, 1.0 + streams.accel_scale, streams.accel_bias,
             *streams.gyro_misalignment.T)
         g_q, a_q = sensors.gyro_quantum, sensors.accel_quantum
+    # The spin calibration's correction of each robot's gyro readings (gyrocal), if made.
+    g_fix = None if streams.gyro_correction is None else ops.inputs(streams.gyro_correction)[0]
     root_q = idx.root_qposadr + np.arange(7)  # x, y, z, quaternion w, x, y, z
     root_v = idx.root_dofadr + np.arange(2)  # vx, vy
     counts_scale = enc.resolution * r_enc  # metres of rim per count
@@ -209,6 +211,8 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                 else:
                     gyro = rate + gyro_noise[j]
                     acc_y = lateral + accel_noise[j]
+                if g_fix is not None:
+                    gyro = gyro * g_fix
                 d_r, d_l = means(counts, last_hl, counts_scale)
                 pose_in = tr.true_pose[:, j]
                 if any_dead:  # a diverged robot of a batch is fed zeros: it disturbs nothing

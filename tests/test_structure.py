@@ -14,7 +14,7 @@ STAGES = [
     {"io", "backend", "registry", "adapt", "tyre_plugin"},
     {"robot"},
     {"calibration", "perturbation", "ground", "sensors", "trajectories", "viewer", "plotting",
-     "manoeuvres"},
+     "manoeuvres", "gyrocal"},
     {"estimators.navmodel", "estimators.filters", "estimators.ukf", "estimators.paper",
      "estimators", "lowlevel",
      "highlevel"},

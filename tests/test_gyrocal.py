@@ -1,0 +1,100 @@
+"""The gyro's spin calibration (issue 33, item 4): it identifies the scale error, cancels
+the turn-on bias, draws from streams no scored robot has, and the run applies it."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ddmr_mj import gyrocal
+from ddmr_mj.config import RunConfig
+from ddmr_mj.perturbation import SeedStreams
+from ddmr_mj.sensors import ImuNoise, SensorConfig
+from ddmr_mj.simulation import run, run_batch
+from ddmr_mj.trajectories import eight
+
+
+def _true_scale(cfg: RunConfig) -> float:
+    s = SeedStreams.from_seed(cfg.seed)
+    return ImuNoise.draw(cfg.sensors, s.sensors, 2, 0.02, s.imu).gyro_scale
+
+
+def test_the_spin_identifies_a_given_scale_error_whatever_the_turn_on_bias():
+    """A gyro 2% fast is found to 5e-4 (experiments/gyro_calibration.py measured an RMS
+    error of 1.0e-4 over 64 robots, largest 2.5e-4: the bound is twice the largest), and a
+    turn-on bias 20 times the profile's (0.02 rad/s, 0.2 rad over a 10 s spin, 2% of the
+    turn) moves it by less than 1e-4: the two directions cancel it. The fitted bias is the
+    unit's turn-on bias to 2e-4 rad/s."""
+    cfg = RunConfig(perturb=True, seed=11,
+                    sensors=SensorConfig(gyro_scale_error=0.02))
+    got = gyrocal.calibrate_gyro(cfg)
+    assert got.scale == pytest.approx(0.02, abs=5e-4)
+    biased = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors,
+                                                                  gyro_bias_init_std=0.02))
+    b = gyrocal.calibrate_gyro(biased)
+    assert b.scale == pytest.approx(got.scale, abs=1e-4)
+    own = SeedStreams._of(np.random.SeedSequence([gyrocal.GYRO_CALIBRATION_ENTROPY, 11]))
+    turn_on = own.sensors.standard_normal() * 0.02  # ImuNoise.draw's first draw
+    assert b.bias == pytest.approx(turn_on, abs=2e-4)
+    assert abs(turn_on) > 5e-3  # a bias that would matter, were it not cancelled
+    assert b.turned_rad[0] > 10.0 and b.turned_rad[1] < -10.0  # both ways, over 1.5 turns
+
+
+def test_each_robots_calibration_is_its_own_unit_and_body():
+    """Two robots' calibrations find their own units' scale errors (to 5e-4), which differ
+    by more than that."""
+    cfgs = [RunConfig(perturb=True, seed=s) for s in (2, 5)]
+    found = [gyrocal.calibrate_gyro(c).scale for c in cfgs]
+    true = [_true_scale(c) for c in cfgs]
+    np.testing.assert_allclose(found, true, atol=5e-4)
+    assert abs(true[0] - true[1]) > 2e-3
+
+
+def test_the_calibrations_draws_are_no_scored_robots():
+    """The spin's noise and reference errors come from SeedSequence((0x6C1B, seed)): their
+    first draws are none of a study seed's 4 streams' (seeds 0..4095), nor the weight
+    calibration's."""
+    for k in range(8):
+        own = SeedStreams._of(np.random.SeedSequence([gyrocal.GYRO_CALIBRATION_ENTROPY, k]))
+        mine = {tuple(g.random(4)) for g in (own.perturbation, own.disturbance, own.sensors,
+                                             own.imu)}
+        others = [SeedStreams.from_seed(s) for s in range(4096)]
+        others += [SeedStreams.for_calibration(s) for s in range(8)]
+        for st in others:
+            for g in (st.perturbation, st.disturbance, st.sensors, st.imu):
+                assert tuple(g.random(4)) not in mine
+
+
+def test_the_run_divides_each_reading_by_the_calibrated_gain_and_the_filter_trusts_it():
+    """With --gyro-calibration the loop's first gyro reading (before any feedback can make
+    the two runs differ) is the uncalibrated one times 1 / (1 + s_hat), bit for bit, in a
+    single run and in a batch; the filter's prior std on the gyro's scale is the
+    calibration's residual; the run reports s_hat; without it nothing changes."""
+    traj = eight()
+    base = RunConfig(perturb=True, seed=4, duration=0.2)
+    cal = dataclasses.replace(base, gyro_calibration=True)
+    raw, fixed = run(traj, base), run(traj, cal)
+    s_hat = gyrocal.calibrate_gyro(cal).scale
+    assert fixed.trace.gyro[0, 1] == raw.trace.gyro[0, 1] * (1.0 / (1.0 + s_hat))
+    assert fixed.imu["gyro_scale_identified"] == pytest.approx(s_hat, rel=1e-12)
+    assert "gyro_scale_identified" not in raw.imu
+    assert fixed.setup.nav.p0_diag[7] == gyrocal.RESIDUAL_STD ** 2
+    assert raw.setup.nav.p0_diag[7] == base.sensors.gyro_scale_std ** 2
+    batch = run_batch(traj, cal, [4, 7]).trace
+    assert batch.gyro[0, 1] == fixed.trace.gyro[0, 1]
+    other = run(traj, dataclasses.replace(cal, seed=7)).trace
+    np.testing.assert_array_equal(batch.gyro[1], other.gyro[0])
+
+
+def test_the_option_reaches_the_run_and_the_study(tmp_path):
+    from ddmr_mj import run as run_cli
+
+    args = run_cli.build_parser().parse_args(["eight", "--gyro-calibration"])
+    assert run_cli.run_config(args, None).gyro_calibration
+    args = run_cli.build_parser().parse_args(["eight"])
+    assert not run_cli.run_config(args, None).gyro_calibration
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[run]\ngyro_calibration = true\n")
+    from ddmr_mj.config import from_toml
+
+    assert from_toml(cfg).gyro_calibration
