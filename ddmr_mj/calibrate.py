@@ -115,14 +115,21 @@ def disturbance_slip(calib_partial, model: str | None = None,
     runs = [(label, vr, vl, seed) for label, vr, vl in manoeuvres(params.half_track, limit)
             for seed in (None, *DISTURBANCE_SEEDS)]
     dev = {False: ([], []), True: ([], [])}
-    for _label, vr, vl, seed in runs:
+    turn = {}  # label -> (mean yaw rate squared, [undisturbed, disturbed...] variances)
+    for label, vr, vl, seed in runs:
         torque = None if seed is None else cfg.sample(
             SeedStreams.for_calibration(seed).disturbance, n_total, CONTROL_PERIOD_S,
             len(idx.wheels))
-        rows = []
-        drive_steady(mj, vr, vl, DISTURBANCE_SETTLE_S, DISTURBANCE_MEASURE_S, torque, rows)
+        rows, lateral = [], []
+        drive_steady(mj, vr, vl, DISTURBANCE_SETTLE_S, DISTURBANCE_MEASURE_S, torque, rows,
+                     lateral)
         a = np.array(rows)
         inc = (a[1:, 3:] - a[:-1, 3:]) * scale
+        # The accelerometer's model, v_enc omega, against the noise-free lateral reading.
+        v_enc = 0.5 * (inc[:, right].mean(axis=1) + inc[:, left].mean(axis=1)) / ts
+        omega = np.diff(np.unwrap(a[:, 2])) / ts
+        _, var = turn.setdefault(label, (float(np.mean(omega ** 2)), []))
+        var.append(float(np.var(np.array(lateral) - v_enc * omega)))
         x = np.zeros((len(a) - 1, NX))  # the heading unwrapped, as measured
         x[:, :3] = a[:-1, :3]
         x[:, 5:7] = 1.0
@@ -139,7 +146,13 @@ def disturbance_slip(calib_partial, model: str | None = None,
            for k, vals in dev.items()}
     # The disturbance's own share: variances add.
     extra = [math.sqrt(max(std[True][i] ** 2 - std[False][i] ** 2, 0.0)) for i in range(2)]
+    # The accelerometer's extra variance under the disturbance (the disturbed runs' mean
+    # less the undisturbed run's), fitted as (c omega)^2 through the origin.
+    w2 = np.array([t[0] for t in turn.values()])
+    more = np.array([max(float(np.mean(t[1][1:])) - t[1][0], 0.0) for t in turn.values()])
+    accel_turn = math.sqrt(float(more @ w2) / float(w2 @ w2)) if w2 @ w2 > 0 else 0.0
     return {"along_m": round(extra[0], 12), "lateral_m": round(extra[1], 12),
+            "accel_turn_mps2_per_radps": round(accel_turn, 12),
             "undisturbed_along_m": round(std[False][0], 12),
             "undisturbed_lateral_m": round(std[False][1], 12),
             "period_s": ts, "window_periods": DISTURBANCE_WINDOW,

@@ -18,7 +18,7 @@ from ddmr_mj.robot import calibration_path, load_model, model_path, model_sha256
 #: The fields the filters use as process and measurement noise (the rest is geometry).
 NOISE_TERMS = ("track_ratio_rel_std", "yaw_rate_residual_rms", "track_ratio_max_rel_dev",
                "accel_vibration_std", "disturbance_along", "disturbance_lateral",
-               "sideslip_max_dev")
+               "sideslip_max_dev", "accel_turn")
 
 
 #: The range of the effective track ratio a skid-steer or differential-drive robot has on a
@@ -70,6 +70,10 @@ class Calibration:
         ``disturbance_period`` of the longitudinal and lateral slip that the disturbance
         torque of std ``disturbance_std`` (N m) causes, measured on the calibration's
         own manoeuvres under that torque.
+    accel_turn : the accelerometer's extra noise under that torque, std (m/s^2) per rad/s
+        of yaw rate: the lateral reading less its model ``v_enc omega`` spreads in
+        proportion to the turn (the wheels' slip times the yaw rate), measured on the same
+        manoeuvres (0 in a file without it).
     """
 
     effective_track_ratio: float
@@ -87,6 +91,7 @@ class Calibration:
     disturbance_std: float
     disturbance_period: float
     model_sha256: str
+    accel_turn: float = 0.0
 
     @classmethod
     def from_identified(cls, ident: dict, sha256: str, residual_rms: float) -> Calibration:
@@ -113,6 +118,7 @@ class Calibration:
             disturbance_std=float(slip["disturbance_std_nm"]),
             disturbance_period=float(slip["period_s"]),
             model_sha256=sha256,
+            accel_turn=float(slip.get("accel_turn_mps2_per_radps", 0.0)),
         )
 
     @classmethod

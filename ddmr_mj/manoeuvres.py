@@ -82,13 +82,16 @@ class SidePI:
 def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
                  settle: float = SETTLE_S, measure: float = MEASURE_S,
                  torque: np.ndarray | None = None,
-                 samples: list | None = None) -> SteadyState | None:
+                 samples: list | None = None,
+                 lateral_out: list | None = None) -> SteadyState | None:
     """Hold side rim speeds with a PI loop on encoder speeds; average the steady state.
 
     ``torque`` (one row of wheel torques per control period, N m) is applied at the wheel
     joints, as the loop applies tau_d. With ``samples`` (a list) nothing is averaged and
     None is returned; the list receives one row every 20 ms of the measuring time instead:
-    the true ``x, y, yaw`` and each wheel's encoder count.
+    the true ``x, y, yaw`` and each wheel's encoder count. ``lateral_out`` (a list, with
+    ``samples``) receives the noise-free integrating accelerometer's lateral reading of each
+    20 ms period between those rows (m/s^2).
     """
     params = NominalParameters.from_model(model)
     idx = RobotIndex.from_model(model)
@@ -116,6 +119,12 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
             yaw = float(yaw_from_quat(data.qpos[idx.root_qposadr + 3: idx.root_qposadr + 7]))
             samples.append((*data.qpos[idx.root_qposadr: idx.root_qposadr + 2], yaw,
                             *counts))
+            if lateral_out is not None:  # the reading of the period since the last row
+                vel = data.qvel[idx.root_dofadr: idx.root_dofadr + 2].tolist()
+                if prev_v is not None:
+                    lateral_out.append(integrating_imu(
+                        ScalarOps, IMU_TICKS * CONTROL_PERIOD_S, prev_yaw, yaw, prev_v, vel)[1])
+                prev_v, prev_yaw = vel, yaw
         if samples is not None or k < n_settle:
             mujoco.mj_step(model, data, nsub)
             if samples is not None:

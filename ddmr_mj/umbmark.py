@@ -27,16 +27,24 @@ from ddmr_mj.trajectories import SquareTrajectory
 #: Borenstein and Feng's square side (m) and runs per direction.
 SIDE_M = 4.0
 RUNS = 5
+#: A run is lost when its estimate strays this far from the truth (m), at any time.
+LOST_M = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
 class Direction:
     """One direction's runs: ``eps`` (runs, 2) true minus estimated final position (m),
-    ``returned`` (runs, 2) true final minus start position (m)."""
+    ``returned`` (runs, 2) true final minus start position (m), ``worst`` (runs,) each
+    run's largest distance between its estimate and the truth (m)."""
 
     name: str
     eps: np.ndarray
     returned: np.ndarray
+    worst: np.ndarray | None = None
+
+    def lost(self, limit: float = LOST_M) -> int:
+        """How many runs' estimate was ever farther than ``limit`` (m) from the truth."""
+        return int(np.sum(self.worst > limit)) if self.worst is not None else 0
 
     @property
     def centre(self) -> np.ndarray:
@@ -62,7 +70,10 @@ def bidirectional_square(config: RunConfig = RunConfig(estimator="odometry"),
         if tr.stopped is not None:
             raise RuntimeError(f"UMBmark {name}: {tr.stopped}")
         true_end, est_end = tr.true_pose[:, -1, :2], tr.est_pose[:, -1, :2]
-        out[name] = Direction(name, true_end - est_end, true_end - tr.true_pose[:, 0, :2])
+        worst = np.max(np.hypot(*(tr.est_pose[..., :2] - tr.true_pose[..., :2]).transpose(
+            2, 0, 1)), axis=1)
+        out[name] = Direction(name, true_end - est_end, true_end - tr.true_pose[:, 0, :2],
+                              worst)
     return out
 
 

@@ -32,7 +32,7 @@ from ddmr_mj.io import (
     int_at_least,
 )
 from ddmr_mj.perturbation import PerturbationFactors
-from ddmr_mj.umbmark import RUNS, SIDE_M, bidirectional_square, e_max_syst
+from ddmr_mj.umbmark import LOST_M, RUNS, SIDE_M, bidirectional_square, e_max_syst
 
 ROBOTS = {"nominal": PerturbationFactors(),
           "asymmetry 1%": PerturbationFactors(wheel_radius_asymmetry=0.01)}
@@ -55,20 +55,23 @@ def _main(argv: list[str] | None = None) -> None:
     for ax, (robot, factors) in zip(axes, ROBOTS.items(), strict=True):
         for est in args.estimators.split(","):
             cfg = RunConfig(estimator=est, factors=factors, perturb=not factors.is_nominal,
-                            sensors=sensors, gates=gates_with(RunConfig().gates, args.gate))
+                            sensors=sensors, gates=gates_with(RunConfig().gates, args.gate),
+                            gyro_calibration=bool(args.gyro_calibration))
             res = bidirectional_square(cfg, runs=args.runs)
             e_max = e_max_syst(res)
             entry = {"robot": robot, "estimator": est, "e_max_syst_m": e_max,
                      **dataclasses.asdict(factors)}
             for d in res.values():
                 entry[d.name] = {"eps_m": d.eps.tolist(), "centre_m": d.centre.tolist(),
-                                 "r_cg_m": d.r_cg, "returned_m": d.returned.tolist()}
+                                 "r_cg_m": d.r_cg, "returned_m": d.returned.tolist(),
+                                 "worst_m": d.worst.tolist(), "lost": d.lost()}
                 marker = "o" if d.name == "cw" else "s"
                 ax.scatter(*(1e3 * d.eps.T), marker=marker, facecolors="none",
                            edgecolors=colors.get(est, "k"), label=f"{est} {d.name}")
                 ax.scatter(*(1e3 * d.centre), marker="+", s=120, color=colors.get(est, "k"))
             doc["results"].append(entry)
-            rows.append((robot, est, 1e3 * res["cw"].r_cg, 1e3 * res["ccw"].r_cg, 1e3 * e_max))
+            rows.append((robot, est, 1e3 * res["cw"].r_cg, 1e3 * res["ccw"].r_cg, 1e3 * e_max,
+                         sum(d.lost() for d in res.values())))
         ax.axhline(0, color="k", lw=0.5)
         ax.axvline(0, color="k", lw=0.5)
         ax.set_title(f"{robot}: return error, {args.runs} runs each way (+ = centre)")
@@ -81,9 +84,11 @@ def _main(argv: list[str] | None = None) -> None:
     atomic_write_text(args.out / "umbmark.json", json.dumps(doc, indent=2) + "\n")
     print(f"UMBmark, {SIDE_M:g} m square, {args.runs} runs each way, IMU {sensors.imu_profile}")
     print(f"{'robot':<14} {'estimator':<10} {'r_cg cw mm':>11} {'r_cg ccw mm':>12} "
-          f"{'E_max,syst mm':>14}")
-    for robot, est, cw, ccw, e in rows:
-        print(f"{robot:<14} {est:<10} {cw:>11.1f} {ccw:>12.1f} {e:>14.1f}")
+          f"{'E_max,syst mm':>14} {'lost':>5}")
+    for robot, est, cw, ccw, e, lost in rows:
+        print(f"{robot:<14} {est:<10} {cw:>11.1f} {ccw:>12.1f} {e:>14.1f} {lost:>5}")
+    print(f"(lost: runs whose estimate was ever more than {LOST_M:g} m from the truth, "
+          f"of {2 * args.runs})")
 
 
 if __name__ == "__main__":

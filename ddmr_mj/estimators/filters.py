@@ -36,6 +36,17 @@ def gate(nis: np.ndarray, model: NavModel) -> np.ndarray:
     return np.asarray(nis) > np.asarray(model.gates)
 
 
+def turn_noise(m: NavModel, r: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``r`` (nz x nz) for the robots of ``x (n, NX)``: ``(n, nz, nz)`` with each robot's
+    accelerometer variance at its predicted yaw rate (``NavModel.accel_var_at``), or ``r``
+    itself when the model has no turn term."""
+    if not (m.accel and m.accel_turn):
+        return r
+    out = np.broadcast_to(r, (len(x), *r.shape)).copy()
+    out[:, 1, 1] = m.accel_var_at(x[:, 3])
+    return out
+
+
 def no_gates(model: NavModel, what: str) -> None:
     if np.isfinite(model.gates).any():
         raise ValueError(f"{what} has no innovation gates; use the EKF or the batched UKF")
@@ -116,7 +127,8 @@ class BatchEKF(NavFilter):
             v_enc = 0.5 * (dr + dl) / m.ts
             h = m.h_jacobian(x, v_enc)
             pht = p @ np.swapaxes(h, -1, -2)
-            s = h @ pht + self._r
+            r = turn_noise(m, self._r, x)  # each robot's accelerometer noise at its turn
+            s = h @ pht + r
             y = np.stack([gyro, accel_y], axis=-1)[..., :m.nz] - m.hx(x, v_enc)
             self.nis = innovation_nis(y, s)
             if self._gating:
@@ -126,13 +138,13 @@ class BatchEKF(NavFilter):
                 h = np.where(out[..., None], 0.0, h)
                 y = np.where(out, 0.0, y)
                 pht = p @ np.swapaxes(h, -1, -2)
-                s = h @ pht + self._r
+                s = h @ pht + r
             k = pht @ scipy.linalg.inv(s)  # filterpy's inverse, batched per slice
             if m.consider:
                 k[:, list(m.consider), :] = 0.0  # consider states are never updated
             x = x + (k @ y[..., None])[..., 0]
             ikh = self._eye - k @ h
-            p = ikh @ p @ np.swapaxes(ikh, -1, -2) + k @ self._r @ np.swapaxes(k, -1, -2)
+            p = ikh @ p @ np.swapaxes(ikh, -1, -2) + k @ r @ np.swapaxes(k, -1, -2)
         x[:, 2] = wrap_angle(x[:, 2])
         self.x, self.p = x, p
         return self.pose, self.p_pose
@@ -188,6 +200,7 @@ class FilterpyEKF(NavFilter):
         kf.predict()
         if self.update_enabled:
             v_enc = 0.5 * (dr + dl) / m.ts
+            kf.R = turn_noise(m, m.r, kf.x[None])[0] if m.accel and m.accel_turn else m.r
             kf.update(np.array([gyro, accel_y][:m.nz]), m.h_jacobian, m.hx,
                       args=(v_enc,), hx_args=(v_enc,))
             self.nis = tuple(innovation_nis(kf.y, kf.S).tolist())
@@ -278,7 +291,11 @@ class EKF(NavFilter):
                 h[1, 10] = xs[5] * v_enc * xs[3]
                 y.append(accel_y - (ka * xs[5] * v_enc * xs[3] + xs[9]))
             pht = np.dot(p, h.T)
-            s = np.dot(h, pht) + self._r
+            r = self._r
+            if m.accel and m.accel_turn:  # the accelerometer's noise at this turn
+                r = r.copy()
+                r[1, 1] = m.accel_var_at(xs[3])
+            s = np.dot(h, pht) + r
             var = s.diagonal().tolist()
             self.nis = (y[0] * y[0] / var[0], y[1] * y[1] / var[1] if m.accel else math.nan)
             g_gyro, g_accel = m.gates
@@ -288,13 +305,13 @@ class EKF(NavFilter):
                     if self.gated[i]:
                         h[i], y[i] = 0.0, 0.0
                 pht = np.dot(p, h.T)
-                s = np.dot(h, pht) + self._r
+                s = np.dot(h, pht) + r
             k = pht.dot(inv2(s) if m.accel else scipy.linalg.inv(s))
             if m.consider:
                 k[list(m.consider), :] = 0.0  # consider states are never updated
             x = x + np.dot(k, np.array(y))
             ikh = self._eye - np.dot(k, h)
-            p = np.dot(ikh, p).dot(ikh.T) + np.dot(k, self._r).dot(k.T)
+            p = np.dot(ikh, p).dot(ikh.T) + np.dot(k, r).dot(k.T)
         x[2] = ScalarOps.wrap(float(x[2]))
         self.x[0], self.p[0] = x, p
         return self.pose, self.p_pose

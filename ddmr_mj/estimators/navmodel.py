@@ -137,6 +137,9 @@ class NavModel:
     accel: bool = True  # the accelerometer update (False: the gyro's alone, z = [gyro_z])
     consider: tuple[int, ...] = ()  # Schmidt-Kalman consider states: their rows of K are 0
     gates: tuple[float, float] = (math.inf, math.inf)  # (gyro, accel) NIS gates; inf: none
+    # The accelerometer's noise that grows with the turn: std (m/s^2) per rad/s of the
+    # predicted yaw rate, added in quadrature to accel_var (0: none).
+    accel_turn: float = 0.0
 
     @classmethod
     def build(cls, params: NominalParameters, calib: Calibration, sensors: SensorConfig,
@@ -159,6 +162,8 @@ class NavModel:
             dist_lateral_var=d * calib.disturbance_lateral**2,
             bias_walk_var=(sensors.gyro_bias_walk**2) * ts,
             gyro_var=max(sensors.gyro_std(ts) ** 2, 1e-12),
+            # At the calibration's accelerometer period (20 ms), scaled by the torque's std.
+            accel_turn=calib.accel_turn * (disturbance_std / calib.disturbance_std),
             accel_var=max(sensors.accel_std(ts) ** 2
                           + calib.accel_vibration_std**2 * calib.accel_vibration_period / ts,
                           1e-10),
@@ -176,6 +181,12 @@ class NavModel:
     @property
     def r(self) -> np.ndarray:
         return np.diag([self.gyro_var, self.accel_var][:self.nz])
+
+    def accel_var_at(self, omega):
+        """The accelerometer's variance at the predicted yaw rate ``omega`` (rad/s; a float
+        or an (n,) array): ``accel_var + (accel_turn omega)^2``."""
+        turn = self.accel_turn * omega
+        return self.accel_var + turn * turn
 
     @property
     def nz(self) -> int:

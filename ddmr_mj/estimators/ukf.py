@@ -23,7 +23,7 @@ import numpy as np
 import scipy.linalg
 
 from ddmr_mj.backend import ScalarOps, VectorOps
-from ddmr_mj.estimators.filters import NavFilter, gate, innovation_nis, no_gates
+from ddmr_mj.estimators.filters import NavFilter, gate, innovation_nis, no_gates, turn_noise
 from ddmr_mj.estimators.navmodel import NX, NZ, NavModel
 from ddmr_mj.kinematics import wrap_angle
 
@@ -99,6 +99,7 @@ class FilterpyUKF(NavFilter):
         _, g = m.jacobians(ScalarOps, kf.x, dr, dl)
         kf.Q = m.process_noise(ScalarOps, kf.x, dr, dl, g)
         kf.predict(dr=dr, dl=dl)
+        kf.R = turn_noise(m, m.r, kf.x[None])[0] if m.accel_turn else m.r
         kf.update(np.array([gyro, accel_y]), v_enc=0.5 * (dr + dl) / m.ts)
         self.nis = tuple(innovation_nis(kf.y, kf.S).tolist())
         kf.x[2] = wrap_angle(kf.x[2])
@@ -162,7 +163,7 @@ class BatchUKF(NavFilter):
         v_enc = 0.5 * (dr + dl) / m.ts
         sig_h = m.hx(sig_f, v_enc)  # (2 NX + 1, n, NZ)
         zp = measurement_mean(sig_h, self.wm)
-        s = self._covariance(sig_h, zp, measurement_residual, self._r)
+        s = self._covariance(sig_h, zp, measurement_residual, turn_noise(m, self._r, x))
         pxz = np.zeros((n, NX, NZ))
         for k in range(len(self.wc)):
             dx = state_residual(sig_f[k], x)
