@@ -300,3 +300,22 @@ def test_a_figure_the_filter_does_not_have_is_not_judged():
     tr.p_pose[:, 5] = 0.0  # one step without a covariance
     got = consistency.per_robot(tr)
     assert np.isnan(got["mean_nees"][0]) and got["overconfident"][0] == 0.0
+
+
+def test_each_figure_is_judged_against_its_own_degrees_of_freedom():
+    """Hand-written bug K09 (tools/hand_bugs_6.toml): the heading NEES judged with 2 degrees
+    of freedom. Each part of the pose NEES alone above 1.5 times its own dof and below 1.5
+    times any other's: the heading at 1.8 for 1 dof (under 3, the limit of 2), the position
+    at 3.3 for 2 (under 4.5), with the other part and the NIS consistent."""
+    head = _trace(nees_pose=3.0)
+    head.est_pose[..., 2] = np.sqrt(1.8)  # heading NEES 1.8, the position part stays 2.0
+    got = consistency.per_robot(head)
+    assert got["mean_nees_heading"][0] == pytest.approx(1.8, rel=1e-12)
+    assert got["mean_nees"][0] == pytest.approx(3.8, rel=1e-12)  # under 4.5: not it
+    assert got["overconfident"][0] == 1.0
+    pos = _trace(nees_pose=3.0)
+    pos.est_pose[..., 0] = pos.est_pose[..., 1] = np.sqrt(3.3 / 2)
+    got = consistency.per_robot(pos)
+    assert got["mean_nees_position"][0] == pytest.approx(3.3, rel=1e-12)
+    assert got["mean_nees"][0] == pytest.approx(4.3, rel=1e-12)  # under 4.5
+    assert got["overconfident"][0] == 1.0

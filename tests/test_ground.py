@@ -219,3 +219,41 @@ def test_a_studys_summary_names_its_calibration_set():
                                                                            ".calibration.json")
     assert got["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
     assert got["seed_stream"] == "calibration" and got["disturbance_seeds"] == [0, 1, 2]
+
+
+def test_each_ground_factor_reaches_its_own_key_of_the_tyre_plugin():
+    """Hand-written bug K04 (tools/hand_bugs_6.toml): the cornering slip written to the
+    plugin's lateral_friction key. Each anisotropy factor alone, and both, reach their own
+    key of the explicit tyre's config, and nothing else."""
+    from ddmr_mj.perturbation import perturbed_spec
+    from ddmr_mj.tyre_plugin import PLUGIN
+
+    def config(**f):
+        spec = perturbed_spec(PerturbationFactors(**f))
+        return dict(next(p for p in spec.plugins if p.plugin_name == PLUGIN).config)
+
+    base = config()
+    assert "lateral_friction" not in base and "cornering_slip" not in base
+    assert config(cornering_slip=0.1) == {**base, "cornering_slip": "0.1"}
+    assert config(lateral_friction=0.8) == {**base, "lateral_friction": "0.8"}
+    assert config(lateral_friction=0.8, cornering_slip=0.2) == {
+        **base, "lateral_friction": "0.8", "cornering_slip": "0.2"}
+
+
+def test_a_runs_ground_is_drawn_from_its_stream_after_the_other_factors():
+    """Hand-written bug K07 (tools/hand_bugs_6.toml): the ground drawn from a fresh copy of
+    the seed's perturbation stream (so its uniforms were the mass's, inertia's ...). A run's
+    factors under --uncertainty ground are the extended draw and then the ground's draw
+    from the same stream, continued; over 1000 seeds the floor's friction factor is
+    uncorrelated with the mass factor (|r| under 4.4 / sqrt(1000) = 0.14, a 4.4-sigma
+    bound; measured -0.002)."""
+    from ddmr_mj.perturbation import SeedStreams
+
+    ranges = PerturbationRanges.ground()
+    for seed in (0, 7):
+        rng = SeedStreams.from_seed(seed).perturbation
+        want = ranges.draw_ground(rng, ranges.draw(rng))
+        assert RunConfig(perturb=True, seed=seed, ranges=ranges).robot_factors() == want
+    f = [RunConfig(perturb=True, seed=s, ranges=ranges).robot_factors() for s in range(1000)]
+    r = np.corrcoef([x.mass_scale for x in f], [x.friction_scale for x in f])[0, 1]
+    assert abs(r) < 4.4 / np.sqrt(1000)
