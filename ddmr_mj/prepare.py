@@ -188,8 +188,8 @@ class RobotVariant:
     disturbance torque tau_d (the batch's config must have the disturbance on). None keeps
     the config's. The robot's truth and estimate are then bit for bit those of the single
     run of :meth:`config`; its covariance is that of the batch's filter, which expects the
-    batch config's disturbance level (the level's slip noise enters the position block of
-    Q only, so it changes P, never the estimate).
+    batch config's disturbance level in its slip noise (the position block of Q only, so it
+    changes P, never the estimate) and the robot's own in its accelerometer's turn noise.
     """
 
     factors: PerturbationFactors | None = None

@@ -431,7 +431,9 @@ def test_an_input_that_is_not_a_file_or_too_large_is_refused_before_it_is_read(
         says = "is 2048 MiB; the limit is 64 MiB"
     args = ["waypoints", "--waypoints", path] if option == "--waypoints" else \
         ["eight", option, path]
-    p = _cli("ddmr_mj.run", *args, "--duration", 0.2, "--no-rrd", cwd=tmp_path, timeout=30)
+    # A hang guard (a FIFO read would block for ever), not a speed bound: 30 s timed out
+    # under the load of two suites beside it.
+    p = _cli("ddmr_mj.run", *args, "--duration", 0.2, "--no-rrd", cwd=tmp_path, timeout=180)
     assert p.returncode == 2
     line = p.stderr.strip()
     assert "\n" not in line and says in line and str(path) in line, line

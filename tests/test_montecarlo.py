@@ -76,6 +76,11 @@ def test_csv_and_summary_for_a_small_study(tmp_path):
         tracking_metrics(single.trace)["rms_position_error_m"][0], rel=1e-15)
     assert float(row["mass_scale"]) == single.factors.mass_scale
     summary = json.loads((out / "summary.json").read_text())
+    # Hand-written bug K11 (tools/hand_bugs_6.toml): the seed range one past its last seed.
+    # The summary's range is the rows' first and last seed, and its count their number.
+    seeds = sorted({int(r["seed"]) for r in rows})
+    assert summary["seeds"] == f"{seeds[0]}..{seeds[-1]}" == "5..7"
+    assert summary["runs"] == len(seeds) and summary["seed"] == seeds[0]
     # The software whose bits these are (a seed's figures move with MuJoCo and numpy).
     assert summary["environment"]["mujoco"] == mujoco.__version__
     assert summary["environment"]["numpy"] == np.__version__

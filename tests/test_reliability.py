@@ -384,6 +384,18 @@ def test_waypoints_with_a_bom_and_blank_lines_report_true_line_numbers(tmp_path)
         read_waypoints(f)
 
 
+def test_a_line_of_only_spaces_or_empty_cells_is_blank(tmp_path):
+    """Hand-written bug K24 (tools/hand_bugs_6.toml): a line of spaces (or of empty cells,
+    ``,``) read as a row and refused as non-numeric. Blank in any of these forms, it is
+    skipped like an empty line, and the errors after it still name the file's own lines."""
+    f = tmp_path / "w.csv"
+    f.write_text("x,y\n0,0\n   \n1,0\n , \n2,1\n\t\n")
+    np.testing.assert_array_equal(read_waypoints(f), [[0, 0], [1, 0], [2, 1]])
+    f.write_text("x,y\n0,0\n   \n1,0\n2,oops\n")
+    with pytest.raises(WaypointError, match="line 5: non-numeric"):
+        read_waypoints(f)
+
+
 def test_a_closed_loop_by_repeated_point_or_flag_can_be_lapped(tmp_path):
     square = [(0, 0), (1, 0), (1, 1), (0, 1)]
     f = tmp_path / "loop.csv"

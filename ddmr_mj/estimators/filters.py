@@ -40,7 +40,7 @@ def turn_noise(m: NavModel, r: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``r`` (nz x nz) for the robots of ``x (n, NX)``: ``(n, nz, nz)`` with each robot's
     accelerometer variance at its predicted yaw rate (``NavModel.accel_var_at``), or ``r``
     itself when the model has no turn term."""
-    if not (m.accel and m.accel_turn):
+    if not (m.accel and np.any(m.accel_turn)):
         return r
     out = np.broadcast_to(r, (len(x), *r.shape)).copy()
     out[:, 1, 1] = m.accel_var_at(x[:, 3])

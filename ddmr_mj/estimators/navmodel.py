@@ -11,8 +11,8 @@ the yaw rate changes sign). ``g`` and ``a`` are not observable (only ``(1 + g) k
 ``(1 + a) s`` are): they carry the datasheet tolerances into P, without which the heading
 variance is 40 times too small (ANEES 47). ``e`` turns the robot in proportion to
 the distance driven, which no other term describes; ``b_a``, observable as ``v omega``
-changes, keeps a residual bias from being read as a wheel-radius error (12 cm in 10 s on
-the two-wheel robot). docs/ground_truth.md measures each (the ``ekf-without-X`` ablations).
+changes, keeps a residual bias from being read as a wheel-radius error.
+docs/ground_truth.md measures each (the ``ekf-without-X`` ablations).
 
 Motion model (prediction, paper eqs. 24 and 27): with the encoder rim displacements
 ``dR, dL`` over the period Ts (nominal radius), the true displacements are ``s dR', s dL``
@@ -24,11 +24,11 @@ omega Ts`` to its left; ``b_g`` is a random walk, the rest constants. Covariance
 w_along)``: encoder quantisation noise on dR, dL, a yaw slip ``w``, and lateral and
 longitudinal slips, all of which skid-steering adds.
 
-Measurement model (eqs. 29-30): ``z = [gyro_z, accel_y]``,
-``h(X) = [(1 + g) omega + b_g, (1 + a) s v_enc omega + b_a]``: the gyro measures the yaw
-rate, the lateral accelerometer the centripetal acceleration ``v omega`` at the IMU (at
-point A, so d = 0 adds no tangential term), each scaled by its error, plus its bias. The
-centripetal term makes the wheel-radius scale observable whenever the robot turns.
+Measurement model (eqs. 29-30): ``z = [gyro_z, accel_y]``, ``h(X) = [(1 + g) omega + b_g,
+(1 + a) s v_enc omega + b_a]``: the gyro measures the yaw rate, the lateral accelerometer
+the centripetal acceleration ``v omega`` at the IMU (at point A, so d = 0 adds no
+tangential term), each scaled by its error, plus its bias; the centripetal term makes the
+wheel-radius scale observable whenever the robot turns.
 
 Every noise level is derived, not tuned per trajectory:
 
@@ -38,27 +38,23 @@ Every noise level is derived, not tuned per trajectory:
   calibration's largest relative deviation of chi and its fit residual;
 * lateral slip: standard deviation ``beta_max_dev |dD dtheta| / Ts``, the calibration's
   largest deviation of the sideslip coefficient;
-* disturbance slip: when the run has the disturbance torque tau_d, longitudinal and
-  lateral slip per period as the calibration measured them on its manoeuvres under the
-  documented disturbance (unequal front and rear wheel torques push the chassis sideways), scaled by
-  the disturbance level squared;
+* disturbance slip: under the disturbance torque tau_d, longitudinal and lateral slip per
+  period as the calibration measured them on its manoeuvres under it, scaled by the
+  disturbance level squared;
 * gyro: white ``density / sqrt(Ts)``, bias walk ``walk sqrt(Ts)``, prior ``init_std``;
 * accelerometer: white ``density / sqrt(Ts)`` plus the chassis vibration the calibration
-  measured, scaled to Ts as white noise;
+  measured, scaled to Ts as white noise, plus ``(c omega)^2`` at the prior's yaw rate: the
+  calibration's turn term under the disturbance (:meth:`NavModel.accel_var_at`);
 * gyro scale, accelerometer bias and scale: prior std the sensors' ``gyro_scale_std``,
   ``accel_bias_std``, ``accel_scale_std`` (1%, 1 mg, 1% for the MPU-6050); asymmetry: the
   range's (uniform +-0.5%: std 0.005 / sqrt 3); each a constant, floored at std 1e-5 (the
   ideal IMU, the paper's ranges) so that the UKF's Cholesky factor exists;
-* wheel-radius scale: prior std from the perturbation range (uniform +-5% has std
-  0.05 / sqrt 3), no walk;
-* initial state: the pose is known to 1 mm and 1 mrad (std; the run starts there), the
-  yaw rate to 0.1 rad/s;
+* wheel-radius scale: prior std the range's (uniform +-5%: 0.05 / sqrt 3), no walk; the
+  pose known to 1 mm and 1 mrad (std; the run starts there), the yaw rate to 0.1 rad/s;
 * yaw-rate scale: prior std the larger of the calibration's largest relative deviation of
   chi and the wheel-radius range's std: a wider or narrower wheel scales the yaw rate as
-  it scales the distance. (On a skid-steer the first is the larger, 7.6% on the
-  HBE-RoboCar; on the two-wheel robot, which does not skid, chi varies by 0.003% and the
-  filter could not learn the yaw error of a perturbed wheel radius: ANEES 6809 over 64
-  robots before this rule, 1.6 over 16 after.)
+  it scales the distance (on a skid-steer the first is the larger; on the two-wheel
+  robot, which does not skid, the second).
 """
 
 from __future__ import annotations
@@ -137,17 +133,14 @@ class NavModel:
     accel: bool = True  # the accelerometer update (False: the gyro's alone, z = [gyro_z])
     consider: tuple[int, ...] = ()  # Schmidt-Kalman consider states: their rows of K are 0
     gates: tuple[float, float] = (math.inf, math.inf)  # (gyro, accel) NIS gates; inf: none
-    # The accelerometer's noise that grows with the turn: std (m/s^2) per rad/s of the
-    # predicted yaw rate, added in quadrature to accel_var (0: none).
-    accel_turn: float = 0.0
+    accel_turn: float = 0.0  # accelerometer std per rad/s of yaw rate (accel_var_at)
 
     @classmethod
     def build(cls, params: NominalParameters, calib: Calibration, sensors: SensorConfig,
               ts: float, ranges: PerturbationRanges = PerturbationRanges(),
               disturbance_std: float = 0.0, gates: GateConfig = GateConfig()) -> NavModel:
-        """``disturbance_std`` (N m) is the wheel disturbance the filter should expect (0 if
-        none); its slip noise scales from the calibration's measurement, as std squared,
-        and as white noise from the calibration's period to ``ts``; ``gates`` its NIS gates."""
+        """``disturbance_std`` (N m): the wheel disturbance to expect (0: none); its slip
+        noise scales as std squared and as white noise to ``ts``; ``gates``: NIS gates."""
         q = 2 * math.pi / counts_per_wheel_rev(sensors, params)
         d = (disturbance_std / calib.disturbance_std) ** 2 * ts / calib.disturbance_period
         return cls(
@@ -162,7 +155,6 @@ class NavModel:
             dist_lateral_var=d * calib.disturbance_lateral**2,
             bias_walk_var=(sensors.gyro_bias_walk**2) * ts,
             gyro_var=max(sensors.gyro_std(ts) ** 2, 1e-12),
-            # At the calibration's accelerometer period (20 ms), scaled by the torque's std.
             accel_turn=calib.accel_turn * (disturbance_std / calib.disturbance_std),
             accel_var=max(sensors.accel_std(ts) ** 2
                           + calib.accel_vibration_std**2 * calib.accel_vibration_period / ts,
@@ -183,8 +175,7 @@ class NavModel:
         return np.diag([self.gyro_var, self.accel_var][:self.nz])
 
     def accel_var_at(self, omega):
-        """The accelerometer's variance at the predicted yaw rate ``omega`` (rad/s; a float
-        or an (n,) array): ``accel_var + (accel_turn omega)^2``."""
+        """``accel_var + (accel_turn omega)^2`` at the yaw rate ``omega`` (float or (n,))."""
         turn = self.accel_turn * omega
         return self.accel_var + turn * turn
 
@@ -194,10 +185,9 @@ class NavModel:
         return NZ if self.accel else 1
 
     def ablated(self, *names: str) -> NavModel:
-        """This model with the named additions over the paper's filter removed
-        (:data:`ABLATIONS`; ``"all"`` for every one): a state frozen at its start value
-        (zero prior variance and no walk: its row and column of P stay exactly zero), the
-        accelerometer update dropped, or a model term set to zero."""
+        """This model without the named additions over the paper's filter (:data:`ABLATIONS`;
+        ``"all"``): a state frozen at its start (zero prior variance and walk: its row and
+        column of P stay zero), the accelerometer update dropped, or a term set to zero."""
         if "all" in names:
             names = tuple(ABLATIONS)
         unknown = sorted(set(names) - set(ABLATIONS))
@@ -231,8 +221,7 @@ class NavModel:
 
     # -- prediction --------------------------------------------------------------------
     def _increments(self, xs, dr, dl, slip, along=0.0):
-        """(dD, dtheta, lateral) of one period: distance, heading change, sideslip; ``xs``
-        are the state's components (``ops.columns``)."""
+        """(dD, dtheta, lateral) of one period from the state's components ``xs``."""
         drr = dr + xs[8] * dr  # the right rim's, at the asymmetry e
         dd = xs[5] * (0.5 * (drr + dl)) + along
         dth = xs[6] * ((drr - dl) / (2.0 * self.half_track)) + slip
