@@ -21,12 +21,11 @@ instead of the IMU profile's spread.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import mujoco
 import numpy as np
 
-from ddmr_mj.kinematics import wrap_angle
+from ddmr_mj.kinematics import wrap_angle, yaw_from_quat
 from ddmr_mj.manoeuvres import CONTROL_PERIOD_S, IMU_TICKS, SidePI
 
 #: The gyro calibration's seed-sequence entropy: its draws are no scored robot's.
@@ -78,8 +77,9 @@ def spin(model: mujoco.MjModel, sign: float, settle: float = SETTLE_S,
     yaw, tilt = [], []
     for k in range(n_total + 1):
         if k >= n_settle and (k - n_settle) % IMU_TICKS == 0:
-            qw, qx, qy, qz = data.qpos[root + 3: root + 7]
-            yaw.append(math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz)))
+            q = data.qpos[root + 3: root + 7]
+            qw, qx, qy, qz = q
+            yaw.append(float(yaw_from_quat(q)))
             tilt.append((2.0 * (qw * qx + qy * qz), 2.0 * (qw * qy - qz * qx)))
         if k == n_total:
             break
