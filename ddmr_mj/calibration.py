@@ -169,6 +169,11 @@ class Calibration:
         """This calibration with ``other``'s noise terms (:data:`NOISE_TERMS`)."""
         return dataclasses.replace(self, **{k: getattr(other, k) for k in NOISE_TERMS})
 
+    def accel_turn_at(self, disturbance_std: float) -> float:
+        """The accelerometer's turn term (std per rad/s) under a disturbance of std
+        ``disturbance_std`` (N m): the measured one scaled by the ratio of the stds."""
+        return self.accel_turn * (disturbance_std / self.disturbance_std)
+
     def check_for(self, model: Path | str | None = None) -> Calibration:
         """This calibration, if it was made from ``model``'s MJCF as it is now; else a
         UsageError saying to recalibrate (a calibration is keyed by the model's hash)."""

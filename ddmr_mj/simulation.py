@@ -346,11 +346,11 @@ def run_batch(traj: Trajectory, config: RunConfig, seeds: Sequence[int], nthread
                            (LOW_LEVEL, config.low_level_controller)):
         registry[name].build(batched=True)  # ValueError if it cannot run batched
     setup = prepare(traj, config, robots=len(seeds), record_qpos=record_qpos)
-    if variants is not None and setup.nav.accel_turn:  # each robot's level, as it alone
-        calib = setup.calib  # would scale it (NavModel.build): the estimate its own
-        setup = dataclasses.replace(setup, nav=dataclasses.replace(setup.nav, accel_turn=np.array(
-            [calib.accel_turn * ((c.disturbance_config.std_nm if c.disturbed else 0.0)
-                                 / calib.disturbance_std) for c in singles])))
+    if variants is not None and setup.nav.accel_turn:  # each robot's own level, as alone
+        turn = [setup.calib.accel_turn_at(c.disturbance_config.std_nm if c.disturbed else 0.0)
+                for c in singles]
+        setup = dataclasses.replace(setup, nav=dataclasses.replace(setup.nav,
+                                                                   accel_turn=np.array(turn)))
     factors = [c.robot_factors() for c in singles]
     models = [perturb(f, config.model, config.physics_dt).model for f in factors]
     streams = Streams.draw(setup, config, seeds, singles)

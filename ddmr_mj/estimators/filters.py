@@ -47,6 +47,15 @@ def turn_noise(m: NavModel, r: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
+def turn_noise_one(m: NavModel, r: np.ndarray, omega: float) -> np.ndarray:
+    """:func:`turn_noise` for one robot of prior yaw rate ``omega``: ``(nz, nz)``."""
+    if not (m.accel and m.accel_turn):
+        return r
+    out = r.copy()
+    out[1, 1] = m.accel_var_at(omega)
+    return out
+
+
 def no_gates(model: NavModel, what: str) -> None:
     if np.isfinite(model.gates).any():
         raise ValueError(f"{what} has no innovation gates; use the EKF or the batched UKF")
@@ -200,7 +209,7 @@ class FilterpyEKF(NavFilter):
         kf.predict()
         if self.update_enabled:
             v_enc = 0.5 * (dr + dl) / m.ts
-            kf.R = turn_noise(m, m.r, kf.x[None])[0] if m.accel and m.accel_turn else m.r
+            kf.R = turn_noise_one(m, m.r, kf.x[3])
             kf.update(np.array([gyro, accel_y][:m.nz]), m.h_jacobian, m.hx,
                       args=(v_enc,), hx_args=(v_enc,))
             self.nis = tuple(innovation_nis(kf.y, kf.S).tolist())
@@ -291,10 +300,7 @@ class EKF(NavFilter):
                 h[1, 10] = xs[5] * v_enc * xs[3]
                 y.append(accel_y - (ka * xs[5] * v_enc * xs[3] + xs[9]))
             pht = np.dot(p, h.T)
-            r = self._r
-            if m.accel and m.accel_turn:  # the accelerometer's noise at this turn
-                r = r.copy()
-                r[1, 1] = m.accel_var_at(xs[3])
+            r = turn_noise_one(m, self._r, xs[3])  # the accelerometer's noise at this turn
             s = np.dot(h, pht) + r
             var = s.diagonal().tolist()
             self.nis = (y[0] * y[0] / var[0], y[1] * y[1] / var[1] if m.accel else math.nan)

@@ -155,7 +155,7 @@ class NavModel:
             dist_lateral_var=d * calib.disturbance_lateral**2,
             bias_walk_var=(sensors.gyro_bias_walk**2) * ts,
             gyro_var=max(sensors.gyro_std(ts) ** 2, 1e-12),
-            accel_turn=calib.accel_turn * (disturbance_std / calib.disturbance_std),
+            accel_turn=calib.accel_turn_at(disturbance_std),
             accel_var=max(sensors.accel_std(ts) ** 2
                           + calib.accel_vibration_std**2 * calib.accel_vibration_period / ts,
                           1e-10),

@@ -23,7 +23,14 @@ import numpy as np
 import scipy.linalg
 
 from ddmr_mj.backend import ScalarOps, VectorOps
-from ddmr_mj.estimators.filters import NavFilter, gate, innovation_nis, no_gates, turn_noise
+from ddmr_mj.estimators.filters import (
+    NavFilter,
+    gate,
+    innovation_nis,
+    no_gates,
+    turn_noise,
+    turn_noise_one,
+)
 from ddmr_mj.estimators.navmodel import NX, NZ, NavModel
 from ddmr_mj.kinematics import wrap_angle
 
@@ -99,7 +106,7 @@ class FilterpyUKF(NavFilter):
         _, g = m.jacobians(ScalarOps, kf.x, dr, dl)
         kf.Q = m.process_noise(ScalarOps, kf.x, dr, dl, g)
         kf.predict(dr=dr, dl=dl)
-        kf.R = turn_noise(m, m.r, kf.x[None])[0] if m.accel_turn else m.r
+        kf.R = turn_noise_one(m, m.r, kf.x[3])
         kf.update(np.array([gyro, accel_y]), v_enc=0.5 * (dr + dl) / m.ts)
         self.nis = tuple(innovation_nis(kf.y, kf.S).tolist())
         kf.x[2] = wrap_angle(kf.x[2])
