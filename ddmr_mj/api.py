@@ -31,7 +31,19 @@ from ddmr_mj.trajectories import BUILTIN, Trajectory, builtin
 
 @dataclasses.dataclass
 class Result:
-    """A run's (or a batch's) trace, configuration and figures."""
+    """A run's (or a batch's) trace, configuration and figures.
+
+    Attributes
+    ----------
+    trace : Trace
+        Every recorded array, leading axis the robots (one for a single run).
+    config : RunConfig
+        The run's configuration, ``settings`` applied.
+    seeds : list of int
+        Each robot's seed, in the order of the trace's robot axis.
+    single : bool
+        True for `run` (figures are floats), False for `run_batch` (arrays).
+    """
 
     trace: Trace
     config: RunConfig
@@ -40,9 +52,17 @@ class Result:
 
     @functools.cached_property
     def metrics(self) -> dict:
-        """The run's figures (:func:`ddmr_mj.metrics.tracking_metrics`, and the filter's
-        consistency, :mod:`ddmr_mj.consistency`, where it has a covariance): floats for a
-        single run, arrays over the robots for a batch."""
+        """The run's figures.
+
+        The tracking and estimation errors (`ddmr_mj.metrics.tracking_metrics`) and,
+        for a filter with a covariance, its consistency (`ddmr_mj.consistency`: each
+        average NEES and NIS and ``overconfident``).
+
+        Returns
+        -------
+        dict
+            Name to value: a float for a single run, an array over the robots for a batch.
+        """
         from ddmr_mj import consistency
 
         m = tracking_metrics(self.trace)
@@ -51,8 +71,19 @@ class Result:
         return {k: float(v[0]) for k, v in m.items()} if self.single else m
 
     def plot(self, robot: int = 0):
-        """A figure of robot ``robot``: the desired, true and estimated paths, and the
-        tracking and estimation errors against time."""
+        """Plot one robot: its paths, and its errors against time.
+
+        Parameters
+        ----------
+        robot : int
+            The robot's index on the trace's robot axis (0 for a single run).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            Two panels: the desired, true and estimated paths (x and y in m), and the
+            tracking and estimation position errors (cm) against time (s).
+        """
         from ddmr_mj import plotting
 
         tr = self.trace
@@ -98,9 +129,29 @@ def _config(traj: Trajectory, config: RunConfig | None, settings: dict) -> RunCo
 
 def run(scenario="eight", config: RunConfig | None = None, *, laps: int = 1,
         speed: float | None = None, **settings) -> Result:
-    """One closed-loop run; ``settings`` are RunConfig fields (``estimator``, ``seed``,
-    ``perturb``, ``model``, ``duration``, ...) over ``config``; ``speed`` a built-in
-    path's cruise speed (m/s; None: its own)."""
+    """One closed-loop run of one robot.
+
+    Parameters
+    ----------
+    scenario : str or Trajectory
+        A built-in path (``"square"``, ``"eight"``, ``"flower"``) or any
+        `Trajectory`.
+    config : RunConfig, optional
+        The run's settings; None for the defaults.
+    laps : int
+        Laps of a built-in path.
+    speed : float, optional
+        A built-in path's cruise speed (m/s); None for its own.
+    **settings
+        `RunConfig` fields over ``config`` (``estimator``,
+        ``seed``, ``perturb``, ``model``, ``duration``, ...). A duration past the path's
+        end is warned of (the robot stands at the goal for the rest).
+
+    Returns
+    -------
+    Result
+        The run's trace, configuration and figures (floats).
+    """
     from ddmr_mj import simulation
 
     traj = _trajectory(scenario, laps, speed)
@@ -111,7 +162,28 @@ def run(scenario="eight", config: RunConfig | None = None, *, laps: int = 1,
 
 def run_batch(scenario="eight", seeds=range(8), config: RunConfig | None = None, *,
               laps: int = 1, speed: float | None = None, **settings) -> Result:
-    """``len(seeds)`` robots at once, robot i the single run of seed ``seeds[i]``."""
+    """Many robots at once, each the single run of its own seed, bit for bit.
+
+    Parameters
+    ----------
+    scenario : str or Trajectory
+        As for `run`.
+    seeds : iterable of int
+        One robot per seed; robot ``i`` is ``run(..., seed=seeds[i])``.
+    config : RunConfig, optional
+        The runs' settings; None for the defaults.
+    laps : int
+        Laps of a built-in path.
+    speed : float, optional
+        A built-in path's cruise speed (m/s); None for its own.
+    **settings
+        `RunConfig` fields over ``config``.
+
+    Returns
+    -------
+    Result
+        The batch's trace (robot axis in the order of ``seeds``) and figures (arrays).
+    """
     from ddmr_mj import simulation
 
     traj = _trajectory(scenario, laps, speed)

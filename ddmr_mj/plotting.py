@@ -3,16 +3,20 @@
 Figures are drawn at the size they are printed (at most 7.5 in wide), so that the 9 pt
 minimum of the tick labels and legends is 9 pt on paper; each is saved as a 200 dpi PNG
 and an SVG beside it, both atomically. Legends go outside the data (:func:`legend_outside`).
+Figures are drawn off screen (Agg) unless ``MPLBACKEND`` names a backend, as a Jupyter
+kernel's does: there ``Result.plot()`` shows its figure inline.
 """
 
 from __future__ import annotations
 
 import io
+import os
 from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")
+if not os.environ.get("MPLBACKEND"):  # a notebook's kernel sets it (inline figures)
+    matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from ddmr_mj.io import atomic_write_bytes

@@ -54,7 +54,7 @@ class Trace:
     instant, m), and ``nis``, the normalised innovation squared of the estimator's gyro
     and accelerometer updates (``y_i^2 / S_ii``, 1 dof each; NaN where it has none), and
     ``gated``, True where the estimator's innovation gate rejected that reading
-    (:mod:`ddmr_mj.gates`).
+    (`ddmr_mj.gates`).
     ``command`` (v m/s, omega rad/s) holds one value per interval. Low-level
     ticks (``t_ll``): encoder side speeds ``v_meas``, commands ``v_cmd`` (R, L, m/s),
     ``voltage`` (one per actuator, V), and ``v_true`` (side-mean true wheel speed times the
@@ -89,12 +89,12 @@ class Trace:
     #: (n,) what was found not finite where a robot diverged ("" where it did not, or
     #: where its physics diverged: then ``stopped`` or the MuJoCo warning says why).
     diverged_why: np.ndarray | None = series(None, default=None)
-    #: The KeyboardInterrupt (or :class:`~ddmr_mj.exits.Terminated`) that stopped the run.
+    #: The KeyboardInterrupt (or `Terminated`) that stopped the run.
     interrupt: BaseException | None = None
 
     @classmethod
     def arrays(cls) -> list[dataclasses.Field]:
-        """The fields that hold arrays (those declared with :func:`series`)."""
+        """The fields that hold arrays (those declared with `series`)."""
         return [f for f in dataclasses.fields(cls) if "axis" in f.metadata]
 
     @property
@@ -122,10 +122,17 @@ class Trace:
         return dataclasses.replace(self, **pick)
 
     def to_dataframe(self):
-        """The high-level samples as a pandas DataFrame, one row per robot and instant
-        (``robot``, ``t``; ``ref_``, ``true_`` and ``est_`` ``x``, ``y``, ``theta``;
-        ``belief``, ``gyro``, ``accel_y``, ``nis_gyro``, ``nis_accel``, ``gated_gyro``,
-        ``gated_accel``). Needs pandas: ``pip install 'ddmr_mj[dataframe]'``."""
+        """The high-level samples as a pandas DataFrame.
+
+        Needs pandas: ``pip install 'ddmr_mj[dataframe]'``.
+
+        Returns
+        -------
+        pandas.DataFrame
+            One row per robot and instant: ``robot``, ``t``; ``ref_``, ``true_`` and
+            ``est_`` ``x``, ``y``, ``theta``; ``belief``, ``gyro``, ``accel_y``,
+            ``nis_gyro``, ``nis_accel``, ``gated_gyro``, ``gated_accel``.
+        """
         try:
             import pandas as pd
         except ImportError:
