@@ -50,14 +50,20 @@ def step_blueprint() -> rrb.Blueprint:
 
 def blueprint(bounds: np.ndarray | None = None) -> rrb.Blueprint:
     """The default layout; ``bounds`` ((2, 2), metres) frames the top-down map."""
-    plots = rrb.Tabs(
+    plots = rrb.Horizontal(
         rrb.TimeSeriesView(origin="plots/error/position", name="position error (cm)"),
         rrb.TimeSeriesView(origin="plots/error/heading", name="heading error (deg)"),
-        rrb.TimeSeriesView(origin="plots/wheels", name="wheel speeds (m/s)"),
-        rrb.TimeSeriesView(origin="plots/voltage", name="voltages (V)"),
-        rrb.TimeSeriesView(origin="plots/gyro", name="gyro (rad/s)"),
-        rrb.TimeSeriesView(origin="plots/belief", name="belief"),
-        rrb.TimeSeriesView(origin="plots/gates", name="gate rejections"),
+        rrb.Tabs(
+            rrb.TimeSeriesView(origin="plots/wheels", name="wheel speeds (m/s)"),
+            rrb.TimeSeriesView(origin="plots/voltage", name="voltages (V)"),
+            rrb.TimeSeriesView(origin="plots/gyro", name="gyro (rad/s)"),
+            rrb.TimeSeriesView(origin="plots/belief/position_sigma_mm",
+                               name="position sigma (mm)"),
+            rrb.TimeSeriesView(origin="plots/belief/log10_one_minus_bel",
+                               name="belief: log10(1 - bel)"),
+            rrb.TimeSeriesView(origin="plots/gates", name="gate rejections"),
+        ),
+        column_shares=[1, 1, 1],
     )
     return rrb.Blueprint(
         rrb.Vertical(

@@ -30,7 +30,7 @@ STYLE = {
 }
 #: Colours shared with the Rerun recording: desired, true, estimated (and one per estimator).
 COLORS = {"desired": "0.35", "true": "#dc322f", "estimated": "#268bd2", "ekf": "#268bd2",
-          "ukf": "#6c71c4", "odometry": "#cb4b16", "truth": "#2aa198", "ellipse": "#6c71c4"}
+          "ukf": "#6c71c4", "odometry": "#cb4b16", "truth": "#2aa198", "ellipse": "#859900"}
 
 
 def figure(*args, **kwargs):

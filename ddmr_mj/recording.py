@@ -5,10 +5,12 @@ Everything is sent as columns (``send_columns``), one call per entity per chunk,
 Entities, in the world frame (x forward at the start, y to the left, z up, metres):
 
 * ``world/``: the floor, the robot posed from MuJoCo's qpos (chassis and four wheels, at
-  50 Hz), the desired path (static, faint, complete), the true and estimated paths (one
-  segment per 20 ms sample, so that they grow with time), and the
-  3-sigma position-covariance ellipses once a second (the paper's Fig. 15). The three paths
-  sit at different heights (``PATH_Z``) so that they never z-fight.
+  50 Hz), the desired path (static, complete, dark grey and dashed, drawn above the
+  others so that it is never hidden), the true and estimated paths (one segment per 20 ms
+  sample, so that they grow with time), the 3-sigma position-covariance ellipses once a
+  second (the paper's Fig. 15; olive, against the estimate's blue), and a marker at each
+  reading an innovation gate rejected. The paths sit at different heights (``PATH_Z``) so
+  that they never z-fight.
 * ``plots/``: tracking and estimation errors (cm and degrees, each in its own plot), wheel
   speeds against their commands (m/s), the side voltages (V), the gyro (rad/s), and the
   belief as the position standard deviation (mm) and log10(1 - bel). Every series is
@@ -16,6 +18,9 @@ Entities, in the world frame (x forward at the start, y to the left, z up, metre
 * ``meta``: the run's scenario, seed, factors and parameters, rounded, with units.
 
 The default blueprint shows the robot in 3-D and, beside it, the same world from straight
+above, and below them three plots side by side: the position error, the heading error,
+and a tab of the rest (wheel speeds, voltages, gyro, position sigma, belief, gate
+rejections), the belief and the sigma each on its own axis. The map is seen from
 above (a 3-D view whose camera looks down the z axis with +y up): the map's axes therefore
 agree with the 3-D view and with every figure, unlike a 2-D view, whose y axis points down.
 Both views show everything up to the time cursor (visible history from the start), so the
@@ -50,14 +55,18 @@ ELLIPSE_SIGMA = 3.0
 #: The 3-D robot is posed every this many low-level samples (100 Hz / 2 = 50 Hz).
 POSE_DECIMATION = 2
 #: Heights of the paths above the floor (m): distinct, so that they never z-fight.
-PATH_Z = {"desired": 0.001, "true": 0.003, "estimated": 0.005, "ellipses": 0.006,
+#: The desired path is drawn above the true and estimated ones (dashed, so that they show
+#: through its gaps), the gate markers above all.
+PATH_Z = {"true": 0.001, "estimated": 0.003, "ellipses": 0.004, "desired": 0.006,
           "gates": 0.008}
+#: The desired path's dashes and gaps (m of path).
+DASH_M, GAP_M = 0.05, 0.04
 #: Bytes of a single-robot recording per 20 ms control step, encoded in memory until it is
 #: written (measured on the eight, plus 20%): the run's size check counts them.
 BYTES_PER_CONTROL_STEP = 2048
 
-COLORS = {"desired": (120, 120, 120), "true": (220, 50, 47), "estimated": (38, 139, 210),
-          "ellipses": (108, 113, 196), "robot": (50, 115, 205),
+COLORS = {"desired": (60, 60, 60), "true": (220, 50, 47), "estimated": (38, 139, 210),
+          "ellipses": (133, 153, 0), "robot": (50, 115, 205),
           "gates/gyro": (230, 160, 0), "gates/accel": (200, 0, 160)}
 #: Series: entity under plots/ -> (name with unit, colour, width).
 SERIES = {
@@ -98,6 +107,20 @@ def position_sigma(p_pose: np.ndarray) -> np.ndarray:
     block = p_pose[..., :2, :2]
     return np.sqrt(np.maximum(np.linalg.eigvalsh(0.5 * (block + np.swapaxes(block, -1, -2)))
                               [..., -1], 0.0))
+
+
+def dashes(xy: np.ndarray, dash: float = DASH_M, gap: float = GAP_M) -> list[np.ndarray]:
+    """The path ``xy`` (n, 2) as dashes: strips ``dash`` m long, ``gap`` m apart along it."""
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    if s[-1] <= 0:
+        return [xy]
+    out = []
+    for a in np.arange(0.0, s[-1], dash + gap):
+        b = min(a + dash, s[-1])
+        inner = (s > a) & (s < b)
+        at = np.concatenate([[a], s[inner], [b]])
+        out.append(np.column_stack([np.interp(at, s, xy[:, 0]), np.interp(at, s, xy[:, 1])]))
+    return out
 
 
 def _with_z(xy: np.ndarray, z: float) -> np.ndarray:
@@ -159,8 +182,8 @@ class Recorder:
             return
         if j0 == 0:
             self.rec.log("world/paths/desired", rr.LineStrips3D(
-                [_with_z(trace.ref_pose[:, :2], PATH_Z["desired"])],
-                colors=[COLORS["desired"]], radii=0.002), static=True)
+                [_with_z(d, PATH_Z["desired"]) for d in dashes(trace.ref_pose[:, :2])],
+                colors=[COLORS["desired"]], radii=0.005), static=True)
         hl = slice(j0, j1 + 1)
         t_hl = rr.TimeColumn(TIMELINE, duration=trace.t_hl[hl])
         ref = trace.ref_pose[hl]

@@ -3,7 +3,10 @@
     python experiments/viewer_screenshot.py [--out docs/viewer.png] [--rrd PATH]
 
 Without ``--rrd`` it records ``python -m ddmr_mj.run eight --perturb`` (seed 0, one lap)
-first. The recording is served on 127.0.0.1 (``ddmr_mj.viewer.serve``) and opened with
+first, and writes beside the picture (``docs/viewer.json``) the PNG's SHA-256 and that
+run's figures (:data:`PICTURE_KEYS`): a test re-runs the first command and fails when they
+no longer match, i.e. when the README's picture shows another run than its first command.
+The recording is served on 127.0.0.1 (``ddmr_mj.viewer.serve``) and opened with
 Playwright driving Debian's ``chromium`` (``apt-get install chromium``; Playwright's own
 browser download is not needed) with the WebGL renderer, since WebGPU crashes on the
 software rasteriser. The page is screenshotted once the top-down map shows the true path,
@@ -13,6 +16,8 @@ or after ``--timeout`` seconds. The browser test (``tests/test_browser.py``) use
 
 from __future__ import annotations
 
+import hashlib
+import json
 import shutil
 import sys
 import time
@@ -26,13 +31,33 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj import recording, viewer
-from ddmr_mj.io import OneLineParser, UsageError, atomic_write_bytes, check_writable
+from ddmr_mj.io import (
+    OneLineParser,
+    UsageError,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_writable,
+)
 
 VIEWPORT = (1600, 1000)
 CHROMIUM_ARGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 #: The top-down map's part of the page: the middle column of the top row (the blueprint's
 #: column shares 2 : 2 : 1 over the width, row shares 3 : 2 below the top bar).
 MAP_REGION = (0.40, 0.80, 0.05, 0.58)  # x0, x1, y0, y1 as fractions of the viewport
+
+
+#: The run's figures that tie the picture to the first command (its summary.json keys).
+PICTURE_KEYS = ("scenario", "model", "identified_chi", "estimator", "seed", "mass_scale",
+                "inertia_scale", "wheel_radius_scale", "duration_s", "rms_position_error_m",
+                "rms_estimation_error_m", "mean_nees_heading")
+#: The command the picture shows (the README's first).
+PICTURE_COMMAND = ["eight", "--perturb"]
+
+
+def picture_run(summary: dict) -> dict:
+    """The figures of a run's summary that the picture's sidecar keeps, to 9 digits."""
+    return {k: (float(f"{summary[k]:.9g}") if isinstance(summary[k], float) else summary[k])
+            for k in PICTURE_KEYS}
 
 
 def chromium() -> str | None:
@@ -103,6 +128,21 @@ def _ms_left(deadline: float) -> float:
     return max(1000.0 * (deadline - time.monotonic()), 1000.0)
 
 
+#: The plots' row of the page (the blueprint's 3 : 2 rows below the top bar, less the time
+#: panel), as fractions of the viewport's height.
+PLOTS_ROWS = (0.64, 0.94)
+
+
+def view_borders(image: np.ndarray, rows=PLOTS_ROWS) -> list[int]:
+    """The columns of ``image`` where one view of the plots' row ends and the next begins:
+    a dark line across the whole row (not the page's own edges)."""
+    h, w = image.shape[:2]
+    band = image[int(rows[0] * h): int(rows[1] * h), :, :3].astype(int)
+    dark = (band.max(axis=-1) < 120).mean(axis=0)
+    cols = [c for c in np.flatnonzero(dark > 0.95) if 0.02 * w < c < 0.98 * w]
+    return [c for i, c in enumerate(cols) if i == 0 or c - cols[i - 1] > 1]
+
+
 def map_shows_true_path(image: np.ndarray) -> bool:
     inside, _, _ = region(image)
     return len(pixels_near(inside, recording.COLORS["true"])) > 200
@@ -123,10 +163,13 @@ def _main(argv: list[str] | None = None) -> None:
         from ddmr_mj import run as run_cli
 
         rrd = args.out.with_suffix(".rrd")
-        code = run_cli.main(["eight", "--perturb", "--seed", "0", "--rrd", str(rrd),
-                             "--quiet"])
+        summary_json = args.out.with_suffix(".summary.json")
+        code = run_cli.main([*PICTURE_COMMAND, "--rrd", str(rrd), "--quiet",
+                             "--summary-json", str(summary_json)])
         if code:
             return code
+        summary = json.loads(summary_json.read_text())
+        summary_json.unlink()
     try:
         png, ok = screenshot(rrd, map_shows_true_path, args.timeout)
     finally:
@@ -136,6 +179,13 @@ def _main(argv: list[str] | None = None) -> None:
         raise UsageError(f"the viewer did not show the map within {args.timeout:g} s")
     atomic_write_bytes(args.out, png)
     print(f"wrote {args.out}")
+    if args.rrd is None:
+        side = args.out.with_suffix(".json")
+        atomic_write_text(side, json.dumps({
+            "command": "python -m ddmr_mj.run " + " ".join(PICTURE_COMMAND),
+            "png_sha256": hashlib.sha256(png).hexdigest(),
+            "run": picture_run(summary)}, indent=2) + "\n")
+        print(f"wrote {side}")
 
 
 def main(argv: list[str] | None = None) -> int:

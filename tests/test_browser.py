@@ -86,3 +86,17 @@ def test_the_viewer_draws_the_map_with_y_up(tmp_path):
     up, down = _markers(image)
     # Screen rows grow downwards: the marker at +y must be drawn above the one at -y.
     assert up[:, 0].mean() < down[:, 0].mean() - 20
+    # The desired path is visible on the map: its dark grey dashes are drawn above the
+    # estimate (1324 such pixels in docs/viewer.png; 80 when it lay under the estimate).
+    inside, _, _ = shot.region(image)
+    assert len(shot.pixels_near(inside, recording.COLORS["desired"], tol=15)) > 400
+    # Three plots side by side: two view borders across the plots' row, at a third and
+    # two thirds of the width, and the tracking error's red in the first two views.
+    w = image.shape[1]
+    borders = shot.view_borders(image)
+    assert len(borders) == 2 and abs(borders[0] - w / 3) < 0.03 * w \
+        and abs(borders[1] - 2 * w / 3) < 0.03 * w, borders
+    h = image.shape[0]
+    rows = image[int(shot.PLOTS_ROWS[0] * h): int(shot.PLOTS_ROWS[1] * h)]
+    for a, b in ((0, borders[0]), (borders[0], borders[1])):
+        assert len(shot.pixels_near(rows[:, a:b], recording.COLORS["true"], tol=40)) > 300

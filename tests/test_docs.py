@@ -115,3 +115,28 @@ def test_the_quickstart_notebook_runs_from_another_directory(tmp_path, monkeypat
               if "text/html" in o.get("data", {})]
     assert tables and "nis_gyro" in tables[-1]["data"]["text/html"]
     assert sorted(p.name for p in tmp_path.iterdir()) == []  # it wrote nothing
+
+
+def test_the_readme_picture_shows_the_first_command(tmp_path):
+    import hashlib
+    import importlib.util
+    import json
+
+    from ddmr_mj import run as run_cli
+
+    spec = importlib.util.spec_from_file_location(
+        "viewer_screenshot", ROOT / "experiments" / "viewer_screenshot.py")
+    shot = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(shot)
+    side = json.loads((ROOT / "docs" / "viewer.json").read_text())
+    png = (ROOT / "docs" / "viewer.png").read_bytes()
+    assert hashlib.sha256(png).hexdigest() == side["png_sha256"], \
+        "docs/viewer.png is not the picture docs/viewer.json describes"
+    readme = (ROOT / "README.md").read_text()
+    assert side["command"] in readme.split("```")[1]  # the README's first command
+    out = tmp_path / "summary.json"
+    assert run_cli.main([*shot.PICTURE_COMMAND, "--no-rrd", "--quiet", "--summary-json",
+                         str(out)]) == 0
+    now = shot.picture_run(json.loads(out.read_text()))
+    assert now == side["run"], ("the README's picture shows another run than its first "
+                                "command: python experiments/viewer_screenshot.py")

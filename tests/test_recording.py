@@ -124,11 +124,22 @@ def test_logged_paths_and_belief_equal_the_simulation_trace(recorded):
     np.testing.assert_allclose(segments[:, 1, :2], trace.true_pose[0, 1:, :2], atol=1e-6)
     np.testing.assert_allclose(segments[1:, 0], segments[:-1, 1])  # contiguous
     desired = next(c for c in by_entity["/world/paths/desired"] if c.is_static)
-    heights = {"desired": np.array(_column(desired, "LineStrips3D:strips")[0][0])[0, 2],
-               "true": segments[0, 0, 2],
+    dashes = [np.array(s) for s in _column(desired, "LineStrips3D:strips")[0]]
+    heights = {"desired": dashes[0][0, 2], "true": segments[0, 0, 2],
                "estimated": np.array(_temporal(by_entity["/world/paths/estimated"],
                                                "LineStrips3D:strips")[0][0])[0, 2]}
-    assert heights["desired"] < heights["true"] < heights["estimated"]
+    # The desired path on top (never hidden under the estimate), dashed: every dash on the
+    # reference, from its start, 5 cm of each 9 cm drawn.
+    assert heights["true"] < heights["estimated"] < heights["desired"]
+    ref = trace.ref_pose[:, :2]
+    pts = np.concatenate([d[:, :2] for d in dashes])
+    gap_to_ref = np.min(np.hypot(*(pts[:, None, :] - ref[None, ::2, :]).transpose(2, 0, 1)),
+                        axis=1)
+    assert gap_to_ref.max() < 0.01  # ref samples ~4 mm apart: a point on it is within 8 mm
+    np.testing.assert_allclose(dashes[0][0, :2], ref[0], atol=1e-9)
+    drawn = sum(np.hypot(*np.diff(d[:, :2], axis=0).T).sum() for d in dashes)
+    length = np.hypot(*np.diff(ref, axis=0).T).sum()
+    assert len(dashes) > 50 and 0.53 < drawn / length < 0.58
     # The belief: log10(1 - bel) with bel = 1 - sqrt(det P), and the position sigma in mm,
     # each against its own computation from the trace's covariance.
     logged = np.ravel(_temporal(by_entity["/plots/belief/log10_one_minus_bel"],
