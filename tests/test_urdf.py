@@ -628,3 +628,82 @@ def test_a_robots_posture_says_whether_it_fell_or_left_the_floor():
     assert posture_fault(5.0, -0.04, 0.03) == "fell"
     assert posture_fault(5.0, 0.04, 0.03) == "left the floor"
     assert posture_fault(29.9, 0.029, 0.03) is None
+
+
+OBJ = "v 0 0 0\nv 0.01 0 0\nv 0 0.01 0\nv 0 0 0.01\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+
+
+@pytest.mark.parametrize("form", ["relative", "file", "package", "upper-case suffix"])
+def test_every_mesh_reference_form_is_found_from_any_working_directory(tmp_path, monkeypatch,
+                                                                        form):
+    """A collision mesh named relative to the URDF, by ``file://``, or by ``package://``
+    (ROS_PACKAGE_PATH searched before the file's own ancestors), with a suffix in any case,
+    is the file it names, wherever the command is run from; and the URDF robot runs at the
+    package's physics step (a URDF has none)."""
+    pkg = tmp_path / "ws" / "standin_description"
+    (pkg / "meshes").mkdir(parents=True)
+    (pkg / "urdf").mkdir()
+    suffix = ".OBJ" if form == "upper-case suffix" else ".obj"
+    mesh = pkg / "meshes" / f"bump{suffix}"
+    mesh.write_text(OBJ)
+    name = {"relative": f"../meshes/bump{suffix}", "file": f"file://{mesh}"}.get(
+        form, f"package://standin_description/meshes/bump{suffix}")
+    path = standin(pkg / "urdf", text=URDF.replace(
+        "package://standin_description/meshes/bump.stl", name))
+    elsewhere = tmp_path / "cwd"
+    (elsewhere / "meshes").mkdir(parents=True)  # a same-named file here must not be taken
+    (elsewhere / "meshes" / f"bump{suffix}").write_text(OBJ)
+    monkeypatch.chdir(elsewhere)
+    assert [f.resolve() for f in urdf.files_read(path)] == [mesh]
+    model = load_model(path)
+    assert mujoco.mjtGeom.mjGEOM_MESH in model.geom_type
+    assert model.opt.timestep == urdf.URDF_TIMESTEP == 1e-3
+    if form == "package":  # a package of that name on ROS_PACKAGE_PATH comes first
+        other = tmp_path / "overlay" / "standin_description" / "meshes"
+        other.mkdir(parents=True)
+        (other / f"bump{suffix}").write_text(OBJ)
+        monkeypatch.setenv("ROS_PACKAGE_PATH", str(tmp_path / "overlay"))
+        assert [f.resolve() for f in urdf.files_read(path)] == [other / f"bump{suffix}"]
+
+
+def _brute_lowest(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> float:
+    """The lowest world z of geom ``g``, from points of its surface (not its formula)."""
+    t, size = model.geom_type[g], model.geom_size[g]
+    pos, rot = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)
+    a = np.linspace(0.0, 2.0 * np.pi, 7201)
+    if t == mujoco.mjtGeom.mjGEOM_BOX:
+        local = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        pts = (local * size) @ rot.T + pos
+        return float(pts[:, 2].min())
+    if t == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        rim = np.column_stack([size[0] * np.cos(a), size[0] * np.sin(a), np.zeros_like(a)])
+        pts = np.concatenate([rim + [0, 0, h] for h in (-size[1], size[1])]) @ rot.T + pos
+        return float(pts[:, 2].min())
+    if t == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        ends = np.array([[0, 0, -size[1]], [0, 0, size[1]]]) @ rot.T + pos
+        return float(ends[:, 2].min() - size[0])
+    if t == mujoco.mjtGeom.mjGEOM_SPHERE:
+        return float(pos[2] - size[0])
+    u, v = np.meshgrid(np.linspace(0, np.pi, 1801), np.linspace(0, 2 * np.pi, 3601))
+    local = np.stack([np.sin(u) * np.cos(v), np.sin(u) * np.sin(v), np.cos(u)], -1) * size
+    return float((local.reshape(-1, 3) @ rot.T + pos)[:, 2].min())
+
+
+def test_the_lowest_point_of_every_shape_in_any_orientation_is_that_of_its_surface():
+    """Each primitive's lowest point, the one the URDF robot is lowered by, at 12
+    orientations drawn from a seeded generator (upside-down ones among them), against
+    points of its surface."""
+    rng = np.random.default_rng(20261223)
+    shapes = {"sphere": "0.03", "capsule": "0.02 0.05", "cylinder": "0.03 0.01",
+              "ellipsoid": "0.03 0.02 0.05", "box": "0.03 0.02 0.05"}
+    quats = rng.normal(size=(12, 4))
+    quats[0] = [0.0, 1.0, 0.0, 0.0]  # upside down
+    geoms = "".join(
+        f'<geom type="{s}" size="{size}" pos="0 0 1" quat="{" ".join(map(str, q))}"/>'
+        for s, size in shapes.items() for q in quats)
+    model = mujoco.MjModel.from_xml_string(f"<mujoco><worldbody>{geoms}</worldbody></mujoco>")
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    for g in range(model.ngeom):
+        got, want = urdf.lowest_point(model, data, g), _brute_lowest(model, data, g)
+        assert got == pytest.approx(want, abs=2e-6), (model.geom_type[g], g)
