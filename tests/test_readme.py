@@ -49,3 +49,54 @@ def test_the_python_api_example_runs(capsys, monkeypatch):
     assert all(0.001 < float(v) < 0.05 for v in printed[4].strip("[]").split())
     assert namespace["cfg"].model == "ddmr_caster"
     assert 0.0 < float(printed[5].strip("[]")) < 0.05
+
+
+def _blocks(kind: str) -> list[str]:
+    return re.findall(rf"```{kind}\n(.*?)```", README.read_text(), re.S)
+
+
+def test_the_first_command_runs_as_written_from_another_directory(tmp_path):
+    """The README's first block, past its install steps (which .ci/run performs), from a
+    directory other than the checkout: exit 0, and the recording it names written there."""
+    import subprocess
+    import sys
+
+    first = _blocks("bash")[0].strip()
+    steps = [s.strip() for s in first.split("&&")]
+    run = [s for s in steps if s.startswith("python -m ddmr_mj")]
+    assert len(run) == 1 and steps[-1] == run[0], steps
+    argv = run[0].split()[1:]
+    p = subprocess.run([sys.executable, *argv, "--quiet"], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert (tmp_path / "recordings" / "eight-ekf-0.rrd").stat().st_size > 10_000
+    assert "recordings/eight-ekf-0.rrd" in README.read_text()  # what the README says it writes
+
+
+def test_every_command_of_the_command_line_block_exists(tmp_path, capsys):
+    """Each line of the README's command-line block is a subcommand that answers (its
+    --help, or the list it prints), from another directory."""
+    import os
+
+    from ddmr_mj import cli
+
+    lines = [ln.split("  ")[0].strip() for ln in _blocks("text")[0].strip().splitlines()]
+    subs = []
+    for ln in lines:
+        assert ln.startswith("ddmr-mj "), ln
+        subs += [s.strip().split()[0] for s in ln.removeprefix("ddmr-mj ").split("|")]
+    assert subs == ["run", "montecarlo", "calibrate", "reproduce", "estimators",
+                    "controllers", "robots"]
+    here = os.getcwd()
+    os.chdir(tmp_path)
+    try:
+        for sub in subs:
+            listing = sub in ("estimators", "controllers", "robots")
+            try:
+                code = cli.main([sub] if listing else [sub, "--help"])
+            except SystemExit as exc:  # argparse's --help
+                code = exc.code
+            out = capsys.readouterr().out
+            assert code == 0 and len(out.splitlines()) >= 3, (sub, out[-500:])
+    finally:
+        os.chdir(here)
