@@ -1,5 +1,6 @@
 """The recordings' ready layouts (Rerun blueprints): the 3-D robot beside a top-down map,
-and the plots; see :mod:`ddmr_mj.recording` for what each entity holds."""
+and the plots; and the geometry of what they draw (the robot's boxes, the desired path's
+dashes). See :mod:`ddmr_mj.recording` for what each entity holds."""
 
 from __future__ import annotations
 
@@ -82,6 +83,35 @@ def blueprint(bounds: np.ndarray | None = None) -> rrb.Blueprint:
         ),
         collapse_panels=True,
     )
+
+
+#: The desired path's dashes and gaps (m of path).
+DASH_M, GAP_M = 0.05, 0.04
+#: The position-covariance ellipses' size (sigma).
+ELLIPSE_SIGMA = 3.0
+
+
+def dashes(xy: np.ndarray, dash: float = DASH_M, gap: float = GAP_M) -> list[np.ndarray]:
+    """The path ``xy`` (n, 2) as dashes: strips ``dash`` m long, ``gap`` m apart along it."""
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    if s[-1] <= 0:
+        return [xy]
+    out = []
+    for a in np.arange(0.0, s[-1], dash + gap):
+        b = min(a + dash, s[-1])
+        inner = (s > a) & (s < b)
+        at = np.concatenate([[a], s[inner], [b]])
+        out.append(np.column_stack([np.interp(at, s, xy[:, 0]), np.interp(at, s, xy[:, 1])]))
+    return out
+
+
+def ellipse(center: np.ndarray, cov: np.ndarray, sigma: float = ELLIPSE_SIGMA,
+            n: int = 48) -> np.ndarray:
+    """Points of the ``sigma`` ellipse of a 2x2 covariance, ``(n + 1, 2)``."""
+    vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
+    a = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    circle = np.stack([np.cos(a), np.sin(a)], axis=-1)
+    return center + sigma * (circle * np.sqrt(np.maximum(vals, 0.0))) @ vecs.T
 
 
 def path_bounds(xy: np.ndarray) -> np.ndarray:

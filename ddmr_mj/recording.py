@@ -39,8 +39,13 @@ from ddmr_mj.config import as_dict, to_toml
 from ddmr_mj.io import atomic_write_bytes
 from ddmr_mj.kinematics import wrap_angle
 from ddmr_mj.layout import (  # noqa: F401 -- the layouts, where callers look for them
+    DASH_M,
+    ELLIPSE_SIGMA,
+    GAP_M,
     TIMELINE,
     blueprint,
+    dashes,
+    ellipse,
     oblique_eye,
     path_bounds,
     robot_geometry,
@@ -51,7 +56,6 @@ from ddmr_mj.robot import NominalParameters, RobotIndex
 from ddmr_mj.viewer import spawn_viewer, viewer_reachable
 
 ELLIPSE_EVERY_S = 1.0
-ELLIPSE_SIGMA = 3.0
 #: The 3-D robot is posed every this many low-level samples (100 Hz / 2 = 50 Hz).
 POSE_DECIMATION = 2
 #: Heights of the paths above the floor (m): distinct, so that they never z-fight.
@@ -59,8 +63,6 @@ POSE_DECIMATION = 2
 #: through its gaps), the gate markers above all.
 PATH_Z = {"true": 0.001, "estimated": 0.003, "ellipses": 0.004, "desired": 0.006,
           "gates": 0.008}
-#: The desired path's dashes and gaps (m of path).
-DASH_M, GAP_M = 0.05, 0.04
 #: Bytes of a single-robot recording per 20 ms control step, encoded in memory until it is
 #: written (measured on the eight, plus 20%): the run's size check counts them.
 BYTES_PER_CONTROL_STEP = 2048
@@ -93,34 +95,11 @@ SERIES = {
 }
 
 
-def ellipse(center: np.ndarray, cov: np.ndarray, sigma: float = ELLIPSE_SIGMA,
-            n: int = 48) -> np.ndarray:
-    """Points of the ``sigma`` ellipse of a 2x2 covariance, ``(n + 1, 2)``."""
-    vals, vecs = np.linalg.eigh(0.5 * (cov + cov.T))
-    a = np.linspace(0.0, 2.0 * np.pi, n + 1)
-    circle = np.stack([np.cos(a), np.sin(a)], axis=-1)
-    return center + sigma * (circle * np.sqrt(np.maximum(vals, 0.0))) @ vecs.T
-
-
 def position_sigma(p_pose: np.ndarray) -> np.ndarray:
     """Standard deviation along the position covariance's major axis (m), ``(..., )``."""
     block = p_pose[..., :2, :2]
     return np.sqrt(np.maximum(np.linalg.eigvalsh(0.5 * (block + np.swapaxes(block, -1, -2)))
                               [..., -1], 0.0))
-
-
-def dashes(xy: np.ndarray, dash: float = DASH_M, gap: float = GAP_M) -> list[np.ndarray]:
-    """The path ``xy`` (n, 2) as dashes: strips ``dash`` m long, ``gap`` m apart along it."""
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
-    if s[-1] <= 0:
-        return [xy]
-    out = []
-    for a in np.arange(0.0, s[-1], dash + gap):
-        b = min(a + dash, s[-1])
-        inner = (s > a) & (s < b)
-        at = np.concatenate([[a], s[inner], [b]])
-        out.append(np.column_stack([np.interp(at, s, xy[:, 0]), np.interp(at, s, xy[:, 1])]))
-    return out
 
 
 def _with_z(xy: np.ndarray, z: float) -> np.ndarray:

@@ -5,9 +5,8 @@
                                    [--engine local|dask] [--workers 2] [--chunk N]
                                    [--resume] [--replot]
 
-The same perturbed robots (seeds 0..runs-1, the defaults since 0.5: each robot's own
-MPU-6050, the extended ranges and the disturbance; 0.6 re-ran it, 0.4's table had the ideal
-IMU and the paper's three ranges, ``config.IDEAL_IMU_PAPER_RANGES``) on
+The same perturbed robots (seeds 0..runs-1, the defaults: each robot's own MPU-6050, the
+extended ranges and the disturbance) on
 each scenario, one lap, under: odometry; the paper's 3-state EKF (``ekf-paper``); the
 7-state ``ekf``; and ``ekf`` with one addition removed in turn (``ekf-without-X``:
 the accelerometer update, the yaw-rate scale k, the wheel-radius scale s, the gyro bias

@@ -4,7 +4,7 @@
                                       [--out experiments/figures/consistency] [--resume]
 
 The same perturbed robots (seeds 0..runs-1, the defaults: each robot's MPU-6050 and the
-extended uncertainty, since 0.6) on each scenario, one lap, under ``ekf``,
+extended uncertainty) on each scenario, one lap, under ``ekf``,
 ``ekf-paper`` and one variant, ``ekf-slip-std``: the EKF with its yaw-slip noise taken
 from the calibration's standard deviation of the effective-track ratio
 (``track_ratio_rel_std``, 2.3% on the HBE-RoboCar) instead of its largest deviation
@@ -48,9 +48,7 @@ from ddmr_mj.trajectories import scenario_list
 
 VARIANT = "ekf-slip-std"
 FILTERS = ("ekf", "ekf-paper", VARIANT)
-#: The defaults since 0.6's re-run (the MPU-6050, the extended uncertainty, the
-#: disturbance); 0.4's study was measured with config.IDEAL_IMU_PAPER_RANGES (the ideal IMU, the
-#: paper's three ranges) and the 7-state filter.
+#: The defaults (the MPU-6050, the extended uncertainty, the disturbance).
 BASE = RunConfig()
 PARTS = (("nees", "pose"), ("nees_position", "position"), ("nees_heading", "heading"),
          ("nis_gyro", "gyro NIS"), ("nis_accel", "accel NIS"))

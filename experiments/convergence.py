@@ -8,8 +8,7 @@ At each physics step, with the calibration made at that step (committed beside t
 that makes it): the identified chi, rolling radius and sideslip; the Fig. 8 step figures;
 and the RMS tracking error of truth, odometry and EKF feedback on the eight and the flower,
 for the nominal robot and for ``--robots`` perturbed robots (seeds 0..robots-1), with the
-defaults since 0.5 (each robot's own MPU-6050, the extended ranges; re-run for 0.6, 0.4's
-table had the ideal IMU and the paper's three ranges, ``config.IDEAL_IMU_PAPER_RANGES``).
+defaults (each robot's own MPU-6050, the extended ranges).
 
 The closed loop is sensitive to its initial state: moving the start by 1e-12 m changes
 the nominal odometry figure by 9% and 1e-9 m by 140% (docs/ground_truth.md), because the
@@ -19,9 +18,9 @@ median over ``--realisations`` starts, offset along x by k nanometres (k = 0 .. 
 their range.
 
 ``--model`` takes another robot (default the explicit tyre; ``hbe_robocar``: MuJoCo's
-contact) and ``--filter`` the filter run as "ekf" (``ekf-scale-state``: 0.6's filter).
-Writes convergence.json, convergence.md (the table) and convergence.png, and prints the
-table.
+contact) and ``--filter`` the filter run as "ekf" (``ekf-scale-state``: the EKF that updates
+its gyro scale). Writes convergence.json, convergence.md (the table) and convergence.png,
+and prints the table.
 """
 
 from __future__ import annotations

@@ -3,15 +3,14 @@
     python experiments/growth.py [--runs 32] [--laps 5] [--scenario eight]
                                  [--out experiments/figures/growth] [--threads 2] [--resume]
 
-The same perturbed robots (seeds 0..runs-1, the defaults since 0.5: each robot's own MPU-6050,
-the extended ranges and the disturbance; 0.4's figures had the ideal IMU and the paper's three
-ranges) drive ``ddmr-mj montecarlo SCENARIO --laps K`` for K = 1..laps, under odometry, the
-paper's 3-state EKF and the 11-state EKF. Per K and estimator: the median and p95 RMS
-position error over the run and the median final position error. Odometry integrates its
-slip and has nothing to correct it, so its error should grow with K; a filter whose gyro
-bounds the heading error should grow slower. Writes growth.json and growth.png and
-prints the table; each finished lap count is kept in OUT.chunks/ until the study is
-whole, and ``--resume`` finishes an interrupted study.
+The same perturbed robots (seeds 0..runs-1, the defaults: each robot's own MPU-6050, the
+extended ranges and the disturbance) drive ``ddmr-mj montecarlo SCENARIO --laps K`` for K =
+1..laps, under odometry, the paper's 3-state EKF and the 11-state EKF. Per K and estimator:
+the median and p95 RMS position error over the run and the median final position error.
+Odometry integrates its slip and has nothing to correct it, so its error should grow with K;
+a filter whose gyro bounds the heading error should grow slower. Writes growth.json and
+growth.png and prints the table; each finished lap count is kept in OUT.chunks/ until the
+study is whole, and ``--resume`` finishes an interrupted study.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
     python experiments/gyro_scale.py [--runs 64] [--out experiments/figures/gyro_scale]
 
-Perturbed robots (seeds 0..runs-1) on the eight with 0.5's defaults (the MPU-6050 profile,
+Perturbed robots (seeds 0..runs-1) on the eight with the defaults (the MPU-6050 profile,
 the extended uncertainty), but for one gyro scale error s applied to every robot in place
 of the profile's draw, s = 0, 0.5, 1, 2 and 3% (the MPU-6050's tolerance is +-3%).
 Odometry does not read the gyro: its row is one run. Writes gyro_scale.json and

@@ -3,18 +3,18 @@
     python experiments/sensitivity.py [--runs 32] [--out experiments/figures/sensitivity]
                                       [--resume] [--replot]
 
-The eight, one lap, each robot's own MPU-6050 (the default since 0.5; 0.4's sweep had the
-ideal IMU). At each point one dimension is set to the same value for every robot and every
-other one is nominal; the robots (seeds 0..runs-1) differ in their sensor noise, their IMU
-unit's constant errors and their disturbance streams only (on the gyro-scale dimension every
-unit has the point's scale error). Dimensions and points: mass, inertia (0.8 to
-1.2), wheel radius (0.95 to 1.05), left/right wheel-radius asymmetry (-0.5 to +0.5%), both
-motors' constant K (0.9 to 1.1), the disturbance level tau_d (0 to 4 times the default
-0.01 N m; the filters are told the level) and the gyro's scale error (0 to 3%; odometry
-does not read the gyro). Per point: the median and p95 RMS position error of odometry and
-the EKF. Writes sensitivity.json and sensitivity.png and prints the table; each finished point is
-kept in OUT.chunks/ until the sweep is whole, and ``--resume`` finishes an interrupted
-sweep. The global Sobol indices over the same dimensions: experiments/sobol.py.
+The eight, one lap, each robot's own MPU-6050 (the default). At each point one dimension is
+set to the same value for every robot and every other one is nominal; the robots (seeds
+0..runs-1) differ in their sensor noise, their IMU unit's constant errors and their
+disturbance streams only (on the gyro-scale dimension every unit has the point's scale
+error). Dimensions and points: mass, inertia (0.8 to 1.2), wheel radius (0.95 to 1.05),
+left/right wheel-radius asymmetry (-0.5 to +0.5%), both motors' constant K (0.9 to 1.1), the
+disturbance level tau_d (0 to 4 times the default 0.01 N m; the filters are told the level)
+and the gyro's scale error (0 to 3%; odometry does not read the gyro). Per point: the median
+and p95 RMS position error of odometry and the EKF. Writes sensitivity.json and
+sensitivity.png and prints the table; each finished point is kept in OUT.chunks/ until the
+sweep is whole, and ``--resume`` finishes an interrupted sweep. The global Sobol indices
+over the same dimensions: experiments/sobol.py.
 """
 
 from __future__ import annotations

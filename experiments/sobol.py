@@ -4,19 +4,19 @@
                                 [--engine local|dask] [--workers 2] [--scheduler ADDRESS]
                                 [--chunk 72] [--resume] [--quiet] [--replot]
 
-The eight, one lap, each robot's own MPU-6050 (the default since 0.5; 0.4's study had the
-ideal IMU) but for the gyro scale error, which is drawn here. Seven inputs, drawn
-jointly and uniformly (the ranges of the one-at-a-time sweeps): mass and inertia scale
-0.8 to 1.2, wheel-radius scale 0.95 to 1.05, right/left radius asymmetry -0.5% to +0.5%,
-both motors' constant K 0.9 to 1.1, the disturbance level tau_d 0 to 4 times the default
-0.01 N m (the filters expect the default; the level's slip noise changes only their P, not
-their estimate) and the gyro's scale error -3% to +3% (the MPU-6050's tolerance; odometry
-does not read the gyro). SALib's Saltelli design of N base samples gives N (7 + 2) robots
-per estimator (``ddmr_mj.sobol``: each base sample's rows share its noise seed), run
-batched on the study engine, each finished chunk kept in OUT.chunks/ so that ``--resume``
-finishes an interrupted run. Writes sobol.json (every robot's inputs and RMS, and the
-indices), sobol.md (the table) and sobol.png (first-order and total indices with their
-bootstrap 95% intervals, odometry and EKF), and prints the table.
+The eight, one lap, each robot's own MPU-6050 (the default) but for the gyro scale error,
+which is drawn here. Seven inputs, drawn jointly and uniformly (the ranges of the
+one-at-a-time sweeps): mass and inertia scale 0.8 to 1.2, wheel-radius scale 0.95 to 1.05,
+right/left radius asymmetry -0.5% to +0.5%, both motors' constant K 0.9 to 1.1, the
+disturbance level tau_d 0 to 4 times the default 0.01 N m (the filters expect the default;
+the level's slip noise changes only their P, not their estimate) and the gyro's scale error
+-3% to +3% (the MPU-6050's tolerance; odometry does not read the gyro). SALib's Saltelli
+design of N base samples gives N (7 + 2) robots per estimator (``ddmr_mj.sobol``: each base
+sample's rows share its noise seed), run batched on the study engine, each finished chunk
+kept in OUT.chunks/ so that ``--resume`` finishes an interrupted run. Writes sobol.json
+(every robot's inputs and RMS, and the indices), sobol.md (the table) and sobol.png
+(first-order and total indices with their bootstrap 95% intervals, odometry and EKF), and
+prints the table.
 """
 
 from __future__ import annotations

@@ -4,11 +4,11 @@
         [--estimators odometry,ekf,truth] [--imu mpu6050|ideal] [--gate P]
 
 A 4 m square, clockwise and counter-clockwise, ``--runs`` robots each (seeds 0..runs-1, the
-disturbance torque on, each robot's own MPU-6050 since 0.6; ``--imu ideal`` for 0.4's
-study), for the nominal HBE-RoboCar and for one with a 1% left/right wheel radius
-asymmetry (right wheels 1% larger), each followed by feedback from each estimator.
-Writes umbmark.json (every run's return error, the centres of gravity, E_max,syst),
-umbmark.png (the error clusters) and prints the table.
+disturbance torque on, each robot's own MPU-6050; ``--imu ideal`` for an error-free one),
+for the nominal HBE-RoboCar and for one with a 1% left/right wheel radius asymmetry (right
+wheels 1% larger), each followed by feedback from each estimator. Writes umbmark.json (every
+run's return error, the centres of gravity, E_max,syst), umbmark.png (the error clusters)
+and prints the table.
 """
 
 from __future__ import annotations

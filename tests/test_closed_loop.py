@@ -24,7 +24,7 @@ MARGIN = 1.5
 def test_steps_on_the_floor(nominal_step, params, calib, which):
     """Both sides 0 -> 0.14 m/s, then the turning step R -> 0.24, L -> 0.04 m/s.
 
-    Measured on the default robot, the explicit tyre (0.7.0; 50 ms mean): overshoot 0.015%
+    Measured on the default robot, the explicit tyre (50 ms mean): overshoot 0.015%
     (straight), 0.036% (R) and 0.030% (L) on the turning step (MuJoCo's contact: 0.94% and
     1.12%, its hopping); settling 0.345 s and 0.515 s; steady-state error 0.00042%, then
     0.0016% (R) and 0.00052% (L). Bounds: 1.5 x those; the settling time, read on a 5 ms
@@ -49,14 +49,14 @@ def test_steps_on_the_floor(nominal_step, params, calib, which):
 
 def test_integral_action_on_a_perturbed_robot():
     """Mass +20%, wheel radius -5%: the integrators still remove the error (measured at
-    most 0.0031% on the explicit tyre, 0.7.0; bound 1.5 x)."""
+    most 0.0031% on the explicit tyre; bound 1.5 x)."""
     st = step_response(PerturbationFactors(mass_scale=1.2, wheel_radius_scale=0.95))
     for m in step_metrics(st):
         assert m["steady_state_error_percent"] <= MARGIN * 0.0031
 
 
 #: RMS tracking error with true-pose feedback over one lap (m), measured on the default
-#: robot, the explicit tyre (0.7.0; MuJoCo's contact: 0.00195, 0.00386, 0.00242).
+#: robot, the explicit tyre (MuJoCo's contact: 0.00195, 0.00386, 0.00242).
 TRUTH_RMS = {"eight": 0.00119, "flower": 0.00287, "square": 0.00209}
 
 
@@ -80,7 +80,7 @@ def test_the_papers_per_step_form_tracks_too(name, measured):
 
 def test_recovery_from_an_initial_offset():
     """10 cm and 10 degrees off the eight: within 1 cm after 2.52 s (measured on the explicit
-    tyre, 0.7.0; bound 1.5 x)."""
+    tyre; bound 1.5 x)."""
     cfg = RunConfig(estimator="truth", initial_offset=(0.1, 0.0, np.deg2rad(10.0)))
     res = run(BUILTIN["eight"](), cfg)
     tr = res.trace

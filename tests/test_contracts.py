@@ -114,7 +114,7 @@ def test_a_perturbed_wheel_radius_is_learnt_only_through_the_accelerometer():
     """Bug: the accelerometer update removed (R x 1e12). The wheel-radius scale s is
     observable only through the centripetal acceleration s v_enc omega.
 
-    Measured on the default robot, the explicit tyre (0.7.0), a robot with a 4% larger
+    Measured on the default robot, the explicit tyre, a robot with a 4% larger
     wheel on the eight: the EKF's s reaches 1.0491 after one lap and 1.0403 after three
     (MuJoCo's contact: 1.0081 and 1.0126, its chassis vibration, 0.12 m/s^2, dwarfing the
     0.034 m/s^2 signal; the tyre's is 3e-4 m/s^2). Bounds: s moves by the measured 0.0491
@@ -194,9 +194,9 @@ def test_without_anti_windup_the_integrators_keep_every_periods_error(params, ca
 
 def test_a_saturating_step_recovers_at_once_with_anti_windup_and_late_without():
     """experiments/saturation.py: 1.3 m/s asked for 2.5 s (beyond the 1.12 m/s no-load
-    rim speed), then 0.3 m/s. Measured on the default robot, the explicit tyre (0.7.0):
+    rim speed), then 0.3 m/s. Measured on the default robot, the explicit tyre:
     the wheels reach 1.0965 m/s; with the hold, the voltage leaves the limit after the
-    period of the drop (10 ms; on MuJoCo's contact, 0.4.2, within it) and the speed settles
+    period of the drop (10 ms; on MuJoCo's contact within it) and the speed settles
     to 2% in 0.39 s; without it, the voltage stays at the limit 0.63 s (the wound-up
     integrators unwinding) and settles in 1.02 s. Bounds: one period with the hold; 1.5x
     either way of the measurement without it."""

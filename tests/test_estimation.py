@@ -295,7 +295,7 @@ def test_belief_is_one_minus_sqrt_det_p():
 @pytest.mark.parametrize("estimator", ["ekf", "ukf"])
 def test_heading_wrap_around_does_not_disturb_the_estimate(estimator):
     # The eight's heading sweeps from 0.83 rad down to -3.97 rad, crossing -pi twice. The
-    # ideal IMU: the largest heading error is then 0.012 rad (the EKF and the UKF, 0.7.0),
+    # ideal IMU: the largest heading error is then 0.012 rad (the EKF and the UKF),
     # where a wrap's glitch is 2 pi; with seed 0's MPU-6050 (gyro scale -1.04%) it is 0.053.
     res = run(BUILTIN["eight"](), RunConfig(estimator=estimator, sensors=SensorConfig.ideal()))
     tr = res.trace
@@ -436,9 +436,9 @@ def test_an_estimators_nis_is_nan_until_its_first_update(nav, name, batched):
 
 
 #: The UKF's and the EKF's positions on those 1000 steps differ by at most 5.2e-4 m (measured
-#: on the explicit tyre's stream, 0.7.0; 6.2e-4 on MuJoCo's contact's, 0.6.0): they
+#: on the explicit tyre's stream; 6.2e-4 on MuJoCo's contact's): they
 #: linearise differently at second order only, most in the gyro's bilinear ``(1 + g) omega``
-#: (2.0e-5 m with the gyro scale frozen, 1.0e-5 m with the asymmetry too, 0.4.2's 7 states).
+#: (2.0e-5 m with the gyro scale frozen, 1.0e-5 m with the asymmetry frozen too).
 #: Bound: the measurement x 3.
 GAP_UKF_EKF_M = 1.6e-3
 
@@ -472,8 +472,8 @@ def _heading_nees(trace) -> float:
 def test_the_gyro_scale_state_keeps_the_heading_consistent_under_a_scale_error():
     # A 2% gyro scale error (2 sigma of the filter's 1% prior), the IMU otherwise ideal, the
     # nominal robot: the heading NEES over the lap is 2.62 with the state as a consider
-    # state (0.7.0; 1.99 updating it, ekf-scale-state), 143 with it frozen (0.5's filter;
-    # on MuJoCo's contact, 0.6.0: 1.77 and 36.3). Bounds: 1.5 x the first; the second / 1.5.
+    # state (1.99 updating it, ekf-scale-state), 143 with it frozen (ekf-without-gyro-scale;
+    # on MuJoCo's contact: 1.77 and 36.3). Bounds: 1.5 x the first; the second / 1.5.
     sensors = SensorConfig.ideal(gyro_scale_error=0.02, gyro_scale_std=0.01)
     nees = {e: _heading_nees(run(BUILTIN["eight"](), RunConfig(estimator=e,
                                                                sensors=sensors)).trace)
@@ -485,8 +485,8 @@ def test_the_gyro_scale_state_keeps_the_heading_consistent_under_a_scale_error()
 @pytest.mark.slow
 def test_the_asymmetry_state_learns_a_half_percent_radius_asymmetry():
     # The right wheels 0.5% larger, the ideal IMU, no disturbance: the EKF's estimation RMS
-    # is 10.76 mm over the lap against 52.6 mm with the state frozen (the explicit tyre,
-    # 0.7.0; on MuJoCo's contact, 0.6.0: 2.17 and 24.6 mm, its large yaw-slip noise making
+    # is 10.76 mm over the lap against 52.6 mm with the state frozen (the explicit tyre;
+    # on MuJoCo's contact: 2.17 and 24.6 mm, its large yaw-slip noise making
     # the filter lean on the ideal gyro). Bounds: 1.5 x the first; the second / 1.5.
     from ddmr_mj.perturbation import PerturbationFactors
 
@@ -502,7 +502,7 @@ def test_the_asymmetry_state_learns_a_half_percent_radius_asymmetry():
 @pytest.mark.slow
 def test_the_accelerometer_bias_state_keeps_the_wheel_radius_scale_honest():
     # The two-wheel robot, seed 0's MPU-6050 (a lateral accelerometer bias of 0.0247 m/s^2,
-    # 2.5 mg) over 10 s: the EKF's estimation RMS is 0.62 cm (0.7.0); with the bias state
+    # 2.5 mg) over 10 s: the EKF's estimation RMS is 0.62 cm; with the bias state
     # frozen the accelerometer's bias is read as a wheel-radius scale error and the
     # estimate is 11.4 cm off. Bounds: 1.5 x the first; the second at least 5 x that.
     base = RunConfig(model="ddmr_caster", duration=10.0)

@@ -58,7 +58,7 @@ def test_misalignment_leaks_the_drawn_fractions_of_the_roll_and_pitch_rates(idea
     rates = np.diff(tilt, axis=0) / TS  # mean roll and pitch rates per period
     leak = tr.gyro[0, 1:] - ideal_trace.gyro[0, 1:]
     # the chassis does pitch and roll: the largest leak is 3.5e-6 rad/s on the explicit
-    # tyre (0.7.0; MuJoCo's contact, which hops, over 1e-5); bound a third of it
+    # tyre (MuJoCo's contact, which hops: over 1e-5); bound a third of it
     assert np.max(np.abs(leak)) > 3.5e-6 / 3
     np.testing.assert_allclose(leak, rates @ m, rtol=0, atol=1e-15)
     fitted = np.linalg.lstsq(rates, leak, rcond=None)[0]
@@ -265,9 +265,10 @@ def test_the_new_factors_are_drawn_after_the_old_ones_each_within_its_range():
 
 
 def test_the_defaults_are_the_mpu6050_and_the_extended_uncertainty(tmp_path):
-    """0.5's defaults (issue 11, item 2): a run's sensors are the MPU-6050 profile and its
-    perturbation the extended ranges; ``--imu ideal`` and ``--uncertainty paper`` give back
-    0.4's, whose perturbed robots are 0.4's robots (the new factors exactly 1)."""
+    """The defaults (issue 11, item 2): a run's sensors are the MPU-6050 profile and its
+    perturbation the extended ranges; ``--imu ideal`` and ``--uncertainty paper`` give the
+    ideal IMU and the paper's three ranges, whose perturbed robots have the extended
+    factors exactly 1 (config.IDEAL_IMU_PAPER_RANGES)."""
     from ddmr_mj import run as run_cli
     from ddmr_mj.config import IDEAL_IMU_PAPER_RANGES
 
@@ -373,8 +374,8 @@ def test_umbmark_with_perfect_estimates_finds_no_error_and_odometry_finds_its_dr
     for d in truth.values():
         assert np.all(np.abs(d.eps) < 1e-3)
     odo = bidirectional_square(RunConfig(estimator="odometry", sensors=QUIET), runs=1, side=1.0)
-    # Measured: 0.071 m (seed 0; clockwise 0.071, counter-clockwise 0.044; the explicit tyre,
-    # 0.7.0); bound: half.
+    # Measured: 0.071 m (seed 0; clockwise 0.071, counter-clockwise 0.044; the explicit tyre);
+    # bound: half.
     assert e_max_syst(odo) > 0.035
 
 

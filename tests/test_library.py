@@ -105,9 +105,9 @@ def test_the_published_servo_model_is_adapted_through_mjspec_not_edited():
                                             ("ddmr_caster", 1.11e-3), ("husky_tyre", 3.18e-3),
                                             ("ddmr_caster_tyre", 1.14e-3)])
 def test_each_shipped_robot_tracks_the_eight_with_truth_feedback(name, measured):
-    """The issue's bar: within 1 cm RMS. Measured (nominal robot, 1 lap, 0.7.0): 1.19 mm on
+    """The issue's bar: within 1 cm RMS. Measured (nominal robot, 1 lap): 1.19 mm on
     the explicit tyre, 2.00 on MuJoCo's contact, 3.38 and 1.11 mm; the Husky and the
-    two-wheel robot on the explicit tyre (0.9.0) 3.18 and 1.14 mm; the bound is the
+    two-wheel robot on the explicit tyre 3.18 and 1.14 mm; the bound is the
     measurement x 1.5, well inside 1 cm."""
     res = run(eight(), RunConfig(estimator="truth", model=name))
     rms = tracking_metrics(res.trace)["rms_position_error_m"][0]
@@ -176,7 +176,7 @@ def test_the_examples_are_short_and_run_from_the_cli_without_touching_the_packag
     summary = json.loads(out.read_text())
     assert summary["config"]["estimator"] == "complementary"
     assert summary["config"]["controller"] == "pursuit"
-    # Measured on the explicit tyre (0.7.0): 2.28 cm RMS tracking, 2.28 cm estimation (the
+    # Measured on the explicit tyre: 2.28 cm RMS tracking, 2.28 cm estimation (the
     # filter has no accelerometer and no slip model; MuJoCo's contact: 2.61); bound x 1.5.
     assert summary["rms_position_error_m"] < 1.5 * 0.0228
     assert _git_status() == before
@@ -416,12 +416,12 @@ def test_an_installed_entry_point_plugin_is_loaded_at_startup(monkeypatch, tmp_p
 
 
 def test_the_two_wheel_robots_ekf_learns_a_perturbed_wheels_yaw_rate_scale():
-    """Bug (0.2.0): k's prior std was the calibration's chi deviation alone, 0.003% on a
+    """A bug once (CHANGELOG): k's prior std was the calibration's chi deviation alone, 0.003% on a
     robot that does not skid, so a 4% larger wheel's yaw-rate error stayed unexplained
     (ANEES 6809). Measured: k = 1.0416 after one lap, for a rolling radius of 1.0384 x the
-    nominal (1.0415 since 0.6). Bound: k within 1.5 x the measured 0.0032 of the truth. The
-    ideal IMU: with a gyro scale error s the filter can learn only (1 + s) k (0.6's gyro
-    scale state says so; seed 0's MPU-6050, s = -1.04%, gives k = 1.0316)."""
+    nominal (1.0415). Bound: k within 1.5 x the measured 0.0032 of the truth. The
+    ideal IMU: with a gyro scale error s the filter can learn only (1 + s) k (ekf-scale-state's
+    gyro scale state says so; seed 0's MPU-6050, s = -1.04%, gives k = 1.0316)."""
     from ddmr_mj.backend import ScalarOps
     from ddmr_mj.estimators import make_estimator
     from ddmr_mj.perturbation import PerturbationFactors

@@ -143,7 +143,7 @@ def _estimation_rms(estimator, sensors):
 def test_the_gyro_update_is_what_makes_ekf_paper_better_than_odometry():
     # A noiseless gyro (turn-on bias and walk zero too) integrates the true heading, so the
     # paper's filter must beat dead reckoning; measured 0.14 cm against 8.01 cm (nominal
-    # eight, the explicit tyre, 0.7.0; MuJoCo's contact: 0.85 against 3.13), asserted with
+    # eight, the explicit tyre; MuJoCo's contact: 0.85 against 3.13), asserted with
     # a factor 2 of margin.
     quiet = SensorConfig.noiseless()
     assert _estimation_rms("ekf-paper", quiet) < 0.5 * _estimation_rms("odometry", quiet)

@@ -25,8 +25,8 @@ def _run_block(path: Path, heading: str, k: int, capsys) -> tuple[list[str], dic
 def test_the_short_python_example_runs_from_any_directory(capsys, monkeypatch, tmp_path):
     monkeypatch.chdir(tmp_path)
     printed, namespace = _run_block(README, "## Python", 0, capsys)
-    # Seed 3's lap with the EKF: its RMS tracking error is the next block's (5.95 cm,
-    # 0.7.0), within a factor 1.5 either way.
+    # Seed 3's lap with the EKF: its RMS tracking error is the next block's (5.95 cm
+    # when measured), within a factor 1.5 either way.
     assert 3.97 < float(printed[0].split()[0]) < 8.92
     assert printed[1] in ("0.0", "1.0")
     assert [a.get_xlabel() for a in namespace["fig"].axes] == ["x (m)", "time (s)"]
@@ -39,7 +39,7 @@ def test_the_python_api_example_runs(capsys, monkeypatch):
     printed, namespace = _run_block(PYTHON_DOC, "# The Python API", 1, capsys)
     assert printed[0] == "1.40 kg, wheel radius 32.5 mm"  # the MJCF's 1.2 + 4 x 0.05 kg
     assert printed[1].startswith("PerturbationFactors(mass_scale=")
-    # One lap of seed 3 with the EKF (5.95 cm, 0.7.0: its MPU-6050's gyro scale error is
+    # One lap of seed 3 with the EKF (5.95 cm when measured: its MPU-6050's gyro scale error is
     # -1.24%; its odometry 27.5 cm), within a factor 1.5 either way; and the
     # median of 16 robots over 10 s: centimetres.
     assert 0.0397 < float(printed[2].strip("[]")) < 0.0892

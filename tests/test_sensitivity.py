@@ -155,7 +155,7 @@ def test_a_growth_study_resumes_without_running_its_finished_lap_counts(
     ran = []
 
     def study(scenario, runs, estimators, laps, threads, base):
-        assert base == RunConfig()  # the defaults (the MPU-6050, the extended ranges) since 0.6
+        assert base == RunConfig()  # the defaults (the MPU-6050, the extended ranges)
         ran.append(laps)
         if laps == 3 and fail[0]:
             raise KeyboardInterrupt

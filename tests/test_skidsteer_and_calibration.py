@@ -23,8 +23,8 @@ def test_effective_track_ratio_over_the_arc_grid(identification, params):
     # Published: 1.31-1.44 (Pioneer P3-AT), 1.5 (Jackal), 1.875 (Husky); the issue's band.
     assert np.all((ratios >= 1.2) & (ratios <= 2.0)), ratios
     med = np.median(ratios)
-    # Measured: the arcs' chi lies within 0.066% of the median on the explicit tyre (0.7.0;
-    # 7.6% on MuJoCo's contact, whose wheels hop; bound 1.5 x).
+    # Measured: the arcs' chi lies within 0.066% of the median on the explicit tyre (7.6% on
+    # MuJoCo's contact, whose wheels hop; bound 1.5 x).
     assert np.max(np.abs(ratios / med - 1.0)) <= 1.5 * 0.00066, ratios / med
     # Steady arcs: the chassis really moves at the commanded forward speed.
     for a in arcs:
@@ -91,7 +91,7 @@ def test_the_disturbance_slip_is_measured_on_calibration_manoeuvres_only(monkeyp
     assert got["lateral_m"] > 5 * got["undisturbed_lateral_m"] > 0
 
 
-#: Measured ratios eight / calibration of the disturbance's slip, seeds 0, 1, 2 (0.7.0):
+#: Measured ratios eight / calibration of the disturbance's slip, seeds 0, 1, 2:
 #: (along, lateral) ranges over the seeds.
 SLIP_RATIOS = {"hbe_robocar": ((0.709, 1.124), (0.820, 0.919)),
                "hbe_robocar_tyre": ((0.331, 0.527), (0.247, 0.333))}

@@ -197,8 +197,8 @@ def test_the_constants_give_the_static_deflection_and_critical_damping():
 
 def test_a_consider_state_keeps_its_prior_and_never_moves_and_batches_bit_for_bit(
         monkeypatch):
-    """``ekf`` (since 0.7 NavModel.considered): the gyro scale state stays at its start
-    value and its variance at its prior, exactly, through a run in which 0.6's EKF
+    """``ekf`` (NavModel.considered): the gyro scale state stays at its start value and
+    its variance at its prior, exactly, through a run in which the EKF that updates it
     (``ekf-scale-state``) moves both; the other states are still updated; a batch of two
     gives each robot its single run's bits."""
     from ddmr_mj.config import RunConfig
@@ -258,10 +258,10 @@ def test_the_convergence_table_pairs_robots_by_seed_and_counts_the_lost(tmp_path
 
 def test_the_consider_ukf_keeps_the_gyro_scale_at_its_prior_and_batches_bit_for_bit(
         monkeypatch):
-    """``ukf`` (since 0.7): the gyro scale stays at 0 and its variance at the prior (to
+    """``ukf``: the gyro scale stays at 0 and its variance at the prior (to
     round-off: the sigma points' mean of an unmoved component; measured 0 and 2e-16
-    relative), while 0.6's UKF (``ukf-scale-state``) moves it; one robot alone gives its
-    batch's bits."""
+    relative), while the UKF that updates it (``ukf-scale-state``) moves it; one robot alone
+    gives its batch's bits."""
     from ddmr_mj.config import RunConfig
     from ddmr_mj.estimators import GYRO_SCALE
     from ddmr_mj.estimators.ukf import BatchUKF
@@ -361,8 +361,8 @@ def test_the_step_nees_comparison_pairs_robots_and_locates_the_change():
 
 
 def test_every_ablation_is_of_the_consider_filter_and_the_scale_state_filters_are_not():
-    """Since 0.7 ``ekf-without-X`` removes X from the default ``ekf``, whose gyro scale is a
-    consider state; ``ekf-scale-state`` and ``ukf-scale-state`` are 0.6's filters."""
+    """``ekf-without-X`` removes X from the default ``ekf``, whose gyro scale is a consider
+    state; ``ekf-scale-state`` and ``ukf-scale-state`` update that state instead."""
     from ddmr_mj.backend import VectorOps
     from ddmr_mj.config import RunConfig
     from ddmr_mj.estimators import ESTIMATORS, GYRO_SCALE, make_estimator
