@@ -4,8 +4,8 @@ and every reference to them by name following (:mod:`ddmr_mj.adapt` applies the 
 A name under plain ``[rename]`` is looked up among bodies, joints, geoms, sites, actuators
 and sensors; one two kinds share is renamed under ``[rename.<kind>]``. References follow:
 actuators' targets and sites, sensors' objects, lights' and cameras' target bodies,
-contact excludes and pairs, equality constraints, and tendons' wraps (a wrap's target
-name cannot be changed in an ``MjSpec``, so such a tendon is made again). A robot inside a
+contact excludes and pairs, equality constraints, and tendons' wraps and their side sites
+(a wrap's target name cannot be changed in an ``MjSpec``, so such a tendon is made again). A robot inside a
 scene file, whose chassis is not named, is the one body with a free joint.
 """
 
@@ -96,9 +96,10 @@ def follow(spec: mujoco.MjSpec, done: dict[str, dict[str, str]],
     for name, path in (wraps or {}).items():
         kinds = {mujoco.mjtWrap.mjWRAP_JOINT: "joint", mujoco.mjtWrap.mjWRAP_SITE: "site",
                  mujoco.mjtWrap.mjWRAP_SPHERE: "geom", mujoco.mjtWrap.mjWRAP_CYLINDER: "geom"}
-        if any(to(kinds.get(w[0]), w[1]) != w[1] for w in path):
-            _rebuild_tendon(spec, spec.tendon(name),
-                            [(k, to(kinds.get(k), n), *rest) for k, n, *rest in path])
+        new = [(k, to(kinds.get(k), n), coef, div, to("site", side) if side else side)
+               for k, n, coef, div, side in path]
+        if new != path:  # a wrap's target or a geom wrap's side site was renamed
+            _rebuild_tendon(spec, spec.tendon(name), new)
 
 
 #: A tendon's attributes, copied when it is rebuilt (its wraps keep their targets' old
