@@ -5,8 +5,9 @@ A name under plain ``[rename]`` is looked up among bodies, joints, geoms, sites,
 and sensors; one two kinds share is renamed under ``[rename.<kind>]``. References follow:
 actuators' targets and sites, sensors' objects, lights' and cameras' target bodies,
 contact excludes and pairs, equality constraints, and tendons' wraps and their side sites
-(a wrap's target name cannot be changed in an ``MjSpec``, so such a tendon is made again). A robot inside a
-scene file, whose chassis is not named, is the one body with a free joint.
+(a wrap's target name cannot be changed in an ``MjSpec``, so such a tendon is made
+again). A robot inside a scene file, whose chassis is not named, is the one body with a
+free joint.
 """
 
 from __future__ import annotations
