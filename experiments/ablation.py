@@ -50,7 +50,7 @@ from ddmr_mj.trajectories import scenario_list
 
 ABLATED = [n for n in ESTIMATORS.names() if ESTIMATORS[n].capabilities.get("ablation")]
 ESTIMATORS_RUN = ["odometry", "ekf-paper", "ekf", *ABLATED]
-#: The defaults: each robot's own MPU-6050, the extended ranges (re-run for 0.6).
+#: The defaults: each robot's own MPU-6050, the extended ranges.
 BASE = RunConfig()
 
 

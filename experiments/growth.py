@@ -42,7 +42,7 @@ from ddmr_mj.progress import progress_bar
 from ddmr_mj.trajectories import scenario_list
 
 ESTIMATORS_RUN = ("odometry", "ekf-paper", "ekf")
-#: The defaults: each robot's own MPU-6050, the extended ranges (re-run for 0.6).
+#: The defaults: each robot's own MPU-6050, the extended ranges.
 BASE = RunConfig()
 COLORS = {"odometry": "#cb4b16", "ekf-paper": "#859900", "ekf": "#268bd2"}
 

@@ -75,7 +75,7 @@ def test_imports_only_go_down_the_stages_and_have_no_cycle():
 #: A mention of one of the package's versions in prose: "since 0.5", "0.6's filter",
 #: "(0.6; before", a name like BEFORE_0_5. Numbers with a unit ("before 0.5 s") are not.
 VERSION_NOTE = re.compile(
-    r"(?i)\b(since|before|until|unlike|than|from) (version )?0\.\d+(\.\d+)?\b"
+    r"(?i)\b(since|before|until|unlike|than|from|for) (version )?0\.\d+(\.\d+)?\b"
     r"(?! ?(s|ms|m|cm|mm|rad|kg|v|hz|n|%|gib|mb|deg|times|m/s)\b)"
     r"|\b0\.\d+(\.\d+)?'s\b|BEFORE_0_\d|\(0\.\d+(\.\d+)?[;)] ")
 
