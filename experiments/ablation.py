@@ -22,7 +22,6 @@ is whole; ``--resume`` finishes an interrupted study.
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -35,17 +34,11 @@ import numpy as np
 
 from ddmr_mj import plotting
 from ddmr_mj.config import RunConfig
-from ddmr_mj.engines import make_engine, remove_stores, scenario_stores
+from ddmr_mj.engines import remove_stores, scenario_stores
 from ddmr_mj.estimators import ESTIMATORS
-from ddmr_mj.io import (
-    OneLineParser,
-    UsageError,
-    atomic_write_text,
-    check_out_dir,
-    int_at_least,
-    read_saved_json,
-)
+from ddmr_mj.io import UsageError
 from ddmr_mj.montecarlo import study, summarise
+from ddmr_mj.study_script import StudyScript
 from ddmr_mj.trajectories import scenario_list
 
 ABLATED = [n for n in ESTIMATORS.names() if ESTIMATORS[n].capabilities.get("ablation")]
@@ -123,44 +116,27 @@ def _plot(rows: list[dict], scenarios: list[str], path: Path) -> None:
     plotting.save(fig, path)
 
 
+STUDY = StudyScript("ablation", __doc__, runs=64, resume="the chunks", engine="",
+                    replot=True)
+
+
 def _main(argv: list[str] | None = None) -> None:
-    parser = OneLineParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("experiments/figures/ablation"))
-    parser.add_argument("--runs", type=int_at_least("--runs", 2), default=64)
+    parser = STUDY.parser()
     parser.add_argument("--scenarios", default="eight,flower,square",
                         help="comma-separated built-in scenarios")
-    parser.add_argument("--threads", type=int_at_least("--threads", 0), default=2)
-    parser.add_argument("--engine", choices=("local", "dask"), default=None,
-                        help="run the robots in chunks on this engine (default: one batch "
-                             "per estimator in this process)")
-    parser.add_argument("--workers", type=int_at_least("--workers", 1), default=2)
-    parser.add_argument("--scheduler", default=None, help="an existing Dask scheduler")
-    parser.add_argument("--chunk", type=int_at_least("--chunk", 1), default=16)
-    parser.add_argument("--resume", action="store_true",
-                        help="finish an interrupted study from OUT.<scenario>.chunks/ (runs "
-                             "in chunks, on --engine or locally)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    parser.add_argument("--replot", action="store_true",
-                        help="redraw ablation.png and ablation.md from OUT/ablation.json")
     args = parser.parse_args(argv)
-    if args.replot:
-        saved = read_saved_json(args.out / "ablation.json")
-        _plot(saved["rows"], saved["scenarios"], args.out / "ablation.png")
-        atomic_write_text(args.out / "ablation.md", _table(saved["rows"]))
-        print(_table(saved["rows"]), end="")
+    if (saved := STUDY.saved(args)) is not None:
+        STUDY.republish(args, _table(saved["rows"]),
+                        lambda png: _plot(saved["rows"], saved["scenarios"], png))
         return
     try:
         scenarios = scenario_list(args.scenarios)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    check_out_dir(args.out)
-    chunked = args.engine is not None or args.resume
-    if args.scheduler is not None and args.engine != "dask":
-        raise UsageError("--scheduler is for --engine dask")
+    STUDY.check(args)
     stores = scenario_stores(args.out, scenarios, ESTIMATORS_RUN, args.runs, args.chunk,
-                             args.resume) if chunked else {}
-    engine = make_engine(args.engine or "local", args.scheduler, args.workers) \
-        if chunked else None
+                             args.resume) if STUDY.chunked(args) else {}
+    engine = STUDY.make_engine(args)
     rows, walls = [], {}
     try:
         for sc in scenarios:
@@ -175,16 +151,11 @@ def _main(argv: list[str] | None = None) -> None:
     finally:
         if engine is not None:
             engine.close()
-    args.out.mkdir(parents=True, exist_ok=True)
-    table = _table(rows)
-    _plot(rows, scenarios, args.out / "ablation.png")
-    atomic_write_text(args.out / "ablation.md", table)
     described = {e: ESTIMATORS[e].description for e in ESTIMATORS_RUN}
-    atomic_write_text(args.out / "ablation.json", json.dumps(
-        {"runs": args.runs, "scenarios": scenarios, "estimators": described, "rows": rows,
-         "wall_s": walls}, indent=2) + "\n")
+    STUDY.publish(args, {"runs": args.runs, "scenarios": scenarios, "estimators": described,
+                         "rows": rows, "wall_s": walls}, _table(rows),
+                  lambda png: _plot(rows, scenarios, png))
     remove_stores(stores.values())  # the study is whole
-    print(table, end="")
 
 
 def main(argv: list[str] | None = None) -> int:

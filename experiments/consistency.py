@@ -7,20 +7,19 @@ The same perturbed robots (seeds 0..runs-1, the defaults: each robot's MPU-6050 
 extended uncertainty) on each scenario, one lap, under ``ekf``,
 ``ekf-paper`` and one variant, ``ekf-slip-std``: the EKF with its yaw-slip noise taken
 from the calibration's standard deviation of the effective-track ratio
-(``track_ratio_rel_std``, 2.3% on the HBE-RoboCar) instead of its largest deviation
-(``track_ratio_max_rel_dev``, 7.6%), both identified on the calibration manoeuvres. Per
+(``track_ratio_rel_std``) instead of its largest deviation (``track_ratio_max_rel_dev``),
+both identified on the calibration manoeuvres. Per
 scenario and filter: median RMS, the pose, position and heading NEES with the fraction of
 time steps in their 95% bands, and the NIS of the gyro and of the accelerometer (1 dof)
 with theirs. Writes consistency.json, consistency.md and consistency.png (the ``ekf``'s
 pose, position and heading NEES over time against their bands) and prints the table. With
-``--resume`` the robots run in chunks kept in OUT.<scenario>.chunks/ until the study is
-whole, and a rerun with ``--resume`` finishes an interrupted study from them.
+``--engine`` or ``--resume`` the robots run in chunks kept in OUT.<scenario>.chunks/ until
+the study is whole, and a rerun with ``--resume`` finishes an interrupted study from them.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import sys
 from pathlib import Path
 
@@ -34,16 +33,11 @@ import numpy as np
 from ddmr_mj import plotting
 from ddmr_mj.calibration import Calibration
 from ddmr_mj.config import RunConfig
-from ddmr_mj.engines import LocalEngine, remove_stores, scenario_stores
+from ddmr_mj.engines import remove_stores, scenario_stores
 from ddmr_mj.estimators import ESTIMATORS
-from ddmr_mj.io import (
-    OneLineParser,
-    UsageError,
-    atomic_write_text,
-    check_out_dir,
-    int_at_least,
-)
+from ddmr_mj.io import UsageError
 from ddmr_mj.montecarlo import study, summarise
+from ddmr_mj.study_script import StudyScript
 from ddmr_mj.trajectories import scenario_list
 
 VARIANT = "ekf-slip-std"
@@ -110,28 +104,23 @@ def _plot(series: dict, path: Path) -> None:
     plotting.save(fig, path)
 
 
+STUDY = StudyScript("consistency", __doc__, runs=64, resume="the chunks", engine="")
+
+
 def _main(argv: list[str] | None = None) -> None:
-    parser = OneLineParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("experiments/figures/consistency"))
-    parser.add_argument("--runs", type=int_at_least("--runs", 2), default=64)
-    parser.add_argument("--scenarios", default="eight,flower,square")
-    parser.add_argument("--threads", type=int_at_least("--threads", 0), default=2)
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    parser.add_argument("--chunk", type=int_at_least("--chunk", 1), default=16,
-                        help="robots per chunk with --resume (default 16)")
-    parser.add_argument("--resume", action="store_true",
-                        help="run in chunks kept in OUT.<scenario>.chunks/ until the study "
-                             "is whole, and finish an interrupted one from them")
+    parser = STUDY.parser()
+    parser.add_argument("--scenarios", default="eight,flower,square",
+                        help="comma-separated built-in scenarios")
     args = parser.parse_args(argv)
     try:
         scenarios = scenario_list(args.scenarios)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    check_out_dir(args.out)
+    STUDY.check(args)
     _register_variant()
     stores = scenario_stores(args.out, scenarios, list(FILTERS), args.runs, args.chunk,
-                             True) if args.resume else {}
-    engine = LocalEngine() if args.resume else None
+                             args.resume) if STUDY.chunked(args) else {}
+    engine = STUDY.make_engine(args)
     rows, bands, series = [], {}, {}
     for sc in scenarios:
         r, traces, _ = study(sc, args.runs, list(FILTERS), threads=args.threads,
@@ -155,13 +144,11 @@ def _main(argv: list[str] | None = None) -> None:
     body = "".join(
         f"| {r['scenario']} | `{r['estimator']}` | {r['rms_median_cm']:.2f} | "
         + " | ".join(_cell(r[k]) for k, _ in PARTS if k in bands) + " |\n" for r in rows)
-    args.out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.out / "consistency.md", head + body)
-    _plot(series, args.out / "consistency.png")
-    atomic_write_text(args.out / "consistency.json", json.dumps(
-        {"runs": args.runs, "scenarios": scenarios, "rows": rows}, indent=2) + "\n")
+    if engine is not None:
+        engine.close()
+    STUDY.publish(args, {"runs": args.runs, "scenarios": scenarios, "rows": rows},
+                  head + body, lambda png: _plot(series, png))
     remove_stores(stores.values())  # the study is whole
-    print(head + body, end="")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -8,14 +8,14 @@ extended ranges and the disturbance) drive ``ddmr-mj montecarlo SCENARIO --laps 
 1..laps, under odometry, the paper's 3-state EKF and the 11-state EKF. Per K and estimator:
 the median and p95 RMS position error over the run and the median final position error.
 Odometry integrates its slip and has nothing to correct it, so its error should grow with K;
-a filter whose gyro bounds the heading error should grow slower. Writes growth.json and
-growth.png and prints the table; each finished lap count is kept in OUT.chunks/ until the
-study is whole, and ``--resume`` finishes an interrupted study.
+a filter whose gyro bounds the heading error should grow slower. Writes growth.json,
+growth.md (the table) and growth.png and prints the table; each finished lap count is kept
+in OUT.chunks/ until the study is whole, and ``--resume`` finishes an interrupted study
+(the shared options: ``ddmr_mj.study_script``).
 """
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -29,16 +29,10 @@ import numpy as np
 from ddmr_mj import plotting
 from ddmr_mj.config import RunConfig
 from ddmr_mj.engines import ChunkStore, manifest, remove_stores
-from ddmr_mj.io import (
-    OneLineParser,
-    UsageError,
-    atomic_write_text,
-    check_out_dir,
-    int_at_least,
-    read_saved_json,
-)
+from ddmr_mj.io import UsageError, int_at_least
 from ddmr_mj.montecarlo import study, summarise
 from ddmr_mj.progress import progress_bar
+from ddmr_mj.study_script import StudyScript
 from ddmr_mj.trajectories import scenario_list
 
 ESTIMATORS_RUN = ("odometry", "ekf-paper", "ekf")
@@ -83,31 +77,24 @@ def _table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+STUDY = StudyScript("growth", __doc__, runs=32, resume="the lap counts", replot=True)
+
+
 def _main(argv: list[str] | None = None) -> None:
-    parser = OneLineParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("experiments/figures/growth"))
-    parser.add_argument("--runs", type=int_at_least("--runs", 2), default=32)
+    parser = STUDY.parser()
     parser.add_argument("--laps", type=int_at_least("--laps", 1), default=5,
                         help="the longest run, in laps (each K = 1..LAPS is run)")
     parser.add_argument("--scenario", default="eight", help="a built-in closed scenario")
-    parser.add_argument("--threads", type=int_at_least("--threads", 0), default=2)
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.add_argument("--replot", action="store_true",
-                        help="redraw growth.png from OUT/growth.json")
-    parser.add_argument("--resume", action="store_true",
-                        help="finish an interrupted study: the lap counts kept in "
-                             "OUT.chunks/ are not run again")
     args = parser.parse_args(argv)
-    if args.replot:
-        saved = read_saved_json(args.out / "growth.json")
-        _plot(saved["rows"], saved["scenario"], saved["runs"], args.out / "growth.png")
-        print(_table(saved["rows"]), end="")
+    if (saved := STUDY.saved(args)) is not None:
+        STUDY.republish(args, _table(saved["rows"]),
+                        lambda png: _plot(saved["rows"], saved["scenario"], saved["runs"], png))
         return
     try:
         (scenario,) = scenario_list(args.scenario)
     except ValueError as exc:
         raise UsageError(f"--scenario: {exc}") from None
-    check_out_dir(args.out)
+    STUDY.check(args)
     store = ChunkStore(args.out.with_name(args.out.name + ".chunks"), {
         **manifest(scenario, args.laps, BASE, list(ESTIMATORS_RUN),
                    list(range(args.runs)), args.runs), "laps_from": 1}, resume=args.resume)
@@ -144,13 +131,10 @@ def _main(argv: list[str] | None = None) -> None:
     finally:
         if bar is not None:
             bar.close()
-    args.out.mkdir(parents=True, exist_ok=True)
-    _plot(rows, scenario, args.runs, args.out / "growth.png")
-    atomic_write_text(args.out / "growth.json", json.dumps(
-        {"scenario": scenario, "runs": args.runs, "rows": rows, "wall_s": walls},
-        indent=2) + "\n")
+    STUDY.publish(args, {"scenario": scenario, "runs": args.runs, "rows": rows,
+                         "wall_s": walls}, _table(rows),
+                  lambda png: _plot(rows, scenario, args.runs, png))
     remove_stores([store])  # the study is whole
-    print(_table(rows), end="")
     per_lap = {e: np.polyfit([r["laps"] for r in rows if r["estimator"] == e],
                              [r["final_median_cm"] for r in rows if r["estimator"] == e], 1)[0]
                for e in ESTIMATORS_RUN}

@@ -5,14 +5,13 @@
 Perturbed robots (seeds 0..runs-1) on the eight with the defaults (the MPU-6050 profile,
 the extended uncertainty), but for one gyro scale error s applied to every robot in place
 of the profile's draw, s = 0, 0.5, 1, 2 and 3% (the MPU-6050's tolerance is +-3%).
-Odometry does not read the gyro: its row is one run. Writes gyro_scale.json and
-gyro_scale.png (median and p95 RMS tracking error against s) and prints the table.
+Odometry does not read the gyro: its row is one run. Writes gyro_scale.json, gyro_scale.md
+and gyro_scale.png (median and p95 RMS tracking error against s) and prints the table.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import sys
 from pathlib import Path
 
@@ -25,9 +24,9 @@ import numpy as np
 
 from ddmr_mj import plotting
 from ddmr_mj.config import RunConfig
-from ddmr_mj.io import OneLineParser, atomic_write_text, check_out_dir, int_at_least
 from ddmr_mj.metrics import tracking_metrics
 from ddmr_mj.simulation import run_batch
+from ddmr_mj.study_script import StudyScript, markdown_table
 from ddmr_mj.trajectories import eight
 
 SCALES = (0.0, 0.005, 0.01, 0.02, 0.03)
@@ -41,20 +40,10 @@ def _rms(estimator: str, scale: float, runs: int) -> np.ndarray:
     return tracking_metrics(trace)["rms_position_error_m"]
 
 
-def _main(argv: list[str] | None = None) -> None:
-    parser = OneLineParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("experiments/figures/gyro_scale"))
-    parser.add_argument("--runs", type=int_at_least("--runs", 1), default=64)
-    args = parser.parse_args(argv)
-    check_out_dir(args.out)
-    odo = _rms("odometry", 0.0, args.runs)
-    rows = []
-    for s in SCALES:
-        ekf = _rms("ekf", s, args.runs)
-        rows.append({"gyro_scale_error": s, "ekf_median_m": float(np.median(ekf)),
-                     "ekf_p95_m": float(np.percentile(ekf, 95)),
-                     "odometry_median_m": float(np.median(odo)),
-                     "odometry_p95_m": float(np.percentile(odo, 95))})
+STUDY = StudyScript("gyro_scale", __doc__, runs=64, runs_min=1, threads=False)
+
+
+def _plot(rows: list[dict], runs: int, path: Path) -> None:
     fig, ax = plotting.figure(figsize=(7, 4.5))
     pct = [100 * r["gyro_scale_error"] for r in rows]
     for key, label, color in (("ekf", "EKF", "#268bd2"), ("odometry", "odometry", "#cb4b16")):
@@ -64,18 +53,33 @@ def _main(argv: list[str] | None = None) -> None:
                 label=f"{label}, p95")
     ax.set_xlabel("gyro scale-factor error (%)")
     ax.set_ylabel("RMS tracking error (cm)")
-    ax.set_title(f"Eight, {args.runs} perturbed robots: the EKF trusts its gyro's scale")
+    ax.set_title(f"Eight, {runs} perturbed robots: the EKF trusts its gyro's scale")
     plotting.legend_outside(ax)
-    args.out.mkdir(parents=True, exist_ok=True)
-    plotting.save(fig, args.out / "gyro_scale.png")
-    atomic_write_text(args.out / "gyro_scale.json",
-                      json.dumps({"runs": args.runs, "rows": rows}, indent=2) + "\n")
-    print(f"{'gyro scale %':>12} {'ekf median cm':>14} {'ekf p95 cm':>11} "
-          f"{'odometry median cm':>19} {'odometry p95 cm':>16}")
-    for r in rows:
-        print(f"{100 * r['gyro_scale_error']:>12.1f} {100 * r['ekf_median_m']:>14.2f} "
-              f"{100 * r['ekf_p95_m']:>11.2f} {100 * r['odometry_median_m']:>19.2f} "
-              f"{100 * r['odometry_p95_m']:>16.2f}")
+    plotting.save(fig, path)
+
+
+def _table(rows: list[dict]) -> str:
+    return markdown_table(
+        ["gyro scale error (%)", "EKF median (cm)", "EKF p95 (cm)", "odometry median (cm)",
+         "odometry p95 (cm)"],
+        [[f"{100 * r['gyro_scale_error']:.1f}",
+          *(f"{100 * r[k]:.2f}" for k in ("ekf_median_m", "ekf_p95_m", "odometry_median_m",
+                                          "odometry_p95_m"))] for r in rows])
+
+
+def _main(argv: list[str] | None = None) -> None:
+    args = STUDY.parser().parse_args(argv)
+    STUDY.check(args)
+    odo = _rms("odometry", 0.0, args.runs)
+    rows = []
+    for s in SCALES:
+        ekf = _rms("ekf", s, args.runs)
+        rows.append({"gyro_scale_error": s, "ekf_median_m": float(np.median(ekf)),
+                     "ekf_p95_m": float(np.percentile(ekf, 95)),
+                     "odometry_median_m": float(np.median(odo)),
+                     "odometry_p95_m": float(np.percentile(odo, 95))})
+    STUDY.publish(args, {"runs": args.runs, "rows": rows}, _table(rows),
+                  lambda png: _plot(rows, args.runs, png))
 
 
 if __name__ == "__main__":

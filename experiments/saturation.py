@@ -3,21 +3,20 @@
     python experiments/saturation.py [--out experiments/figures/saturation]
 
 Fig. 8's setting (the nominal robot on the floor, the low-level integral LQR alone, the
-closed loop's encoders), but both sides are asked for 1.3 m/s, more than the motors'
-no-load rim speed at 12 V (1.12 m/s), for 2.5 s, then for 0.3 m/s. The voltage saturates
-during the first step whatever the controller does; what the anti-windup changes is what
-follows. With it, the integrators are held where they reproduce the limit, and the wheels
-leave full speed as soon as the command drops. Without it (``LowLevelController(...,
-anti_windup=False)``, only for this comparison), the integrators keep adding the
-unreachable error, and the voltage stays at the limit after the command has dropped until
-they have unwound. Writes saturation.json (per run: the speed reached, the time at the
-limit before and after the drop, and the settling time to 2% after it), saturation.png
-and prints the table.
+closed loop's encoders), but both sides are asked for 1.3 m/s, more than the motors' no-load
+rim speed at 12 V (1.12 m/s), for 2.5 s, then for 0.3 m/s. The voltage saturates during the
+first step whatever the controller does; what the anti-windup changes is what follows. With
+it, the integrators are held where they reproduce the limit, and the wheels leave full speed
+as soon as the command drops. Without it (``LowLevelController(..., anti_windup=False)``,
+only for this comparison), the integrators keep adding the unreachable error, and the
+voltage stays at the limit after the command has dropped until they have unwound. Writes
+saturation.json (per run: the speed reached, the time at the limit before and after the
+drop, and the settling time to 2% after it), saturation.md (the table), saturation.png and
+prints the table.
 """
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -29,9 +28,9 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj import plotting
-from ddmr_mj.io import OneLineParser, atomic_write_text, check_out_dir
 from ddmr_mj.robot import NominalParameters, load_model
 from ddmr_mj.stepresponse import step_response
+from ddmr_mj.study_script import StudyScript, markdown_table
 
 HIGH, LOW, DROP, DURATION = 1.3, 0.3, 2.5, 6.0
 SCHEDULE = ((0.0, (HIGH, HIGH)), (DROP, (LOW, LOW)))
@@ -80,23 +79,20 @@ def _plot(runs: list, path: Path) -> None:
     plotting.save(fig, path)
 
 
+STUDY = StudyScript("saturation", __doc__, threads=False)
+
+
 def _main(argv: list[str] | None = None) -> None:
-    parser = OneLineParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("experiments/figures/saturation"))
-    args = parser.parse_args(argv)
-    check_out_dir(args.out)
+    args = STUDY.parser().parse_args(argv)
+    STUDY.check(args)
     runs = [measure(aw) for aw in (True, False)]
-    args.out.mkdir(parents=True, exist_ok=True)
-    _plot(runs, args.out / "saturation.png")
     rows = [r for r, _ in runs]
-    atomic_write_text(args.out / "saturation.json", json.dumps(
-        {"schedule": [list(map(float, (t, *v))) for t, v in SCHEDULE], "rows": rows},
-        indent=2) + "\n")
     keys = [k for k in rows[0] if k != "anti_windup"]
-    print(f"{'':>22}" + "".join(f"{k:>30}" for k in keys))
-    for r in rows:
-        name = "with anti-windup" if r["anti_windup"] else "without anti-windup"
-        print(f"{name:>22}" + "".join(f"{r[k]:>30.3f}" for k in keys))
+    table = markdown_table(["", *keys], [
+        ["with anti-windup" if r["anti_windup"] else "without anti-windup",
+         *(f"{r[k]:.3f}" for k in keys)] for r in rows])
+    STUDY.publish(args, {"schedule": [list(map(float, (t, *v))) for t, v in SCHEDULE],
+                         "rows": rows}, table, lambda png: _plot(runs, png))
 
 
 def main(argv: list[str] | None = None) -> int:

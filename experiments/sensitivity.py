@@ -11,16 +11,15 @@ error). Dimensions and points: mass, inertia (0.8 to 1.2), wheel radius (0.95 to
 left/right wheel-radius asymmetry (-0.5 to +0.5%), both motors' constant K (0.9 to 1.1), the
 disturbance level tau_d (0 to 4 times the default 0.01 N m; the filters are told the level)
 and the gyro's scale error (0 to 3%; odometry does not read the gyro). Per point: the median
-and p95 RMS position error of odometry and the EKF. Writes sensitivity.json and
-sensitivity.png and prints the table; each finished point is kept in OUT.chunks/ until the
-sweep is whole, and ``--resume`` finishes an interrupted sweep. The global Sobol indices
-over the same dimensions: experiments/sobol.py.
+and p95 RMS position error of odometry and the EKF. Writes sensitivity.json, sensitivity.md
+(the table) and sensitivity.png and prints the table; each finished point is kept in
+OUT.chunks/ until the sweep is whole, and ``--resume`` finishes an interrupted sweep. The
+global Sobol indices over the same dimensions: experiments/sobol.py.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import sys
 from pathlib import Path
 
@@ -34,17 +33,11 @@ import numpy as np
 from ddmr_mj import plotting
 from ddmr_mj.config import RunConfig
 from ddmr_mj.engines import ChunkStore, manifest, remove_stores
-from ddmr_mj.io import (
-    OneLineParser,
-    atomic_write_text,
-    check_out_dir,
-    int_at_least,
-    read_saved_json,
-)
 from ddmr_mj.metrics import tracking_metrics
 from ddmr_mj.perturbation import DisturbanceConfig, PerturbationFactors
 from ddmr_mj.progress import progress_bar
 from ddmr_mj.simulation import run_batch
+from ddmr_mj.study_script import StudyScript, markdown_table
 from ddmr_mj.trajectories import eight
 
 NOMINAL_TAU = DisturbanceConfig().std_nm
@@ -111,23 +104,26 @@ def _plot(results: dict, runs: int, path: Path) -> None:
     plotting.save(fig, path)
 
 
+STUDY = StudyScript("sensitivity", __doc__, runs=32, resume="the points", replot=True)
+
+
+def _table(results: dict) -> str:
+    rows = [[dim, f"{v:g}", *(f"{results[dim][e][i][k]:.2f}" for e in ("ekf", "odometry")
+                               for k in ("median_cm", "p95_cm"))]
+            for dim, (_, points, _) in DIMENSIONS.items() for i, v in enumerate(points)]
+    return markdown_table(["dimension", "value", "EKF median (cm)", "EKF p95 (cm)",
+                           "odometry median (cm)", "odometry p95 (cm)"], rows)
+
+
 def _main(argv: list[str] | None = None) -> None:
-    parser = OneLineParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("experiments/figures/sensitivity"))
-    parser.add_argument("--runs", type=int_at_least("--runs", 2), default=32)
-    parser.add_argument("--threads", type=int_at_least("--threads", 0), default=2)
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.add_argument("--replot", action="store_true",
-                        help="redraw sensitivity.png from OUT/sensitivity.json")
-    parser.add_argument("--resume", action="store_true",
-                        help="finish an interrupted sweep: the points kept in OUT.chunks/ "
-                             "are not run again")
-    args = parser.parse_args(argv)
-    if args.replot:
-        saved = read_saved_json(args.out / "sensitivity.json")
-        _plot(saved["dimensions"], saved["runs"], args.out / "sensitivity.png")
+    args = STUDY.parser().parse_args(argv)
+    if (saved := STUDY.saved(args)) is not None:
+        results = {d: {e: saved["dimensions"][d][e] for e in ("ekf", "odometry")}
+                   for d in DIMENSIONS}
+        STUDY.republish(args, _table(results),
+                        lambda png: _plot(saved["dimensions"], saved["runs"], png))
         return
-    check_out_dir(args.out)
+    STUDY.check(args)
     store = ChunkStore(args.out.with_name(args.out.name + ".chunks"), {
         **manifest("eight", 1, _config("ekf", "mass", 1.0), ["ekf", "odometry"],
                    list(range(args.runs)), args.runs),
@@ -156,20 +152,11 @@ def _main(argv: list[str] | None = None) -> None:
     finally:
         if bar is not None:
             bar.close()
-    args.out.mkdir(parents=True, exist_ok=True)
-    _plot(results, args.runs, args.out / "sensitivity.png")
     table = {dim: {"label": label, "points": list(points), **results[dim]}
              for dim, (label, points, _) in DIMENSIONS.items()}
-    atomic_write_text(args.out / "sensitivity.json",
-                      json.dumps({"runs": args.runs, "dimensions": table}, indent=2) + "\n")
+    STUDY.publish(args, {"runs": args.runs, "dimensions": table}, _table(results),
+                  lambda png: _plot(results, args.runs, png))
     remove_stores([store])  # the sweep is whole
-    print(f"{'dimension':>15} {'value':>7} {'ekf median':>11} {'ekf p95':>8} "
-          f"{'odometry median':>16} {'odometry p95':>13}  (cm)")
-    for dim, (_, points, _) in DIMENSIONS.items():
-        for i, v in enumerate(points):
-            e, o = results[dim]["ekf"][i], results[dim]["odometry"][i]
-            print(f"{dim:>15} {v:>7g} {e['median_cm']:>11.2f} {e['p95_cm']:>8.2f} "
-                  f"{o['median_cm']:>16.2f} {o['p95_cm']:>13.2f}")
 
 
 def main(argv: list[str] | None = None) -> int:

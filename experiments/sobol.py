@@ -21,7 +21,6 @@ prints the table.
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -38,21 +37,14 @@ from ddmr_mj.engines import (
     ChunkStore,
     StudyInterrupted,
     chunked,
-    make_engine,
     manifest,
     remove_stores,
 )
-from ddmr_mj.io import (
-    OneLineParser,
-    UsageError,
-    atomic_write_text,
-    check_out_dir,
-    int_at_least,
-    read_saved_json,
-)
+from ddmr_mj.io import UsageError, int_at_least
 from ddmr_mj.metrics import tracking_metrics
 from ddmr_mj.perturbation import DisturbanceConfig, PerturbationFactors
 from ddmr_mj.prepare import RobotVariant
+from ddmr_mj.study_script import StudyScript
 
 SCENARIO = "eight"
 ESTIMATORS_RUN = ("odometry", "ekf")
@@ -132,7 +124,7 @@ def _run(args, prob: dict, x: np.ndarray, seeds: list[int]) -> dict[str, np.ndar
         **manifest(SCENARIO, 1, _base("ekf"), list(ESTIMATORS_RUN), seeds, chunk),
         "design": {"n": args.n, "inputs": prob, "scramble_seed": args.design_seed}},
         resume=args.resume)
-    engine = make_engine(args.engine, args.scheduler, args.workers)
+    engine = STUDY.make_engine(args)
     out = {}
     try:
         for est in ESTIMATORS_RUN:
@@ -151,49 +143,37 @@ def _run(args, prob: dict, x: np.ndarray, seeds: list[int]) -> dict[str, np.ndar
     return out
 
 
+STUDY = StudyScript("sobol", __doc__, resume="the chunks", engine="local", chunk=72,
+                    replot=True)
+
+
 def _main(argv: list[str] | None = None) -> None:
-    parser = OneLineParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("experiments/figures/sobol"))
+    parser = STUDY.parser()
     parser.add_argument("--n", type=int_at_least("--n", 2), default=128,
                         help="Saltelli base sample size, a power of two (default 128: "
-                             "1152 robots per estimator)")
+                             "1152 robots per estimator); --chunk a multiple of 9")
     parser.add_argument("--design-seed", type=int_at_least("--design-seed", 0), default=0,
                         help="the Sobol sequence's scramble seed")
-    parser.add_argument("--threads", type=int_at_least("--threads", 0), default=2)
-    parser.add_argument("--engine", choices=("local", "dask"), default="local")
-    parser.add_argument("--workers", type=int_at_least("--workers", 1), default=2)
-    parser.add_argument("--scheduler", default=None, help="an existing Dask scheduler")
-    parser.add_argument("--chunk", type=int_at_least("--chunk", 1), default=72,
-                        help="robots per task, a multiple of 9 (default 72)")
-    parser.add_argument("--resume", action="store_true",
-                        help="finish an interrupted run from OUT.chunks/")
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
-    parser.add_argument("--replot", action="store_true",
-                        help="the indices, sobol.png and sobol.md again from the robots "
-                             "in OUT/sobol.json")
     args = parser.parse_args(argv)
     names = list(INPUTS)
     prob = sobol.problem(names, [(lo, hi) for _, lo, hi in INPUTS.values()])
-    if args.replot:  # the indices again from the robots' saved RMS, and the figures
-        saved = read_saved_json(args.out / "sobol.json")
+    if (saved := STUDY.saved(args)) is not None:  # the indices again from the saved RMS
         rms = {e: np.array([r[f"{e}_rms_m"] for r in saved["robots"]])
                for e in ESTIMATORS_RUN}
-        _write(args.out, saved["n"], saved["design_seed"], prob,
+        _write(args, saved["n"], saved["design_seed"], prob,
                [r["seed"] for r in saved["robots"]],
                np.array([[r[k] for k in names] for r in saved["robots"]]), rms)
         return
-    if args.scheduler is not None and args.engine != "dask":
-        raise UsageError("--scheduler is for --engine dask")
     try:
         x, seeds = sobol.design(prob, args.n, args.design_seed)
     except ValueError as exc:
         raise UsageError(f"--n: {exc}") from None
-    check_out_dir(args.out)
+    STUDY.check(args)
     rms = _run(args, prob, x, seeds)
-    _write(args.out, args.n, args.design_seed, prob, seeds, x, rms)
+    _write(args, args.n, args.design_seed, prob, seeds, x, rms)
 
 
-def _write(out: Path, n: int, design_seed: int, prob: dict, seeds: list[int],
+def _write(args, n: int, design_seed: int, prob: dict, seeds: list[int],
            x: np.ndarray, rms: dict) -> None:
     """The indices of each estimator's RMS, the table, the figure and the JSON."""
     names = prob["names"]
@@ -203,11 +183,7 @@ def _write(out: Path, n: int, design_seed: int, prob: dict, seeds: list[int],
     spread = {e: {"median_cm": float(100 * np.median(rms[e][independent])),
                   "p95_cm": float(100 * np.percentile(rms[e][independent], 95))}
               for e in ESTIMATORS_RUN}
-    out.mkdir(parents=True, exist_ok=True)
-    _plot(indices, n, out / "sobol.png")
-    table = _table(indices, spread)
-    atomic_write_text(out / "sobol.md", table)
-    atomic_write_text(out / "sobol.json", json.dumps({
+    STUDY.publish(args, {
         "n": n, "design_seed": design_seed, "scenario": SCENARIO,
         "inputs": {k: dict(zip(("label", "low", "high"), v, strict=True))
                    for k, v in INPUTS.items()},
@@ -216,8 +192,7 @@ def _write(out: Path, n: int, design_seed: int, prob: dict, seeds: list[int],
                     **{f"{e}_rms_m": float(rms[e][i]) for e in ESTIMATORS_RUN}}
                    for i, (s, row) in enumerate(zip(seeds, x, strict=True))],
         "base_config": as_dict(_base("ekf")),
-    }, indent=1) + "\n")
-    print(table, end="")
+    }, _table(indices, spread), lambda png: _plot(indices, n, png), indent=1)
 
 
 def main(argv: list[str] | None = None) -> int:

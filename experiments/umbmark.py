@@ -7,16 +7,14 @@ A 4 m square, clockwise and counter-clockwise, ``--runs`` robots each (seeds 0..
 disturbance torque on, each robot's own MPU-6050; ``--imu ideal`` for an error-free one),
 for the nominal HBE-RoboCar and for one with a 1% left/right wheel radius asymmetry (right
 wheels 1% larger), each followed by feedback from each estimator. Writes umbmark.json (every
-run's return error, the centres of gravity, E_max,syst), umbmark.png (the error clusters)
-and prints the table.
+run's return error, the centres of gravity, E_max,syst), umbmark.md (the table), umbmark.png
+(the error clusters) and prints the table.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import sys
-from pathlib import Path
 
 from ddmr_mj import exits
 
@@ -25,28 +23,25 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 
 from ddmr_mj import plotting
 from ddmr_mj.config import RunConfig, add_gate_option, add_imu_options, gates_with, sensors_with
-from ddmr_mj.io import (
-    OneLineParser,
-    atomic_write_text,
-    check_out_dir,
-    int_at_least,
-)
 from ddmr_mj.perturbation import PerturbationFactors
+from ddmr_mj.study_script import StudyScript, markdown_table
 from ddmr_mj.umbmark import LOST_M, RUNS, SIDE_M, bidirectional_square, e_max_syst
 
 ROBOTS = {"nominal": PerturbationFactors(),
           "asymmetry 1%": PerturbationFactors(wheel_radius_asymmetry=0.01)}
 
 
+STUDY = StudyScript("umbmark", __doc__, runs=RUNS, runs_min=1, threads=False)
+
+
 def _main(argv: list[str] | None = None) -> None:
-    parser = OneLineParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("experiments/figures/umbmark"))
-    parser.add_argument("--runs", type=int_at_least("--runs", 1), default=RUNS)
-    parser.add_argument("--estimators", default="odometry,ekf,truth")
+    parser = STUDY.parser()
+    parser.add_argument("--estimators", default="odometry,ekf,truth",
+                        help="comma-separated estimators (default odometry,ekf,truth)")
     add_imu_options(parser)
     add_gate_option(parser)
     args = parser.parse_args(argv)
-    check_out_dir(args.out)  # before the work, not after it
+    STUDY.check(args)  # before the work, not after it
     sensors = sensors_with(RunConfig().sensors, args.imu, args.gyro_scale_error)
     rows, doc = [], {"side_m": SIDE_M, "runs": args.runs, "imu": sensors.imu_profile,
                      "results": []}
@@ -79,16 +74,14 @@ def _main(argv: list[str] | None = None) -> None:
         ax.set_ylabel("y error (mm)")
         ax.set_aspect("equal", adjustable="datalim")
     plotting.legend_outside(axes[-1])
-    args.out.mkdir(parents=True, exist_ok=True)
-    plotting.save(fig, args.out / "umbmark.png")
-    atomic_write_text(args.out / "umbmark.json", json.dumps(doc, indent=2) + "\n")
-    print(f"UMBmark, {SIDE_M:g} m square, {args.runs} runs each way, IMU {sensors.imu_profile}")
-    print(f"{'robot':<14} {'estimator':<10} {'r_cg cw mm':>11} {'r_cg ccw mm':>12} "
-          f"{'E_max,syst mm':>14} {'lost':>5}")
-    for robot, est, cw, ccw, e, lost in rows:
-        print(f"{robot:<14} {est:<10} {cw:>11.1f} {ccw:>12.1f} {e:>14.1f} {lost:>5}")
-    print(f"(lost: runs whose estimate was ever more than {LOST_M:g} m from the truth, "
-          f"of {2 * args.runs})")
+    table = (f"UMBmark, {SIDE_M:g} m square, {args.runs} runs each way, IMU "
+             f"{sensors.imu_profile}; lost: runs whose estimate was ever more than "
+             f"{LOST_M:g} m from the truth, of {2 * args.runs}.\n\n"
+             + markdown_table(["robot", "estimator", "r_cg cw (mm)", "r_cg ccw (mm)",
+                               "E_max,syst (mm)", "lost"],
+                              [[robot, f"`{est}`", f"{cw:.1f}", f"{ccw:.1f}", f"{e:.1f}",
+                                str(lost)] for robot, est, cw, ccw, e, lost in rows]))
+    STUDY.publish(args, doc, table, lambda png: plotting.save(fig, png))
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ STAGES = [
     {"prepare", "plant", "metrics", "consistency"},
     {"simulation", "recording"},
     {"stepresponse", "study_outputs", "sink", "calibrate", "engines", "umbmark", "sobol",
-     "tyre"},
+     "tyre", "study_script"},
     {"run", "montecarlo", "reproduce", "cli", "api"},
 ]
 
