@@ -138,7 +138,7 @@ class StudyScript:
 
 
 def markdown_table(header: list[str], rows: list[list[str]]) -> str:
-    """A Markdown table of ``rows`` (cells as text) under ``header``."""
+    """A Markdown table of ``rows`` (each cell as ``str`` gives it) under ``header``."""
     lines = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    lines += ["| " + " | ".join(map(str, r)) + " |" for r in rows]
     return "\n".join(lines) + "\n"

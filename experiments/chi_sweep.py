@@ -16,9 +16,7 @@ against radius, one line per speed, a panel per robot and floor). About 2 minute
 
 from __future__ import annotations
 
-import json
 import sys
-from pathlib import Path
 
 from ddmr_mj import exits
 
@@ -28,10 +26,10 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj import ground, plotting
-from ddmr_mj.io import OneLineParser, atomic_write_text, check_writable
 from ddmr_mj.manoeuvres import CHI_GUESS, drive_steady
 from ddmr_mj.perturbation import PerturbationFactors, perturb
 from ddmr_mj.robot import NominalParameters
+from ddmr_mj.study_script import StudyScript
 
 #: Commanded turn radii, in half tracks (the turn in place is added).
 RADII = (2.0, 4.0, 8.0, 16.0, 32.0)
@@ -111,25 +109,24 @@ def figure(rows: list[dict]):
     return fig
 
 
+STUDY = StudyScript("chi_sweep", __doc__, threads=False, out="experiments/figures/ground")
+
+
 def main(argv=None) -> int:
-    parser = OneLineParser(prog="python experiments/chi_sweep.py", description=__doc__.split(
-        "\n\n")[0])
-    parser.add_argument("--out", type=Path, default=Path("experiments/figures/ground"))
+    parser = STUDY.parser()
     parser.add_argument("--quick", action="store_true",
                         help="two speeds and three radii (a test's grid)")
     args = parser.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    check_writable(args.out / "chi_sweep.json")
+    STUDY.check(args)
     rows = []
     for name in ROBOTS:
         for surface in ground.SURFACES:
-            print(f"{name} on {surface} ...", file=sys.stderr, flush=True)
+            if not args.quiet:
+                print(f"{name} on {surface} ...", file=sys.stderr, flush=True)
             rows += sweep(name, surface, args.quick)
     with exits.deferred():
-        atomic_write_text(args.out / "chi_sweep.json", json.dumps(rows, indent=1) + "\n")
-        atomic_write_text(args.out / "chi_sweep.md", table(rows))
-        plotting.save(figure(rows), args.out / "chi_sweep")
-    print(table(rows))
+        STUDY.publish(args, rows, table(rows), lambda png: plotting.save(figure(rows), png),
+                      indent=1)
     return exits.OK
 
 

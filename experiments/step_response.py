@@ -5,15 +5,13 @@
 Drives the nominal robot on the floor: both sides 0 -> 0.14 m/s at t = 0, then a turning
 step (R 0.24, L 0.04 m/s) at t = 2.5 s. Writes step_response.png (velocities and the four
 motor voltages) and step_response.json (overshoot, rise, settling, steady-state error and
-largest voltage per step and side), step_response.rrd (the same, for the Rerun viewer),
-and prints the table.
+largest voltage per step and side), step_response.md (the table), step_response.rrd (the
+same, for the Rerun viewer), and prints the table.
 """
 
 from __future__ import annotations
 
-import json
 import sys
-from pathlib import Path
 
 from ddmr_mj import exits
 
@@ -21,22 +19,31 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
     exits.quit_on_signal_while_starting()
 
 from ddmr_mj import plotting, recording
-from ddmr_mj.io import (
-    OneLineParser,
-    atomic_write_text,
-    check_out_dir,
-)
 from ddmr_mj.metrics import step_metrics
 from ddmr_mj.robot import NominalParameters, RobotIndex, load_model
 from ddmr_mj.stepresponse import step_response
+from ddmr_mj.study_script import StudyScript, markdown_table
+
+STUDY = StudyScript("step_response", __doc__, threads=False, out="experiments/figures")
+
+
+def _table(metrics: list[dict]) -> str:
+    """The figures on the 50 ms centred mean of the true wheel speed, raw 10 ms ones in []."""
+    return ("Figures on the 50 ms centred mean of the true wheel speed; the raw 10 ms "
+            "samples' in [].\n\n" + markdown_table(
+                ["step", "side", "from (m/s)", "to (m/s)", "overshoot (%)", "rise (s)",
+                 "settling (s)", "steady-state error (%)", "largest voltage (V)"],
+                [[m["step"], m["side"], f"{m['from_mps']:.2f}", f"{m['to_mps']:.2f}",
+                  f"{m['overshoot_percent']:.2f} [{m['raw']['overshoot_percent']:.2f}]",
+                  f"{m['rise_time_s']:.3f}",
+                  f"{m['settling_time_s']:.3f} [{m['raw']['settling_time_s']:.3f}]",
+                  f"{m['steady_state_error_percent']:.3f}", f"{m['max_abs_voltage_v']:.2f}"]
+                 for m in metrics]))
 
 
 def _main(argv: list[str] | None = None) -> None:
-    parser = OneLineParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("experiments/figures"))
-    args = parser.parse_args(argv)
-    check_out_dir(args.out)  # before the work, not after it
-    args.out.mkdir(exist_ok=True)
+    args = STUDY.parser().parse_args(argv)
+    STUDY.check(args)  # before the work, not after it
     st = step_response()
     metrics = step_metrics(st)
     fig, (ax_v, ax_u) = plotting.figure(2, 1, figsize=(7, 5.5), sharex=True)
@@ -57,23 +64,12 @@ def _main(argv: list[str] | None = None) -> None:
     ax_u.set_ylabel("motor voltage (V)")
     ax_u.set_xlabel("time (s)")
     plotting.legend_outside(ax_u)
-    plotting.save(fig, args.out / "step_response.png")
-    atomic_write_text(args.out / "step_response.json", json.dumps(metrics, indent=2) + "\n")
+    STUDY.publish(args, metrics, _table(metrics), lambda png: plotting.save(fig, png))
     out = recording.Output(args.out / "step_response.rrd", layout=recording.step_blueprint())
     model = load_model()
     recording.Recorder(out.rec, model, NominalParameters.from_model(model),
                        {"scenario": "step (Fig. 8)"}).send_step(st)
     out.close()
-    print("figures on the 50 ms centred mean of the true wheel speed; raw 10 ms samples in []")
-    print(f"{'step':>4} {'side':>5} {'from':>5} {'to':>5} {'OS %':>13} {'rise s':>7} "
-          f"{'settle s':>15} {'sse %':>6} {'|u|max V':>8}")
-    for m in metrics:
-        r = m["raw"]
-        print(f"{m['step']:>4} {m['side']:>5} {m['from_mps']:>5.2f} {m['to_mps']:>5.2f} "
-              f"{m['overshoot_percent']:>5.2f} [{r['overshoot_percent']:5.2f}] "
-              f"{m['rise_time_s']:>7.3f} {m['settling_time_s']:>6.3f} "
-              f"[{r['settling_time_s']:6.3f}] {m['steady_state_error_percent']:>6.3f} "
-              f"{m['max_abs_voltage_v']:>8.2f}")
 
 
 def main(argv: list[str] | None = None) -> int:
