@@ -196,7 +196,7 @@ def factors_from_args(args) -> PerturbationFactors | None:
 
 
 #: The ideal IMU and the paper's three uncertainty ranges (the defaults are the MPU-6050
-#: and the extended uncertainty): what experiments/step_consistency.py runs, and the
+#: and the extended uncertainty): what experiments/archive/step_consistency.py runs, and the
 #: studies of CHANGELOG.md that were measured so; ``RunConfig(**IDEAL_IMU_PAPER_RANGES)``.
 IDEAL_IMU_PAPER_RANGES = {"sensors": SensorConfig.profile("ideal"),
                           "ranges": PerturbationRanges.paper()}

@@ -74,8 +74,9 @@ def _section(doc: str, title: str) -> str | None:
     return m.group(1) if m else None
 
 
-@pytest.mark.parametrize("name,func", list(_public_callables()), ids=lambda v: str(v)[:30])
-def test_every_public_function_has_numpydoc_parameters_and_returns(name, func):
+@pytest.mark.parametrize("name", [n for n, _ in _public_callables()])
+def test_every_public_function_has_numpydoc_parameters_and_returns(name):
+    func = dict(_public_callables())[name]
     doc = inspect.cleandoc(func.__doc__ or "")
     assert _section(doc, "Returns"), f"{name}: no Returns section"
     params = [p for p in inspect.signature(func).parameters.values() if p.name != "self"]

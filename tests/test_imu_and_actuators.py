@@ -380,11 +380,14 @@ def test_umbmark_with_perfect_estimates_finds_no_error_and_odometry_finds_its_dr
 
 
 def _experiment(name: str):
-    """The module of experiments/NAME.py (not a package: loaded from its file)."""
+    """The module of a study script (experiments/, experiments/archive/) or of the tyre's
+    reference (tests/tyre_reference.py), loaded from its file."""
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).parents[1] / "experiments" / f"{name}.py"
+    root = Path(__file__).parents[1]
+    path = next(p for d in ("experiments", "experiments/archive", "tests")
+                if (p := root / d / f"{name}.py").exists())
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -392,7 +395,7 @@ def _experiment(name: str):
 
 
 def test_the_step_consistency_experiment_swaps_the_noise_terms_only(monkeypatch):
-    """experiments/step_consistency.py's third column: the 0.5 ms calibration with the
+    """experiments/archive/step_consistency.py's third column: the 0.5 ms calibration with the
     1 ms calibration's noise terms, and nothing else of it; the loader restored after."""
     from ddmr_mj.calibration import NOISE_TERMS, Calibration
 
@@ -423,7 +426,7 @@ def test_the_step_consistency_experiment_swaps_the_noise_terms_only(monkeypatch)
 
 
 def test_the_step_bootstrap_pairs_robots_by_seed(tmp_path):
-    """experiments/step_bootstrap.py: robots paired by estimator and seed whatever the row
+    """experiments/archive/step_bootstrap.py: robots paired by estimator and seed whatever the row
     order; a uniform +10% gives +10.0% with a zero-width interval; odometry's noisy shift
     gives an interval that holds the point change."""
     mod = _experiment("step_bootstrap")
@@ -448,7 +451,7 @@ def test_the_step_bootstrap_pairs_robots_by_seed(tmp_path):
 
 
 def test_a_slalom_turns_at_the_calibrated_chi_and_the_fit_recovers_chi():
-    """experiments/chi_regimes.py: chi on one slalom cycle at the eight's speed and peak yaw
+    """experiments/archive/chi_regimes.py: chi on one slalom cycle at the eight's speed and peak yaw
     rate, against the calibration's chi from steady arcs and spins (another method).
     Measured: 1.849 against 1.838 (+0.6%); the 24 slaloms of two cycles at 1 and 0.5 ms
     lie within -0.7% and +3.7% of their calibration. Bound: 5%."""
@@ -463,7 +466,7 @@ def test_a_slalom_turns_at_the_calibrated_chi_and_the_fit_recovers_chi():
 
 
 def test_the_contact_log_sees_a_turning_robot_lift_its_wheels():
-    """experiments/contact_hop.py: driving straight, every tyre touches the floor at every
+    """experiments/archive/contact_hop.py: driving straight, every tyre touches the floor at every
     physics step and the normal forces carry the weight; turning in place, the wheels leave
     the floor (MuJoCo's convex contact slides by separating). Measured over 1 s at 1 ms:
     36.9% of the wheel-steps off the floor, a wheel off at 77% of the steps, the normal
@@ -484,7 +487,7 @@ def test_the_contact_log_sees_a_turning_robot_lift_its_wheels():
 
 
 def test_the_explicit_tyre_holds_the_robot_and_keeps_its_wheels_down(tmp_path):
-    """experiments/explicit_tyre.py: the copy has no MuJoCo tyre contacts; at rest the
+    """tests/tyre_reference.py: the copy has no MuJoCo tyre contacts; at rest the
     callback's tyres hold the chassis at the static deflection (measured: 3e-17 m away,
     bound 1e-6 m);
     turning in place, where MuJoCo's contact lifts a wheel at 77% of the steps (the test
@@ -493,7 +496,7 @@ def test_the_explicit_tyre_holds_the_robot_and_keeps_its_wheels_down(tmp_path):
 
     from ddmr_mj.manoeuvres import SidePI
 
-    mod = _experiment("explicit_tyre")
+    mod = _experiment("tyre_reference")
     path = mod.frictionless_copy(tmp_path)
     model = mujoco.MjModel.from_xml_path(str(path))
     data = mujoco.MjData(model)
@@ -517,8 +520,8 @@ def test_the_explicit_tyre_holds_the_robot_and_keeps_its_wheels_down(tmp_path):
 
 
 def test_a_calibration_takes_another_ones_noise_terms_only():
-    """Calibration.with_noise_of (experiments/explicit_tyre.py --noise committed,
-    experiments/step_consistency.py): the tyre calibration keeps its chi, radius and
+    """Calibration.with_noise_of (tests/tyre_reference.py --noise committed,
+    experiments/archive/step_consistency.py): the tyre calibration keeps its chi, radius and
     sideslip and takes every noise term of the other calibration."""
     from ddmr_mj.calibration import NOISE_TERMS, Calibration
 

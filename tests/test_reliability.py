@@ -548,13 +548,14 @@ def test_calibrate_check_of_a_stale_file_is_exit_4(monkeypatch):
                                          ("sobol", "no/such/dir"),
                                          ("saturation", "no/such/dir"),
                                          ("growth", "no/such/dir"),
-                                         ("chi_regimes", "no/such/dir"),
-                                         ("contact_hop", "no/such/dir"),
-                                         ("explicit_tyre", "no/such/dir"),
-                                         ("tyre_convergence", "no/such/dir"),
+                                         ("archive/chi_regimes", "no/such/dir"),
+                                         ("archive/contact_hop", "no/such/dir"),
+                                         ("../tests/tyre_reference", "no/such/dir"),
+                                         ("archive/tyre_convergence", "no/such/dir"),
                                          ("step_nees", "no/such/dir")])
 def test_experiments_check_their_output_before_the_work(monkeypatch, capsys, script, out):
-    spec = importlib.util.spec_from_file_location(script, REPO / "experiments" / f"{script}.py")
+    spec = importlib.util.spec_from_file_location(Path(script).name,
+                                                  REPO / "experiments" / f"{script}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     monkeypatch.chdir(REPO)

@@ -94,20 +94,17 @@ def test_no_module_tells_the_history_of_the_versions():
 #: and a version's number with a patch level ("0.7.0;", "(0.9.0)"; not a stand-in "0.0.0").
 PROSE_NOTE = re.compile(VERSION_NOTE.pattern.rsplit("|", 1)[0])
 VERSION_NUMBER = re.compile(r"\b0\.(?!0\.0\b)\d+\.\d+\b")
-#: Studies that read committed outputs of earlier versions, under those versions' names
-#: (their docstrings must say which version made what they read).
-READS_OLD_STUDIES = {"experiments/tyre_convergence.py", "experiments/step_bootstrap.py"}
 
 
 def test_no_test_study_or_tool_tells_the_history_of_the_versions():
     """The same rule for the tests, the studies, the benchmarks and the tools: a measured
-    bound says what it was measured on, not in which version; history is CHANGELOG.md's."""
+    bound says what it was measured on, not in which version; history is CHANGELOG.md's
+    (and experiments/archive/'s, the studies of earlier versions, which its README names)."""
     root = PACKAGE.parent
     found = [f"{path.relative_to(root)}:{i}: {line.strip()[:80]}"
              for folder in ("tests", "experiments", "benchmarks", "tools")
              for path in sorted((root / folder).glob("*.py"))
              if path.name != "test_structure.py"
-             and str(path.relative_to(root)) not in READS_OLD_STUDIES
              for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1)
              if "__version__" not in line and "127.0.0" not in line
              and (PROSE_NOTE.search(line) or VERSION_NUMBER.search(line))]

@@ -62,10 +62,9 @@ def _study_scripts():
             yield path.stem
 
 
-#: Scripts that take an output directory of their own making: the MuJoCo's-contact
-#: studies of earlier defaults and the tools that read other studies' outputs.
-OWN_OUTPUT = {"chi_regimes", "contact_hop", "explicit_tyre", "tyre_convergence",
-              "step_nees", "viewer_screenshot", "convergence"}
+#: Scripts that take an output directory of their own making: the README's picture (a
+#: PNG path), and two studies over physics steps whose outputs are per step.
+OWN_OUTPUT = {"viewer_screenshot", "step_nees", "convergence"}
 
 
 def test_every_study_with_an_output_directory_takes_it_from_the_runner():

@@ -19,7 +19,10 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _experiment(name: str):
-    path = REPO / "experiments" / f"{name}.py"
+    """The module of a study script (experiments/, experiments/archive/) or of the tyre's
+    reference (tests/tyre_reference.py), loaded from its file."""
+    path = next(p for d in ("experiments", "experiments/archive", "tests")
+                if (p := REPO / d / f"{name}.py").exists())
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -41,11 +44,11 @@ def _drive(model, callback=None, steps=3000):
 
 
 def test_the_plugin_applies_the_same_forces_as_the_python_reference_bit_for_bit(tmp_path):
-    """experiments/explicit_tyre.py's ``mjcb_passive`` callback is a second, independent
+    """tests/tyre_reference.py's ``mjcb_passive`` callback is a second, independent
     implementation of the force law (numpy and mj_applyFT from Python). Driven through the
     same 3 s of voltages, the plugin's robot and the callback's end in the same state, to
     the bit (measured: equal). The voltages move the robot 1 m and turn it by 1.9 rad."""
-    mod = _experiment("explicit_tyre")
+    mod = _experiment("tyre_reference")
     mod._nominal()  # the callback reads the nominal mass; not while it runs
     k, _ = tyre.constants(mod._nominal())
     assert k == pytest.approx(mujoco.mj_getTotalmass(mod._nominal()) / 4 * 9.81 / 5e-4,
@@ -241,7 +244,7 @@ def test_a_consider_state_keeps_its_prior_and_never_moves_and_batches_bit_for_bi
 
 
 def test_the_convergence_table_pairs_robots_by_seed_and_counts_the_lost(tmp_path):
-    """experiments/tyre_convergence.py: robots paired by estimator and seed whatever the
+    """experiments/archive/tyre_convergence.py: robots paired by estimator and seed whatever the
     row order, seeds missing from the half-step study left out, the change of the median
     and one robot's change computed on the pairs, a robot over 0.5 m RMS counted lost."""
     mod = _experiment("tyre_convergence")

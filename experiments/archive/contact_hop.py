@@ -1,7 +1,7 @@
 """How often the HBE-RoboCar's wheels leave the floor: the calibration manoeuvres and the
 study's own eight and flower, at each physics step.
 
-    python experiments/contact_hop.py [--steps 0.001,0.0005,0.00025] [--out DIR]
+    python experiments/archive/contact_hop.py [--steps 0.001,0.0005,0.00025] [--out DIR]
 
 Issue 11, item 1 (docs/ground_truth.md, "Why nothing in the MJCF converged: the robot
 hops"). MuJoCo's contact model is convex, not complementarity-based: a contact can only
@@ -52,7 +52,7 @@ from ddmr_mj.robot import CONTACT_MODEL, NominalParameters, RobotIndex, load_mod
 #: 0.7; the default since, the explicit tyre, does not hop).
 MODEL = CONTACT_MODEL
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 MEASURE_S = 5.0
 #: The stretch of the normal-force figure: 0.5 s, from this many seconds into the measuring.
 PLOT_FROM_S, PLOT_S = 1.0, 0.5
@@ -245,7 +245,7 @@ def table(rows: list[dict]) -> str:
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return ("Share of wheel-steps with the tyre off the floor · the yaw rate's standard "
             "deviation against its mean (turning manoeuvres), per physics step; "
-            "`python experiments/contact_hop.py`.\n\n" + head + "\n".join(lines) + "\n")
+            "`python experiments/archive/contact_hop.py`.\n\n" + head + "\n".join(lines) + "\n")
 
 
 def figure(traces: dict, step: float, ws: float) -> bytes:

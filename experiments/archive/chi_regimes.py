@@ -1,6 +1,6 @@
 """The effective-track ratio chi in the turning regimes of the calibration and of the eight.
 
-    python experiments/chi_regimes.py [--steps 0.002,0.001,0.0005,0.00025] [--out DIR]
+    python experiments/archive/chi_regimes.py [--steps 0.002,0.001,0.0005,0.00025] [--out DIR]
 
 Issue 11, item 1 (docs/ground_truth.md, "A calibration matched to the trajectories'
 turning"). Odometry's error on the eight is the gap between the chi the eight turns at and
@@ -46,7 +46,7 @@ from ddmr_mj.robot import CONTACT_MODEL, NominalParameters, RobotIndex, load_mod
 #: 0.7; the default since, the explicit tyre, does not hop).
 MODEL = CONTACT_MODEL
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 SPEEDS = (0.10, 0.14)  # m/s: the flower's and the eight's
 AMPLITUDES = (0.2, 0.35, 0.6)  # rad/s: the eight's peak yaw rate is 0.35
 PERIODS = (10.0, 20.0)  # s
@@ -134,7 +134,7 @@ def table(rows: list[dict]) -> str:
 
 
 def _main(argv: list[str] | None = None) -> None:
-    p = OneLineParser(prog="python experiments/chi_regimes.py",
+    p = OneLineParser(prog="python experiments/archive/chi_regimes.py",
                       description=__doc__.splitlines()[0])
     p.add_argument("--steps", default="0.002,0.001,0.0005,0.00025",
                    help="physics steps in seconds, comma-separated (each needs its "

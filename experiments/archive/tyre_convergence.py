@@ -1,6 +1,6 @@
 """MuJoCo's tyre contact against the explicit tyre: the Monte Carlo figures at 1 and 0.5 ms.
 
-    python experiments/tyre_convergence.py [--out experiments/figures/tyre]
+    python experiments/archive/tyre_convergence.py [--out experiments/figures/tyre]
 
 Issue 11, item 1 (docs/ground_truth.md, "The explicit tyre"). Reads committed
 ``ddmr-mj montecarlo`` studies (each ``runs.csv``), pairs their robots by estimator and
@@ -45,7 +45,7 @@ from ddmr_mj.io import (
     check_writable,
 )
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 FIG = REPO / "experiments" / "figures"
 #: (plant, studies at 1 ms, at 0.5 ms or None, scenarios): each a directory of
 #: SCENARIO/runs.csv; an estimator is tabulated from the pair that holds it at both steps.
@@ -124,7 +124,7 @@ def table(rows: list[dict]) -> str:
         "Median and p95 RMS and median final position error (cm) over 256 perturbed robots "
         "(seeds 0-255, the defaults: MPU-6050, extended uncertainty), at 1 and 0.5 ms, and "
         "their change; one robot's change of its final error (median); robots lost (RMS "
-        f"over {LOST_M:g} m). `python experiments/tyre_convergence.py`. The studies: "
+        f"over {LOST_M:g} m). `python experiments/archive/tyre_convergence.py`. The studies: "
         "`ddmr-mj montecarlo SCENARIO --runs 256 --estimators E [--model hbe_robocar_tyre] "
         "[--physics-dt 0.0005] --out DIR`.", "",
         "| plant | scenario | estimator | median RMS 1 → 0.5 ms | p95 RMS | median final | "
@@ -175,7 +175,7 @@ def plot(rows: list[dict]) -> bytes:
 
 
 def _main(argv: list[str] | None = None) -> None:
-    p = OneLineParser(prog="python experiments/tyre_convergence.py",
+    p = OneLineParser(prog="python experiments/archive/tyre_convergence.py",
                       description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, default=FIG / "tyre")
     args = p.parse_args(argv)

@@ -1,6 +1,6 @@
 """Does the calibration or the physics move the filters' consistency with the step?
 
-    python experiments/step_consistency.py [--scenario flower] [--runs 64] [--threads 2]
+    python experiments/archive/step_consistency.py [--scenario flower] [--runs 64] [--threads 2]
 
 Issue 11, item 1: halving the physics step moves the EKF's ANEES by more than 10%. The
 same perturbed robots (seeds 0..runs-1; the ideal IMU and the paper's three ranges, the
@@ -59,7 +59,7 @@ def column(scenario: str, runs: int, threads: int, step: float | None,
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = OneLineParser(prog="python experiments/step_consistency.py", description=__doc__)
+    p = OneLineParser(prog="python experiments/archive/step_consistency.py", description=__doc__)
     p.add_argument("--scenario", choices=("eight", "flower", "square"), default="flower")
     p.add_argument("--runs", type=int_at_least("--runs", 2), default=64)
     p.add_argument("--threads", type=int_at_least("--threads", 0), default=0)

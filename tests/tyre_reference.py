@@ -1,12 +1,12 @@
 """A prototype: the HBE-RoboCar on an explicit tyre model instead of MuJoCo's contact, and
 whether odometry's figures on the eight then converge in the physics step.
 
-    python experiments/explicit_tyre.py [--runs 64] [--steps 0.001,0.0005]
+    python tests/tyre_reference.py [--runs 64] [--steps 0.001,0.0005]
         [--estimator odometry|ekf] [--noise own|committed] [--imu mpu6050|ideal]
         [--out DIR]
 
 Issue 11, item 1 (docs/ground_truth.md, "Why nothing in the MJCF converged: the robot
-hops"). ``experiments/contact_hop.py`` shows the wheels leaving the floor in every turn,
+hops"). ``experiments/archive/contact_hop.py`` shows the wheels leaving the floor in every turn,
 because MuJoCo's convex contact can only slide by separating. This replaces the tyres'
 MuJoCo contacts (their ``contype`` and ``conaffinity`` set to 0 in a copy of the MJCF) by
 forces computed each physics step in a ``mjcb_passive`` callback, for each tyre sphere of
@@ -267,7 +267,7 @@ def _main(argv: list[str] | None = None) -> None:
 
 def report(rows: list[dict]) -> str:
     lines = [f"The eight, {rows[0]['estimator']}, {len(rows[0]['rms_m'])} perturbed robots "
-             "(seeds 0...); `python experiments/explicit_tyre.py`.", "",
+             "(seeds 0...); `python tests/tyre_reference.py`.", "",
              "| step | chi | nominal RMS | tyre-steps off the floor (nominal) | "
              f"median RMS | median final | robots over {LOST_M:g} m RMS |",
              "| --- | --- | --- | --- | --- | --- | --- |"]

@@ -1,17 +1,16 @@
 """How precisely a Monte Carlo measures the change of its figures when the step is halved.
 
-    python experiments/step_bootstrap.py [--at DIR] [--half DIR] [--resamples 4000]
+    python experiments/archive/step_bootstrap.py [--at DIR] [--half DIR] [--resamples 4000]
                                          [--seed 0] [--robots N]
 
-Reads two ``ddmr-mj montecarlo`` studies of the same robots (``runs.csv``; default: the
-0.6 headline on MuJoCo's contact at 1 ms and its 0.5 ms re-run, experiments/figures/contact;
-for the explicit tyre see experiments/tyre_convergence.py), pairs their rows by estimator and seed,
-and prints for each estimator and figure (median RMS and median final position error) the
-change of the median and its 95% interval over ``--resamples`` bootstrap resamples of the
-robots (numpy Generator seeded by ``--seed``), with the median robot-by-robot difference
-and the median and largest robot-by-robot relative change. ``--robots N`` keeps the N
-lowest seeds.
-Issue 11, item 1 (docs/ground_truth.md).
+Reads two ``ddmr-mj montecarlo`` studies of the same robots (``runs.csv``; default: the 0.6
+headline on MuJoCo's contact at 1 ms and its 0.5 ms re-run, experiments/figures/contact; for
+the explicit tyre see experiments/archive/tyre_convergence.py), pairs their rows by
+estimator and seed, and prints for each estimator and figure (median RMS and median final
+position error) the change of the median and its 95% interval over ``--resamples`` bootstrap
+resamples of the robots (numpy Generator seeded by ``--seed``), with the median
+robot-by-robot difference and the median and largest robot-by-robot relative change.
+``--robots N`` keeps the N lowest seeds. Issue 11, item 1 (docs/ground_truth.md).
 """
 
 from __future__ import annotations
@@ -30,7 +29,7 @@ import numpy as np
 from ddmr_mj.io import OneLineParser, UsageError, int_at_least
 
 FIGURES = (("rms_position_error_m", "median RMS"), ("final_position_error_m", "median final"))
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _runs(path: Path) -> dict[tuple[str, int], dict]:
@@ -55,7 +54,7 @@ def change(a: np.ndarray, b: np.ndarray, resamples: int, rng: np.random.Generato
 
 
 def _main(argv: list[str] | None = None) -> None:
-    p = OneLineParser(prog="python experiments/step_bootstrap.py",
+    p = OneLineParser(prog="python experiments/archive/step_bootstrap.py",
                       description=__doc__.splitlines()[0])
     p.add_argument("--at", type=Path, default=REPO / "experiments/figures/contact/1ms",
                    help="the study (a directory of SCENARIO/runs.csv) at the default step "
