@@ -23,12 +23,12 @@ import mujoco
 import numpy as np
 from bare import ROLL_VOLTS, TURN_VOLTS, timed_steps
 
-from ddmr_mj.config import LOW_LEVEL_PERIOD, RunConfig
-from ddmr_mj.perturbation import perturb
-from ddmr_mj.plant import BatchPlant, initial_qpos
-from ddmr_mj.robot import RobotIndex
-from ddmr_mj.simulation import run_batch
-from ddmr_mj.trajectories import eight
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.model.perturbation import perturb
+from ddmr_mj.model.robot import RobotIndex
+from ddmr_mj.sim.config import LOW_LEVEL_PERIOD, RunConfig
+from ddmr_mj.sim.plant import BatchPlant, initial_qpos
+from ddmr_mj.sim.simulation import run_batch
 
 
 def models(cfg: RunConfig, seeds):

@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ddmr_mj import montecarlo
+from ddmr_mj.study import montecarlo
 
 
 def study(out: Path, args, extra: list[str]) -> float:

@@ -35,16 +35,16 @@ import time
 
 import mujoco
 
-from ddmr_mj import simulation
-from ddmr_mj.backend import ScalarOps, VectorOps
-from ddmr_mj.config import RunConfig
-from ddmr_mj.controllers import AdaptiveLqr
-from ddmr_mj.estimators import filters
-from ddmr_mj.estimators.navmodel import NavModel
-from ddmr_mj.lowlevel import LowLevelController
-from ddmr_mj.plant import BatchPlant, SinglePlant
-from ddmr_mj.sensors import Encoders
-from ddmr_mj.trajectories import eight
+from ddmr_mj.control.controllers import AdaptiveLqr
+from ddmr_mj.control.lowlevel import LowLevelController
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.core.numbers import ScalarOps, VectorOps
+from ddmr_mj.estimation import filters
+from ddmr_mj.estimation.navmodel import NavModel
+from ddmr_mj.sensing.sensors import Encoders
+from ddmr_mj.sim import simulation
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.plant import BatchPlant, SinglePlant
 
 PARTS = ("physics", "sensing", "IMU model", "estimator: linearise",
          "estimator: predict P, updates", "high-level law", "low-level law", "actuation",

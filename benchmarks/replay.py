@@ -25,12 +25,13 @@ import time
 import mujoco
 import numpy as np
 
-from ddmr_mj import highlevel, recording
-from ddmr_mj.config import RunConfig
-from ddmr_mj.perturbation import perturb
-from ddmr_mj.plant import BatchPlant, SinglePlant, initial_qpos
-from ddmr_mj.simulation import run, run_batch
-from ddmr_mj.trajectories import eight
+from ddmr_mj.control import highlevel
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.model.perturbation import perturb
+from ddmr_mj.outputs import recording
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.plant import BatchPlant, SinglePlant, initial_qpos
+from ddmr_mj.sim.simulation import run, run_batch
 
 
 def replay_single(res) -> tuple[float, np.ndarray]:
@@ -55,14 +56,14 @@ def replay_single(res) -> tuple[float, np.ndarray]:
 
 
 def res_torque(res):
-    from ddmr_mj.prepare import Streams
+    from ddmr_mj.sim.setup import Streams
 
     streams = Streams.draw(res.setup, res.config, [res.config.seed])
     return streams.torque[0] if np.any(streams.torque) else None
 
 
 def replay_batch(res, cfg, seeds, nthread) -> float:
-    from ddmr_mj.prepare import Streams
+    from ddmr_mj.sim.setup import Streams
 
     models = [perturb(f, cfg.model).model for f in res.factors]
     plant = BatchPlant(models, nthread=nthread)

@@ -27,12 +27,13 @@ import mujoco
 import numpy as np
 from bare import ROLL_VOLTS, TURN_VOLTS, planar_speeds, timed_steps
 
-from ddmr_mj import plant, recording
-from ddmr_mj.config import LOW_LEVEL_PERIOD, RunConfig
-from ddmr_mj.plant import initial_qpos
-from ddmr_mj.robot import RobotIndex, load_model
-from ddmr_mj.simulation import run
-from ddmr_mj.trajectories import eight
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.model.robot import RobotIndex, load_model
+from ddmr_mj.outputs import recording
+from ddmr_mj.sim import plant
+from ddmr_mj.sim.config import LOW_LEVEL_PERIOD, RunConfig
+from ddmr_mj.sim.plant import initial_qpos
+from ddmr_mj.sim.simulation import run
 
 LAP = eight().duration  # one lap of the eight, s
 

@@ -23,9 +23,9 @@ import mujoco
 import numpy as np
 from replay import replay_single
 
-from ddmr_mj.config import RunConfig
-from ddmr_mj.simulation import run
-from ddmr_mj.trajectories import eight
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.simulation import run
 
 
 def main() -> int:

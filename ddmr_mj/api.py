@@ -8,9 +8,10 @@
 >>> batch.metrics["rms_position_error_m"]        # one value per robot
 
 A scenario is a built-in name (``square``, ``eight``, ``flower``) or any
-:class:`~ddmr_mj.trajectories.Trajectory`; settings are :class:`~ddmr_mj.config.RunConfig`
-fields, given as keywords or as a ``config``. ``res.trace`` holds every recorded array
-(:class:`~ddmr_mj.trace.Trace`, leading axis the robots, one for a single run).
+:class:`~ddmr_mj.control.trajectories.Trajectory`; settings are
+:class:`~ddmr_mj.sim.config.RunConfig` fields, given as keywords or as a ``config``.
+``res.trace`` holds every recorded array (:class:`~ddmr_mj.core.trace.Trace`, leading axis
+the robots, one for a single run).
 """
 
 from __future__ import annotations
@@ -21,12 +22,12 @@ import warnings
 
 import numpy as np
 
-from ddmr_mj.config import RunConfig
-from ddmr_mj.estimators import ESTIMATORS
-from ddmr_mj.metrics import tracking_metrics
-from ddmr_mj.prepare import past_the_end
-from ddmr_mj.trace import Trace
-from ddmr_mj.trajectories import BUILTIN, Trajectory, builtin
+from ddmr_mj.control.trajectories import BUILTIN, Trajectory, builtin
+from ddmr_mj.core.trace import Trace
+from ddmr_mj.estimation import ESTIMATORS
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.setup import past_the_end
+from ddmr_mj.study.metrics import tracking_metrics
 
 
 @dataclasses.dataclass
@@ -54,8 +55,8 @@ class Result:
     def metrics(self) -> dict:
         """The run's figures.
 
-        The tracking and estimation errors (`ddmr_mj.metrics.tracking_metrics`) and,
-        for a filter with a covariance, its consistency (`ddmr_mj.consistency`: each
+        The tracking and estimation errors (`ddmr_mj.study.metrics.tracking_metrics`) and,
+        for a filter with a covariance, its consistency (`ddmr_mj.study.consistency`: each
         average NEES and NIS and ``overconfident``).
 
         Returns
@@ -63,7 +64,7 @@ class Result:
         dict
             Name to value: a float for a single run, an array over the robots for a batch.
         """
-        from ddmr_mj import consistency
+        from ddmr_mj.study import consistency
 
         m = tracking_metrics(self.trace)
         if ESTIMATORS[self.config.estimator].capabilities.get("nees"):
@@ -84,7 +85,7 @@ class Result:
             Two panels: the desired, true and estimated paths (x and y in m), and the
             tracking and estimation position errors (cm) against time (s).
         """
-        from ddmr_mj import plotting
+        from ddmr_mj.outputs import plotting
 
         tr = self.trace
         fig, (ax, ax2) = plotting.figure(1, 2, figsize=(10, 4))
@@ -152,7 +153,7 @@ def run(scenario="eight", config: RunConfig | None = None, *, laps: int = 1,
     Result
         The run's trace, configuration and figures (floats).
     """
-    from ddmr_mj import simulation
+    from ddmr_mj.sim import simulation
 
     traj = _trajectory(scenario, laps, speed)
     cfg = _config(traj, config, settings)
@@ -184,7 +185,7 @@ def run_batch(scenario="eight", seeds=range(8), config: RunConfig | None = None,
     Result
         The batch's trace (robot axis in the order of ``seeds``) and figures (arrays).
     """
-    from ddmr_mj import simulation
+    from ddmr_mj.sim import simulation
 
     traj = _trajectory(scenario, laps, speed)
     cfg = _config(traj, config, settings)

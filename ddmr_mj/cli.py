@@ -17,14 +17,14 @@ from __future__ import annotations
 import importlib
 import sys
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 SUBCOMMANDS = {
     "run": ("ddmr_mj.run", "one scenario on one robot: tracking, estimation, a recording"),
-    "montecarlo": ("ddmr_mj.montecarlo", "a study over seeded perturbed robots"),
-    "calibrate": ("ddmr_mj.calibrate", "identify a robot's effective track and slip"),
-    "reproduce": ("ddmr_mj.reproduce", "the paper's uncertainty study, Figs. 9-19"),
-    "tyre": ("ddmr_mj.tyre", "write a robot's MJCF on the explicit tyre (no hopping)"),
+    "montecarlo": ("ddmr_mj.study.montecarlo", "a study over seeded perturbed robots"),
+    "calibrate": ("ddmr_mj.study.calibrate", "identify a robot's effective track and slip"),
+    "reproduce": ("ddmr_mj.study.reproduce", "the paper's uncertainty study, Figs. 9-19"),
+    "tyre": ("ddmr_mj.model.tyre", "write a robot's MJCF on the explicit tyre (no hopping)"),
     "estimators": (None, "list the estimators (--plugin MODULE: with a plugin's)"),
     "controllers": (None, "list the high- and low-level controllers"),
     "robots": (None, "list the shipped robots"),
@@ -75,8 +75,8 @@ def _main(argv: list[str] | None) -> int:
 
 def _listing(what: str, argv: list[str]) -> int:
     """``ddmr-mj estimators|controllers|robots``: each name with one line."""
-    from ddmr_mj.io import OneLineParser
-    from ddmr_mj.registry import load_plugins
+    from ddmr_mj.core.options import OneLineParser
+    from ddmr_mj.core.registry import load_plugins
 
     p = OneLineParser(prog=f"ddmr-mj {what}", description=SUBCOMMANDS[what][1])
     if what != "robots":
@@ -85,14 +85,14 @@ def _listing(what: str, argv: list[str]) -> int:
     args = p.parse_args(argv)
     load_plugins(getattr(args, "plugin", []))
     if what == "robots":
-        from ddmr_mj.robot import DEFAULT_MODEL, SHIPPED
+        from ddmr_mj.model.robot import DEFAULT_MODEL, SHIPPED
 
         rows = [(n, SHIPPED_NOTES[n] + (" (the default)" if n == DEFAULT_MODEL else ""))
                 for n in SHIPPED]
         groups = [("robots (--model NAME, or the path of your own MJCF)", rows)]
     else:
-        from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
-        from ddmr_mj.estimators import ESTIMATORS
+        from ddmr_mj.control.controllers import HIGH_LEVEL, LOW_LEVEL
+        from ddmr_mj.estimation import ESTIMATORS
 
         regs = ([("estimators (--estimator NAME)", ESTIMATORS)] if what == "estimators" else
                 [("high-level controllers (--controller NAME)", HIGH_LEVEL),

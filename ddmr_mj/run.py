@@ -2,7 +2,7 @@
 
 Runs one closed-loop scenario on a MuJoCo robot (the HBE-RoboCar unless ``--model``),
 prints a summary table, and optionally writes the figures as JSON. Settings come from
-``--config FILE`` (TOML, :mod:`ddmr_mj.config`) and the options, which override it. Bad input
+``--config FILE`` (TOML, :mod:`ddmr_mj.sim.config`) and the options, which override it. Bad input
 gives a one-line error and exit status 2.
 """
 
@@ -15,11 +15,11 @@ import sys
 import time
 from pathlib import Path
 
-from ddmr_mj import exits, report
+from ddmr_mj.core import exits, report
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
-from ddmr_mj.io import (
+from ddmr_mj.core.options import (
     MAX_LAPS,
     OneLineParser,
     UsageError,
@@ -35,8 +35,8 @@ from ddmr_mj.io import (
     positive_float,
     prog_name,
 )
-from ddmr_mj.provenance import environment
-from ddmr_mj.sink import Sink, add_viewer_options, serve
+from ddmr_mj.core.provenance import environment
+from ddmr_mj.outputs.sink import Sink, add_viewer_options, serve
 
 SCENARIOS = ("square", "eight", "flower", "waypoints", "step")
 
@@ -54,11 +54,11 @@ DEFAULT_SPEED = 0.1
 
 def build_parser() -> argparse.ArgumentParser:
     from ddmr_mj import __version__
-    from ddmr_mj.config import add_gate_option, add_imu_options, add_uncertainty_option
-    from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
-    from ddmr_mj.estimators import ESTIMATORS
-    from ddmr_mj.highlevel import METHODS
-    from ddmr_mj.robot import SHIPPED
+    from ddmr_mj.control.controllers import HIGH_LEVEL, LOW_LEVEL
+    from ddmr_mj.control.highlevel import METHODS
+    from ddmr_mj.estimation import ESTIMATORS
+    from ddmr_mj.model.robot import SHIPPED
+    from ddmr_mj.sim.config import add_gate_option, add_imu_options, add_uncertainty_option
 
     # `ddmr-mj run --help` says ddmr-mj run, `python -m ddmr_mj.run --help` says that.
     prog = prog_name("run", "python -m ddmr_mj.run")
@@ -134,7 +134,7 @@ def _progress(duration_s: float, quiet: bool):
         __import__(deferred)
     if quiet:
         return None
-    from ddmr_mj.progress import Progress
+    from ddmr_mj.core.progress import Progress
 
     return Progress(duration_s, "s simulated", "simulating", delay=PROGRESS_DELAY)
 
@@ -144,7 +144,7 @@ def run_config(args, factors):
     on the command line on top."""
     import dataclasses
 
-    from ddmr_mj import config as cfg
+    from ddmr_mj.sim import config as cfg
 
     base = cfg.from_toml(args.config) if args.config is not None else cfg.RunConfig()
     over = {k: v for k, v in (("estimator", args.estimator), ("controller", args.controller),
@@ -171,12 +171,12 @@ def run_config(args, factors):
 
 
 def _step(args, config, stream: Sink) -> dict:
-    from ddmr_mj import recording
-    from ddmr_mj.config import factors_from_args
-    from ddmr_mj.metrics import step_metrics
-    from ddmr_mj.perturbation import PerturbationFactors, perturb
-    from ddmr_mj.robot import NominalParameters, load_model
-    from ddmr_mj.stepresponse import step_response
+    from ddmr_mj.model.perturbation import PerturbationFactors, perturb
+    from ddmr_mj.model.robot import NominalParameters, load_model
+    from ddmr_mj.outputs import recording
+    from ddmr_mj.sim.config import factors_from_args
+    from ddmr_mj.study.metrics import step_metrics
+    from ddmr_mj.study.stepresponse import step_response
 
     factors = factors_from_args(args) or PerturbationFactors()
     t0 = time.perf_counter()
@@ -205,7 +205,7 @@ def _step(args, config, stream: Sink) -> dict:
 
 
 def _trajectory(args):
-    from ddmr_mj.trajectories import WaypointError, builtin, waypoints
+    from ddmr_mj.control.trajectories import WaypointError, builtin, waypoints
 
     if args.scenario != "waypoints":
         try:
@@ -222,14 +222,15 @@ def _trajectory(args):
 
 
 def _closed_loop(args, config, stream: Sink):
-    from ddmr_mj import consistency, recording
-    from ddmr_mj.config import as_dict
-    from ddmr_mj.estimators import ESTIMATORS
-    from ddmr_mj.metrics import tracking_metrics
-    from ddmr_mj.perturbation import perturb
-    from ddmr_mj.prepare import past_the_end, prepare
-    from ddmr_mj.robot import floor_note
-    from ddmr_mj.simulation import run
+    from ddmr_mj.estimation import ESTIMATORS
+    from ddmr_mj.model.perturbation import perturb
+    from ddmr_mj.model.robot import floor_note
+    from ddmr_mj.outputs import recording
+    from ddmr_mj.sim.config import as_dict
+    from ddmr_mj.sim.setup import past_the_end, prepare
+    from ddmr_mj.sim.simulation import run
+    from ddmr_mj.study import consistency
+    from ddmr_mj.study.metrics import tracking_metrics
 
     traj = _trajectory(args)
     try:
@@ -326,12 +327,12 @@ def _validate(args, stream: Sink) -> None:
 
 
 def _main(argv: list[str] | None) -> int:
-    from ddmr_mj.registry import load_plugins, plugin_args
+    from ddmr_mj.core.registry import load_plugins, plugin_args
 
     argv = sys.argv[1:] if argv is None else list(argv)
     load_plugins(plugin_args(argv))  # before the parser: plugins add choices to it
     args = build_parser().parse_args(argv)
-    from ddmr_mj.config import factors_from_args
+    from ddmr_mj.sim.config import factors_from_args
 
     config = run_config(args, factors_from_args(args))
     stream = Sink(args, config.estimator, config.seed)
@@ -383,7 +384,7 @@ def _main(argv: list[str] | None) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m ddmr_mj.run``; returns the exit status (see :mod:`ddmr_mj.exits`)."""
+    """``python -m ddmr_mj.run``; returns the exit status (see :mod:`ddmr_mj.core.exits`)."""
     return exits.run_main(lambda: _main(argv))
 
 

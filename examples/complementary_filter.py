@@ -10,8 +10,8 @@ Monte Carlo reports its errors but no NEES.
 
 import numpy as np
 
-from ddmr_mj.estimators import ESTIMATORS
-from ddmr_mj.kinematics import wrap_angle
+from ddmr_mj.core.kinematics import wrap_angle
+from ddmr_mj.estimation import ESTIMATORS
 
 #: Weight of the gyro in the heading increment (the encoders get 1 - ALPHA).
 ALPHA = 0.98

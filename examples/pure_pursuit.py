@@ -10,8 +10,8 @@ correction of the error along the heading, so the robot keeps its place in time.
 
 import numpy as np
 
-from ddmr_mj.controllers import HIGH_LEVEL
-from ddmr_mj.kinematics import wrap_angle
+from ddmr_mj.control.controllers import HIGH_LEVEL
+from ddmr_mj.core.kinematics import wrap_angle
 
 LOOKAHEAD_S = 1.0  # s of reference ahead of the present instant
 SPEED_GAIN = 1.0  # 1/s, on the along-heading error

@@ -11,7 +11,7 @@ each scenario, one lap, under: odometry; the paper's 3-state EKF (``ekf-paper``)
 7-state ``ekf``; and ``ekf`` with one addition removed in turn (``ekf-without-X``:
 the accelerometer update, the yaw-rate scale k, the wheel-radius scale s, the gyro bias
 state, the calibrated sideslip, the disturbance-slip noise; see
-``ddmr_mj.estimators.navmodel.ABLATIONS``) and with all of them removed. Per scenario and
+``ddmr_mj.estimation.navmodel.ABLATIONS``) and with all of them removed. Per scenario and
 estimator: median and p95 RMS position error, median final error, ANEES with the
 fraction of time steps whose average over the robots lies in its 95% band, and the
 position-only and heading-only average NEES. Writes ablation.json, ablation.md (the
@@ -25,21 +25,21 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
 import numpy as np
 
-from ddmr_mj import plotting
-from ddmr_mj.config import RunConfig
-from ddmr_mj.engines import remove_stores, scenario_stores
-from ddmr_mj.estimators import ESTIMATORS
-from ddmr_mj.io import UsageError
-from ddmr_mj.montecarlo import study, summarise
-from ddmr_mj.study_script import StudyScript
-from ddmr_mj.trajectories import scenario_list
+from ddmr_mj.control.trajectories import scenario_list
+from ddmr_mj.core.options import UsageError
+from ddmr_mj.estimation import ESTIMATORS
+from ddmr_mj.outputs import plotting
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.study.executors import remove_stores, scenario_stores
+from ddmr_mj.study.montecarlo import study, summarise
+from ddmr_mj.study.script import StudyScript
 
 ABLATED = [n for n in ESTIMATORS.names() if ESTIMATORS[n].capabilities.get("ablation")]
 ESTIMATORS_RUN = ["odometry", "ekf-paper", "ekf", *ABLATED]

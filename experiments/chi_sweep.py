@@ -3,7 +3,7 @@
     python experiments/chi_sweep.py [--out experiments/figures/ground] [--quick]
 
 Issue 32, item 4 (docs/ground_truth.md, "The ground"). For the HBE-RoboCar and the
-Husky-class robot, both on the explicit tyre, and for each floor of ``ddmr_mj.ground``
+Husky-class robot, both on the explicit tyre, and for each floor of ``ddmr_mj.model.ground``
 (the MJCF's own isotropic ground, and tile, concrete and carpet with their anisotropic
 tyres), a grid of steady arcs is held by the calibration's PI loop on the encoder side
 speeds (``manoeuvres.drive_steady``: 3 s to settle, 3 s measured): commanded radii
@@ -18,18 +18,19 @@ from __future__ import annotations
 
 import sys
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
 import numpy as np
 
-from ddmr_mj import ground, plotting
-from ddmr_mj.manoeuvres import CHI_GUESS, drive_steady
-from ddmr_mj.perturbation import PerturbationFactors, perturb
-from ddmr_mj.robot import NominalParameters
-from ddmr_mj.study_script import StudyScript
+from ddmr_mj.model import ground
+from ddmr_mj.model.manoeuvres import CHI_GUESS, drive_steady
+from ddmr_mj.model.perturbation import PerturbationFactors, perturb
+from ddmr_mj.model.robot import NominalParameters
+from ddmr_mj.outputs import plotting
+from ddmr_mj.study.script import StudyScript
 
 #: Commanded turn radii, in half tracks (the turn in place is added).
 RADII = (2.0, 4.0, 8.0, 16.0, 32.0)

@@ -23,22 +23,22 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
 import numpy as np
 
-from ddmr_mj import plotting
-from ddmr_mj.calibration import Calibration
-from ddmr_mj.config import RunConfig
-from ddmr_mj.engines import remove_stores, scenario_stores
-from ddmr_mj.estimators import ESTIMATORS
-from ddmr_mj.io import UsageError
-from ddmr_mj.montecarlo import study, summarise
-from ddmr_mj.study_script import StudyScript
-from ddmr_mj.trajectories import scenario_list
+from ddmr_mj.control.trajectories import scenario_list
+from ddmr_mj.core.options import UsageError
+from ddmr_mj.estimation import ESTIMATORS
+from ddmr_mj.model.calibration import Calibration
+from ddmr_mj.outputs import plotting
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.study.executors import remove_stores, scenario_stores
+from ddmr_mj.study.montecarlo import study, summarise
+from ddmr_mj.study.script import StudyScript
 
 VARIANT = "ekf-slip-std"
 FILTERS = ("ekf", "ekf-paper", VARIANT)
@@ -72,7 +72,7 @@ def _cell(entry: dict | None) -> str:
 def _over_time(trace) -> dict[str, np.ndarray]:
     """The ``ekf``'s NEES averaged over the robots at each step, divided by its dimension
     (so that 1 is consistent), for the pose, its position and its heading."""
-    from ddmr_mj.metrics import nees, nees_components
+    from ddmr_mj.study.metrics import nees, nees_components
 
     ok = [i for i in range(trace.true_pose.shape[0]) if trace.diverged_at[i] < 0]
     kept = trace.robots(ok)

@@ -31,17 +31,15 @@ import sys
 import time
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
 import numpy as np
 
-from ddmr_mj import plotting
-from ddmr_mj.calibration import Calibration
-from ddmr_mj.config import RunConfig
-from ddmr_mj.io import (
+from ddmr_mj.control.trajectories import BUILTIN
+from ddmr_mj.core.options import (
     OneLineParser,
     UsageError,
     atomic_write_text,
@@ -49,11 +47,13 @@ from ddmr_mj.io import (
     int_at_least,
     read_saved_json,
 )
-from ddmr_mj.metrics import step_metrics, tracking_metrics
-from ddmr_mj.robot import DEFAULT_MODEL
-from ddmr_mj.simulation import run, run_batch
-from ddmr_mj.stepresponse import step_response
-from ddmr_mj.trajectories import BUILTIN
+from ddmr_mj.model.calibration import Calibration
+from ddmr_mj.model.robot import DEFAULT_MODEL
+from ddmr_mj.outputs import plotting
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.simulation import run, run_batch
+from ddmr_mj.study.metrics import step_metrics, tracking_metrics
+from ddmr_mj.study.stepresponse import step_response
 
 SCENARIOS = ("eight", "flower")
 ESTIMATORS = ("truth", "odometry", "ekf")

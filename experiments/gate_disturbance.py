@@ -12,20 +12,20 @@ from __future__ import annotations
 
 import sys
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
 import numpy as np
 
-from ddmr_mj.config import RunConfig, gates_with
-from ddmr_mj.gates import GateConfig
-from ddmr_mj.io import OneLineParser, fraction, int_at_least
-from ddmr_mj.metrics import tracking_metrics
-from ddmr_mj.perturbation import DisturbanceConfig
-from ddmr_mj.simulation import run_batch
-from ddmr_mj.trajectories import eight
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.core.options import OneLineParser, fraction, int_at_least
+from ddmr_mj.estimation.gates import GateConfig
+from ddmr_mj.model.perturbation import DisturbanceConfig
+from ddmr_mj.sim.config import RunConfig, gates_with
+from ddmr_mj.sim.simulation import run_batch
+from ddmr_mj.study.metrics import tracking_metrics
 
 LOST_M = 0.5
 

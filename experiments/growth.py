@@ -11,7 +11,7 @@ Odometry integrates its slip and has nothing to correct it, so its error should 
 a filter whose gyro bounds the heading error should grow slower. Writes growth.json,
 growth.md (the table) and growth.png and prints the table; each finished lap count is kept
 in OUT.chunks/ until the study is whole, and ``--resume`` finishes an interrupted study
-(the shared options: ``ddmr_mj.study_script``).
+(the shared options: ``ddmr_mj.study.script``).
 """
 
 from __future__ import annotations
@@ -19,21 +19,21 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
 import numpy as np
 
-from ddmr_mj import plotting
-from ddmr_mj.config import RunConfig
-from ddmr_mj.engines import ChunkStore, manifest, remove_stores
-from ddmr_mj.io import UsageError, int_at_least
-from ddmr_mj.montecarlo import study, summarise
-from ddmr_mj.progress import progress_bar
-from ddmr_mj.study_script import StudyScript
-from ddmr_mj.trajectories import scenario_list
+from ddmr_mj.control.trajectories import scenario_list
+from ddmr_mj.core.options import UsageError, int_at_least
+from ddmr_mj.core.progress import progress_bar
+from ddmr_mj.outputs import plotting
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.study.executors import ChunkStore, manifest, remove_stores
+from ddmr_mj.study.montecarlo import study, summarise
+from ddmr_mj.study.script import StudyScript
 
 ESTIMATORS_RUN = ("odometry", "ekf-paper", "ekf")
 #: The defaults: each robot's own MPU-6050, the extended ranges.

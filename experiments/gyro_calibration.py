@@ -1,10 +1,10 @@
-"""The spin calibration's accuracy (ddmr_mj.gyrocal): s_hat - s over robots no study scores.
+"""The spin calibration's accuracy (ddmr_mj.model.gyrocal): s_hat - s over robots no study scores.
 
     python experiments/gyro_calibration.py [--runs 64] [--first-seed 900000] [--imu mpu6050]
 
 Each robot is drawn as the headline studies draw theirs (extended uncertainty, the IMU
 profile), from seeds ``first_seed ..`` (no committed study uses them), and calibrated by
-:func:`ddmr_mj.gyrocal.calibrate_gyro`; its true scale error is its IMU unit's own. Prints
+:func:`ddmr_mj.model.gyrocal.calibrate_gyro`; its true scale error is its IMU unit's own. Prints
 the RMS and the largest |s_hat - s|, the figures ``gyrocal.RESIDUAL_STD`` is set from.
 """
 
@@ -15,12 +15,12 @@ import sys
 
 import numpy as np
 
-from ddmr_mj import exits
-from ddmr_mj.config import RunConfig
-from ddmr_mj.gyrocal import RESIDUAL_STD, calibrate_gyro
-from ddmr_mj.perturbation import SeedStreams
-from ddmr_mj.progress import progress_bar
-from ddmr_mj.sensors import IMU_PROFILES, ImuNoise, SensorConfig
+from ddmr_mj.core import exits
+from ddmr_mj.core.progress import progress_bar
+from ddmr_mj.model.gyrocal import RESIDUAL_STD, calibrate_gyro
+from ddmr_mj.model.perturbation import SeedStreams
+from ddmr_mj.sensing.sensors import IMU_PROFILES, ImuNoise, SensorConfig
+from ddmr_mj.sim.config import RunConfig
 
 
 def main(argv=None) -> int:

@@ -15,19 +15,19 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
 import numpy as np
 
-from ddmr_mj import plotting
-from ddmr_mj.config import RunConfig
-from ddmr_mj.metrics import tracking_metrics
-from ddmr_mj.simulation import run_batch
-from ddmr_mj.study_script import StudyScript, markdown_table
-from ddmr_mj.trajectories import eight
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.outputs import plotting
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.simulation import run_batch
+from ddmr_mj.study.metrics import tracking_metrics
+from ddmr_mj.study.script import StudyScript, markdown_table
 
 SCALES = (0.0, 0.005, 0.01, 0.02, 0.03)
 

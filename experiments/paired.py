@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 
 def _rows(path: Path, estimator: str, figure: str) -> dict[int, float]:

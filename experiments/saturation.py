@@ -20,17 +20,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
 import numpy as np
 
-from ddmr_mj import plotting
-from ddmr_mj.robot import NominalParameters, load_model
-from ddmr_mj.stepresponse import step_response
-from ddmr_mj.study_script import StudyScript, markdown_table
+from ddmr_mj.model.robot import NominalParameters, load_model
+from ddmr_mj.outputs import plotting
+from ddmr_mj.study.script import StudyScript, markdown_table
+from ddmr_mj.study.stepresponse import step_response
 
 HIGH, LOW, DROP, DURATION = 1.3, 0.3, 2.5, 6.0
 SCHEDULE = ((0.0, (HIGH, HIGH)), (DROP, (LOW, LOW)))

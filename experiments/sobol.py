@@ -11,7 +11,7 @@ right/left radius asymmetry -0.5% to +0.5%, both motors' constant K 0.9 to 1.1, 
 disturbance level tau_d 0 to 4 times the default 0.01 N m (the filters expect the default;
 the level's slip noise changes only their P, not their estimate) and the gyro's scale error
 -3% to +3% (the MPU-6050's tolerance; odometry does not read the gyro). SALib's Saltelli
-design of N base samples gives N (7 + 2) robots per estimator (``ddmr_mj.sobol``: each base
+design of N base samples gives N (7 + 2) robots per estimator (``ddmr_mj.study.sobol``: each base
 sample's rows share its noise seed), run batched on the study engine, each finished chunk
 kept in OUT.chunks/ so that ``--resume`` finishes an interrupted run. Writes sobol.json
 (every robot's inputs and RMS, and the indices), sobol.md (the table) and sobol.png
@@ -24,27 +24,28 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
 import numpy as np
 
-from ddmr_mj import plotting, sobol
-from ddmr_mj.config import RunConfig, as_dict
-from ddmr_mj.engines import (
+from ddmr_mj.core.options import UsageError, int_at_least
+from ddmr_mj.model.perturbation import DisturbanceConfig, PerturbationFactors
+from ddmr_mj.outputs import plotting
+from ddmr_mj.sim.config import RunConfig, as_dict
+from ddmr_mj.sim.setup import RobotVariant
+from ddmr_mj.study import sobol
+from ddmr_mj.study.executors import (
     ChunkStore,
     StudyInterrupted,
     chunked,
     manifest,
     remove_stores,
 )
-from ddmr_mj.io import UsageError, int_at_least
-from ddmr_mj.metrics import tracking_metrics
-from ddmr_mj.perturbation import DisturbanceConfig, PerturbationFactors
-from ddmr_mj.prepare import RobotVariant
-from ddmr_mj.study_script import StudyScript
+from ddmr_mj.study.metrics import tracking_metrics
+from ddmr_mj.study.script import StudyScript
 
 SCENARIO = "eight"
 ESTIMATORS_RUN = ("odometry", "ekf")

@@ -20,16 +20,15 @@ import json
 import sys
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
 import numpy as np
 
-from ddmr_mj.calibration import Calibration
-from ddmr_mj.config import RunConfig
-from ddmr_mj.io import (
+from ddmr_mj.control.trajectories import BUILTIN
+from ddmr_mj.core.options import (
     OneLineParser,
     UsageError,
     atomic_write_text,
@@ -38,9 +37,10 @@ from ddmr_mj.io import (
     checked_physics_dt,
     int_at_least,
 )
-from ddmr_mj.metrics import nees, nees_components
-from ddmr_mj.simulation import run_batch
-from ddmr_mj.trajectories import BUILTIN
+from ddmr_mj.model.calibration import Calibration
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.simulation import run_batch
+from ddmr_mj.study.metrics import nees, nees_components
 
 TENTHS = 10
 
@@ -100,7 +100,7 @@ def table(doc: dict) -> str:
 
 
 def _main(argv: list[str] | None = None) -> None:
-    from ddmr_mj.estimators import ESTIMATORS
+    from ddmr_mj.estimation import ESTIMATORS
 
     p = OneLineParser(prog="python experiments/step_nees.py",
                       description=__doc__.splitlines()[0])

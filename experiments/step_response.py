@@ -13,16 +13,16 @@ from __future__ import annotations
 
 import sys
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
-from ddmr_mj import plotting, recording
-from ddmr_mj.metrics import step_metrics
-from ddmr_mj.robot import NominalParameters, RobotIndex, load_model
-from ddmr_mj.stepresponse import step_response
-from ddmr_mj.study_script import StudyScript, markdown_table
+from ddmr_mj.model.robot import NominalParameters, RobotIndex, load_model
+from ddmr_mj.outputs import plotting, recording
+from ddmr_mj.study.metrics import step_metrics
+from ddmr_mj.study.script import StudyScript, markdown_table
+from ddmr_mj.study.stepresponse import step_response
 
 STUDY = StudyScript("step_response", __doc__, threads=False, out="experiments/figures")
 

@@ -16,16 +16,16 @@ from __future__ import annotations
 import dataclasses
 import sys
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
-from ddmr_mj import plotting
-from ddmr_mj.config import RunConfig, add_gate_option, add_imu_options, gates_with, sensors_with
-from ddmr_mj.perturbation import PerturbationFactors
-from ddmr_mj.study_script import StudyScript, markdown_table
-from ddmr_mj.umbmark import LOST_M, RUNS, SIDE_M, bidirectional_square, e_max_syst
+from ddmr_mj.model.perturbation import PerturbationFactors
+from ddmr_mj.outputs import plotting
+from ddmr_mj.sim.config import RunConfig, add_gate_option, add_imu_options, gates_with, sensors_with
+from ddmr_mj.study.script import StudyScript, markdown_table
+from ddmr_mj.study.umbmark import LOST_M, RUNS, SIDE_M, bidirectional_square, e_max_syst
 
 ROBOTS = {"nominal": PerturbationFactors(),
           "asymmetry 1%": PerturbationFactors(wheel_radius_asymmetry=0.01)}

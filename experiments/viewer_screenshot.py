@@ -6,7 +6,7 @@ Without ``--rrd`` it records ``python -m ddmr_mj.run eight --perturb`` (seed 0, 
 first, and writes beside the picture (``docs/viewer.json``) the PNG's SHA-256 and that
 run's figures (:data:`PICTURE_KEYS`): a test re-runs the first command and fails when they
 no longer match, i.e. when the README's picture shows another run than its first command.
-The recording is served on 127.0.0.1 (``ddmr_mj.viewer.serve``) and opened with
+The recording is served on 127.0.0.1 (``ddmr_mj.outputs.viewer.serve``) and opened with
 Playwright driving Debian's ``chromium`` (``apt-get install chromium``; Playwright's own
 browser download is not needed) with the WebGL renderer, since WebGPU crashes on the
 software rasteriser. The page is screenshotted once the top-down map shows the true path,
@@ -23,21 +23,21 @@ import sys
 import time
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
 import numpy as np
 
-from ddmr_mj import recording, viewer
-from ddmr_mj.io import (
+from ddmr_mj.core.options import (
     OneLineParser,
     UsageError,
     atomic_write_bytes,
     atomic_write_text,
     check_writable,
 )
+from ddmr_mj.outputs import recording, viewer
 
 VIEWPORT = (1600, 1000)
 CHROMIUM_ARGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]

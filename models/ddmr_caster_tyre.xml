@@ -3,7 +3,7 @@
   ddmr_caster.xml (SHA-256 d9e2ca026792655f2e6ffa8e61757d6f25829a56d59719104165b814c7f10d34).
   Do not edit: every number is the source's, whose comments give the reasoning;
   edit the source and regenerate. What differs: the tyres' MuJoCo contacts are off
-  and the ddmr_mj.tyre plugin (ddmr_mj/tyre.c) applies the tyre forces, with a
+  and the ddmr_mj.tyre plugin (ddmr_mj/model/tyre.c) applies the tyre forces, with a
   static deflection of 0.0005 m under each tyre's share of the weight,
   critical damping, and a slip regularisation of 0.02 m/s
   (docs/ground_truth.md, "The explicit tyre").

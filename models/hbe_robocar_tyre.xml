@@ -3,7 +3,7 @@
   hbe_robocar.xml (SHA-256 ae900c0ddc4f5688f3f29fe4b7eb4308c3c8594cd40f8a598ef14371f156deac).
   Do not edit: every number is the source's, whose comments give the reasoning;
   edit the source and regenerate. What differs: the tyres' MuJoCo contacts are off
-  and the ddmr_mj.tyre plugin (ddmr_mj/tyre.c) applies the tyre forces, with a
+  and the ddmr_mj.tyre plugin (ddmr_mj/model/tyre.c) applies the tyre forces, with a
   static deflection of 0.0005 m under each tyre's share of the weight,
   critical damping, and a slip regularisation of 0.02 m/s
   (docs/ground_truth.md, "The explicit tyre").

@@ -12,9 +12,9 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from ddmr_mj import calibrate  # noqa: E402
-from ddmr_mj.calibration import Calibration  # noqa: E402
-from ddmr_mj.robot import NominalParameters, load_model  # noqa: E402
+from ddmr_mj.model.calibration import Calibration  # noqa: E402
+from ddmr_mj.model.robot import NominalParameters, load_model  # noqa: E402
+from ddmr_mj.study import calibrate  # noqa: E402
 
 _approx = pytest.approx
 
@@ -63,12 +63,12 @@ def identification():
 
 @pytest.fixture
 def failing_writes(monkeypatch):
-    """``install(write, after=0)``: every file ``ddmr_mj.files`` writes after the first
+    """``install(write, after=0)``: every file ``ddmr_mj.core.files`` writes after the first
     ``after`` calls ``write(fh, data)`` instead of writing (to fail as a full disk, or to be
     cut off half-way)."""
 
     def install(write, after: int = 0) -> None:
-        from ddmr_mj import files as ddmr_files
+        from ddmr_mj.core import files as ddmr_files
 
         orig, count = os.fdopen, {"n": 0}
 
@@ -121,7 +121,7 @@ def nan_into_robot(monkeypatch):
     NaN into robot ``robot_index``'s state (that one robot diverges)."""
 
     def install(robot_index: int, call: int) -> None:
-        from ddmr_mj.plant import BatchPlant
+        from ddmr_mj.sim.plant import BatchPlant
 
         orig, count = BatchPlant.step, {"n": 0}
 
@@ -141,7 +141,7 @@ def interrupt_after_chunks(monkeypatch):
     """``install(done=1)``: ``engines.run_chunk`` raises KeyboardInterrupt when asked for
     chunk ``done + 1`` (the first ``done`` finish, as before a Ctrl-C); returns the list of
     the seeds each call was given. ``install.restore()`` puts the real one back."""
-    from ddmr_mj import engines
+    from ddmr_mj.study import executors as engines
 
     real, calls = engines.run_chunk, []
 

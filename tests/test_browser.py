@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 import rerun as rr
 
-from ddmr_mj import recording
-from ddmr_mj.simulation import RunConfig, run
-from ddmr_mj.trajectories import eight
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.outputs import recording
+from ddmr_mj.sim.simulation import RunConfig, run
 
 REPO = Path(__file__).resolve().parent.parent
 _spec = importlib.util.spec_from_file_location(

@@ -118,8 +118,8 @@ def test_step_scenario_writes_figures_and_a_recording(tmp_path):
                 "steady_state_error_mps", "max_abs_voltage_v"):
         assert key in s
     # The command line reports the library's own figures (the worst step and side).
-    from ddmr_mj.metrics import step_metrics
-    from ddmr_mj.stepresponse import step_response
+    from ddmr_mj.study.metrics import step_metrics
+    from ddmr_mj.study.stepresponse import step_response
 
     worst = step_metrics(step_response())
     for key in ("overshoot_percent", "settling_time_s", "max_abs_voltage_v"):
@@ -194,7 +194,9 @@ def test_the_documented_synopsis_matches_the_help():
     import re
     from pathlib import Path
 
-    from ddmr_mj import calibrate, montecarlo, reproduce, run, tyre
+    from ddmr_mj import run
+    from ddmr_mj.model import tyre
+    from ddmr_mj.study import calibrate, montecarlo, reproduce
 
     doc = (Path(__file__).resolve().parent.parent / "docs" / "cli.md").read_text()
     blocks = re.findall(r"\nddmr-mj (\w+) (.*?)(?=\nddmr-mj |```)", doc, re.S)
@@ -216,9 +218,9 @@ def test_the_list_subcommands_name_every_registered_choice(capsys):
     options take, one line each with its description (a plugin's too), and run's usage
     names none of them."""
     from ddmr_mj import cli
-    from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
-    from ddmr_mj.estimators import ESTIMATORS
-    from ddmr_mj.robot import SHIPPED
+    from ddmr_mj.control.controllers import HIGH_LEVEL, LOW_LEVEL
+    from ddmr_mj.estimation import ESTIMATORS
+    from ddmr_mj.model.robot import SHIPPED
 
     for what, names in (("estimators", ESTIMATORS.names()),
                         ("controllers", (*HIGH_LEVEL.names(), *LOW_LEVEL.names())),
@@ -234,7 +236,7 @@ def test_the_list_subcommands_name_every_registered_choice(capsys):
                              "complementary_filter.py")
     assert cli.main(["estimators", "--plugin", plugin]) == 0
     assert "  complementary " in capsys.readouterr().out
-    from ddmr_mj import registry
+    from ddmr_mj.core import registry
 
     ESTIMATORS.unregister("complementary")
     registry._loaded.discard(plugin)  # a study's manifest lists every plugin loaded

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from ddmr_mj.highlevel import HighLevelConfig
-from ddmr_mj.metrics import step_metrics, tracking_metrics
-from ddmr_mj.perturbation import PerturbationFactors
-from ddmr_mj.simulation import RunConfig, run
-from ddmr_mj.stepresponse import step_response
-from ddmr_mj.trajectories import BUILTIN
+from ddmr_mj.control.highlevel import HighLevelConfig
+from ddmr_mj.control.trajectories import BUILTIN
+from ddmr_mj.model.perturbation import PerturbationFactors
+from ddmr_mj.sim.simulation import RunConfig, run
+from ddmr_mj.study.metrics import step_metrics, tracking_metrics
+from ddmr_mj.study.stepresponse import step_response
 
 
 @pytest.fixture(scope="module")

@@ -12,18 +12,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ddmr_mj import exits, lowlevel, recording
-from ddmr_mj import io as ddmr_io
-from ddmr_mj.backend import ScalarOps
-from ddmr_mj.calibration import Calibration
-from ddmr_mj.estimators import make_estimator
-from ddmr_mj.metrics import nees
-from ddmr_mj.perturbation import PerturbationFactors
-from ddmr_mj.plant import SinglePlant
-from ddmr_mj.prepare import Streams, prepare
-from ddmr_mj.sensors import Encoders, SensorConfig, counts_per_wheel_rev
-from ddmr_mj.simulation import RunConfig, closed_loop, run
-from ddmr_mj.trajectories import eight
+from ddmr_mj.control import lowlevel
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.core import exits
+from ddmr_mj.core import options as ddmr_io
+from ddmr_mj.core.numbers import ScalarOps
+from ddmr_mj.estimation import make_estimator
+from ddmr_mj.model.calibration import Calibration
+from ddmr_mj.model.perturbation import PerturbationFactors
+from ddmr_mj.outputs import recording
+from ddmr_mj.sensing.sensors import Encoders, SensorConfig, counts_per_wheel_rev
+from ddmr_mj.sim.plant import SinglePlant
+from ddmr_mj.sim.setup import Streams, prepare
+from ddmr_mj.sim.simulation import RunConfig, closed_loop, run
+from ddmr_mj.study.metrics import nees
 
 
 def test_the_loops_gyro_is_the_true_yaw_rate_plus_the_pre_drawn_noise(model):
@@ -242,7 +244,7 @@ def test_a_write_cut_short_leaves_the_old_file(tmp_path, failing_writes, writer)
 def test_eq_23_wheel_speeds():
     """Bug: eq. 23 with 2 L omega. V_R = v + L w, V_L = v - L w: their mean is v and their
     difference over the track 2 L is the yaw rate w."""
-    from ddmr_mj.kinematics import wheel_speeds
+    from ddmr_mj.core.kinematics import wheel_speeds
 
     v_r, v_l = wheel_speeds(0.1, 0.5, 0.15)
     assert (v_r + v_l) / 2 == pytest.approx(0.1, rel=1e-15)
@@ -254,7 +256,7 @@ def test_the_default_disturbance_is_a_tenth_of_the_friction_limited_wheel_torque
     """Bug: the default disturbance level doubled. The documented default is 10% of
     mu m g r / 4, the torque at which one wheel of four slips; the sampled torque has it
     as its standard deviation (measured 0.01003 over 2e5 periods; bound 3%)."""
-    from ddmr_mj.perturbation import DisturbanceConfig
+    from ddmr_mj.model.perturbation import DisturbanceConfig
 
     mu = float(model.geom("wheel_fl_tyre").friction[0])
     limit = mu * params.mass * 9.81 * params.wheel_radius / 4
@@ -298,7 +300,7 @@ def test_the_loops_encoder_input_is_whole_counts(model):
 def test_the_feedforward_is_taken_at_the_middle_of_each_interval():
     """Bug: the feedforward sampled at the interval's start. Eq. (14) advances the
     reference to second order in Ts only with the midpoint inputs."""
-    from ddmr_mj.trajectories import sample_schedule
+    from ddmr_mj.control.trajectories import sample_schedule
 
     traj, ts = eight(), 0.02
     ref, u_d = sample_schedule(traj, ts, 100)
@@ -310,8 +312,8 @@ def test_the_feedforward_is_taken_at_the_middle_of_each_interval():
 def test_a_remembered_gain_schedule_is_the_computed_one_and_cannot_be_altered():
     """The loop takes its gains from cached_gain_schedule: the same bits as the recursion,
     a new reference (or design) computed anew, the array read-only, old ones dropped."""
-    from ddmr_mj import highlevel
-    from ddmr_mj.trajectories import sample_schedule
+    from ddmr_mj.control import highlevel
+    from ddmr_mj.control.trajectories import sample_schedule
 
     cfg, ts = highlevel.HighLevelConfig(), 0.02
     ref, u_d = sample_schedule(eight(), ts, 200)
@@ -339,8 +341,8 @@ def test_the_gain_schedule_is_optimal_for_its_own_cost():
     x_{k+1} = F_x x_k + F_u u_k, u_k = -K_k x_k minimises sum(x'Qx + u'Ru) + x_n' P_n x_n:
     the cost is a quadratic in any gain K_k, and its minimum along any direction must lie
     at the schedule's own K_k (measured: within 1e-9 of a unit step; bound 1e-6)."""
-    from ddmr_mj import highlevel
-    from ddmr_mj.trajectories import sample_schedule
+    from ddmr_mj.control import highlevel
+    from ddmr_mj.control.trajectories import sample_schedule
 
     cfg, ts, d = highlevel.HighLevelConfig(), 0.02, 0.0
     ref, u_d = sample_schedule(eight(), ts, 300)
@@ -403,14 +405,14 @@ def test_the_loop_starts_at_the_offset_pose_and_reports_progress_every_50_steps(
 
 
 def test_the_loop_builds_each_part_for_its_plant_and_records_the_nis_it_keeps():
-    # The registry contract (docs/robots.md, ddmr_mj.registry): a batch of n robots builds
+    # The registry contract (docs/robots.md, ddmr_mj.core.registry): a batch of n robots builds
     # each part's batched factory with (n, VectorOps), one robot the single factory with
     # (1, ScalarOps); the NIS is recorded from every step after the first if the estimator
     # keeps one, and is NaN throughout if it does not (odometry).
-    from ddmr_mj.backend import ScalarOps, VectorOps
-    from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
-    from ddmr_mj.estimators import ESTIMATORS
-    from ddmr_mj.simulation import run_batch
+    from ddmr_mj.control.controllers import HIGH_LEVEL, LOW_LEVEL
+    from ddmr_mj.core.numbers import ScalarOps, VectorOps
+    from ddmr_mj.estimation import ESTIMATORS
+    from ddmr_mj.sim.simulation import run_batch
 
     seen = []
 
@@ -450,7 +452,7 @@ def test_the_recorded_truth_is_the_physics_state_it_was_read_from():
     # the root body's x, y and ZYX yaw in the qpos recorded there, and the true side speed
     # of each low-level period is its wheels' mean angle change times the rolling radius
     # over the period.
-    from ddmr_mj.kinematics import yaw_from_quat
+    from ddmr_mj.core.kinematics import yaw_from_quat
     res = run(eight(), RunConfig(estimator="ekf", duration=6.0, perturb=True, seed=6))
     tr, idx, setup = res.trace, res.setup.index, res.setup
     qpos = tr.qpos[0]

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from ddmr_mj import highlevel, lowlevel
-from ddmr_mj.kinematics import guidance_jacobians, guidance_step
-from ddmr_mj.trajectories import BUILTIN, sample_schedule
+from ddmr_mj.control import highlevel, lowlevel
+from ddmr_mj.control.trajectories import BUILTIN, sample_schedule
+from ddmr_mj.core.kinematics import guidance_jacobians, guidance_step
 
 
 @pytest.fixture(scope="module")
@@ -199,7 +199,7 @@ def test_linear_error_model_contracts(name):
 def test_scalar_and_vector_paths_give_the_same_bits(design):
     """The low-level law on one robot's floats equals the vectorised law, bit for bit, through
     saturation and anti-windup; so do the other operations of the two backends."""
-    from ddmr_mj.backend import ScalarOps, VectorOps
+    from ddmr_mj.core.numbers import ScalarOps, VectorOps
 
     rng = np.random.default_rng(3)
     n = 8
@@ -294,7 +294,7 @@ def test_a_reference_that_poisons_the_recursion_is_refused_by_name():
 def test_the_command_is_the_feed_forward_plus_the_gain_times_the_wrapped_error():
     # (v, w) = u_d + K e, e = (x_r - x, y_r - y, wrap(th_r - th)), with a full random gain
     # (the eight's gains are small in some entries, so a sign there barely shows in a run).
-    from ddmr_mj.backend import ScalarOps, VectorOps
+    from ddmr_mj.core.numbers import ScalarOps, VectorOps
     rng = np.random.default_rng(5)
     gain = rng.normal(size=(2, 3))
     ref, u_d = (0.4, -0.2, 3.0), (0.2, 0.1)

@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ddmr_mj import simulation
-from ddmr_mj.config import RunConfig
-from ddmr_mj.plant import SinglePlant
-from ddmr_mj.prepare import Streams, prepare
-from ddmr_mj.robot import load_model
-from ddmr_mj.trajectories import BUILTIN
+from ddmr_mj.control.trajectories import BUILTIN
+from ddmr_mj.model.robot import load_model
+from ddmr_mj.sim import simulation
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.plant import SinglePlant
+from ddmr_mj.sim.setup import Streams, prepare
 
 
 class _NanAfter(SinglePlant):
@@ -49,7 +49,8 @@ def test_loop_stops_at_the_first_non_finite_state():
 def test_cli_reports_divergence_and_writes_the_recording(tmp_path):
     script = textwrap.dedent("""
         import sys, numpy as np
-        from ddmr_mj import simulation, run
+        from ddmr_mj import run
+        from ddmr_mj.sim import simulation
         class P(simulation.SinglePlant):
             n = 0
             def step(self, k):

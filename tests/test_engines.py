@@ -5,7 +5,9 @@ from pathlib import Path
 
 import pytest
 
-from ddmr_mj import engines, exits, montecarlo
+from ddmr_mj.core import exits
+from ddmr_mj.study import executors as engines
+from ddmr_mj.study import montecarlo
 
 ARGS = ["eight", "--runs", "7", "--duration", "2", "--quiet", "--estimators", "ekf,odometry"]
 
@@ -142,10 +144,10 @@ def test_a_study_with_unfinished_chunks_refuses_to_start_over_or_to_resume_chang
         exits.USAGE
     assert "chunk" in capsys.readouterr().err
     # Another MuJoCo (or numpy, ...) computes other bits: its chunks are not this study's.
-    import ddmr_mj.provenance
+    import ddmr_mj.core.provenance
 
-    real_env = ddmr_mj.provenance.environment
-    monkeypatch.setattr(ddmr_mj.provenance, "environment",
+    real_env = ddmr_mj.core.provenance.environment
+    monkeypatch.setattr(ddmr_mj.core.provenance, "environment",
                         lambda: {**real_env(), "mujoco": "0.0.0"})
     assert montecarlo.main([*ARGS, "--out", str(out), "--chunk", "3", "--resume"]) == \
         exits.USAGE

@@ -5,8 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ddmr_mj.backend import ScalarOps, VectorOps
-from ddmr_mj.estimators import (
+from ddmr_mj.control.trajectories import BUILTIN, waypoints
+from ddmr_mj.core.kinematics import wrap_angle
+from ddmr_mj.core.numbers import ScalarOps, VectorOps
+from ddmr_mj.estimation import (
     ABLATIONS,
     EKF,
     NX,
@@ -17,11 +19,9 @@ from ddmr_mj.estimators import (
     OdometryEstimator,
     belief,
 )
-from ddmr_mj.kinematics import wrap_angle
-from ddmr_mj.metrics import tracking_metrics
-from ddmr_mj.sensors import SensorConfig
-from ddmr_mj.simulation import RunConfig, run
-from ddmr_mj.trajectories import BUILTIN, waypoints
+from ddmr_mj.sensing.sensors import SensorConfig
+from ddmr_mj.sim.simulation import RunConfig, run
+from ddmr_mj.study.metrics import tracking_metrics
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +42,7 @@ def test_every_noise_level_is_derived_as_the_model_documents(params, calib):
     # the bias walk over it, the calibration's vibration and disturbance slip scaled to
     # it, the priors from the sensor, the perturbation range and the known start. abs=0:
     # these variances are far below pytest.approx's default absolute tolerance (1e-12).
-    from ddmr_mj.perturbation import PerturbationRanges
+    from ddmr_mj.model.perturbation import PerturbationRanges
 
     sensors, ranges = SensorConfig(), PerturbationRanges(wheel_radius=0.05)
     exact = dict(rel=1e-12, abs=0)
@@ -171,7 +171,7 @@ def test_the_loops_ekf_is_filterpys_bit_for_bit(nav, stream):
 
 
 def test_nis_is_each_innovations_square_over_its_variance():
-    from ddmr_mj.estimators.filters import innovation_nis
+    from ddmr_mj.estimation.filters import innovation_nis
 
     y = np.array([[0.3, -2.0], [1.0, 0.5]])
     s = np.array([[[0.09, 0.01], [0.01, 4.0]], [[4.0, -1.0], [-1.0, 0.25]]])
@@ -186,7 +186,7 @@ def test_inv2_is_scipys_inverse_bit_for_bit():
     # same bits (the sign of zero too); the special structures go to scipy itself.
     import scipy.linalg
 
-    from ddmr_mj.estimators.filters import inv2
+    from ddmr_mj.estimation.filters import inv2
     rng = np.random.default_rng(7)
     n = 4000
     a = rng.normal(size=(n, 2, 2))
@@ -263,7 +263,7 @@ def test_an_unknown_ablation_is_named_in_the_error(nav):
     with pytest.raises(ValueError, match="unknown ablation gps, wheels; choose from "
                                          "accelerometer, k, s"):
         nav.ablated("wheels", "gps")
-    from ddmr_mj.estimators.ukf import BatchUKF
+    from ddmr_mj.estimation.ukf import BatchUKF
     for ukf in (FilterpyUKF, BatchUKF):
         with pytest.raises(ValueError) as err:
             ukf(nav.ablated("accelerometer"), np.zeros((1, 3)))
@@ -361,7 +361,7 @@ def test_linearise_is_motion_jacobians_and_process_noise_bit_for_bit(nav):
 
 
 def test_the_filterpy_wrappers_run_one_robot_and_say_so(nav):
-    from ddmr_mj.backend import ScalarOps
+    from ddmr_mj.core.numbers import ScalarOps
 
     two = np.zeros((2, 3))
     with pytest.raises(ValueError) as info:
@@ -380,7 +380,7 @@ def test_the_truth_reference_claims_no_uncertainty():
 
 
 def test_the_initial_state_wraps_the_heading_and_starts_at_rest_with_unit_scales():
-    from ddmr_mj.estimators import initial_state
+    from ddmr_mj.estimation import initial_state
 
     x = initial_state(np.array([[1.0, 2.0, 4.0], [0, 0, -3.5]]))
     np.testing.assert_allclose(x[:, 2], [4.0 - 2 * np.pi, -3.5 + 2 * np.pi], rtol=0,
@@ -393,7 +393,7 @@ def test_the_initial_state_wraps_the_heading_and_starts_at_rest_with_unit_scales
 def test_the_process_noise_is_the_documented_sum(nav):
     """Eq. (28)'s Q by hand: G diag(enc, enc, slip^2, lat^2 + q_lat, q_along) G' plus the
     bias walk, with slip = max_rel_dev |dth| + floor and lat = beta_dev |dD dth| / Ts."""
-    from ddmr_mj.backend import ScalarOps
+    from ddmr_mj.core.numbers import ScalarOps
 
     x = np.array([0.1, -0.2, 0.7, 0.3, 1e-3, 1.02, 0.98, 0.01, 0.004, 0.01, -0.01])
     dr, dl = 0.004, 0.0015
@@ -417,7 +417,7 @@ def test_the_process_noise_is_the_documented_sum(nav):
 def test_an_estimators_nis_is_nan_until_its_first_update(nav, name, batched):
     # The Estimator protocol: NaN for a sensor not (yet) used. The loop writes NaN at the
     # first sample itself, so only a direct check sees what a filter holds before a step.
-    from ddmr_mj.estimators import ESTIMATORS
+    from ddmr_mj.estimation import ESTIMATORS
     if name.startswith("filterpy"):  # the reference wrappers, one robot only
         factory = FilterpyEKF if name == "filterpy-ekf" else FilterpyUKF
     else:
@@ -447,7 +447,7 @@ def test_the_batched_ukf_is_filterpys_ukf_bit_for_bit_on_a_stream_across_pi(nav,
     # The sensor stream of a perturbed eight, whose heading crosses -pi: the vectorised
     # UKF does filterpy's operations (Merwe points, the circular heading mean, wrapped
     # residuals), so every step is the same bits; and it tracks the EKF on the same stream.
-    from ddmr_mj.estimators.ukf import BatchUKF
+    from ddmr_mj.estimation.ukf import BatchUKF
     pose0 = stream[0][None]
     stream = (stream[0],) + tuple(a[:1000] for a in stream[1:])  # to 4 s past the crossing
     assert np.min(np.unwrap(stream[2].cumsum() * nav.ts + pose0[0, 2])) < -np.pi - 0.1
@@ -488,7 +488,7 @@ def test_the_asymmetry_state_learns_a_half_percent_radius_asymmetry():
     # is 10.76 mm over the lap against 52.6 mm with the state frozen (the explicit tyre;
     # on MuJoCo's contact: 2.17 and 24.6 mm, its large yaw-slip noise making
     # the filter lean on the ideal gyro). Bounds: 1.5 x the first; the second / 1.5.
-    from ddmr_mj.perturbation import PerturbationFactors
+    from ddmr_mj.model.perturbation import PerturbationFactors
 
     base = RunConfig(sensors=SensorConfig.ideal(), perturb=True, disturbance=False,
                      factors=PerturbationFactors(wheel_radius_asymmetry=0.005))

@@ -19,7 +19,7 @@ PLUGIN = textwrap.dedent('''
 
     import numpy as np
 
-    from ddmr_mj.estimators import ESTIMATORS, OdometryEstimator
+    from ddmr_mj.estimation import ESTIMATORS, OdometryEstimator
 
 
     class NanAfterOneSecond(OdometryEstimator):
@@ -65,7 +65,7 @@ PLUGIN = textwrap.dedent('''
             return (v, 0.0) if self.n == 1 else (np.full(self.n, v), np.zeros(self.n))
 
 
-    from ddmr_mj.controllers import HIGH_LEVEL
+    from ddmr_mj.control.controllers import HIGH_LEVEL
 
     HIGH_LEVEL.register("nan-command", NanCommand, batched=NanCommand)
     ESTIMATORS.register("nan-after-1s", NanAfterOneSecond, batched=NanAfterOneSecond)
@@ -96,7 +96,7 @@ def test_a_nan_estimate_is_a_divergence_in_a_study(plugin, tmp_path, estimator, 
     which stayed ``ok`` and went into the median, exit 0. Now each robot whose estimate is
     not finite is marked diverged, saying so, kept out of the statistics, and the study
     exits 1."""
-    p = _cli("ddmr_mj.montecarlo", "eight", "--runs", 4, "--duration", 2.0, "--estimators",
+    p = _cli("ddmr_mj.study.montecarlo", "eight", "--runs", 4, "--duration", 2.0, "--estimators",
              estimator, "--plugin", plugin, "--out", tmp_path / "mc", "--quiet",
              cwd=tmp_path)
     assert p.returncode == 1, p.stderr
@@ -181,7 +181,7 @@ def test_a_nan_command_from_a_controller_plugin_is_a_divergence(plugin, tmp_path
 
 
 def _mc(out, *extra):
-    from ddmr_mj import montecarlo
+    from ddmr_mj.study import montecarlo
 
     return montecarlo.main(["eight", "--runs", "2", "--estimators", "odometry", "--duration",
                             "1", "--threads", "1", "--quiet", "--out", str(out), *extra])
@@ -247,7 +247,7 @@ def test_an_unchanged_study_is_replaced_and_a_study_without_a_manifest_too(a_stu
 
 def test_a_second_writer_of_the_same_output_is_refused_naming_the_first(tmp_path, capsys):
     """Bug: two studies on one --out both said they succeeded; the first set was lost."""
-    from ddmr_mj.study_outputs import OutputLock
+    from ddmr_mj.study.outputs import OutputLock
 
     out = tmp_path / "mc"
     with OutputLock(out):
@@ -265,7 +265,7 @@ def test_a_dead_writers_leftovers_are_cleaned_and_a_half_swapped_set_put_back(a_
     """Bug: kill -9 left .OUT.*.staging (and a swap cut between its renames, the old set in
     .OUT.*.old) that nothing cleaned. The next writer puts the old set back and removes
     both; another output's leftovers (``mc.2``) are not its own and stay."""
-    from ddmr_mj.study_outputs import OutputLock
+    from ddmr_mj.study.outputs import OutputLock
 
     out = tmp_path / "mc"
     (tmp_path / ".mc.abcd1234.staging").mkdir()
@@ -285,7 +285,7 @@ def test_a_signal_during_the_swap_completes_it_and_says_so(a_study, tmp_path, mo
     message says the study was written."""
     import signal
 
-    from ddmr_mj import study_outputs
+    from ddmr_mj.study import outputs as study_outputs
 
     out = tmp_path / "mc"
     shutil.copytree(a_study, out)
@@ -450,19 +450,19 @@ RESUMED = ["eight", "--runs", "4", "--duration", "1", "--quiet", "--estimators",
 def ekf_plugin(tmp_path):
     path = tmp_path / "myfilter.py"
     path.write_text(textwrap.dedent('''
-        from ddmr_mj.estimators import ESTIMATORS, OdometryEstimator
+        from ddmr_mj.estimation import ESTIMATORS, OdometryEstimator
         GAIN = 1.0
         class Mine(OdometryEstimator):
             def step(self, dr, dl, gyro, accel_y, true_pose):
                 return super().step(GAIN * dr, GAIN * dl, gyro, accel_y, true_pose)
         ESTIMATORS.register("ekf-plugin", Mine, batched=Mine)
     '''), encoding="utf-8")
-    from ddmr_mj import registry
+    from ddmr_mj.core import registry
 
     registry.load_plugin(str(path))
     yield path
     registry._loaded.discard(str(path))
-    from ddmr_mj.estimators import ESTIMATORS
+    from ddmr_mj.estimation import ESTIMATORS
 
     ESTIMATORS.unregister("ekf-plugin")
 
@@ -473,7 +473,7 @@ def test_a_resume_after_the_plugin_changed_is_refused_never_mixed(
     versions of the estimator in one study (54 mm apart), exit 0. The manifest records
     each plugin's source hash (and the package's), and a resume under other code is
     refused, naming what changed."""
-    from ddmr_mj import montecarlo
+    from ddmr_mj.study import montecarlo
 
     out = tmp_path / "mc"
     args = [*RESUMED, "--plugin", str(ekf_plugin), "--out", str(out)]
@@ -495,7 +495,7 @@ def test_a_corrupt_chunk_is_computed_again_on_resume(tmp_path, ekf_plugin,
                                                      interrupt_after_chunks):
     """Bug: a corrupted chunk .npz on --resume was a BadZipFile traceback, and the chunk
     was not recomputed. The resumed study is the bytes of one run straight through."""
-    from ddmr_mj import montecarlo
+    from ddmr_mj.study import montecarlo
 
     straight = tmp_path / "straight"
     args = [*RESUMED, "--plugin", str(ekf_plugin)]
@@ -588,7 +588,7 @@ def test_a_too_small_address_space_is_one_line_before_any_library_loads(tmp_path
         resource.setrlimit(resource.RLIMIT_AS, (500 * 2**20, resource.RLIM_INFINITY))
 
     for cmd in ([sys.executable, "-m", "ddmr_mj.run", "eight"],
-                [sys.executable, "-m", "ddmr_mj.montecarlo", "eight", "--runs", "1"],
+                [sys.executable, "-m", "ddmr_mj.study.montecarlo", "eight", "--runs", "1"],
                 [sys.executable, "-c", "import sys; from ddmr_mj import cli; "
                                        "sys.exit(cli.main(['run', 'eight']))"]):
         p = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=60,

@@ -10,16 +10,16 @@ import json
 import numpy as np
 import pytest
 
-from ddmr_mj import consistency
-from ddmr_mj.backend import VectorOps
-from ddmr_mj.config import RunConfig, from_toml, gates_with
-from ddmr_mj.estimators import EKF, BatchEKF, BatchUKF, NavModel
-from ddmr_mj.gates import GateConfig, threshold_for
-from ddmr_mj.metrics import tracking_metrics
-from ddmr_mj.sensors import SensorConfig
-from ddmr_mj.simulation import run, run_batch
-from ddmr_mj.trace import Trace
-from ddmr_mj.trajectories import BUILTIN
+from ddmr_mj.control.trajectories import BUILTIN
+from ddmr_mj.core.numbers import VectorOps
+from ddmr_mj.core.trace import Trace
+from ddmr_mj.estimation import EKF, BatchEKF, BatchUKF, NavModel
+from ddmr_mj.estimation.gates import GateConfig, threshold_for
+from ddmr_mj.sensing.sensors import SensorConfig
+from ddmr_mj.sim.config import RunConfig, from_toml, gates_with
+from ddmr_mj.sim.simulation import run, run_batch
+from ddmr_mj.study import consistency
+from ddmr_mj.study.metrics import tracking_metrics
 
 GATE = threshold_for(0.999)  # 10.83
 
@@ -272,7 +272,7 @@ def test_a_study_marks_each_overconfident_robot_and_counts_them(tmp_path, capsys
     summary's count is the sum of the rows' marks; the study warns on one line."""
     import csv
 
-    from ddmr_mj import montecarlo
+    from ddmr_mj.study import montecarlo
 
     out = tmp_path / "mc"
     assert montecarlo.main(["eight", "--runs", "3", "--estimators", "ekf,odometry",

@@ -8,13 +8,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from ddmr_mj import ground
-from ddmr_mj.config import RunConfig
-from ddmr_mj.exits import UsageError
-from ddmr_mj.manoeuvres import drive_steady
-from ddmr_mj.perturbation import PerturbationFactors, PerturbationRanges, perturb
-from ddmr_mj.robot import NominalParameters, RobotIndex, load_model
-from ddmr_mj.tyre import STATIC_DEFLECTION_M
+from ddmr_mj.core.exits import UsageError
+from ddmr_mj.model import ground
+from ddmr_mj.model.manoeuvres import drive_steady
+from ddmr_mj.model.perturbation import PerturbationFactors, PerturbationRanges, perturb
+from ddmr_mj.model.robot import NominalParameters, RobotIndex, load_model
+from ddmr_mj.model.tyre import STATIC_DEFLECTION_M
+from ddmr_mj.sim.config import RunConfig
 
 WHEELS = ("fl", "fr", "rl", "rr")
 
@@ -51,7 +51,7 @@ def test_a_forward_centre_of_mass_loads_the_front_tyres_by_the_lever_rule():
 def _chi(factors: PerturbationFactors, v: float = 0.0, half_tracks: float = 8.0) -> float:
     """chi turning in place at 0.1 m/s rim speed (v = 0), or on an arc of ``half_tracks``
     half tracks at forward speed v."""
-    from ddmr_mj.manoeuvres import CHI_GUESS
+    from ddmr_mj.model.manoeuvres import CHI_GUESS
 
     model = perturb(factors).model
     half = NominalParameters.from_model(model).half_track
@@ -173,9 +173,9 @@ def test_the_calibration_draws_from_streams_no_scored_robot_has(monkeypatch):
     stopped at its first draw and its generator compared: it is the calibration stream of
     its first seed, and it is none of the 4 streams of any study seed 0..4095 (their first
     draws all differ)."""
-    from ddmr_mj import calibrate
-    from ddmr_mj.calibration import Calibration
-    from ddmr_mj.perturbation import DisturbanceConfig, SeedStreams
+    from ddmr_mj.model.calibration import Calibration
+    from ddmr_mj.model.perturbation import DisturbanceConfig, SeedStreams
+    from ddmr_mj.study import calibrate
 
     seen = []
 
@@ -207,8 +207,8 @@ def test_a_studys_summary_names_its_calibration_set():
     import hashlib
     import json
 
-    from ddmr_mj.robot import SHIPPED, calibration_path, models_dir
-    from ddmr_mj.study_outputs import calibration_set
+    from ddmr_mj.model.robot import SHIPPED, calibration_path, models_dir
+    from ddmr_mj.study.outputs import calibration_set
 
     for path in sorted(models_dir().glob("*.calibration.json")):
         slip = json.loads(path.read_text())["identified"]["disturbance_slip"]
@@ -225,8 +225,8 @@ def test_each_ground_factor_reaches_its_own_key_of_the_tyre_plugin():
     """Hand-written bug K04 (tools/hand_bugs_6.toml): the cornering slip written to the
     plugin's lateral_friction key. Each anisotropy factor alone, and both, reach their own
     key of the explicit tyre's config, and nothing else."""
-    from ddmr_mj.perturbation import perturbed_spec
-    from ddmr_mj.tyre_plugin import PLUGIN
+    from ddmr_mj.model.perturbation import perturbed_spec
+    from ddmr_mj.model.tyre_plugin import PLUGIN
 
     def config(**f):
         spec = perturbed_spec(PerturbationFactors(**f))
@@ -247,7 +247,7 @@ def test_a_runs_ground_is_drawn_from_its_stream_after_the_other_factors():
     from the same stream, continued; over 1000 seeds the floor's friction factor is
     uncorrelated with the mass factor (|r| under 4.4 / sqrt(1000) = 0.14, a 4.4-sigma
     bound; measured -0.002)."""
-    from ddmr_mj.perturbation import SeedStreams
+    from ddmr_mj.model.perturbation import SeedStreams
 
     ranges = PerturbationRanges.ground()
     for seed in (0, 7):

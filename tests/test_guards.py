@@ -26,12 +26,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ddmr_mj import metrics
-from ddmr_mj.backend import ScalarOps, VectorOps
-from ddmr_mj.controllers import HIGH_LEVEL, LOW_LEVEL
-from ddmr_mj.estimators import ESTIMATORS, PaperEKF
-from ddmr_mj.kinematics import wrap_angle
-from ddmr_mj.perturbation import (
+from ddmr_mj.control.controllers import HIGH_LEVEL, LOW_LEVEL
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.control.waypoints import WaypointError, read_waypoints
+from ddmr_mj.core.kinematics import wrap_angle
+from ddmr_mj.core.numbers import ScalarOps, VectorOps
+from ddmr_mj.core.trace import Trace
+from ddmr_mj.estimation import ESTIMATORS, PaperEKF
+from ddmr_mj.model.perturbation import (
     MAX_WHEELS,
     DisturbanceConfig,
     PerturbationFactors,
@@ -39,14 +41,12 @@ from ddmr_mj.perturbation import (
     SeedStreams,
     perturb,
 )
-from ddmr_mj.plant import SinglePlant, initial_qpos
-from ddmr_mj.prepare import Streams, prepare
-from ddmr_mj.robot import CHASSIS, RobotIndex
-from ddmr_mj.sensors import ImuNoise, SensorConfig
-from ddmr_mj.simulation import RunConfig, closed_loop
-from ddmr_mj.trace import Trace
-from ddmr_mj.trajectories import eight
-from ddmr_mj.waypoints import WaypointError, read_waypoints
+from ddmr_mj.model.robot import CHASSIS, RobotIndex
+from ddmr_mj.sensing.sensors import ImuNoise, SensorConfig
+from ddmr_mj.sim.plant import SinglePlant, initial_qpos
+from ddmr_mj.sim.setup import Streams, prepare
+from ddmr_mj.sim.simulation import RunConfig, closed_loop
+from ddmr_mj.study import metrics
 
 #: The registered filters whose whole state is ``x`` and ``p`` (the paper's keeps its gyro
 #: integral beside them); filterpy's wrappers keep theirs inside filterpy.
@@ -207,7 +207,7 @@ def test_every_heading_metric_is_the_same_a_full_turn_away():
 def test_the_high_level_heading_error_is_wrapped_across_plus_minus_pi(nav):
     """The controller's heading residual: a reference at pi - 0.01 and a robot at
     -pi + 0.01 are 0.02 rad apart, so the command equals the one at 0.01 and -0.01."""
-    from ddmr_mj import highlevel
+    from ddmr_mj.control import highlevel
 
     gain = np.arange(6.0).reshape(2, 3) * 0.1
     for ops in (ScalarOps, VectorOps):
@@ -227,7 +227,7 @@ DRAW_SEEDS = 1000
 def _draws(seed: int) -> dict[str, float]:
     """Every random quantity one seed draws, one scalar each (the whole vector for the
     perturbation and the IMU unit, the first samples for the noise and the torque)."""
-    from ddmr_mj import ground
+    from ddmr_mj.model import ground
 
     streams = SeedStreams.from_seed(seed)
     ranges = PerturbationRanges.ground()  # every factor, the ground's too, on tile
@@ -367,7 +367,7 @@ def test_every_period_the_loop_uses_is_the_configs(low, high, monkeypatch):
     low_ctl = LOW_LEVEL[cfg.low_level_controller].build(False)(setup, cfg, 1, ScalarOps)
     low_ctl.step_sides(0.0, 0.0, 1.0, 1.0)
     assert low_ctl.xi_r == pytest.approx(-low, rel=1e-12)  # xi += T_ll (v - v*)
-    from ddmr_mj import highlevel
+    from ddmr_mj.control import highlevel
 
     high_ctl = HIGH_LEVEL[cfg.controller].build(False)(setup, cfg, 1, ScalarOps)
     np.testing.assert_array_equal(high_ctl.gains, highlevel.gain_schedule(
@@ -463,7 +463,7 @@ def test_a_config_file_means_the_same_whatever_the_order_of_its_tables_and_keys(
         tmp_path, run, sensors, order, sensors_first):
     """Property: the order of the tables and of the keys in them never changes the
     config; each key given is the value read, each left out keeps its default."""
-    from ddmr_mj.config import from_toml
+    from ddmr_mj.sim.config import from_toml
 
     def table(name, values):
         keys = list(values)
@@ -494,8 +494,8 @@ def test_a_config_file_means_the_same_whatever_the_order_of_its_tables_and_keys(
 ])
 def test_a_config_file_with_a_repeated_or_unknown_key_or_table_is_refused(tmp_path, text,
                                                                           where):
-    from ddmr_mj.config import from_toml
-    from ddmr_mj.exits import UsageError
+    from ddmr_mj.core.exits import UsageError
+    from ddmr_mj.sim.config import from_toml
 
     path = _write(tmp_path, text, "c.toml")
     with pytest.raises((UsageError, ValueError)) as info:
@@ -530,7 +530,7 @@ def _nan_into_single_run(monkeypatch, run_index: int, call: int):
 @pytest.fixture
 def unbatched_ekf():
     """The EKF registered without its batched twin: a study runs it robot by robot."""
-    from ddmr_mj.estimators import EKF
+    from ddmr_mj.estimation import EKF
 
     ESTIMATORS.register("ekf-one-at-a-time", lambda nav, pose0, ops: EKF(
         nav.considered(7), pose0, ops), nees=True, description="test")
@@ -546,7 +546,7 @@ def test_a_studys_statistics_are_recomputed_from_the_robots_that_did_not_diverge
     recomputed here from the other three robots' traces (their rows' figures, their NEES,
     its components and each sensor's NIS), the diverged robot's figures are NaN in its
     row, and the summary counts it."""
-    from ddmr_mj.montecarlo import FIGURES, study, summarise
+    from ddmr_mj.study.montecarlo import FIGURES, study, summarise
 
     est = "ekf" if batched else unbatched_ekf
     if batched:
@@ -579,7 +579,7 @@ def test_a_studys_statistics_are_recomputed_from_the_robots_that_did_not_diverge
             kept.nis[:, 1:, i].mean(), rel=1e-12)
         assert out[f"nis_{sensor}"]["runs"] == 3
     # Each robot's consistency columns, and the summary's count of overconfident robots.
-    from ddmr_mj.consistency import COLUMNS, per_robot
+    from ddmr_mj.study.consistency import COLUMNS, per_robot
 
     cons = per_robot(kept)
     for k in COLUMNS:
@@ -593,7 +593,7 @@ def test_the_gain_recursion_stays_bounded_over_many_laps():
     grows: 5577 off on a two-lap eight, a singular matrix on three). The gains of three
     laps of the eight are finite and as large as one lap's: 44.10 against 44.07 measured;
     bound 1.5 times one lap's."""
-    from ddmr_mj import highlevel
+    from ddmr_mj.control import highlevel
 
     def largest(laps):
         setup = prepare(eight(laps=laps), RunConfig())
@@ -623,7 +623,7 @@ def test_the_nees_band_fraction_is_over_steps_of_the_robot_average():
 def test_a_config_file_may_give_a_float_key_as_a_whole_number(tmp_path):
     """Survivor H23: an integer refused for a float key (``gyro_bias_tau = 100``,
     ``duration = 30``): TOML writes whole numbers so, and the value is the float."""
-    from ddmr_mj.config import from_toml
+    from ddmr_mj.sim.config import from_toml
 
     path = _write(tmp_path, "[run]\nduration = 30\nlow_level_pole = 20\n[sensors]\n"
                             "gyro_bias_tau = 100\n", "c.toml")
@@ -635,7 +635,7 @@ def test_a_config_file_may_give_a_float_key_as_a_whole_number(tmp_path):
 def test_a_config_file_over_a_base_keeps_the_bases_other_settings(tmp_path):
     """Survivor H24: a table built from the defaults, not from the base: ``from_toml(path,
     base)`` must change only the keys the file gives."""
-    from ddmr_mj.config import from_toml
+    from ddmr_mj.sim.config import from_toml
 
     base = dataclasses.replace(RunConfig(), seed=7, low_level_pole=22.0,
                                sensors=dataclasses.replace(SensorConfig(), gyro_bias_tau=50.0,
@@ -668,8 +668,8 @@ def test_a_remembered_gain_schedule_is_keyed_by_its_period():
     """Survivor H33: the remembered schedule keyed without the period. The same reference
     arrays at two periods are two error models (F_u scales with Ts): each call returns the
     schedule of its own period."""
-    from ddmr_mj import highlevel
-    from ddmr_mj.trajectories import sample_schedule
+    from ddmr_mj.control import highlevel
+    from ddmr_mj.control.trajectories import sample_schedule
 
     ref, u_d = sample_schedule(eight(), 0.02, 200)
     cfg = highlevel.HighLevelConfig()
@@ -765,7 +765,7 @@ def test_one_non_finite_entry_anywhere_marks_its_robot_diverged():
     """Survivor T26 (third set): a robot counted diverged from its value's first entry
     only. A NaN or an infinity in any entry of a robot's pose or covariance marks that
     robot, and only it."""
-    from ddmr_mj.divergence import not_finite
+    from ddmr_mj.core.divergence import not_finite
 
     pose, p = np.zeros((3, 3)), np.zeros((3, 3, 3))
     pose[1, 2] = np.nan
@@ -778,7 +778,7 @@ def test_one_non_finite_entry_anywhere_marks_its_robot_diverged():
 def test_the_baseline_ratio_is_of_the_medians():
     """Survivor T12 (third set): the baseline-over-EKF ratio of the means, not the
     medians. Hand-built rows whose means and medians differ (one poor robot each)."""
-    from ddmr_mj.montecarlo import FIGURES, summarise
+    from ddmr_mj.study.montecarlo import FIGURES, summarise
 
     widths = {"true_pose": (3,), "est_pose": (3,), "p_pose": (3, 3), "nis": (2,)}
     tr = Trace.empty(3, 2, 1, 0.02, 0.02, np.zeros((3, 3)), widths, None)
@@ -825,7 +825,7 @@ def test_umbmarks_measures_are_borenstein_and_fengs_on_hand_built_clusters():
     errors, and E_max,syst as the mean of the two directions'. Borenstein and Feng: r_cg
     is the distance of the cluster's centre of gravity (errors that cancel have none), and
     E_max,syst the larger of the two directions' r_cg."""
-    from ddmr_mj.umbmark import Direction, e_max_syst
+    from ddmr_mj.study.umbmark import Direction, e_max_syst
 
     cw = Direction("cw", np.array([[0.3, 0.4], [-0.3, -0.4], [0.6, 0.8]]), np.zeros((3, 2)))
     ccw = Direction("ccw", np.array([[0.0, -1.0], [0.0, -2.0]]), np.zeros((2, 2)))
@@ -841,7 +841,7 @@ def _number_keys():
     value means something (an offset, a signed error)."""
     import typing
 
-    from ddmr_mj.config import _nested
+    from ddmr_mj.sim.config import _nested
 
     signed = {("run", "initial_offset"), ("sensors", "gyro_scale_error"),
               ("factors", "wheel_radius_asymmetry")}
@@ -865,8 +865,8 @@ def test_every_number_key_of_the_config_file_refuses_nonsense(tmp_path, table, k
     only. Every number key of every table refuses NaN, both infinities, a boolean and a
     string (and a negative number where none means anything), each with one message
     naming the file's table and key."""
-    from ddmr_mj.config import from_toml
-    from ddmr_mj.exits import UsageError
+    from ddmr_mj.core.exits import UsageError
+    from ddmr_mj.sim.config import from_toml
 
     tuple_key = key == "initial_offset"
     bad = ["nan", "inf", "-inf", "true", '"1"'] + ([] if signed else ["-1.0"])
@@ -924,7 +924,7 @@ def test_the_step_figures_are_their_definitions_on_a_first_order_response():
     delta (1 - exp(-t / tau)) sampled at 10 ms, read raw: its 10-90% rise time is
     tau ln 9, its 2% settling time tau ln 50, no overshoot, and its steady-state error the
     residual exp(-T / tau) delta averaged over the last 0.5 s (each within one sample)."""
-    from ddmr_mj.stepresponse import StepTrace
+    from ddmr_mj.study.stepresponse import StepTrace
 
     tau, dt = 0.2, 0.01
     schedule = ((0.0, (0.1, 0.2)), (3.0, (0.3, 0.0)))
@@ -982,7 +982,7 @@ def test_the_paths_figure_draws_the_quantile_robots_and_the_median_one():
     """Survivor E24 (fifth set): the figure's "median-RMS robot" drawn from the worst.
     Over 41 hand-built RMS values the panel draws 17 robots at evenly spaced quantiles,
     the best and the worst among them, and the robot whose RMS is the median."""
-    from ddmr_mj.study_outputs import PATHS_SHOWN, paths_shown
+    from ddmr_mj.study.outputs import PATHS_SHOWN, paths_shown
 
     rms = np.random.default_rng(3).permutation(np.arange(41.0))
     shown, median = paths_shown(rms)
@@ -1015,7 +1015,7 @@ def test_an_imu_with_one_error_term_alone_has_that_term_applied(quantum):
     step = 0.05 if quantum == "accel_quantum" else 0.01
     cfg = RunConfig(sensors=SensorConfig.ideal(**{quantum: step}), duration=2.0)
     assert cfg.sensors.imu_errors
-    from ddmr_mj.simulation import run
+    from ddmr_mj.sim.simulation import run
 
     tr = run(eight(), cfg).trace
     read = (tr.accel_y if quantum == "accel_quantum" else tr.gyro)[0, 1:]
@@ -1030,7 +1030,7 @@ def test_a_studys_file_made_a_link_is_no_longer_the_studys(tmp_path):
     import hashlib
     import json
 
-    from ddmr_mj.study_outputs import MANIFEST, STUDY_KIND, foreign_entry
+    from ddmr_mj.study.outputs import MANIFEST, STUDY_KIND, foreign_entry
 
     out = tmp_path / "study"
     out.mkdir()
@@ -1051,8 +1051,8 @@ def test_a_stored_chunk_is_taken_only_for_the_very_seeds_it_holds(tmp_path):
     """Survivor E26 (fifth set): a stored chunk of other seeds taken when its robot count
     matched (a chunk is filed by its first and last seed, which two seed lists share).
     The store gives back a chunk for its own seeds only, and the trace it stored."""
-    from ddmr_mj.engines import ChunkResult, ChunkStore
-    from ddmr_mj.perturbation import PerturbationFactors
+    from ddmr_mj.model.perturbation import PerturbationFactors
+    from ddmr_mj.study.executors import ChunkResult, ChunkStore
 
     store = ChunkStore(tmp_path / "c", {"kind": "test"}, resume=False)
     tr = Trace.empty(3, 2, 1, 0.02, 0.02, np.zeros((3, 3)), {"true_pose": (3,)}, None)
@@ -1072,8 +1072,8 @@ def test_the_spins_reference_heading_errs_independently_at_each_reading():
     at its end, so that the two cancel and the calibration looks ten times better than a
     reference of 1 mrad allows. Each spin's measured turn is the true one plus the end's
     error less the start's, four independent draws of the calibration's own stream."""
-    from ddmr_mj import gyrocal
-    from ddmr_mj.perturbation import SeedStreams, perturb
+    from ddmr_mj.model import gyrocal
+    from ddmr_mj.model.perturbation import SeedStreams, perturb
 
     cfg = RunConfig(perturb=True, seed=7, gyro_calibration=True)
     got = gyrocal.calibrate_gyro(cfg)
@@ -1089,7 +1089,7 @@ def test_the_spins_reference_heading_errs_independently_at_each_reading():
 
 def _umbmark_with(monkeypatch, true_xy, est_xy):
     """UMBmark's measures on a faked batch: each run's true and estimated paths given."""
-    from ddmr_mj import umbmark
+    from ddmr_mj.study import umbmark
 
     class FakeTrace:
         stopped = None
@@ -1129,7 +1129,7 @@ def test_a_plugins_error_names_its_innermost_line_outside_the_package(tmp_path):
     plugin)."""
     import importlib.util
 
-    from ddmr_mj.divergence import plugin_frame
+    from ddmr_mj.core.divergence import plugin_frame
 
     src = tmp_path / "myplugin.py"
     src.write_text("def step():\n    return helper()\n\n\ndef helper():\n"
@@ -1145,8 +1145,8 @@ def test_a_plugins_error_names_its_innermost_line_outside_the_package(tmp_path):
 def test_a_file_an_included_file_includes_is_in_the_calibrations_key(tmp_path):
     """Survivor L16 (seventh set): an include of an include not followed, so that an edit
     to it left the old calibration accepted."""
-    from ddmr_mj.files import mjcf_files
-    from ddmr_mj.robot import model_sha256
+    from ddmr_mj.core.files import mjcf_files
+    from ddmr_mj.model.robot import model_sha256
 
     (tmp_path / "top.xml").write_text('<mujoco><include file="mid.xml"/></mujoco>')
     (tmp_path / "mid.xml").write_text('<mujoco><include file="leaf.xml"/></mujoco>')
@@ -1163,8 +1163,8 @@ def test_an_input_that_reports_no_size_is_still_cut_off_past_its_limit():
     """Survivor L17 (seventh set): an input read up to its limit, not one byte past it, so
     that a file reporting a size of 0 (as /proc's do) but holding more than the limit was
     read cut short, silently, instead of refused."""
-    from ddmr_mj.exits import UsageError
-    from ddmr_mj.files import read_input
+    from ddmr_mj.core.exits import UsageError
+    from ddmr_mj.core.files import read_input
 
     path = "/proc/self/maps"
     assert Path(path).stat().st_size == 0 and len(Path(path).read_bytes()) > 64
@@ -1178,7 +1178,7 @@ def test_a_contact_exclude_follows_both_of_its_renamed_bodies(tmp_path):
     after a rename (the model then fails to compile, or excludes the wrong pair)."""
     from test_urdf import CAR, CAR_FILE
 
-    from ddmr_mj.robot import load_model
+    from ddmr_mj.model.robot import load_model
 
     text = CAR.replace("  <tendon>", '  <contact><exclude body1="car" body2="left wheel"/>'
                                       '</contact>\n  <tendon>')
@@ -1193,7 +1193,7 @@ def test_a_contact_exclude_follows_both_of_its_renamed_bodies(tmp_path):
 def test_the_paths_panels_median_robot_is_the_upper_middle_for_an_even_count():
     """Survivor L32 (seventh set): the lower of the two middle robots taken for an even
     count, where the docstring (and the panel's caption) say the upper."""
-    from ddmr_mj.study_outputs import paths_shown
+    from ddmr_mj.study.outputs import paths_shown
 
     shown, median = paths_shown(np.array([4.0, 1.0, 3.0, 2.0]))
     assert median == 2  # RMS 3.0, the upper of the middle pair (2.0, 3.0)

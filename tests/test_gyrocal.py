@@ -6,12 +6,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ddmr_mj import gyrocal
-from ddmr_mj.config import RunConfig
-from ddmr_mj.perturbation import SeedStreams
-from ddmr_mj.sensors import ImuNoise, SensorConfig
-from ddmr_mj.simulation import run, run_batch
-from ddmr_mj.trajectories import eight
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.model import gyrocal
+from ddmr_mj.model.perturbation import SeedStreams
+from ddmr_mj.sensing.sensors import ImuNoise, SensorConfig
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.simulation import run, run_batch
 
 
 def _true_scale(cfg: RunConfig) -> float:
@@ -95,6 +95,6 @@ def test_the_option_reaches_the_run_and_the_study(tmp_path):
     assert not run_cli.run_config(args, None).gyro_calibration
     cfg = tmp_path / "c.toml"
     cfg.write_text("[run]\ngyro_calibration = true\n")
-    from ddmr_mj.config import from_toml
+    from ddmr_mj.sim.config import from_toml
 
     assert from_toml(cfg).gyro_calibration

@@ -10,13 +10,13 @@ import sys
 import numpy as np
 import pytest
 
-from ddmr_mj.config import RunConfig
-from ddmr_mj.perturbation import PerturbationFactors, PerturbationRanges, SeedStreams, perturb
-from ddmr_mj.prepare import Streams, prepare
-from ddmr_mj.robot import RobotIndex, load_model
-from ddmr_mj.sensors import IMU_PROFILES, ImuNoise, SensorConfig
-from ddmr_mj.simulation import run, run_batch
-from ddmr_mj.trajectories import eight
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.model.perturbation import PerturbationFactors, PerturbationRanges, SeedStreams, perturb
+from ddmr_mj.model.robot import RobotIndex, load_model
+from ddmr_mj.sensing.sensors import IMU_PROFILES, ImuNoise, SensorConfig
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.setup import Streams, prepare
+from ddmr_mj.sim.simulation import run, run_batch
 
 QUIET = SensorConfig.noiseless()
 TS = RunConfig().high_level_period
@@ -91,8 +91,8 @@ def test_the_adc_moves_each_reading_to_its_nearest_multiple_of_the_resolution():
 
 
 def test_quantise_rounds_to_the_nearest_multiple_on_both_backends():
-    from ddmr_mj.backend import ScalarOps, VectorOps
-    from ddmr_mj.sensors import quantise
+    from ddmr_mj.core.numbers import ScalarOps, VectorOps
+    from ddmr_mj.sensing.sensors import quantise
     values = np.array([-1.26, -0.74, -0.24, 0.0, 0.24, 0.26, 0.74, 1.2])
     expected = np.array([-1.5, -0.5, 0.0, 0.0, 0.0, 0.5, 0.5, 1.0])
     np.testing.assert_array_equal(quantise(VectorOps, values, 0.5), expected)
@@ -270,7 +270,7 @@ def test_the_defaults_are_the_mpu6050_and_the_extended_uncertainty(tmp_path):
     ideal IMU and the paper's three ranges, whose perturbed robots have the extended
     factors exactly 1 (config.IDEAL_IMU_PAPER_RANGES)."""
     from ddmr_mj import run as run_cli
-    from ddmr_mj.config import IDEAL_IMU_PAPER_RANGES
+    from ddmr_mj.sim.config import IDEAL_IMU_PAPER_RANGES
 
     cfg = RunConfig()
     assert cfg.sensors.imu_profile == "mpu6050" and cfg.sensors.gyro_scale_std == 0.01
@@ -306,8 +306,8 @@ def test_the_defaults_are_the_mpu6050_and_the_extended_uncertainty(tmp_path):
 
 
 def test_a_run_at_half_a_millisecond_uses_the_half_millisecond_calibration():
-    from ddmr_mj.calibration import Calibration
-    from ddmr_mj.robot import calibration_path
+    from ddmr_mj.model.calibration import Calibration
+    from ddmr_mj.model.robot import calibration_path
 
     path = calibration_path(None, 0.0005)
     doc = json.loads(path.read_text())
@@ -331,9 +331,9 @@ def test_a_batch_at_another_physics_step_is_each_robots_single_run_there():
 
 
 def test_a_calibration_made_at_another_step_is_refused(tmp_path):
-    from ddmr_mj.calibration import Calibration
-    from ddmr_mj.exits import UsageError
-    from ddmr_mj.robot import calibration_path
+    from ddmr_mj.core.exits import UsageError
+    from ddmr_mj.model.calibration import Calibration
+    from ddmr_mj.model.robot import calibration_path
 
     doc = json.loads(calibration_path().read_text())
     doc["provenance"]["timestep_s"] = 0.0005
@@ -365,7 +365,7 @@ def test_bad_imu_dt_and_actuator_options_get_one_line_and_exit_2(argv, message):
 
 @pytest.mark.slow
 def test_umbmark_with_perfect_estimates_finds_no_error_and_odometry_finds_its_drift():
-    from ddmr_mj.umbmark import bidirectional_square, e_max_syst
+    from ddmr_mj.study.umbmark import bidirectional_square, e_max_syst
 
     # One robot each way (the method's five are the experiment's): a truth estimate has no
     # error to find, and odometry's drift shows in a single run.
@@ -397,7 +397,7 @@ def _experiment(name: str):
 def test_the_step_consistency_experiment_swaps_the_noise_terms_only(monkeypatch):
     """experiments/archive/step_consistency.py's third column: the 0.5 ms calibration with the
     1 ms calibration's noise terms, and nothing else of it; the loader restored after."""
-    from ddmr_mj.calibration import NOISE_TERMS, Calibration
+    from ddmr_mj.model.calibration import NOISE_TERMS, Calibration
 
     mod = _experiment("step_consistency")
     seen = {}
@@ -455,8 +455,8 @@ def test_a_slalom_turns_at_the_calibrated_chi_and_the_fit_recovers_chi():
     rate, against the calibration's chi from steady arcs and spins (another method).
     Measured: 1.849 against 1.838 (+0.6%); the 24 slaloms of two cycles at 1 and 0.5 ms
     lie within -0.7% and +3.7% of their calibration. Bound: 5%."""
-    from ddmr_mj.calibration import Calibration
-    from ddmr_mj.robot import load_model
+    from ddmr_mj.model.calibration import Calibration
+    from ddmr_mj.model.robot import load_model
 
     mod = _experiment("chi_regimes")
     x = np.array([0.01, -0.02, 0.03])
@@ -473,7 +473,7 @@ def test_the_contact_log_sees_a_turning_robot_lift_its_wheels():
     forces still carrying the weight on average (1.0004). Bounds: 25% and 50%; 1%."""
     import mujoco
 
-    from ddmr_mj.robot import load_model
+    from ddmr_mj.model.robot import load_model
 
     mod = _experiment("contact_hop")
     model = load_model("hbe_robocar")  # MuJoCo's contact (the explicit tyre does not hop)
@@ -494,7 +494,7 @@ def test_the_explicit_tyre_holds_the_robot_and_keeps_its_wheels_down(tmp_path):
     above), no tyre leaves the floor; and the callback is gone afterwards."""
     import mujoco
 
-    from ddmr_mj.manoeuvres import SidePI
+    from ddmr_mj.model.manoeuvres import SidePI
 
     mod = _experiment("tyre_reference")
     path = mod.frictionless_copy(tmp_path)
@@ -523,7 +523,7 @@ def test_a_calibration_takes_another_ones_noise_terms_only():
     """Calibration.with_noise_of (tests/tyre_reference.py --noise committed,
     experiments/archive/step_consistency.py): the tyre calibration keeps its chi, radius and
     sideslip and takes every noise term of the other calibration."""
-    from ddmr_mj.calibration import NOISE_TERMS, Calibration
+    from ddmr_mj.model.calibration import NOISE_TERMS, Calibration
 
     tyre = dataclasses.replace(Calibration.load(), effective_track_ratio=1.656,
                                **{k: 1e-9 for k in NOISE_TERMS})

@@ -9,8 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-from ddmr_mj import files, io
-from ddmr_mj.exits import UsageError
+from ddmr_mj.core import files
+from ddmr_mj.core import options as io
+from ddmr_mj.core.exits import UsageError
 
 
 @pytest.mark.parametrize("text, value", [("0.5", 0.5), ("1e-3", 1e-3), ("7", 7.0)])
@@ -186,7 +187,7 @@ def test_the_parser_takes_argparses_positional_arguments():
 
 
 def test_a_saved_result_that_is_missing_or_not_json_is_one_line(tmp_path):
-    from ddmr_mj.io import UsageError, read_saved_json
+    from ddmr_mj.core.options import UsageError, read_saved_json
 
     with pytest.raises(UsageError, match=r"x.json: cannot read the saved result \(No such "
                                          r"file or directory\); run once without --replot"):

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ddmr_mj.backend import ScalarOps, VectorOps
-from ddmr_mj.estimators import NavModel
-from ddmr_mj.kinematics import chord_step, guidance_step, yaw_from_quat
-from ddmr_mj.sensors import SensorConfig
+from ddmr_mj.core.kinematics import chord_step, guidance_step, yaw_from_quat
+from ddmr_mj.core.numbers import ScalarOps, VectorOps
+from ddmr_mj.estimation import NavModel
+from ddmr_mj.sensing.sensors import SensorConfig
 
 
 @pytest.fixture(scope="module")

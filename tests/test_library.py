@@ -10,16 +10,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from ddmr_mj import config as cfg_mod
-from ddmr_mj import exits, registry
 from ddmr_mj import run as run_cli
-from ddmr_mj.calibration import Calibration
-from ddmr_mj.config import RunConfig
-from ddmr_mj.controllers import HIGH_LEVEL
-from ddmr_mj.estimators import ESTIMATORS
-from ddmr_mj.metrics import tracking_metrics
-from ddmr_mj.plant import SinglePlant
-from ddmr_mj.robot import (
+from ddmr_mj.control.controllers import HIGH_LEVEL
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.core import exits, registry
+from ddmr_mj.core.trace import Trace
+from ddmr_mj.estimation import ESTIMATORS
+from ddmr_mj.model.calibration import Calibration
+from ddmr_mj.model.robot import (
     SHIPPED,
     NominalParameters,
     RobotIndex,
@@ -27,10 +25,12 @@ from ddmr_mj.robot import (
     load_model,
     model_path,
 )
-from ddmr_mj.sensors import SensorConfig
-from ddmr_mj.simulation import run, run_batch
-from ddmr_mj.trace import Trace
-from ddmr_mj.trajectories import eight
+from ddmr_mj.sensing.sensors import SensorConfig
+from ddmr_mj.sim import config as cfg_mod
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.plant import SinglePlant
+from ddmr_mj.sim.simulation import run, run_batch
+from ddmr_mj.study.metrics import tracking_metrics
 
 REPO = Path(__file__).resolve().parent.parent
 EXAMPLES = REPO / "examples"
@@ -191,7 +191,7 @@ def test_a_plugin_estimator_runs_in_the_monte_carlo_batched_equal_to_single(tmp_
         single = run(eight(), dataclasses.replace(cfg, seed=s)).trace
         for f in ("true_pose", "est_pose", "voltage"):
             np.testing.assert_array_equal(getattr(batch.trace, f)[i], getattr(single, f)[0])
-    from ddmr_mj import montecarlo
+    from ddmr_mj.study import montecarlo
 
     out = tmp_path / "mc"
     assert montecarlo.main(["eight", "--runs", "2", "--duration", "4", "--quiet", "--out",
@@ -215,7 +215,7 @@ def test_a_registry_derives_the_choices_and_rejects_unknown_names():
                                          "ukf-scale-state", *ablated)
     with pytest.raises(ValueError, match="unknown estimator 'kalman'; choose from ekf"):
         RunConfig(estimator="kalman")
-    from ddmr_mj.estimators import FilterpyUKF
+    from ddmr_mj.estimation import FilterpyUKF
 
     ESTIMATORS.register("single-only", FilterpyUKF)
     try:
@@ -375,8 +375,8 @@ def test_the_low_level_design_model_predicts_each_robots_voltage_step(name):
     1.7% (1.5 times)."""
     import scipy.linalg
 
-    from ddmr_mj.lowlevel import design_model
-    from ddmr_mj.plant import initial_qpos
+    from ddmr_mj.control.lowlevel import design_model
+    from ddmr_mj.sim.plant import initial_qpos
 
     model = load_model(name)
     p, c = NominalParameters.from_model(model), Calibration.load(model=name)
@@ -422,9 +422,9 @@ def test_the_two_wheel_robots_ekf_learns_a_perturbed_wheels_yaw_rate_scale():
     nominal (1.0415). Bound: k within 1.5 x the measured 0.0032 of the truth. The
     ideal IMU: with a gyro scale error s the filter can learn only (1 + s) k (ekf-scale-state's
     gyro scale state says so; seed 0's MPU-6050, s = -1.04%, gives k = 1.0316)."""
-    from ddmr_mj.backend import ScalarOps
-    from ddmr_mj.estimators import make_estimator
-    from ddmr_mj.perturbation import PerturbationFactors
+    from ddmr_mj.core.numbers import ScalarOps
+    from ddmr_mj.estimation import make_estimator
+    from ddmr_mj.model.perturbation import PerturbationFactors
 
     res = run(eight(), RunConfig(model="ddmr_caster", perturb=True, disturbance=False,
                                  sensors=SensorConfig.ideal(),
@@ -451,8 +451,8 @@ def test_each_added_robot_reproduces_its_committed_calibration(name):
     """The committed file is this MJCF's (its hash) and this physics' output: three of its
     manoeuvres driven afresh give its rows to 1e-6 relative, and its chi and rolling radius
     are the least-squares fits of its own rows (the documented method, recomputed here)."""
-    from ddmr_mj.manoeuvres import SteadyState, drive_steady
-    from ddmr_mj.robot import calibration_path, model_sha256
+    from ddmr_mj.model.manoeuvres import SteadyState, drive_steady
+    from ddmr_mj.model.robot import calibration_path, model_sha256
 
     doc = json.loads(calibration_path(name).read_text())
     assert doc["provenance"]["model_sha256"] == model_sha256(name)
@@ -482,7 +482,7 @@ def test_a_users_robot_is_calibrated_beside_it_and_then_runs(tmp_path, capsys, m
     ``calibrate --model`` writes it beside the model, keyed by its hash, then it runs.
     The identification is shortened to one manoeuvre of each kind and one disturbance seed
     (what it measures is tested on the shipped robots)."""
-    from ddmr_mj import calibrate
+    from ddmr_mj.study import calibrate
 
     every = calibrate.manoeuvres
     monkeypatch.setattr(calibrate, "manoeuvres", lambda *a, **k: [
@@ -497,7 +497,7 @@ def test_a_users_robot_is_calibrated_beside_it_and_then_runs(tmp_path, capsys, m
     assert f"ddmr-mj calibrate --model {path}" in _error_line(capsys.readouterr().err)
     assert calibrate.main(["--model", str(path)]) == exits.OK
     doc = json.loads((tmp_path / "bot.calibration.json").read_text())
-    from ddmr_mj.robot import model_sha256
+    from ddmr_mj.model.robot import model_sha256
 
     assert doc["provenance"]["model_sha256"] == model_sha256(path)
     assert doc["provenance"]["command"] == f"ddmr-mj calibrate --model {path}"
@@ -509,8 +509,8 @@ def test_a_users_robot_is_calibrated_beside_it_and_then_runs(tmp_path, capsys, m
 def _nan_after(monkeypatch, plant: str, steps: int) -> None:
     """Make the loop's ``plant`` class (SinglePlant or BatchPlant) set every robot's x to
     NaN after ``steps`` low-level steps."""
-    from ddmr_mj import plant as plants
-    from ddmr_mj import simulation
+    from ddmr_mj.sim import plant as plants
+    from ddmr_mj.sim import simulation
 
     base = getattr(plants, plant)
 
@@ -538,8 +538,8 @@ def test_a_run_that_diverges_is_cut_at_the_divergence(monkeypatch):
 def test_a_state_mujoco_resets_is_a_divergence_and_says_so(monkeypatch):
     # A huge velocity: MuJoCo warns and resets the state at its next step, so the pose is
     # finite again (the start pose) and only its warning counter tells.
-    from ddmr_mj import plant as plants
-    from ddmr_mj import simulation
+    from ddmr_mj.sim import plant as plants
+    from ddmr_mj.sim import simulation
 
     class Blowup(plants.SinglePlant):
         n = 0
@@ -578,7 +578,7 @@ def test_a_floorless_robot_gets_a_floor_and_one_not_on_it_is_refused(
     refused when it is loaded."""
     import re
 
-    from ddmr_mj import calibrate
+    from ddmr_mj.study import calibrate
 
     every = calibrate.manoeuvres
     monkeypatch.setattr(calibrate, "manoeuvres", lambda *a, **k: [
@@ -656,7 +656,7 @@ def test_a_published_style_model_runs_with_only_its_robot_file(tmp_path):
     alone into the very robot it was made from (its parameters, its light and its camera
     aimed at the chassis), and an edit to its included floor changes its calibration key.
     (Survivor E31 of the fifth set: the camera's target left at the old name.)"""
-    from ddmr_mj.robot import model_sha256
+    from ddmr_mj.model.robot import model_sha256
 
     path = _published_style(tmp_path)
     model, nominal = load_model(path), load_model("hbe_robocar")
@@ -687,7 +687,7 @@ def test_motors_from_a_datasheet_are_the_motors_it_describes(tmp_path, capsys):
     MJCF (1e-9), and a datasheet missing a value is one line naming it."""
     import math
 
-    from ddmr_mj.adapt import derive
+    from ddmr_mj.model.adapt import derive
 
     rpm = 12 / (0.0116 * 30) * 30 / math.pi
     tau_m = 7.5 * 1e-6 / 0.0116**2

@@ -7,15 +7,15 @@ import mujoco
 import numpy as np
 import pytest
 
-from ddmr_mj import robot
-from ddmr_mj.perturbation import (
+from ddmr_mj.model import robot
+from ddmr_mj.model.perturbation import (
     DisturbanceConfig,
     PerturbationFactors,
     PerturbationRanges,
     SeedStreams,
     perturb,
 )
-from ddmr_mj.robot import model_path
+from ddmr_mj.model.robot import model_path
 
 #: The HBE-RoboCar's wheels and bodies, as the MJCF names them (written out here, not read
 #: from the code under test).

@@ -11,10 +11,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from ddmr_mj.metrics import tracking_metrics
-from ddmr_mj.montecarlo import FIGURES
-from ddmr_mj.simulation import RunConfig, run, run_batch
-from ddmr_mj.trajectories import BUILTIN
+from ddmr_mj.control.trajectories import BUILTIN
+from ddmr_mj.sim.simulation import RunConfig, run, run_batch
+from ddmr_mj.study.metrics import tracking_metrics
+from ddmr_mj.study.montecarlo import FIGURES
 
 FIELDS = ("true_pose", "est_pose", "p_pose", "belief", "gyro", "accel_y", "enc_disp",
           "command", "v_meas", "v_cmd", "voltage", "v_true")
@@ -40,7 +40,7 @@ def test_batch_robot_i_is_the_single_run_with_seed_i(estimator):
 
 
 def _mc(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "ddmr_mj.montecarlo", *args], cwd=cwd,
+    return subprocess.run([sys.executable, "-m", "ddmr_mj.study.montecarlo", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=600)
 
 
@@ -124,7 +124,7 @@ def test_csv_and_summary_for_a_small_study(tmp_path):
     assert {k: hashlib.sha256((out / k).read_bytes()).hexdigest() for k in listed} == listed
     assert set(listed) == {p.name for p in out.iterdir()} - {"files.json"}
     # The command lists what it wrote: every file but the .svg twins, each with a note.
-    from ddmr_mj.report import study_files
+    from ddmr_mj.core.report import study_files
 
     shown = [ln.split()[0] for ln in study_files(out).splitlines()]
     assert sorted(shown) == sorted(p.name for p in out.iterdir() if p.suffix != ".svg")
@@ -172,8 +172,8 @@ def test_a_robot_variant_is_the_single_run_of_its_own_config():
     """Robots that differ in their factors, gyro scale error and disturbance level (as a
     Sobol sample's do) each equal the single run of their own config: truth and estimate
     bit for bit; P too where the level is the batch's (the filter expects that level)."""
-    from ddmr_mj.perturbation import PerturbationFactors
-    from ddmr_mj.prepare import RobotVariant
+    from ddmr_mj.model.perturbation import PerturbationFactors
+    from ddmr_mj.sim.setup import RobotVariant
 
     cfg = RunConfig(estimator="ekf", perturb=True, duration=4.0)
     variants = [RobotVariant(PerturbationFactors(mass_scale=1.15, wheel_radius_asymmetry=0.004),
@@ -214,7 +214,7 @@ def test_the_batched_ukf_is_the_single_ukf_bit_for_bit():
 
 
 def test_run_batch_checks_its_seeds_and_passes_its_options_on(monkeypatch):
-    from ddmr_mj import simulation
+    from ddmr_mj.sim import simulation
 
     with pytest.raises(ValueError) as info:
         run_batch(BUILTIN["eight"](), RunConfig(duration=1.0), [])
@@ -252,8 +252,8 @@ def test_the_summary_reports_each_sensors_nis_over_the_robots_that_did_not_diver
     """Hand-built: the gyro's NIS 2 and the accelerometer's 0.5 on the robots that did not
     diverge (a diverged robot's 99 must not count); a filter without an accelerometer
     (NaN) gets no accelerometer entry; the band is chi-square's for 1 dof."""
-    from ddmr_mj.montecarlo import summarise
-    from ddmr_mj.trace import Trace
+    from ddmr_mj.core.trace import Trace
+    from ddmr_mj.study.montecarlo import summarise
 
     widths = {"true_pose": (3,), "est_pose": (3,), "p_pose": (3, 3), "nis": (2,)}
     tr = Trace.empty(3, 4, 1, 0.02, 0.02, np.zeros((5, 3)), widths, None)
@@ -277,8 +277,8 @@ def test_the_paper_figures_median_robot_is_typical_under_both_estimators(tmp_pat
     Seed 0 is the one whose farther percentile is nearest 50 (20 away; every other is 40
     away), though seed 2 is odometry's median and seeds 1 and 2 each sit at one median. A
     robot that did not finish is left out."""
-    from ddmr_mj.exits import UsageError
-    from ddmr_mj.reproduce import median_robot
+    from ddmr_mj.core.exits import UsageError
+    from ddmr_mj.study.reproduce import median_robot
 
     odo = {0: 0.02, 1: 0.01, 2: 0.03, 3: 0.04, 4: 0.05, 5: 0.035}
     ekf = {0: 0.004, 1: 0.003, 2: 0.001, 3: 0.005, 4: 0.002, 5: 0.0001}

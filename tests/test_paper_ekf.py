@@ -5,13 +5,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ddmr_mj.backend import ScalarOps, VectorOps
-from ddmr_mj.config import RunConfig
-from ddmr_mj.estimators import ESTIMATORS, PaperEKF
-from ddmr_mj.prepare import prepare
-from ddmr_mj.sensors import SensorConfig
-from ddmr_mj.simulation import run, run_batch
-from ddmr_mj.trajectories import eight
+from ddmr_mj.control.trajectories import eight
+from ddmr_mj.core.numbers import ScalarOps, VectorOps
+from ddmr_mj.estimation import ESTIMATORS, PaperEKF
+from ddmr_mj.sensing.sensors import SensorConfig
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.setup import prepare
+from ddmr_mj.sim.simulation import run, run_batch
 
 
 @pytest.fixture(scope="module")
@@ -154,7 +154,7 @@ def test_the_belief_figures_of_a_hand_built_case():
     # (5.9, 0) mm (Mahalanobis 2.95, inside 3 sigma) and (0, 3.1) mm (3.1, outside).
     from types import SimpleNamespace
 
-    from ddmr_mj.metrics import COVERAGE_3SIGMA_EXPECTED, position_belief
+    from ddmr_mj.study.metrics import COVERAGE_3SIGMA_EXPECTED, position_belief
 
     mm = 1e-3
     p = np.zeros((1, 3, 3, 3))
@@ -179,7 +179,7 @@ def test_the_nees_components_of_a_hand_built_case_and_their_bands():
     # error of 2 sigma is 4, a position error of (1, 1) sigma is 2.
     from types import SimpleNamespace
 
-    from ddmr_mj.metrics import nees, nees_components, nees_summary
+    from ddmr_mj.study.metrics import nees, nees_components, nees_summary
 
     p = np.zeros((2, 2, 3, 3))
     p[..., 0, 0], p[..., 1, 1], p[..., 2, 2] = 1e-4, 4e-4, 1e-2

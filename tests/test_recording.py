@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 import rerun.chunk as rrc
 
-from ddmr_mj import recording
-from ddmr_mj.config import gates_with
-from ddmr_mj.gates import GateConfig
-from ddmr_mj.kinematics import wrap_angle
-from ddmr_mj.robot import RobotIndex
-from ddmr_mj.simulation import RunConfig, run
-from ddmr_mj.trajectories import BUILTIN
+from ddmr_mj.control.trajectories import BUILTIN
+from ddmr_mj.core.kinematics import wrap_angle
+from ddmr_mj.estimation.gates import GateConfig
+from ddmr_mj.model.robot import RobotIndex
+from ddmr_mj.outputs import recording
+from ddmr_mj.sim.config import gates_with
+from ddmr_mj.sim.simulation import RunConfig, run
 
 #: The recorded run gates both sensors at this probability, so that it has rejections to
 #: record (about 1% of its readings).
@@ -252,7 +252,8 @@ def test_a_ctrl_c_as_the_address_is_printed_stops_the_viewer_and_exits_0(monkeyp
     that catches Ctrl-C, so a SIGINT delivered as ``print`` returned (the moment a user,
     or the test below, has read the address) escaped as exit 130. Here the signal arrives
     inside the print."""
-    from ddmr_mj import exits, sink
+    from ddmr_mj.core import exits
+    from ddmr_mj.outputs import sink
 
     stopped = []
 
@@ -281,7 +282,7 @@ def test_serve_hosts_the_viewer_on_localhost_until_ctrl_c(tmp_path):
     import signal
     import urllib.request
 
-    from ddmr_mj.viewer import free_port
+    from ddmr_mj.outputs.viewer import free_port
 
     asked = free_port()
     p = subprocess.Popen([sys.executable, "-m", "ddmr_mj.run", "eight", "--duration", "2",
@@ -322,14 +323,14 @@ def test_the_step_experiments_recording_is_its_trace(tmp_path):
     wheel. Every series of ``run step``'s recording, read back, against the step response
     it was made from: each side's true, commanded and measured wheel speed, and each
     side's voltage."""
-    from ddmr_mj.stepresponse import step_response
+    from ddmr_mj.study.stepresponse import step_response
 
     p = subprocess.run([sys.executable, "-m", "ddmr_mj.run", "step", "--rrd", "st.rrd",
                         "--quiet"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     by_entity = _by_entity(_chunks(tmp_path / "st.rrd")[1])
     st = step_response()
-    from ddmr_mj.robot import load_model
+    from ddmr_mj.model.robot import load_model
 
     idx = RobotIndex.from_model(load_model(None))
     series = {"voltage/right_v": st.voltage[:, idx.right[0]],

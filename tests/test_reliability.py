@@ -20,13 +20,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ddmr_mj import calibrate, exits, montecarlo, robot, study_outputs
 from ddmr_mj import run as run_cli
-from ddmr_mj.metrics import tracking_metrics
-from ddmr_mj.plant import BatchPlant, SinglePlant
-from ddmr_mj.robot import calibration_path
-from ddmr_mj.simulation import RunConfig, run
-from ddmr_mj.trajectories import BUILTIN, WaypointError, read_waypoints, waypoints
+from ddmr_mj.control.trajectories import BUILTIN, WaypointError, read_waypoints, waypoints
+from ddmr_mj.core import exits
+from ddmr_mj.model import robot
+from ddmr_mj.model.robot import calibration_path
+from ddmr_mj.sim.plant import BatchPlant, SinglePlant
+from ddmr_mj.sim.simulation import RunConfig, run
+from ddmr_mj.study import calibrate, montecarlo
+from ddmr_mj.study import outputs as study_outputs
+from ddmr_mj.study.metrics import tracking_metrics
 
 REPO = Path(__file__).resolve().parent.parent
 RERUN = str(Path(sys.executable).with_name("rerun"))
@@ -102,7 +105,7 @@ def test_sigterm_in_a_study_exits_143_and_keep_partial_keeps_what_finished(
 def one_by_one():
     """An estimator registered without a batched implementation: the UKF, one robot at a
     time (the study's single-run path)."""
-    from ddmr_mj.estimators import ESTIMATORS, FilterpyUKF
+    from ddmr_mj.estimation import ESTIMATORS, FilterpyUKF
 
     ESTIMATORS.register("one-by-one", FilterpyUKF, nees=True)
     yield "one-by-one"
@@ -204,7 +207,7 @@ def _child(script: str, cwd: Path, **kw) -> subprocess.Popen:
 #: low-level steps: the parent signals it then, not after a guessed sleep.
 _ANNOUNCE = """
     import sys
-    from ddmr_mj import plant
+    from ddmr_mj.sim import plant
     from ddmr_mj import {module} as cli
     cls = {plant}
     orig = cls.step
@@ -250,7 +253,8 @@ def test_sigterm_to_a_study_removes_its_staging_and_exits_143(tmp_path):
 def test_ctrl_c_while_the_outputs_are_written_finishes_them_then_exits_130(tmp_path):
     script = """
         import os, signal, sys
-        from ddmr_mj import recording, run
+        from ddmr_mj import run
+        from ddmr_mj.outputs import recording
         orig = recording.Recorder.send
         def send(self, *a, **k):
             os.kill(os.getpid(), signal.SIGINT)  # arrives while the recording is made
@@ -270,7 +274,7 @@ def test_ctrl_c_while_the_outputs_are_written_finishes_them_then_exits_130(tmp_p
 def test_a_signal_while_starting_is_one_line():
     p = subprocess.run([sys.executable, "-c", textwrap.dedent("""
         import os, signal, time
-        from ddmr_mj import exits
+        from ddmr_mj.core import exits
         exits.quit_on_signal_while_starting()
         os.kill(os.getpid(), signal.SIGINT)
         time.sleep(30)
@@ -280,8 +284,8 @@ def test_a_signal_while_starting_is_one_line():
 
 
 def test_the_command_modules_import_no_numpy_before_their_handlers():
-    p = subprocess.run([sys.executable, "-c", "import sys, ddmr_mj.run, ddmr_mj.exits, "
-                        "ddmr_mj.io; print([m for m in ('numpy', 'mujoco', 'scipy') "
+    p = subprocess.run([sys.executable, "-c", "import sys, ddmr_mj.run, ddmr_mj.core.exits, "
+                        "ddmr_mj.core.options; print([m for m in ('numpy', 'mujoco', 'scipy') "
                         "if m in sys.modules])"], capture_output=True, text=True, timeout=60)
     assert p.stdout.strip() == "[]", p.stderr
 
@@ -422,7 +426,7 @@ def test_unusable_waypoint_paths_are_waypoint_errors(tmp_path, rows, match):
 
 
 def test_an_oversized_waypoint_file_is_refused_before_it_is_read(tmp_path, monkeypatch):
-    from ddmr_mj import waypoints as waypoint_files
+    from ddmr_mj.control import waypoints as waypoint_files
 
     f = tmp_path / "w.csv"
     f.write_text("x,y\n0,0\n1,0.5\n2,0\n")
@@ -585,7 +589,7 @@ def test_the_checkout_is_the_source_and_the_package_has_a_version():
 
     # Run from the checkout (as `python -m ddmr_mj.run` there does), the package reads the
     # checkout's models/ even when a copy is installed: edits are never silently ignored.
-    p = subprocess.run([sys.executable, "-c", "from ddmr_mj import robot; "
+    p = subprocess.run([sys.executable, "-c", "from ddmr_mj.model import robot; "
                         "print(robot.model_path()); print(robot.calibration_path())"],
                        cwd=REPO, capture_output=True, text=True, timeout=60)
     assert p.stdout.split() == [str(REPO / "models" / "hbe_robocar_tyre.xml"),

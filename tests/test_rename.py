@@ -9,8 +9,8 @@ the same model, element for element, under the new names.
 import mujoco
 import pytest
 
-from ddmr_mj import rename
-from ddmr_mj.exits import UsageError
+from ddmr_mj.core.exits import UsageError
+from ddmr_mj.model import rename
 
 MODEL = """
 <mujoco>
@@ -168,3 +168,40 @@ def test_a_name_two_kinds_share_must_say_which_it_renames(tmp_path):
     rename.renames(spec, {"body": {"base": "chassis"}, "site": {"j1": "x"}},
                    tmp_path / "r.robot.toml")
     assert spec.site("x") is not None and spec.joint("j1") is not None
+
+
+def test_a_scene_robots_free_body_becomes_the_chassis_with_its_references(tmp_path):
+    """A robot inside a scene file: its one free body, not named ``chassis``, becomes the
+    chassis, and what named it by its old name (a light aimed at it, a sensor on it, an
+    exclude) follows."""
+    text = """
+<mujoco>
+  <worldbody>
+    <geom name="floor" type="plane" size="5 5 .1"/>
+    <light name="lamp" mode="targetbody" target="rover" pos="0 0 2"/>
+    <body name="rover" pos="0 0 .1">
+      <freejoint/>
+      <geom name="hull" type="box" size=".1 .05 .02" mass="1"/>
+      <body name="arm"><joint name="j" axis="0 1 0"/><geom size=".01" mass=".1"/></body>
+    </body>
+  </worldbody>
+  <contact><exclude body1="rover" body2="arm"/></contact>
+  <sensor><framepos name="fp" objtype="body" objname="rover"/></sensor>
+</mujoco>"""
+    before = references(mujoco.MjModel.from_xml_string(text))
+    spec = mujoco.MjSpec.from_string(text)
+    done = rename.renames(spec, {}, tmp_path / "r.robot.toml")
+    assert done["body"] == {"rover": "chassis"}
+    rename.follow(spec, done, rename.tendon_wraps(spec))
+    after = references(spec.compile())
+    swap = {"rover": "chassis"}
+
+    def new(v):
+        if isinstance(v, dict):
+            return {k: new(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return type(v)(new(x) for x in v)
+        return swap.get(v, v)
+
+    assert after == new(before)
+    assert after["light"]["lamp"] == "chassis"

@@ -7,8 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ddmr_mj import engines, exits, sobol
-from ddmr_mj.config import RunConfig
+from ddmr_mj.core import exits
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.study import executors as engines
+from ddmr_mj.study import sobol
 
 REPO = Path(__file__).resolve().parent.parent
 

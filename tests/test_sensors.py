@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from ddmr_mj.perturbation import SeedStreams
-from ddmr_mj.sensors import Encoders, ImuNoise, SensorConfig
+from ddmr_mj.model.perturbation import SeedStreams
+from ddmr_mj.sensing.sensors import Encoders, ImuNoise, SensorConfig
 
 
 def test_imu_noise_statistics_match_the_configuration():
@@ -48,7 +48,7 @@ def test_encoders_quantise_at_650_counts_per_motor_revolution():
     np.testing.assert_array_equal(counts[:5], [0, 0, 0, 1, -1])
     assert abs(enc.angle(counts[5]) - 7.3) < res
     # The loop reads its encoders in one call, on floats or on rows: the same counts.
-    from ddmr_mj.backend import ScalarOps, VectorOps
+    from ddmr_mj.core.numbers import ScalarOps, VectorOps
 
     assert enc.counts_each(angles.tolist(), ScalarOps) == counts.tolist()
     rows = enc.counts_each([angles, -angles], VectorOps)
@@ -113,7 +113,7 @@ def test_noiseless_sensors_are_exactly_zero_noise_with_the_robots_encoders():
 
 
 def test_the_encoder_override_multiplies_by_the_gear(params):
-    from ddmr_mj.sensors import counts_per_wheel_rev
+    from ddmr_mj.sensing.sensors import counts_per_wheel_rev
 
     assert counts_per_wheel_rev(SensorConfig(), params) == 650 * 30
     assert counts_per_wheel_rev(SensorConfig(encoder_counts_per_motor_rev=100), params) == 3000

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from ddmr_mj import calibrate
-from ddmr_mj.robot import calibration_path, model_sha256
+from ddmr_mj.model.robot import calibration_path, model_sha256
+from ddmr_mj.study import calibrate
 
 
 def _arcs(doc):
@@ -72,8 +72,9 @@ def test_the_disturbance_slip_is_measured_on_calibration_manoeuvres_only(monkeyp
     the study evaluates. Every closed-loop run and every built-in trajectory is made to
     fail; the (shortened) measurement still completes, and tau_d's slip stands well above
     the undisturbed baseline."""
-    from ddmr_mj import simulation, trajectories
-    from ddmr_mj.calibration import Calibration
+    from ddmr_mj.control import trajectories
+    from ddmr_mj.model.calibration import Calibration
+    from ddmr_mj.sim import simulation
 
     def refuse(*_a, **_k):
         raise AssertionError("the disturbance slip ran a trajectory of the study")
@@ -109,11 +110,11 @@ def test_the_manoeuvres_slip_predicts_the_slip_on_an_eight(model):
     so the filters expect too much slip there (docs/ground_truth.md). Bound: seed 0 within
     the seeds' range widened 1.5x either way (a slip measured on the wrong quantity, or not
     at all, is off by far more)."""
-    from ddmr_mj.calibration import Calibration
-    from ddmr_mj.config import RunConfig
-    from ddmr_mj.estimators import NX, NavModel
-    from ddmr_mj.simulation import run
-    from ddmr_mj.trajectories import eight
+    from ddmr_mj.control.trajectories import eight
+    from ddmr_mj.estimation import NX, NavModel
+    from ddmr_mj.model.calibration import Calibration
+    from ddmr_mj.sim.config import RunConfig
+    from ddmr_mj.sim.simulation import run
 
     calib = Calibration.load(model=model)
     w = calibrate.DISTURBANCE_WINDOW

@@ -1,4 +1,4 @@
-"""The package's shape: module sizes, and imports that only go down the stages."""
+"""The package's shape: module sizes, stages that import only those below them, no cycle."""
 
 import ast
 import re
@@ -6,43 +6,31 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent / "ddmr_mj"
 
-#: The stages, lowest first (docs/design.md). A module may import modules of its own stage
-#: or a lower one, never a higher one. Written out here, not derived from the code.
-STAGES = [
-    {"exits", "files", "divergence", "kinematics", "trace", "layout", "waypoints", "progress",
-     "report", "names", "provenance", "gates"},
-    {"io", "backend", "registry", "rename", "adapt", "tyre_plugin", "urdf", "tyre_spec"},
-    {"robot"},
-    {"calibration", "perturbation", "ground", "sensors", "trajectories", "viewer", "plotting",
-     "manoeuvres", "gyrocal"},
-    {"estimators.navmodel", "estimators.filters", "estimators.ukf", "estimators.paper",
-     "estimators", "lowlevel",
-     "highlevel"},
-    {"controllers"},
-    {"config"},
-    {"prepare", "plant", "metrics", "consistency"},
-    {"simulation", "recording"},
-    {"stepresponse", "study_outputs", "sink", "calibrate", "engines", "umbmark", "sobol",
-     "tyre", "study_script"},
-    {"run", "montecarlo", "reproduce", "cli", "api"},
-]
+#: The stages, bottom first: each a subpackage (the entry points at the top), whose
+#: layering import-linter checks (pyproject.toml, [tool.importlinter]).
+STAGES = ["core", "sensing", "model", "estimation | control", "sim", "outputs", "study",
+          "entry points"]
+ENTRY_POINTS = {"api", "run", "cli", "montecarlo", "calibrate", "reproduce", "tyre"}
 
 
 def _modules() -> dict[str, set[str]]:
     """Every module of the package -> the package modules it imports (anywhere in it)."""
+    files = {".".join(f.relative_to(PACKAGE).with_suffix("").parts).replace(".__init__", ""): f
+             for f in sorted(PACKAGE.rglob("*.py"))}
+    files.pop("__init__", None)
     out = {}
-    for f in sorted(PACKAGE.rglob("*.py")):
-        name = ".".join(f.relative_to(PACKAGE).with_suffix("").parts).replace(".__init__", "")
-        if name == "__init__":
-            continue
+    for name, f in files.items():
         deps = set()
         for node in ast.walk(ast.parse(f.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module and \
                     node.module.startswith("ddmr_mj"):
-                if node.module == "ddmr_mj":
-                    deps |= {a.name for a in node.names if a.name != "__version__"}
-                else:
-                    deps.add(node.module.removeprefix("ddmr_mj."))
+                base = node.module.removeprefix("ddmr_mj").removeprefix(".")
+                for a in node.names:
+                    sub = f"{base}.{a.name}" if base else a.name
+                    if sub in files:
+                        deps.add(sub)  # a module of a package: from ddmr_mj.core import exits
+                    elif base:
+                        deps.add(base)
             elif isinstance(node, ast.Import):
                 deps |= {a.name.removeprefix("ddmr_mj.") for a in node.names
                          if a.name.startswith("ddmr_mj.")}
@@ -55,13 +43,23 @@ def test_no_module_is_over_400_lines():
     assert max(sizes.values()) <= 400, {k: v for k, v in sizes.items() if v > 400}
 
 
-def test_imports_only_go_down_the_stages_and_have_no_cycle():
-    stage = {m: i for i, group in enumerate(STAGES) for m in group}
+def test_the_stages_are_layered_as_the_contracts_say():
+    """``lint-imports`` (import-linter) keeps the stages' contract: each stage imports only
+    those below it. Every module is in a stage's subpackage or is an entry point."""
+    import subprocess
+    import sys
+
+    p = subprocess.run([str(Path(sys.executable).with_name("lint-imports"))], cwd=PACKAGE.parent,
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0 and "1 kept, 0 broken" in p.stdout, p.stdout[-3000:]
     modules = _modules()
-    assert set(modules) == set(stage), set(modules) ^ set(stage)
-    for m, deps in modules.items():
-        for d in deps:
-            assert stage[d] <= stage[m], f"{m} (stage {stage[m]}) imports {d} ({stage[d]})"
+    tops = {m.split(".")[0] for m in modules}
+    packages = {s.strip() for stage in STAGES[:-1] for s in stage.split("|")}
+    assert tops == packages | ENTRY_POINTS, tops ^ (packages | ENTRY_POINTS)
+
+
+def test_no_module_import_cycle():
+    modules = _modules()
 
     def visit(m, path):
         assert m not in path, " -> ".join([*path, m])

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from ddmr_mj import exits
-from ddmr_mj.io import UsageError
-from ddmr_mj.study_script import StudyScript, markdown_table
+from ddmr_mj.core import exits
+from ddmr_mj.core.options import UsageError
+from ddmr_mj.study.script import StudyScript, markdown_table
 
 REPO = Path(__file__).resolve().parent.parent
 

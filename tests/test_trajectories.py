@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from ddmr_mj.kinematics import guidance_step, wrap_angle
-from ddmr_mj.trajectories import (
+from ddmr_mj.control.trajectories import (
     BUILTIN,
     Trajectory,
     WaypointError,
     sample_schedule,
     waypoints,
 )
+from ddmr_mj.core.kinematics import guidance_step, wrap_angle
 
 ALL = ["square", "eight", "flower"]
 
@@ -142,7 +142,7 @@ def test_bad_laps_are_rejected(laps):
 
 
 def test_laps_need_a_closed_curve():
-    from ddmr_mj.trajectories import PathTrajectory
+    from ddmr_mj.control.trajectories import PathTrajectory
 
     open_curve = _make("waypoints")
     with pytest.raises(ValueError, match="closed curve"):

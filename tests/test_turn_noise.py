@@ -7,15 +7,15 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ddmr_mj.backend import ScalarOps, VectorOps
-from ddmr_mj.calibration import Calibration
-from ddmr_mj.estimators import NavModel, initial_state
-from ddmr_mj.estimators.filters import EKF, BatchEKF
-from ddmr_mj.estimators.ukf import BatchUKF, FilterpyUKF
-from ddmr_mj.manoeuvres import CONTROL_PERIOD_S, IMU_TICKS, drive_steady
-from ddmr_mj.perturbation import DisturbanceConfig, SeedStreams
-from ddmr_mj.robot import NominalParameters, RobotIndex, load_model
-from ddmr_mj.sensors import Encoders, SensorConfig
+from ddmr_mj.core.numbers import ScalarOps, VectorOps
+from ddmr_mj.estimation import NavModel, initial_state
+from ddmr_mj.estimation.filters import EKF, BatchEKF
+from ddmr_mj.estimation.ukf import BatchUKF, FilterpyUKF
+from ddmr_mj.model.calibration import Calibration
+from ddmr_mj.model.manoeuvres import CONTROL_PERIOD_S, IMU_TICKS, drive_steady
+from ddmr_mj.model.perturbation import DisturbanceConfig, SeedStreams
+from ddmr_mj.model.robot import NominalParameters, RobotIndex, load_model
+from ddmr_mj.sensing.sensors import Encoders, SensorConfig
 
 
 def _residual_std(model, vr, vl, seed):

@@ -1,4 +1,4 @@
-"""The explicit tyre (ddmr_mj.tyre, ddmr_mj/tyre.c; issue 11, item 1): the C plugin against
+"""The explicit tyre (ddmr_mj/model/tyre.c; issue 11, item 1): the C plugin against
 an independent Python implementation of the same force law, the generated model against
 its source, the plugin in mujoco.batch, and its bad configurations."""
 
@@ -12,8 +12,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from ddmr_mj import tyre, tyre_plugin
-from ddmr_mj.robot import load_model, model_path
+from ddmr_mj.model import tyre, tyre_plugin
+from ddmr_mj.model.robot import load_model, model_path
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -65,7 +65,7 @@ def test_the_plugin_holds_the_robot_at_its_static_deflection_and_carries_its_wei
     3e-17 m away; bound 1e-6 m), with no MuJoCo contact; turning in place, where MuJoCo's
     contact lifts a wheel at 77% of the steps (tests/test_imu_and_actuators.py), no tyre
     leaves the floor."""
-    from ddmr_mj.manoeuvres import SidePI
+    from ddmr_mj.model.manoeuvres import SidePI
 
     model = load_model("hbe_robocar_tyre")
     data = mujoco.MjData(model)
@@ -91,7 +91,7 @@ def test_a_perturbed_wheel_radius_is_the_radius_the_tyre_rests_on(scale):
     """The plugin reads each tyre's radius from the compiled (perturbed) model: the chassis
     rests at the scaled radius minus the static deflection (measured: within 3e-17 m; bound
     1e-6 m; the nominal radius would be 1.6 mm off), with no MuJoCo contact."""
-    from ddmr_mj.perturbation import PerturbationFactors, perturb
+    from ddmr_mj.model.perturbation import PerturbationFactors, perturb
 
     m = perturb(PerturbationFactors(wheel_radius_scale=scale)).model
     d = mujoco.MjData(m)
@@ -118,7 +118,7 @@ def test_the_generated_model_is_its_source_with_the_tyre_and_goes_stale_with_it(
     src = tmp_path / "robot.xml"
     src.write_text(source.read_text())
     (tmp_path / "robot_tyre.xml").write_text(tyre.generate(src))
-    cmd = [sys.executable, "-m", "ddmr_mj.tyre", "--model", str(src), "--check"]
+    cmd = [sys.executable, "-m", "ddmr_mj.model.tyre", "--model", str(src), "--check"]
     assert subprocess.run(cmd, capture_output=True).returncode == 0
     src.write_text(source.read_text().replace('mass="1.2"', 'mass="1.3"'))
     done = subprocess.run(cmd, capture_output=True, text=True)
@@ -129,9 +129,9 @@ def test_a_batch_runs_the_plugin_and_gives_each_robot_its_single_run():
     """mujoco.batch.Batch calls the C plugin in its threads: two perturbed robots on the
     tyre, run together, give the bits of their single runs, and they differ (the plugin
     reads each robot's own model)."""
-    from ddmr_mj.config import RunConfig
-    from ddmr_mj.simulation import run, run_batch
-    from ddmr_mj.trajectories import eight
+    from ddmr_mj.control.trajectories import eight
+    from ddmr_mj.sim.config import RunConfig
+    from ddmr_mj.sim.simulation import run, run_batch
 
     cfg = RunConfig(model="hbe_robocar_tyre", estimator="odometry", perturb=True,
                     duration=2.0)
@@ -154,7 +154,7 @@ def test_a_bad_tyre_configuration_is_one_line_naming_it(tmp_path, key, value, sa
     end = text.index('"/>', start)
     path = tmp_path / "bad.xml"
     path.write_text(text[:start] + f'<config key="{key}" value="{value}' + text[end:])
-    done = subprocess.run([sys.executable, "-m", "ddmr_mj.calibrate", "--model", str(path),
+    done = subprocess.run([sys.executable, "-m", "ddmr_mj.study.calibrate", "--model", str(path),
                            "--out", str(tmp_path / "c.json")], capture_output=True, text=True)
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
     assert says in done.stderr and "Traceback" not in done.stderr
@@ -167,7 +167,7 @@ def test_the_tyre_command_refuses_bad_input_with_one_line(tmp_path):
                        (["--implicit", "2"], "--implicit must be a theta in (0, 1]"),
                        (["--model", "hbe_robocar_tyre"], "already a generated"),
                        (["--model", str(tmp_path / "none.xml")], "not found")):
-        done = subprocess.run([sys.executable, "-m", "ddmr_mj.tyre", *args],
+        done = subprocess.run([sys.executable, "-m", "ddmr_mj.model.tyre", *args],
                               capture_output=True, text=True)
         assert done.returncode == 2, args
         assert says in done.stderr and len(done.stderr.strip().splitlines()) == 1, args
@@ -204,11 +204,11 @@ def test_a_consider_state_keeps_its_prior_and_never_moves_and_batches_bit_for_bi
     its variance at its prior, exactly, through a run in which the EKF that updates it
     (``ekf-scale-state``) moves both; the other states are still updated; a batch of two
     gives each robot its single run's bits."""
-    from ddmr_mj.config import RunConfig
-    from ddmr_mj.estimators import GYRO_SCALE, filters
-    from ddmr_mj.prepare import prepare
-    from ddmr_mj.simulation import run, run_batch
-    from ddmr_mj.trajectories import eight
+    from ddmr_mj.control.trajectories import eight
+    from ddmr_mj.estimation import GYRO_SCALE, filters
+    from ddmr_mj.sim.config import RunConfig
+    from ddmr_mj.sim.setup import prepare
+    from ddmr_mj.sim.simulation import run, run_batch
 
     seen = {}
     for cls in (filters.EKF, filters.BatchEKF):
@@ -237,7 +237,7 @@ def test_a_consider_state_keeps_its_prior_and_never_moves_and_batches_bit_for_bi
         nav.considered(11)
     with pytest.raises(ValueError, match="no consider states"):
         filters.FilterpyEKF(nav.considered(GYRO_SCALE), np.zeros((1, 3)))
-    from ddmr_mj.estimators.ukf import FilterpyUKF
+    from ddmr_mj.estimation.ukf import FilterpyUKF
 
     with pytest.raises(ValueError, match="no consider states"):
         FilterpyUKF(nav.considered(GYRO_SCALE), np.zeros((1, 3)))
@@ -265,11 +265,11 @@ def test_the_consider_ukf_keeps_the_gyro_scale_at_its_prior_and_batches_bit_for_
     round-off: the sigma points' mean of an unmoved component; measured 0 and 2e-16
     relative), while the UKF that updates it (``ukf-scale-state``) moves it; one robot alone
     gives its batch's bits."""
-    from ddmr_mj.config import RunConfig
-    from ddmr_mj.estimators import GYRO_SCALE
-    from ddmr_mj.estimators.ukf import BatchUKF
-    from ddmr_mj.simulation import run, run_batch
-    from ddmr_mj.trajectories import eight
+    from ddmr_mj.control.trajectories import eight
+    from ddmr_mj.estimation import GYRO_SCALE
+    from ddmr_mj.estimation.ukf import BatchUKF
+    from ddmr_mj.sim.config import RunConfig
+    from ddmr_mj.sim.simulation import run, run_batch
 
     seen = {}
 
@@ -298,11 +298,11 @@ def test_the_consider_ukfs_covariance_is_the_posterior_covariance_of_its_gain():
     plain UKF's prior, gain and S, from filterpy, give the expected consider covariance;
     BatchUKF's matches it to 1e-12 relative, and it differs from P - Kc S Kc' in the gyro
     scale's covariances with the other states."""
-    from ddmr_mj.config import RunConfig
-    from ddmr_mj.estimators import GYRO_SCALE
-    from ddmr_mj.estimators.ukf import BatchUKF, FilterpyUKF
-    from ddmr_mj.prepare import prepare
-    from ddmr_mj.trajectories import eight
+    from ddmr_mj.control.trajectories import eight
+    from ddmr_mj.estimation import GYRO_SCALE
+    from ddmr_mj.estimation.ukf import BatchUKF, FilterpyUKF
+    from ddmr_mj.sim.config import RunConfig
+    from ddmr_mj.sim.setup import prepare
 
     nav = prepare(eight(), RunConfig(duration=1.0)).nav
     pose0 = np.zeros((1, 3))
@@ -366,11 +366,11 @@ def test_the_step_nees_comparison_pairs_robots_and_locates_the_change():
 def test_every_ablation_is_of_the_consider_filter_and_the_scale_state_filters_are_not():
     """``ekf-without-X`` removes X from the default ``ekf``, whose gyro scale is a consider
     state; ``ekf-scale-state`` and ``ukf-scale-state`` update that state instead."""
-    from ddmr_mj.backend import VectorOps
-    from ddmr_mj.config import RunConfig
-    from ddmr_mj.estimators import ESTIMATORS, GYRO_SCALE, make_estimator
-    from ddmr_mj.prepare import prepare
-    from ddmr_mj.trajectories import eight
+    from ddmr_mj.control.trajectories import eight
+    from ddmr_mj.core.numbers import VectorOps
+    from ddmr_mj.estimation import ESTIMATORS, GYRO_SCALE, make_estimator
+    from ddmr_mj.sim.config import RunConfig
+    from ddmr_mj.sim.setup import prepare
 
     nav = prepare(eight(), RunConfig(duration=1.0)).nav
     pose0 = np.zeros((1, 3))

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from ddmr_mj.tyre_plugin import ensure_loaded
+from ddmr_mj.model.tyre_plugin import ensure_loaded
 
 K, C, EPS, MU = 4000.0, 30.0, 0.02, 0.8
 R, H = 0.05, 0.02  # the tyre's radius and half-length
@@ -206,9 +206,9 @@ def test_the_implicit_tyre_keeps_the_explicit_tyres_equilibria():
     the implicit tyre (theta 0.5) turns at the explicit tyre's chi (measured: equal to
     1e-5; bound 1e-4), and at a 2 ms step, where the explicit one does not converge
     (docs/ground_truth.md), it still does (to 1e-4)."""
-    from ddmr_mj import tyre
-    from ddmr_mj.manoeuvres import drive_steady
-    from ddmr_mj.robot import NominalParameters, load_spec, model_path
+    from ddmr_mj.model import tyre
+    from ddmr_mj.model.manoeuvres import drive_steady
+    from ddmr_mj.model.robot import NominalParameters, load_spec, model_path
 
     def chi(implicit, dt=None):
         spec = tyre.explicit(load_spec(model_path("hbe_robocar")), implicit=implicit)
@@ -221,3 +221,20 @@ def test_the_implicit_tyre_keeps_the_explicit_tyres_equilibria():
     explicit = chi(None)
     assert chi(0.5) == pytest.approx(explicit, abs=1e-4)
     assert chi(0.5, 0.002) == pytest.approx(explicit, abs=1e-4)
+
+
+def test_a_deflection_is_refused_past_a_fifth_of_the_tyres_radius():
+    """Survivor N15 (eighth set): the largest static deflection is 20% of the tyre's radius
+    (``MAX_DEFLECTION_SHARE``), not of its diameter: on the HBE-RoboCar's 32.5 mm tyres
+    6.4 mm is a tyre, 6.6 mm is refused in one line."""
+    from ddmr_mj.core.exits import UsageError
+    from ddmr_mj.model import tyre_spec
+    from ddmr_mj.model.robot import model_path
+
+    radius = float(mujoco.MjModel.from_xml_path(str(model_path("hbe_robocar")))
+                   .geom("wheel_fl_tyre").size[0])
+    assert tyre_spec.MAX_DEFLECTION_SHARE * radius == pytest.approx(0.0065)
+    tyre_spec.explicit(mujoco.MjSpec.from_file(str(model_path("hbe_robocar"))), 0.0064)
+    with pytest.raises(UsageError, match=r"--deflection 0.0066 m is more than 20% of "
+                                         r"wheel_fl_tyre's radius \(0.0325 m\)"):
+        tyre_spec.explicit(mujoco.MjSpec.from_file(str(model_path("hbe_robocar"))), 0.0066)

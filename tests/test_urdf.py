@@ -9,11 +9,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from ddmr_mj import lowlevel, urdf
-from ddmr_mj.calibration import Calibration
-from ddmr_mj.exits import UsageError
-from ddmr_mj.robot import NominalParameters, RobotIndex, floor_note, load_model, model_sha256
-from ddmr_mj.trajectories import builtin
+from ddmr_mj.control import lowlevel
+from ddmr_mj.control.trajectories import builtin
+from ddmr_mj.core.exits import UsageError
+from ddmr_mj.model import urdf
+from ddmr_mj.model.calibration import Calibration
+from ddmr_mj.model.robot import NominalParameters, RobotIndex, floor_note, load_model, model_sha256
 
 REPO = Path(__file__).resolve().parent.parent
 BURGER = REPO / "examples" / "robots" / "turtlebot3_burger" / "turtlebot3_burger.urdf"
@@ -352,7 +353,7 @@ def test_motors_from_a_brochure_are_sized_to_skid_the_loaded_robot():
     """``top_speed_mps`` is the wheels' no-load speed at the voltage, and each motor's stall
     torque skids its wheel under its share of the loaded robot on a floor of friction 1;
     the Husky's derived motor reaches 1.0 m/s unloaded and 50.6 N m at stall."""
-    from ddmr_mj.adapt import derive, from_top_speed
+    from ddmr_mj.model.adapt import derive, from_top_speed
 
     sheet = from_top_speed({"gear": 50, "voltage": 24, "top_speed_mps": 1.0, "payload_kg": 75,
                             "mechanical_time_constant_s": 0.03}, 56.582, 0.1651, 4, 9.81)
@@ -375,7 +376,7 @@ def test_a_published_example_runs_a_small_monte_carlo_printing_its_chi(tmp_path)
     """The acceptance's third command on the Jackal, at 2 robots and 4 s."""
     pytest.importorskip("xacro")
     path = EXAMPLES["jackal"]
-    p = subprocess.run([sys.executable, "-m", "ddmr_mj.montecarlo", "eight", "--runs", "2",
+    p = subprocess.run([sys.executable, "-m", "ddmr_mj.study.montecarlo", "eight", "--runs", "2",
                         "--duration", "4", "--estimators", "ekf,odometry", "--model",
                         str(path), "--out", str(tmp_path / "mc")],
                        capture_output=True, text=True, timeout=300)
@@ -462,7 +463,7 @@ def test_a_calibration_with_a_figure_that_is_not_a_number_is_refused(tmp_path):
     import json
     import shutil
 
-    from ddmr_mj.robot import calibration_path
+    from ddmr_mj.model.robot import calibration_path
 
     src = calibration_path(BURGER)
     dst = tmp_path / src.name
@@ -486,7 +487,7 @@ def test_a_robot_that_falls_over_in_a_manoeuvre_is_refused_by_calibrate(tmp_path
     path = tmp_path / "tips.xml"
     path.write_text(text)
     (tmp_path / "tips.robot.toml").write_text(CAR_FILE)
-    p = subprocess.run([sys.executable, "-m", "ddmr_mj.calibrate", "--model", str(path)],
+    p = subprocess.run([sys.executable, "-m", "ddmr_mj.study.calibrate", "--model", str(path)],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 2, p.stderr
     line = [ln for ln in p.stderr.splitlines() if ln.startswith("error: ")]
@@ -522,7 +523,7 @@ def test_the_calibrations_key_covers_the_explicit_tyres_source(monkeypatch):
     """An edit to tyre.c changes the physics of every model on the explicit tyre, so it
     makes their calibrations stale; a model on MuJoCo's contact is not keyed by it. The
     robot-file form of the tyre (``[tyre] explicit``) is keyed by it too."""
-    from ddmr_mj import tyre_plugin
+    from ddmr_mj.model import tyre_plugin
 
     before = {m: model_sha256(m) for m in ("hbe_robocar_tyre", "hbe_robocar", BURGER)}
     real = tyre_plugin.source()
@@ -620,7 +621,7 @@ def test_a_missing_mesh_keeps_its_stated_mass_and_the_tyre_runs_at_1_ms(tmp_path
 def test_a_robots_posture_says_whether_it_fell_or_left_the_floor():
     """Item 5's rule, on its numbers: over 30 degrees of tilt or more than a wheel radius
     down is a fall, more than a wheel radius up (and upright) is leaving the floor."""
-    from ddmr_mj.calibrate import posture_fault
+    from ddmr_mj.study.calibrate import posture_fault
 
     assert posture_fault(2.0, 0.001, 0.03) is None
     assert posture_fault(31.0, 0.0, 0.03) == "fell"

@@ -40,7 +40,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
@@ -48,10 +48,10 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import mujoco
 import numpy as np
 
-from ddmr_mj.io import OneLineParser, UsageError, atomic_write_text, check_writable
-from ddmr_mj.io import checked_physics_dt as checked_step
-from ddmr_mj.robot import RobotIndex
-from ddmr_mj.tyre import SLIP_EPS, STATIC_DEFLECTION_M
+from ddmr_mj.core.options import OneLineParser, UsageError, atomic_write_text, check_writable
+from ddmr_mj.core.options import checked_physics_dt as checked_step
+from ddmr_mj.model.robot import RobotIndex
+from ddmr_mj.model.tyre import SLIP_EPS, STATIC_DEFLECTION_M
 
 REPO = Path(__file__).resolve().parent.parent
 MJCF = REPO / "models" / "hbe_robocar.xml"
@@ -185,12 +185,12 @@ def study_in_process(path: Path, step: float, runs: int, estimator: str,
 
 def study(path: Path, step: float, runs: int, callback: _Callback,
           estimator: str = "odometry", noise: str = "own", imu: str | None = None) -> dict:
-    from ddmr_mj import calibrate
-    from ddmr_mj.calibration import Calibration
-    from ddmr_mj.config import RunConfig, SensorConfig, sensors_with
-    from ddmr_mj.metrics import tracking_metrics
-    from ddmr_mj.simulation import run
-    from ddmr_mj.trajectories import eight
+    from ddmr_mj.control.trajectories import eight
+    from ddmr_mj.model.calibration import Calibration
+    from ddmr_mj.sim.config import RunConfig, SensorConfig, sensors_with
+    from ddmr_mj.sim.simulation import run
+    from ddmr_mj.study import calibrate
+    from ddmr_mj.study.metrics import tracking_metrics
 
     dt = None if abs(step - _nominal().opt.timestep) < 1e-12 else step
     args = ["--model", str(path)]

@@ -34,7 +34,7 @@ PY = sys.executable
 BIG = "1" + "0" * 310
 NAN_PLUGIN = textwrap.dedent("""
     import numpy as np
-    from ddmr_mj.estimators import ESTIMATORS, OdometryEstimator
+    from ddmr_mj.estimation import ESTIMATORS, OdometryEstimator
     class NanLater(OdometryEstimator):
         k = 0
         def step(self, *a):
@@ -65,15 +65,15 @@ def run(*args):
 
 
 def mc(*args):
-    return [PY, "-m", "ddmr_mj.montecarlo", *map(str, args)]
+    return [PY, "-m", "ddmr_mj.study.montecarlo", *map(str, args)]
 
 
 def cal(*args):
-    return [PY, "-m", "ddmr_mj.calibrate", *map(str, args)]
+    return [PY, "-m", "ddmr_mj.study.calibrate", *map(str, args)]
 
 
 def tyre(*args):
-    return [PY, "-m", "ddmr_mj.tyre", *map(str, args)]
+    return [PY, "-m", "ddmr_mj.model.tyre", *map(str, args)]
 
 
 SHORT = ["--duration", "0.4", "--no-rrd", "--quiet"]

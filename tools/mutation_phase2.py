@@ -16,7 +16,7 @@ temporary directory; commit the new tests first), as a replacement of the shown 
 - the tests named in ``--tests`` (one node id a line: tests written after the run started);
 - the tests marked ``slow`` that cover the mutant's function, per ``--stats`` (a
   ``mutants/mutmut-stats.json`` from a run whose selection included them), fastest first;
-- for the loop (``ddmr_mj.simulation``), the divergence and reliability tests.
+- for the loop (``ddmr_mj.sim.simulation``), the divergence and reliability tests.
 
 The copy is restored after every mutant, also on Ctrl-C. A maintenance tool, not part of CI.
 """

@@ -27,7 +27,7 @@ import math
 import sys
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
@@ -35,12 +35,12 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import mujoco
 import numpy as np
 
-from ddmr_mj.calibration import Calibration
-from ddmr_mj.io import OneLineParser, UsageError, atomic_write_text, check_writable
-from ddmr_mj.io import checked_physics_dt as checked_step
-from ddmr_mj.kinematics import wrap_angle, yaw_from_quat
-from ddmr_mj.manoeuvres import CHI_GUESS, CONTROL_PERIOD_S, SETTLE_S, SidePI
-from ddmr_mj.robot import CONTACT_MODEL, NominalParameters, RobotIndex, load_model
+from ddmr_mj.core.kinematics import wrap_angle, yaw_from_quat
+from ddmr_mj.core.options import OneLineParser, UsageError, atomic_write_text, check_writable
+from ddmr_mj.core.options import checked_physics_dt as checked_step
+from ddmr_mj.model.calibration import Calibration
+from ddmr_mj.model.manoeuvres import CHI_GUESS, CONTROL_PERIOD_S, SETTLE_S, SidePI
+from ddmr_mj.model.robot import CONTACT_MODEL, NominalParameters, RobotIndex, load_model
 
 #: The robot this study is about: the HBE-RoboCar on MuJoCo's contact (the default before
 #: 0.7; the default since, the explicit tyre, does not hop).
@@ -86,9 +86,9 @@ def slalom(model: mujoco.MjModel, v: float, w: float, period: float,
 
 def eight_chi(step: float | None) -> float:
     """chi on the nominal eight under truth feedback (encoder increments, true yaw)."""
-    from ddmr_mj.config import RunConfig
-    from ddmr_mj.simulation import run
-    from ddmr_mj.trajectories import eight
+    from ddmr_mj.control.trajectories import eight
+    from ddmr_mj.sim.config import RunConfig
+    from ddmr_mj.sim.simulation import run
 
     res = run(eight(), RunConfig(estimator="truth", model=MODEL, physics_dt=step))
     enc, pose = res.trace.enc_disp[0], res.trace.true_pose[0]  # the one robot's

@@ -10,7 +10,7 @@ slide by moving apart a little along its normal (MuJoCo's documentation, Computa
 turns, so this measures, per physics step, which tyres touch the floor and the normal
 force each carries:
 
-- every calibration manoeuvre (``ddmr_mj.manoeuvres``: held by the calibration's PI loop,
+- every calibration manoeuvre (``ddmr_mj.model.manoeuvres``: held by the calibration's PI loop,
   after its settling time), its share of wheel-steps off the floor and its yaw rate's
   standard deviation against its mean;
 - the nominal eight and flower (the default EKF, seed 0): their recorded voltages and
@@ -29,7 +29,7 @@ import json
 import sys
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
@@ -37,16 +37,16 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import mujoco
 import numpy as np
 
-from ddmr_mj.io import (
+from ddmr_mj.core.options import (
     OneLineParser,
     UsageError,
     atomic_write_bytes,
     atomic_write_text,
     check_writable,
 )
-from ddmr_mj.io import checked_physics_dt as checked_step
-from ddmr_mj.manoeuvres import CONTROL_PERIOD_S, SETTLE_S, SidePI, manoeuvres
-from ddmr_mj.robot import CONTACT_MODEL, NominalParameters, RobotIndex, load_model
+from ddmr_mj.core.options import checked_physics_dt as checked_step
+from ddmr_mj.model.manoeuvres import CONTROL_PERIOD_S, SETTLE_S, SidePI, manoeuvres
+from ddmr_mj.model.robot import CONTACT_MODEL, NominalParameters, RobotIndex, load_model
 
 #: The robot this study is about: the HBE-RoboCar on MuJoCo's contact (the default before
 #: 0.7; the default since, the explicit tyre, does not hop).
@@ -118,11 +118,11 @@ def manoeuvre(model: mujoco.MjModel, v_right: float, v_left: float,
 def replayed(name: str, step: float | None) -> tuple[dict, np.ndarray]:
     """The contact summary of the nominal run ``name`` (the default EKF, seed 0): its
     voltages and disturbance torques replayed physics step by physics step."""
-    from ddmr_mj import trajectories
-    from ddmr_mj.config import RunConfig
-    from ddmr_mj.plant import SinglePlant, initial_qpos
-    from ddmr_mj.prepare import Streams
-    from ddmr_mj.simulation import run
+    from ddmr_mj.control import trajectories
+    from ddmr_mj.sim.config import RunConfig
+    from ddmr_mj.sim.plant import SinglePlant, initial_qpos
+    from ddmr_mj.sim.setup import Streams
+    from ddmr_mj.sim.simulation import run
 
     res = run(getattr(trajectories, name)(), RunConfig(model=MODEL, physics_dt=step))
     model, tr = res.model, res.trace

@@ -19,14 +19,14 @@ import csv
 import sys
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
 import numpy as np
 
-from ddmr_mj.io import OneLineParser, UsageError, int_at_least
+from ddmr_mj.core.options import OneLineParser, UsageError, int_at_least
 
 FIGURES = (("rms_position_error_m", "median RMS"), ("final_position_error_m", "median final"))
 REPO = Path(__file__).resolve().parents[2]

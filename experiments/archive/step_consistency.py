@@ -6,7 +6,7 @@ Issue 11, item 1: halving the physics step moves the EKF's ANEES by more than 10
 same perturbed robots (seeds 0..runs-1; the ideal IMU and the paper's three ranges, the
 studies this was found in) under the EKF, three ways: at 1 ms with the 1 ms calibration,
 at 0.5 ms with the 0.5 ms calibration, and at 0.5 ms with that calibration's noise terms
-(``ddmr_mj.calibration.NOISE_TERMS``) replaced by the 1 ms calibration's. If the third
+(``ddmr_mj.model.calibration.NOISE_TERMS``) replaced by the 1 ms calibration's. If the third
 column stays where the second is, the physics moves the consistency; if it returns to the
 first, the noise terms do. Prints the NEES per component and the NIS per sensor
 (docs/ground_truth.md).
@@ -16,16 +16,16 @@ from __future__ import annotations
 
 import sys
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
-from ddmr_mj import montecarlo
-from ddmr_mj.calibration import Calibration
-from ddmr_mj.config import IDEAL_IMU_PAPER_RANGES, RunConfig
-from ddmr_mj.io import OneLineParser, int_at_least
-from ddmr_mj.robot import CONTACT_MODEL
+from ddmr_mj.core.options import OneLineParser, int_at_least
+from ddmr_mj.model.calibration import Calibration
+from ddmr_mj.model.robot import CONTACT_MODEL
+from ddmr_mj.sim.config import IDEAL_IMU_PAPER_RANGES, RunConfig
+from ddmr_mj.study import montecarlo
 
 #: The robot this study is about: the HBE-RoboCar on MuJoCo's contact (the default before
 #: 0.7).

@@ -30,14 +30,14 @@ import json
 import sys
 from pathlib import Path
 
-from ddmr_mj import exits
+from ddmr_mj.core import exits
 
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
 import numpy as np
 
-from ddmr_mj.io import (
+from ddmr_mj.core.options import (
     OneLineParser,
     UsageError,
     atomic_write_bytes,
@@ -146,7 +146,7 @@ def table(rows: list[dict]) -> str:
 
 
 def plot(rows: list[dict]) -> bytes:
-    from ddmr_mj import plotting
+    from ddmr_mj.outputs import plotting
 
     fig, axes = plotting.figure(2, 2, figsize=(9.0, 8.0), sharex=True, sharey=True)
     colors = {"odometry": plotting.COLORS["odometry"], "ekf": plotting.COLORS["ekf"],

@@ -1,0 +1,2 @@
+"""The sensors: encoders, the IMU's gyro and accelerometer with their error models.
+"""
