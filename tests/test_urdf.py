@@ -534,13 +534,16 @@ def test_the_calibrations_key_covers_the_explicit_tyres_source(monkeypatch):
     assert after["hbe_robocar"] == before["hbe_robocar"]
 
 
-def test_a_mesh_tyre_becomes_the_cylinder_that_bounds_it(tmp_path, capfd):
+@pytest.mark.parametrize("half_width", [0.009, 0.04])
+def test_a_mesh_tyre_becomes_the_cylinder_that_bounds_it(tmp_path, capfd, half_width):
     """Item 6: a wheel whose tyre is a mesh (here an octagonal prism, 3.3 cm across the
-    flats' corners, 1.8 cm wide) goes on the explicit tyre as the cylinder about its hinge
-    that bounds the mesh, said so."""
+    flats' corners, 1.8 cm wide, or 8 cm: wider than it is tall, survivor N16 of the
+    eighth set) goes on the explicit tyre as the cylinder about its hinge that bounds the
+    mesh, said so: its radius the mesh's extent across the axle, never along it."""
     ring = [(0.033 * math.cos(k * math.pi / 4), 0.033 * math.sin(k * math.pi / 4))
             for k in range(8)]
-    verts = " ".join(f"{x:.6f} {side:.3f} {z:.6f}" for x, z in ring for side in (-.009, .009))
+    verts = " ".join(f"{x:.6f} {side:.3f} {z:.6f}" for x, z in ring
+                     for side in (-half_width, half_width))
     wheel = ('<body name="wheel_{w}" pos="0 {y} .033"><joint name="wheel_{w}_joint" '
              'axis="0 1 0"/><geom name="wheel_{w}_tyre" type="mesh" mesh="rim"/></body>')
     text = ('<mujoco><asset><mesh name="rim" vertex="' + verts + '"/></asset><worldbody>'
@@ -561,7 +564,7 @@ def test_a_mesh_tyre_becomes_the_cylinder_that_bounds_it(tmp_path, capfd):
     tyre = model.geom("wheel_l_tyre")
     assert tyre.type[0] == mujoco.mjtGeom.mjGEOM_CYLINDER and model.nplugin == 1
     assert tyre.size[0] == pytest.approx(0.033, rel=1e-6)
-    assert tyre.size[1] == pytest.approx(0.009, rel=1e-6)
+    assert tyre.size[1] == pytest.approx(half_width, rel=1e-6)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     axis = data.geom_xmat[tyre.id].reshape(3, 3)[:, 2]
@@ -708,3 +711,39 @@ def test_the_lowest_point_of_every_shape_in_any_orientation_is_that_of_its_surfa
     for g in range(model.ngeom):
         got, want = urdf.lowest_point(model, data, g), _brute_lowest(model, data, g)
         assert got == pytest.approx(want, abs=2e-6), (model.geom_type[g], g)
+
+
+def test_a_lopsided_mesh_tyres_cylinder_is_centred_on_its_box_not_its_centroid(tmp_path):
+    """Survivor N17 (eighth set): a mesh tyre with a hub on one side (an octagonal tread
+    1.8 cm wide and a 1 cm hub 2 cm beyond it) is bounded by the cylinder centred on the
+    mesh's box along the axle, 1 cm off the wheel's origin: MuJoCo puts the geom at the
+    mesh's centroid, which is elsewhere."""
+    tread = [(0.033 * math.cos(k * math.pi / 4), 0.033 * math.sin(k * math.pi / 4))
+             for k in range(8)]
+    hub = [(0.01 * math.cos(k * math.pi / 4), 0.01 * math.sin(k * math.pi / 4))
+           for k in range(8)]
+    verts = " ".join([f"{x:.6f} {s:.3f} {z:.6f}" for x, z in tread for s in (-.009, .009)]
+                     + [f"{x:.6f} {s:.3f} {z:.6f}" for x, z in hub for s in (.009, .029)])
+    wheel = ('<body name="wheel_{w}" pos="0 {y} .033"><joint name="wheel_{w}_joint" '
+             'axis="0 1 0"/><geom name="wheel_{w}_tyre" type="mesh" mesh="rim"/></body>')
+    text = ('<mujoco><asset><mesh name="rim" vertex="' + verts + '"/></asset><worldbody>'
+            '<body name="chassis"><freejoint name="root"/><geom type="box" '
+            'size=".05 .05 .02" pos="0 0 .05"/><geom type="sphere" size=".01" '
+            'pos=".06 0 .01" condim="1" priority="1"/>'
+            + "".join(wheel.format(w=w, y=y) for w, y in (("l", .08), ("r", -.08)))
+            + '</body></worldbody><actuator>'
+            + "".join(f'<dcmotor name="motor_{w}" joint="wheel_{w}_joint" gear="30" '
+                      'motorconst="0.0116" resistance="7.5" ctrlrange="-12 12"/>'
+                      for w in "lr")
+            + '</actuator><custom><numeric name="encoder_counts_per_motor_rev" data="650"/>'
+              '</custom></mujoco>')
+    path = tmp_path / "hubwheel.xml"
+    path.write_text(text)
+    (tmp_path / "hubwheel.robot.toml").write_text("[tyre]\nexplicit = true\n")
+    raw = mujoco.MjModel.from_xml_string(text)
+    assert abs(raw.geom("wheel_l_tyre").pos[1] - 0.01) > 1e-3  # the centroid is elsewhere
+    model = load_model(path)
+    tyre = model.geom("wheel_l_tyre")
+    assert tyre.size[0] == pytest.approx(0.033, rel=1e-6)
+    assert tyre.size[1] == pytest.approx(0.019, rel=1e-6)
+    assert tyre.pos == pytest.approx([0.0, 0.01, 0.0], abs=1e-9)  # in the wheel's frame
