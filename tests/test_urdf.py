@@ -534,19 +534,11 @@ def test_the_calibrations_key_covers_the_explicit_tyres_source(monkeypatch):
     assert after["hbe_robocar"] == before["hbe_robocar"]
 
 
-@pytest.mark.parametrize("half_width", [0.009, 0.04])
-def test_a_mesh_tyre_becomes_the_cylinder_that_bounds_it(tmp_path, capfd, half_width):
-    """Item 6: a wheel whose tyre is a mesh (here an octagonal prism, 3.3 cm across the
-    flats' corners, 1.8 cm wide, or 8 cm: wider than it is tall, survivor N16 of the
-    eighth set) goes on the explicit tyre as the cylinder about its hinge that bounds the
-    mesh, said so: its radius the mesh's extent across the axle, never along it."""
-    ring = [(0.033 * math.cos(k * math.pi / 4), 0.033 * math.sin(k * math.pi / 4))
-            for k in range(8)]
-    verts = " ".join(f"{x:.6f} {side:.3f} {z:.6f}" for x, z in ring
-                     for side in (-half_width, half_width))
+def _mesh_wheels(verts: str) -> str:
+    """A two-wheel robot whose tyres are the mesh of ``verts`` (x y z ...), a caster ball."""
     wheel = ('<body name="wheel_{w}" pos="0 {y} .033"><joint name="wheel_{w}_joint" '
              'axis="0 1 0"/><geom name="wheel_{w}_tyre" type="mesh" mesh="rim"/></body>')
-    text = ('<mujoco><asset><mesh name="rim" vertex="' + verts + '"/></asset><worldbody>'
+    return ('<mujoco><asset><mesh name="rim" vertex="' + verts + '"/></asset><worldbody>'
             '<body name="chassis"><freejoint name="root"/><geom type="box" '
             'size=".05 .05 .02" pos="0 0 .05"/><geom type="sphere" size=".01" '
             'pos=".06 0 .01" condim="1" priority="1"/>'
@@ -557,6 +549,19 @@ def test_a_mesh_tyre_becomes_the_cylinder_that_bounds_it(tmp_path, capfd, half_w
                       for w in "lr")
             + '</actuator><custom><numeric name="encoder_counts_per_motor_rev" data="650"/>'
               '</custom></mujoco>')
+
+
+@pytest.mark.parametrize("half_width", [0.009, 0.04])
+def test_a_mesh_tyre_becomes_the_cylinder_that_bounds_it(tmp_path, capfd, half_width):
+    """Item 6: a wheel whose tyre is a mesh (here an octagonal prism, 3.3 cm across the
+    flats' corners, 1.8 cm wide, or 8 cm: wider than it is tall, survivor N16 of the
+    eighth set) goes on the explicit tyre as the cylinder about its hinge that bounds the
+    mesh, said so: its radius the mesh's extent across the axle, never along it."""
+    ring = [(0.033 * math.cos(k * math.pi / 4), 0.033 * math.sin(k * math.pi / 4))
+            for k in range(8)]
+    verts = " ".join(f"{x:.6f} {side:.3f} {z:.6f}" for x, z in ring
+                     for side in (-half_width, half_width))
+    text = _mesh_wheels(verts)
     path = tmp_path / "meshwheel.xml"
     path.write_text(text)
     (tmp_path / "meshwheel.robot.toml").write_text("[tyre]\nexplicit = true\n")
@@ -724,19 +729,7 @@ def test_a_lopsided_mesh_tyres_cylinder_is_centred_on_its_box_not_its_centroid(t
            for k in range(8)]
     verts = " ".join([f"{x:.6f} {s:.3f} {z:.6f}" for x, z in tread for s in (-.009, .009)]
                      + [f"{x:.6f} {s:.3f} {z:.6f}" for x, z in hub for s in (.009, .029)])
-    wheel = ('<body name="wheel_{w}" pos="0 {y} .033"><joint name="wheel_{w}_joint" '
-             'axis="0 1 0"/><geom name="wheel_{w}_tyre" type="mesh" mesh="rim"/></body>')
-    text = ('<mujoco><asset><mesh name="rim" vertex="' + verts + '"/></asset><worldbody>'
-            '<body name="chassis"><freejoint name="root"/><geom type="box" '
-            'size=".05 .05 .02" pos="0 0 .05"/><geom type="sphere" size=".01" '
-            'pos=".06 0 .01" condim="1" priority="1"/>'
-            + "".join(wheel.format(w=w, y=y) for w, y in (("l", .08), ("r", -.08)))
-            + '</body></worldbody><actuator>'
-            + "".join(f'<dcmotor name="motor_{w}" joint="wheel_{w}_joint" gear="30" '
-                      'motorconst="0.0116" resistance="7.5" ctrlrange="-12 12"/>'
-                      for w in "lr")
-            + '</actuator><custom><numeric name="encoder_counts_per_motor_rev" data="650"/>'
-              '</custom></mujoco>')
+    text = _mesh_wheels(verts)
     path = tmp_path / "hubwheel.xml"
     path.write_text(text)
     (tmp_path / "hubwheel.robot.toml").write_text("[tyre]\nexplicit = true\n")
