@@ -124,8 +124,11 @@ def test_a_urdf_robot_is_free_on_the_floor_with_its_links_and_the_dropped_mesh_s
     note = floor_note(path)
     assert "1 collision mesh(es)" in note and "base_link" in note and "no floor" in note
     assert "1 visual mesh(es) not found" in note
-    # The caster's geoms are frictionless on the floor (a ball), the others are not.
+    # The caster's geoms are frictionless on the floor (a ball), the others are not: condim
+    # 1 at a priority above the floor's, whose condim 3 wins a tie (MuJoCo takes the larger;
+    # survivor N24 of the eighth set).
     assert model.geom_condim[model.body("caster_link").geomadr[0]] == 1
+    assert model.geom_priority[model.body("caster_link").geomadr[0]] == 1
     assert model.geom_condim[model.geom("wheel_l_tyre").id] == 3
 
 
@@ -424,15 +427,25 @@ counts_per_motor_rev = 12
 """
 
 
-def test_a_tendon_over_a_renamed_joint_follows_it_and_the_chassis_is_centred(tmp_path, capfd):
+@pytest.mark.parametrize("variant", ["plain", "inertial", "turned"])
+def test_a_tendon_over_a_renamed_joint_follows_it_and_the_chassis_is_centred(tmp_path, capfd,
+                                                                             variant):
     """A tendon's wraps name their joints: renamed, the tendon is made again over the new
     names (it compiled to "joint 'left' not found in tendon 0" before). A chassis whose
     origin is 7 cm ahead of its wheels has its frame moved to their middle (the package
     measures the robot at the chassis origin, point A), with everything on it moved back:
     the same bodies in the same places, the same mass and centre of mass, one line saying
-    so."""
+    so; also for a chassis with an explicit inertial and one turned in the world
+    (survivors N21 and N22 of the eighth set: the inertial left behind, the move taken in
+    the world's frame)."""
+    car = {"plain": CAR,
+           "inertial": CAR.replace('<freejoint/>', '<freejoint/><inertial pos="-.02 0 .01" '
+                                   'mass=".5" diaginertia="1e-4 1e-4 1e-4"/>'),
+           "turned": CAR.replace('<body name="car" pos="0 0 .03">',
+                                 '<body name="car" pos="0 0 .03" euler="0 0 90">')}[variant]
+    turn = np.radians(90.0 if variant == "turned" else 0.0)
     path = tmp_path / "car.xml"
-    path.write_text(CAR)
+    path.write_text(car)
     (tmp_path / "car.robot.toml").write_text(CAR_FILE)
     model = load_model(path)
     t = model.tendon("forward")
@@ -440,11 +453,12 @@ def test_a_tendon_over_a_renamed_joint_follows_it_and_the_chassis_is_centred(tmp
     joints = {model.joint(int(model.wrap_objid[adr + i])).name for i in range(2)}
     assert joints == {"wheel_l_joint", "wheel_r_joint"}
     assert model.body("wheel_l").pos[0] == pytest.approx(0.0, abs=1e-12)
-    assert model.body("chassis").pos[0] == pytest.approx(-0.07, abs=1e-12)
+    assert model.body("chassis").pos[:2] == pytest.approx(
+        [-0.07 * np.cos(turn), -0.07 * np.sin(turn)], abs=1e-12)
     assert "moved 7.0 cm, to the middle of its wheels" in capfd.readouterr().err
     load_model(path)  # a study loads its robot once per robot: the note is said once
     assert "moved 7.0 cm" not in capfd.readouterr().err
-    raw = mujoco.MjModel.from_xml_string(CAR)
+    raw = mujoco.MjModel.from_xml_string(car)
     d0, d1 = mujoco.MjData(raw), mujoco.MjData(model)
     mujoco.mj_forward(raw, d0)
     mujoco.mj_forward(model, d1)
@@ -619,6 +633,12 @@ def test_a_missing_mesh_keeps_its_stated_mass_and_the_tyre_runs_at_1_ms(tmp_path
     assert model.body_subtreemass[model.body("chassis").id] == pytest.approx(
         raw.body_subtreemass[raw.body("car").id] + 0.25, rel=1e-12)
     assert mujoco.mjtGeom.mjGEOM_MESH not in model.geom_type
+    # The kept mass is a point where the geom was, and collides with nothing (survivor N23
+    # of the eighth set: a 1 mm sphere left colliding).
+    points = [g for g in range(model.ngeom) if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
+              and model.geom_size[g][0] == pytest.approx(1e-3)]
+    assert len(points) == 1 and model.geom_bodyid[points[0]] == model.body("chassis").id
+    assert model.geom_contype[points[0]] == 0 and model.geom_conaffinity[points[0]] == 0
     assert model.opt.timestep == 1e-3
     err = capfd.readouterr().err
     assert "2 mesh file(s) not found; 1 geom(s) of them dropped with their mass, 0.25 kg" in err
