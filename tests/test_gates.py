@@ -319,3 +319,13 @@ def test_each_figure_is_judged_against_its_own_degrees_of_freedom():
     assert got["mean_nees_position"][0] == pytest.approx(3.3, rel=1e-12)
     assert got["mean_nees"][0] == pytest.approx(4.3, rel=1e-12)  # under 4.5
     assert got["overconfident"][0] == 1.0
+
+
+def test_a_short_runs_warning_names_only_what_is_past_its_own_band():
+    """Survivor N41 (eighth set): the warning's list is judged by the same limit as the
+    flag. On a 20-step run the gyro's mean NIS of 2.0 is inside chance's spread (the 99.9%
+    band's 2.27), the accelerometer's 5.0 is not: the line names the accelerometer alone."""
+    fig = consistency.per_robot(_trace(nis=(2.0, 5.0), steps=20))
+    line = consistency.warning("ekf", {k: float(v[0]) for k, v in fig.items()}, 20)
+    assert fig["overconfident"][0] == 1.0
+    assert "nis accel 5.00" in line and "nis gyro" not in line, line

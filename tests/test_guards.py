@@ -1199,3 +1199,19 @@ def test_the_paths_panels_median_robot_is_the_upper_middle_for_an_even_count():
     assert median == 2  # RMS 3.0, the upper of the middle pair (2.0, 3.0)
     assert paths_shown(np.array([5.0, 1.0, 3.0]))[1] == 2  # odd: the middle one
     assert set(shown.tolist()) == {0, 1, 2, 3}
+
+
+def test_a_runs_control_steps_are_its_duration_rounded_and_its_end_warned_of_past_the_path():
+    """Survivors N36 and N37 (eighth set): 0.58 s is 29 control steps of 20 ms (0.58 / 0.02
+    is 28.999999999999996 in floating point: truncating loses one); a run exactly as long
+    as its path is not warned of, one period longer is."""
+    from ddmr_mj.control.trajectories import eight
+    from ddmr_mj.sim.setup import control_steps, past_the_end
+
+    assert 0.58 / 0.02 < 29
+    assert control_steps(eight(), RunConfig(duration=0.58)) == 29
+    traj = eight()
+    n = round(traj.duration / 0.02)
+    assert past_the_end(traj, RunConfig(duration=n * 0.02)) is None
+    assert past_the_end(traj, RunConfig(duration=(n + 1) * 0.02)).startswith(
+        "warning: the run lasts")

@@ -196,3 +196,20 @@ def test_disturbance_is_seeded_band_limited_and_at_the_configured_level():
     # Band limit: lag-1 autocorrelation is exp(-2 pi fc dt).
     lag1 = np.mean(a[1:] * a[:-1]) / np.var(a)
     assert lag1 == pytest.approx(math.exp(-2 * math.pi * 0.01), abs=0.01)
+
+
+def test_a_wheels_axle_inertia_is_its_tensor_about_the_hinge_whatever_its_principal_axes():
+    """Survivor N25 (eighth set): the inertia about a hinge from a body's principal
+    inertia and its orientation (``body_iquat``), the rotation taken the right way round:
+    a full tensor, off-diagonal terms and all, read about the y axis is its yy entry."""
+    import mujoco
+
+    from ddmr_mj.model.robot import axle_inertia
+
+    full = (3e-5, 2e-5, 4e-5, 4e-6, -3e-6, 5e-6)  # xx yy zz xy xz yz
+    text = (f'<mujoco><worldbody><body><joint name="h" type="hinge" axis="0 1 0"/>'
+            f'<inertial pos="0 0 0" mass="0.1" fullinertia="{" ".join(map(str, full))}"/>'
+            f'<geom size=".01" contype="0" conaffinity="0"/></body></worldbody></mujoco>')
+    model = mujoco.MjModel.from_xml_string(text)
+    assert axle_inertia(model, 1, 0) == pytest.approx(full[1], rel=1e-9)
+    assert not np.allclose(model.body_iquat[1], [1, 0, 0, 0])  # principal axes turned

@@ -760,3 +760,20 @@ def test_a_lopsided_mesh_tyres_cylinder_is_centred_on_its_box_not_its_centroid(t
     assert tyre.size[0] == pytest.approx(0.033, rel=1e-6)
     assert tyre.size[1] == pytest.approx(0.019, rel=1e-6)
     assert tyre.pos == pytest.approx([0.0, 0.01, 0.0], abs=1e-9)  # in the wheel's frame
+
+
+def test_a_robots_largest_tilt_is_its_largest_not_its_last():
+    """Survivor N31 (eighth set): the posture check's tilt is the largest over the
+    measuring time (a robot that rolls 40 degrees and lands back on its wheels tipped),
+    not the tilt at its end; the yaw is no tilt."""
+    from ddmr_mj.model.manoeuvres import largest_tilt_deg
+
+    def roll(deg, yaw=0.0):
+        a, b = math.radians(deg) / 2, math.radians(yaw) / 2
+        return [math.cos(a) * math.cos(b), math.sin(a) * math.cos(b),
+                -math.sin(a) * math.sin(b), math.cos(a) * math.sin(b)]
+
+    quat = np.array([roll(0), roll(40, 30), roll(10, 170), roll(0, 90)])
+    assert largest_tilt_deg(quat) == pytest.approx(40.0, abs=1e-9)
+    assert largest_tilt_deg(np.array([roll(0, y) for y in (0, 90, 180, 270)])) == \
+        pytest.approx(0.0, abs=1e-6)

@@ -148,8 +148,7 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
     if samples is not None:
         return None
     if posture is not None:
-        up = 1.0 - 2.0 * (quat[:, 1] ** 2 + quat[:, 2] ** 2)  # the chassis z axis's world z
-        posture.extend([math.degrees(math.acos(float(np.clip(up.min(), -1.0, 1.0)))),
+        posture.extend([largest_tilt_deg(quat),
                         float(data.qpos[idx.root_qposadr + 2] - model.qpos0[idx.root_qposadr + 2])])
     nw = len(idx.wheel_dofadr)
     wv = qvel[:, :nw] * params.wheel_radius
@@ -159,6 +158,13 @@ def drive_steady(model: mujoco.MjModel, v_right: float, v_left: float,
             (vx * np.cos(yaw) + vy * np.sin(yaw)).mean(),
             (-vx * np.sin(yaw) + vy * np.cos(yaw)).mean()]
     return SteadyState(v_right, v_left, *map(float, mean), float(np.std(lateral)))
+
+
+def largest_tilt_deg(quat: np.ndarray) -> float:
+    """The largest angle (degrees) between the chassis's z axis and the world's over the
+    chassis quaternions ``quat`` (k, 4; w, x, y, z)."""
+    up = 1.0 - 2.0 * (quat[:, 1] ** 2 + quat[:, 2] ** 2)  # the chassis z axis's world z
+    return math.degrees(math.acos(float(np.clip(up.min(), -1.0, 1.0))))
 
 
 #: Share of the robot's no-load rim speed a manoeuvre may ask of a wheel (the loop's rule).

@@ -137,7 +137,10 @@ def control_steps(traj: Trajectory, config: RunConfig) -> int:
 def past_the_end(traj: Trajectory, config: RunConfig) -> str | None:
     """One line if the run's duration goes past the trajectory's end (the robot then stands
     at the goal, and every average of the run is over that time too), else None."""
-    if config.duration is None or config.duration <= traj.duration + 1e-9:
+    # Compared in control steps: a path's duration is seldom a whole number of periods,
+    # and a run of its own length (its steps rounded) is not past its end.
+    if config.duration is None or round(config.duration / config.high_level_period) <= \
+            round(traj.duration / config.high_level_period):
         return None
     return (f"warning: the run lasts {config.duration:g} s, {config.duration - traj.duration:.1f}"
             f" s past the end of {traj.name} ({traj.duration:.2f} s): the robot stands still "
