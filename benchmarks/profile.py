@@ -35,8 +35,8 @@ import time
 
 import mujoco
 
-from ddmr_mj.control.controllers import AdaptiveLqr
-from ddmr_mj.control.lowlevel import LowLevelController
+from ddmr_mj.control.highlevel import AdaptiveLqr
+from ddmr_mj.control.lowlevel import IntegralLqr
 from ddmr_mj.control.trajectories import eight
 from ddmr_mj.core.numbers import ScalarOps, VectorOps
 from ddmr_mj.estimation import filters
@@ -119,7 +119,7 @@ def patched(timers: Timers):
         method(cls, "step", "estimator")
     method(NavModel, "linearise", "estimator: linearise")
     method(AdaptiveLqr, "command", "high-level law")
-    method(LowLevelController, "step_sides", "low-level law")
+    method(IntegralLqr, "step_sides", "low-level law")
     return out
 
 

@@ -7,7 +7,7 @@ closed loop's encoders), but both sides are asked for 1.3 m/s, more than the mot
 rim speed at 12 V (1.12 m/s), for 2.5 s, then for 0.3 m/s. The voltage saturates during the
 first step whatever the controller does; what the anti-windup changes is what follows. With
 it, the integrators are held where they reproduce the limit, and the wheels leave full speed
-as soon as the command drops. Without it (``LowLevelController(..., anti_windup=False)``,
+as soon as the command drops. Without it (``IntegralLqr(..., anti_windup=False)``,
 only for this comparison), the integrators keep adding the unreachable error, and the
 voltage stays at the limit after the command has dropped until they have unwound. Writes
 saturation.json (per run: the speed reached, the time at the limit before and after the

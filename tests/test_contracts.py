@@ -167,7 +167,7 @@ def test_anti_windup_holds_the_integrators_at_the_limit_while_the_wheel_moves(pa
     """Bug: the hold with the feedback term's sign flipped. At standstill that term is
     zero, so the test drives at 0.2 m/s and asks for far more."""
     design = lowlevel.design(params, calib)
-    ctl = lowlevel.LowLevelController(design, 0.01, 1)
+    ctl = lowlevel.IntegralLqr(design, 0.01, 1)
     v = np.array([[0.2, 0.2]])
     held = 0
     for _ in range(50):
@@ -186,7 +186,7 @@ def test_without_anti_windup_the_integrators_keep_every_periods_error(params, ca
     """The comparison switch of experiments/saturation.py: with ``anti_windup=False`` the
     integrators add T (v - v*) every period even while the voltage is clipped."""
     design = lowlevel.design(params, calib)
-    ctl = lowlevel.LowLevelController(design, 0.01, 1, anti_windup=False)
+    ctl = lowlevel.IntegralLqr(design, 0.01, 1, anti_windup=False)
     v = np.array([[0.2, 0.2]])
     for k in range(1, 51):
         u = ctl.step(v, np.array([[1.0, 1.0]]))

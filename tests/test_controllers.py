@@ -85,7 +85,7 @@ def test_discrete_implementation_matches_the_continuous_design(design):
     yc = control.forced_response(cl, t, np.tile(step[:, None], (1, len(t)))).outputs.T
     ad = scipy.linalg.expm(design.a_c * period)
     bd = np.linalg.solve(design.a_c, (ad - np.eye(2)) @ design.b_c)
-    ctl = lowlevel.LowLevelController(design, period, 1)
+    ctl = lowlevel.IntegralLqr(design, period, 1)
     v = np.zeros(2)
     yd = []
     for _ in t:
@@ -101,7 +101,7 @@ def test_discrete_implementation_matches_the_continuous_design(design):
 
 
 def test_anti_windup_holds_the_integrators(design):
-    ctl = lowlevel.LowLevelController(design, 0.01, 1)
+    ctl = lowlevel.IntegralLqr(design, 0.01, 1)
     for _ in range(500):  # an unreachable command with the wheels held still
         u = ctl.step(np.zeros((1, 2)), np.array([[5.0, 5.0]]))
     np.testing.assert_allclose(u, 12.0, rtol=1e-12)
@@ -114,7 +114,7 @@ def test_one_saturated_side_holds_its_own_integrator(design):
     # 20 V (and, through the coupling gain, the left for 20 k_xi[1,0] / k_xi[0,0] = 1.7 V):
     # the integrators are held where the right asks exactly +12 V and the left what it
     # asked, not wound up to 20 V.
-    ctl = lowlevel.LowLevelController(design, 0.01)
+    ctl = lowlevel.IntegralLqr(design, 0.01)
     assert ctl.design is design and ctl.xi.shape == (1, 2)  # one robot by default
     ki = design.k_xi
     c_r = 20.0 / (0.01 * ki[0, 0])  # the commanded speed whose one-period error asks 20 V
@@ -203,8 +203,8 @@ def test_scalar_and_vector_paths_give_the_same_bits(design):
 
     rng = np.random.default_rng(3)
     n = 8
-    vec = lowlevel.LowLevelController(design, 0.01, n)
-    one = [lowlevel.LowLevelController(design, 0.01, ops=ScalarOps) for _ in range(n)]
+    vec = lowlevel.IntegralLqr(design, 0.01, n)
+    one = [lowlevel.IntegralLqr(design, 0.01, ops=ScalarOps) for _ in range(n)]
     saturated = 0
     for _ in range(400):
         v = rng.normal(0.1, 0.3, size=(n, 2))

@@ -34,32 +34,16 @@ class LowLevelController(Protocol):
     def step_sides(self, v_r, v_l, c_r, c_l) -> tuple: ...
 
 
-class AdaptiveLqr:
-    """The paper's "adaptive" discrete LQR on the error model (eqs. 14-23): gains from the
-    reference, computed before the loop (``config.highlevel`` chooses tvlqr or frozen)."""
-
-    def __init__(self, setup, config, n: int, ops):
-        self.ops = ops
-        self.gains = highlevel.cached_gain_schedule(setup.ref.theta, setup.u_d, setup.ts,
-                                                    setup.params.d, config.highlevel)
-        self._refs = setup.ref.pose.tolist()
-        self._u_d = setup.u_d.tolist()
-        self._k = self.gains.tolist()
-
-    def command(self, j: int, pose) -> tuple:
-        return highlevel.command(self.ops, self._refs[j], self._u_d[j], self._k[j], pose)
-
-
-def integral_lqr(setup, config, n: int, ops) -> lowlevel.LowLevelController:
+def integral_lqr(setup, config, n: int, ops) -> lowlevel.IntegralLqr:
     """The paper's integral LQR of the side speeds (eqs. 8-13), clipped, with anti-windup;
     designed from the nominal parameters with a double pole at ``config.low_level_pole``."""
     pole = lowlevel.feasible_pole(setup.params, setup.calib, config.low_level_pole)
     design = lowlevel.design(setup.params, setup.calib, pole=pole)
-    return lowlevel.LowLevelController(design, setup.t_ll, n, ops=ops)
+    return lowlevel.IntegralLqr(design, setup.t_ll, n, ops=ops)
 
 
 HIGH_LEVEL = Registry("high-level controller")
-HIGH_LEVEL.register("lqr", AdaptiveLqr, batched=AdaptiveLqr,
+HIGH_LEVEL.register("lqr", highlevel.AdaptiveLqr, batched=highlevel.AdaptiveLqr,
                     description="the paper's adaptive discrete LQR on the error model")
 LOW_LEVEL = Registry("low-level controller")
 LOW_LEVEL.register("lqr", integral_lqr, batched=integral_lqr,

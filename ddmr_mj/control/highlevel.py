@@ -175,3 +175,19 @@ def command(ops, ref_pose, u_d, gain, pose):
     e0, e1, e2 = rx - x, ry - y, ops.wrap(rth - th)
     return (vd + (e0 * k0[0] + e1 * k0[1] + e2 * k0[2]),
             wd + (e0 * k1[0] + e1 * k1[1] + e2 * k1[2]))
+
+
+class AdaptiveLqr:
+    """The paper's "adaptive" discrete LQR on the error model (eqs. 14-23): gains from the
+    reference, computed before the loop (``config.highlevel`` chooses tvlqr or frozen)."""
+
+    def __init__(self, setup, config, n: int, ops):
+        self.ops = ops
+        self.gains = cached_gain_schedule(setup.ref.theta, setup.u_d, setup.ts,
+                                          setup.params.d, config.highlevel)
+        self._refs = setup.ref.pose.tolist()
+        self._u_d = setup.u_d.tolist()
+        self._k = self.gains.tolist()
+
+    def command(self, j: int, pose) -> tuple:
+        return command(self.ops, self._refs[j], self._u_d[j], self._k[j], pose)

@@ -188,7 +188,7 @@ def design(params: NominalParameters, calib: Calibration, pole: float = 15.0,
                           paper_A=pa, paper_B=pb)
 
 
-class LowLevelController:
+class IntegralLqr:
     """Discrete integral LQR over ``n`` robots at once.
 
     ``step(v_meas, v_cmd) -> u`` takes measured and commanded side speeds ``(n, 2)`` in

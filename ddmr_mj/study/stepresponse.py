@@ -53,7 +53,7 @@ def step_response(factors: PerturbationFactors = PerturbationFactors(),
     calib = Calibration.load(model=model, timestep=timestep).check_for(model)
     per = lowlevel.check_period(period, params.timestep, "low-level")
     design = lowlevel.design(params, calib, pole=lowlevel.feasible_pole(params, calib, pole))
-    ctl = lowlevel.LowLevelController(design, period, 1, anti_windup=anti_windup)
+    ctl = lowlevel.IntegralLqr(design, period, 1, anti_windup=anti_windup)
     plant = SinglePlant(robot.model)
     idx = plant.index
     plant.set_qpos(initial_qpos(plant.qpos0, idx, np.zeros((1, 3))))
