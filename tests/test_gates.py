@@ -329,3 +329,14 @@ def test_a_short_runs_warning_names_only_what_is_past_its_own_band():
     line = consistency.warning("ekf", {k: float(v[0]) for k, v in fig.items()}, 20)
     assert fig["overconfident"][0] == 1.0
     assert "nis accel 5.00" in line and "nis gyro" not in line, line
+
+
+def test_each_sensors_nis_is_averaged_over_the_readings_not_the_start():
+    """Survivor N40 (eighth set, of its own tests): sample 0 is the start, before any
+    reading; whatever it holds is not averaged in (the hand-built traces held the same NIS
+    at every sample, so the start went unseen)."""
+    tr = _trace(nis=(1.0, 1.2))
+    tr.nis[:, 0, :] = 50.0
+    fig = consistency.per_robot(tr)
+    assert fig["mean_nis_gyro"][0] == pytest.approx(1.0, rel=1e-12)
+    assert fig["mean_nis_accel"][0] == pytest.approx(1.2, rel=1e-12)
