@@ -230,18 +230,8 @@ def test_the_robot_files_tyre_section_puts_the_wheels_on_the_explicit_tyre(tmp_p
     ellipsoid's in the wheel's plane, half-width its size along the axle), said so."""
     path = standin(tmp_path, extra="\n[tyre]\nexplicit = true\n")
     if shape == "ellipsoid":  # URDF has no ellipsoid: the stand-in's MJCF twin has one
-        spec = mujoco.MjSpec.from_string(
-            '<mujoco><worldbody><body name="chassis"><freejoint name="root"/>'
-            '<geom type="box" size=".05 .05 .02" pos="0 0 .05"/>'
-            + "".join(f'<body name="wheel_{w}" pos="0 {y} .033"><joint name="wheel_{w}_joint"'
-                      f' axis="0 1 0"/><geom name="wheel_{w}_tyre" type="ellipsoid" '
-                      f'size=".033 .009 .033"/></body>' for w, y in (("l", .08), ("r", -.08)))
-            + '</body></worldbody><actuator>'
-            + "".join(f'<dcmotor name="motor_{w}" joint="wheel_{w}_joint" gear="30" '
-                      'motorconst="0.0116" resistance="7.5" ctrlrange="-12 12"/>'
-                      for w in "lr")
-            + '</actuator><custom><numeric name="encoder_counts_per_motor_rev" data="650"/>'
-              '</custom></mujoco>')
+        spec = mujoco.MjSpec.from_string(_two_wheels('type="ellipsoid" size=".033 .009 .033"',
+                                                     caster=False))
         path = tmp_path / "ellipsoid.xml"
         path.write_text(spec.to_xml())
         (tmp_path / "ellipsoid.robot.toml").write_text("[tyre]\nexplicit = true\n")
@@ -548,14 +538,16 @@ def test_the_calibrations_key_covers_the_explicit_tyres_source(monkeypatch):
     assert after["hbe_robocar"] == before["hbe_robocar"]
 
 
-def _mesh_wheels(verts: str) -> str:
-    """A two-wheel robot whose tyres are the mesh of ``verts`` (x y z ...), a caster ball."""
+def _two_wheels(tyre: str, asset: str = "", caster: bool = True) -> str:
+    """A two-wheel robot on the convention whose tyres are geoms of attributes ``tyre``
+    (with ``asset`` for a mesh), and a caster ball unless ``caster`` is False."""
     wheel = ('<body name="wheel_{w}" pos="0 {y} .033"><joint name="wheel_{w}_joint" '
-             'axis="0 1 0"/><geom name="wheel_{w}_tyre" type="mesh" mesh="rim"/></body>')
-    return ('<mujoco><asset><mesh name="rim" vertex="' + verts + '"/></asset><worldbody>'
+             'axis="0 1 0"/><geom name="wheel_{w}_tyre" ' + tyre + '/></body>')
+    return ('<mujoco>' + asset + '<worldbody>'
             '<body name="chassis"><freejoint name="root"/><geom type="box" '
-            'size=".05 .05 .02" pos="0 0 .05"/><geom type="sphere" size=".01" '
-            'pos=".06 0 .01" condim="1" priority="1"/>'
+            'size=".05 .05 .02" pos="0 0 .05"/>'
+            + ('<geom type="sphere" size=".01" pos=".06 0 .01" condim="1" priority="1"/>'
+               if caster else "")
             + "".join(wheel.format(w=w, y=y) for w, y in (("l", .08), ("r", -.08)))
             + '</body></worldbody><actuator>'
             + "".join(f'<dcmotor name="motor_{w}" joint="wheel_{w}_joint" gear="30" '
@@ -563,6 +555,12 @@ def _mesh_wheels(verts: str) -> str:
                       for w in "lr")
             + '</actuator><custom><numeric name="encoder_counts_per_motor_rev" data="650"/>'
               '</custom></mujoco>')
+
+
+def _mesh_wheels(verts: str) -> str:
+    """A two-wheel robot whose tyres are the mesh of ``verts`` (x y z ...), a caster ball."""
+    return _two_wheels('type="mesh" mesh="rim"',
+                       asset='<asset><mesh name="rim" vertex="' + verts + '"/></asset>')
 
 
 @pytest.mark.parametrize("half_width", [0.009, 0.04])

@@ -120,17 +120,14 @@ class StudyScript:
 
     def publish(self, args, doc: dict, table: str,
                 plot: Callable[[Path], None] | None = None, indent: int = 2) -> None:
-        """The output set: ``NAME.png`` (``plot(path)``), ``NAME.md`` (``table``) and
-        ``NAME.json`` (``doc``), each written atomically; the table printed."""
+        """The output set: ``NAME.json`` (``doc``), ``NAME.png`` (``plot(path)``) and
+        ``NAME.md`` (``table``), each written atomically; the table printed."""
         args.out.mkdir(parents=True, exist_ok=True)
-        if plot is not None:
-            plot(self.path(args, "png"))
-        atomic_write_text(self.path(args, "md"), table)
         atomic_write_text(self.path(args, "json"), json.dumps(doc, indent=indent) + "\n")
-        print(table, end="")
+        self.republish(args, table, plot)
 
     def republish(self, args, table: str, plot: Callable[[Path], None] | None = None) -> None:
-        """``--replot``: the figure and the table again, from what ``NAME.json`` holds."""
+        """The figure and the table (``--replot``: again, from what ``NAME.json`` holds)."""
         if plot is not None:
             plot(self.path(args, "png"))
         atomic_write_text(self.path(args, "md"), table)
