@@ -38,3 +38,38 @@ def test_a_paired_ratio_pairs_by_seed_and_only_over_robots_in_both():
     shuffled = dict(zip(sorted(b), rng.permutation(list(b.values())), strict=True))
     _, lo_u, hi_u, _ = paired_ratio(shuffled, a, np.random.default_rng(0))
     assert hi_u - lo_u > 0.3
+
+
+def test_every_robot_can_be_drawn_and_the_interval_is_the_central_95_percent():
+    """Drawn with replacement, each of n robots is in a resample with probability
+    1 - (1 - 1/n)^n (0.67 for 5 robots), far above 2.5%: so the interval of the maximum
+    reaches the largest robot's value, and that of the minimum the smallest's. And the
+    interval is the central 95% of the resampled statistic: for the mean of 1000 normal
+    values its half width is 1.96 standard errors (measured 0.981 to 1.021 of it over 40
+    seeds; bound 6%; the central 90% would give 0.84)."""
+    five = np.array([3.0, 1.0, 4.0, 1.5, 9.0])
+    assert bootstrap_interval(five, np.random.default_rng(0), stat=np.max)[2] == 9.0
+    assert bootstrap_interval(five, np.random.default_rng(0), stat=np.min)[1] == 1.0
+    v = np.random.default_rng(100).standard_normal(1000)
+    m, lo, hi = bootstrap_interval(v, np.random.default_rng(0), resamples=10000,
+                                   stat=np.mean)
+    se = v.std(ddof=1) / np.sqrt(len(v))
+    assert (hi - lo) / 2 == pytest.approx(1.959964 * se, rel=0.06)
+    assert abs((lo + hi) / 2 - m) < 0.1 * se
+
+
+def test_a_paired_ratio_is_the_median_of_each_robots_ratio_not_a_ratio_of_medians():
+    """Robots whose ratio and whose figures are ordered differently: the median of the
+    per-robot ratios (1.5 here) is not the ratio of the two medians (2.0); the paired
+    ratio is the first, and its interval is that of the same statistic."""
+    a = {0: 1.0, 1: 2.0, 2: 4.0, 3: 8.0, 4: 16.0}
+    b = {0: 4.0, 1: 3.0, 2: 8.0, 3: 12.0, 4: 8.0}  # ratios 4, 1.5, 2, 1.5, 0.5
+    ratios = [b[s] / a[s] for s in a]
+    assert np.median(ratios) == 1.5 and np.median(list(b.values())) / np.median(
+        list(a.values())) == 2.0
+    m, lo, hi, n = paired_ratio(b, a, np.random.default_rng(0))
+    assert (m, n) == (1.5, 5)
+    _, lo2, hi2 = bootstrap_interval(np.array([[a[s], b[s]] for s in a]),
+                                     np.random.default_rng(0),
+                                     stat=lambda p: np.median(p[:, 1] / p[:, 0]))
+    assert (lo, hi) == (lo2, hi2)

@@ -59,6 +59,29 @@ def test_the_pairs_are_those_finite_at_both_ends():
             autocorrelation(z, lag)
 
 
+def test_a_studys_bands_count_the_pairs_finite_at_both_ends():
+    """Innovations with steps missing here and there (a filter that skipped its update:
+    NaN): the ensemble's band is 1.96 over the root of the pairs finite at both ends, and
+    each robot is judged against the band of its own such pairs (counted here by hand:
+    with 10% of the steps missing, about a fifth of the pairs go)."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(4)
+    z = rng.standard_normal((8, 201, 2)) + 0.3 * rng.standard_normal((8, 1, 2))
+    z[rng.random(z.shape) < 0.1] = np.nan
+    out = whiteness(SimpleNamespace(innovation=z))
+    for i, sensor in enumerate(("gyro", "accel")):
+        for lag in consistency.WHITENESS_LAGS:
+            s = z[:, 1:, i]
+            both = np.isfinite(s[:, :-lag]) & np.isfinite(s[:, lag:])
+            pairs = both.sum(axis=1)
+            assert pairs.sum() < 0.9 * 8 * (200 - lag)  # the gaps matter
+            got = out[sensor][str(lag)]
+            assert got["band"] == pytest.approx(Z95 / math.sqrt(pairs.sum()), rel=1e-12)
+            rho = autocorrelation(s, lag)
+            assert got["robots_outside_band"] == int(np.sum(np.abs(rho) > Z95 / np.sqrt(pairs)))
+
+
 @pytest.mark.parametrize("name", ["ekf", "ukf", "ekf-paper", "ekf-without-accelerometer"])
 def test_each_filters_innovation_is_signed_and_squares_to_its_nis(name):
     """The recorded innovation of every step is the NIS's root with the innovation's sign:
