@@ -405,6 +405,14 @@ def test_waypoint_columns_are_found_by_their_header(tmp_path):
     np.testing.assert_array_equal(pts, [[1, 0], [3, 2], [6, 4]])
 
 
+def test_waypoints_are_read_as_csv_with_quoted_fields(tmp_path):
+    """A spreadsheet's export quotes its fields, and a name column may hold a comma inside
+    its quotes: the file is CSV (RFC 4180), not lines split at commas."""
+    text = '"name","x","y"\n"dock, east",0,1\n"a",2,3\n"b","4","6"\n'
+    np.testing.assert_array_equal(read_waypoints(_write(tmp_path, text)),
+                                  [[0, 1], [2, 3], [4, 6]])
+
+
 @pytest.mark.parametrize("header", ["x,y,x", "x,y,Y", "x, x ,y"])
 def test_a_waypoint_header_naming_a_column_twice_is_refused(tmp_path, header):
     with pytest.raises(WaypointError, match="names column"):

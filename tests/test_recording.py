@@ -1,5 +1,6 @@
 """Rerun recordings: written by the CLI, verified, read back offline."""
 
+import itertools
 import json
 import shutil
 import subprocess
@@ -343,3 +344,48 @@ def test_the_step_experiments_recording_is_its_trace(tmp_path):
     for path, expected in series.items():
         np.testing.assert_allclose(_scalars(by_entity, f"/plots/{path}"), expected,
                                    rtol=1e-12, atol=1e-15, err_msg=path)
+
+
+def _contents(path):
+    """Every temporal value of a recording: entity -> sorted (time in ns, column, value)."""
+    out = {}
+    for c in _chunks(path)[1]:
+        if c.is_static:
+            continue
+        rb = c.to_record_batch()
+        times = rb.column("sim_time").cast("int64").to_pylist()
+        for name in rb.schema.names:
+            if ":" in name:
+                out.setdefault(c.entity_path, []).extend(
+                    (t, name, v) for t, v in zip(times, rb.column(name).to_pylist(),
+                                                 strict=True))
+    return {k: sorted(v, key=lambda e: (e[0], e[1])) for k, v in out.items()}
+
+
+def test_a_recording_sent_block_by_block_is_the_one_sent_whole(tmp_path, lap):
+    """A live viewer gets the run block by block as the loop makes it (``run``'s progress
+    callback); a file gets it whole at the end. Both hold the same values at the same
+    times for every temporal entity (the running count of gate rejections, the path's
+    segments, the ellipses and the poses across the blocks' edges included); and the
+    robot's pose is stamped at its own low-level instant."""
+    def record(path, blocks):
+        out = recording.Output(path)
+        rec = recording.Recorder(out.rec, lap.model, lap.setup.params, {"scenario": "eight"})
+        for j0, j1 in blocks:
+            rec.send(lap.trace, j0, j1)
+        out.close()
+        return _contents(path)
+
+    n = len(lap.trace.t_hl) - 1
+    edges = [0, 1, 50, 51, 333, 1000, 1601, n + 1]  # odd sizes, an ellipse's instant, one step
+    whole = record(tmp_path / "whole.rrd", [(0, n)])
+    blocks = record(tmp_path / "blocks.rrd",
+                    [(a, b - 1) for a, b in itertools.pairwise(edges)])
+    assert sum(np.any(lap.trace.gated[0, 51:, i]) for i in range(2)) == 2  # later blocks gate
+    assert set(blocks) == set(whole)
+    for entity, values in whole.items():
+        assert blocks[entity] == values, entity
+    times = np.array([t for t, name, _ in whole["/world/robot"] if name.endswith("translation")])
+    dt = lap.trace.t_ll[1] - lap.trace.t_ll[0]  # qpos: every low-level instant, the last too
+    expected = np.arange(0, lap.trace.qpos.shape[1], recording.POSE_DECIMATION) * dt
+    np.testing.assert_allclose(times * 1e-9, expected, rtol=0, atol=1e-6)

@@ -154,7 +154,9 @@ class Recorder:
                               columns=rr.Scalars.columns(scalars=values))
 
     def send(self, trace, j0: int, j1: int) -> None:
-        """Send high-level samples ``[j0, j1]`` and the low-level samples between them."""
+        """Send high-level samples ``[j0, j1]`` and the low-level samples of their steps
+        (step j's are ``[j per, (j + 1) per)``), so that consecutive blocks ``[j0, j1]``,
+        ``[j1 + 1, ...]`` send every sample once."""
         per = len(trace.t_ll) // max(len(trace.t_hl) - 1, 1)
         j1 = min(j1, len(trace.t_hl) - 1)
         if j1 < j0:
@@ -184,7 +186,7 @@ class Recorder:
             np.maximum(np.linalg.det(trace.p_pose[0, hl]), 1e-300)))
         self._segments(trace, j0, j1)
         self._gates(trace, j0, j1, t_hl)
-        k0, k1 = j0 * per, min(j1 * per, len(trace.t_ll))
+        k0, k1 = j0 * per, min((j1 + 1) * per, len(trace.t_ll))
         if k1 > k0:
             ll = slice(k0, k1)
             t_ll = rr.TimeColumn(TIMELINE, duration=trace.t_ll[ll])
