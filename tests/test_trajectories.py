@@ -147,3 +147,22 @@ def test_laps_need_a_closed_curve():
     open_curve = _make("waypoints")
     with pytest.raises(ValueError, match="closed curve"):
         PathTrajectory("open", open_curve._curve, open_curve._u[-1], 0.1, laps=2)
+
+
+@pytest.mark.parametrize("name", ["eight", "flower"])
+def test_a_paths_reference_heading_is_continuous_and_the_integral_of_its_yaw_rate(name):
+    """The eight's tangent turns past -x (its heading runs from 0.83 to -3.98 rad) and the
+    flower's winds a full turn (1.57 to 7.85): the reference heading never jumps (largest
+    step 0.007 and 0.021 rad at 20 ms; bound 0.1, a 2 pi jump is 6.3) and its change since
+    the start is the integral of omega_d (trapezoid at 1 ms: measured 4.9e-9 and 4.1e-7 rad;
+    bound 1e-5)."""
+    from ddmr_mj.control.trajectories import BUILTIN
+
+    traj = BUILTIN[name]()
+    r = traj.sample(np.arange(0.0, traj.duration, 0.02))
+    assert np.abs(np.diff(r.theta)).max() < 0.1
+    assert np.ptp(r.theta) > np.pi  # the case matters: the heading leaves (-pi, pi]
+    fine = traj.sample(np.arange(0.0, traj.duration, 0.001))
+    turned = np.concatenate([[0.0], np.cumsum(0.5 * (fine.omega[1:] + fine.omega[:-1])
+                                              * 0.001)])
+    np.testing.assert_allclose(fine.theta - fine.theta[0], turned, rtol=0, atol=1e-5)
