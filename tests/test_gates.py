@@ -303,6 +303,16 @@ def test_a_figure_the_filter_does_not_have_is_not_judged():
     assert np.isnan(got["mean_nees"][0]) and got["overconfident"][0] == 0.0
 
 
+def test_steps_without_a_reading_never_pull_a_robots_nis_average_down():
+    """A robot whose filter skipped some readings (NaN NIS there) and whose NIS is 4
+    where it read: its average is not judged (NaN), never the 2 that zeros in the gaps
+    would give, which would pass a filter twice too confident."""
+    tr = _trace(nees_pose=3.0, nis=(4.0, 1.0))
+    tr.nis[0, ::2, 0] = np.nan
+    got = consistency.per_robot(tr)
+    assert np.isnan(got["mean_nis_gyro"][0]) and got["mean_nis_accel"][0] == 1.0
+
+
 def test_each_figure_is_judged_against_its_own_degrees_of_freedom():
     """Hand-written bug K09 (tools/hand_bugs_6.toml): the heading NEES judged with 2 degrees
     of freedom. Each part of the pose NEES alone above 1.5 times its own dof and below 1.5

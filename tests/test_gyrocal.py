@@ -98,3 +98,21 @@ def test_the_option_reaches_the_run_and_the_study(tmp_path):
     from ddmr_mj.sim.config import from_toml
 
     assert from_toml(cfg).gyro_calibration
+
+
+def test_the_spins_readings_are_the_loops_gyro_model_by_hand():
+    """The calibration's gyro reads as the loop's does: (1 + s) times the mean yaw rate
+    over each sample, plus the roll and pitch leaks as rates (each misalignment times the
+    change of the sine of its angle over the period), plus the noise; here by hand, with
+    a leak 25 times larger than a reading's noise."""
+    ts = 0.02
+    yaw = np.array([0.0, 0.02, 0.05, 0.06])
+    tilt = np.array([[0.0, 0.0], [0.001, 0.002], [0.003, 0.001], [0.004, 0.004]])
+    imu = ImuNoise(dt=ts, gyro_bias=np.zeros(3), gyro_white=np.zeros(3),
+                   accel_white=np.zeros((3, 3)), gyro_scale=0.01,
+                   gyro_misalignment=(0.1, -0.05))
+    noise = np.array([2e-4, -1e-4, 3e-4])
+    expected = (1.01 * np.diff(yaw) / ts
+                + (0.1 * np.diff(tilt[:, 0]) - 0.05 * np.diff(tilt[:, 1])) / ts + noise)
+    np.testing.assert_allclose(gyrocal.readings(yaw, tilt, imu, noise, ts, 0.0), expected,
+                               rtol=1e-12, atol=0)
