@@ -135,3 +135,25 @@ def test_the_study_summary_reports_the_whiteness_of_each_sensor_it_reads():
     assert set(ekf["gyro"]) == {str(k) for k in consistency.WHITENESS_LAGS}
     assert paper["gyro"]["1"]["ensemble"] > 0.9 > abs(ekf["gyro"]["1"]["ensemble"])
     assert whiteness(traces["ekf"]) == ekf
+
+
+def test_the_summarys_robot_median_is_the_median_of_the_robots_own():
+    """Five robots, four white and one strongly correlated (an AR(1) of 0.9), and a sixth
+    with a single reading (no pair: no autocorrelation): the robots' median stays near
+    zero where their mean is pulled to about 0.18; the summary's robot_median is the
+    median of the robots' own values, and its robot count the five that have one."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(8)
+    z = rng.standard_normal((6, 2001, 2))
+    for t in range(1, z.shape[1]):
+        z[4, t] += 0.9 * z[4, t - 1]
+    z[5, 2:] = np.nan
+    out = whiteness(SimpleNamespace(innovation=z))
+    for i, sensor in enumerate(("gyro", "accel")):
+        own = autocorrelation(z[:, 1:, i], 1)
+        assert np.isnan(own[5])
+        own = own[:5]
+        assert abs(np.median(own)) < 0.1 < np.mean(own)
+        assert out[sensor]["1"]["robot_median"] == np.median(own)
+        assert out[sensor]["1"]["robots"] == 5
