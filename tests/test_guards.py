@@ -981,6 +981,37 @@ def test_the_step_figures_are_their_definitions_on_a_first_order_response():
         100 * first["steady_state_error_mps"] / 0.1, rel=1e-12)
 
 
+def test_a_steps_overshoot_is_a_share_of_the_step_not_of_its_target():
+    """Fig. 8's overshoot is how far the response passes its target, as a share of the
+    step. A second-order response that passes its target by 5% of the step, on steps up
+    from rest (to 0.1 and 0.14 m/s), up from 0.1 to 0.24 and down from 0.14 to 0.04 m/s:
+    5% each (within 0.1%), where a share of the target would give 2.9% on the step up from
+    0.1 and nothing on the step down."""
+    from ddmr_mj.study.stepresponse import StepTrace
+
+    dt, zeta = 0.01, 0.69  # exp(-pi zeta / sqrt(1 - zeta^2)) = 0.050: a 5% overshoot
+    wn = 20.0
+    schedule = ((0.0, (0.1, 0.14)), (3.0, (0.24, 0.04)))
+    t = np.arange(600) * dt
+    tm = t + 0.5 * dt
+    wd = wn * np.sqrt(1 - zeta**2)
+
+    def unit(s):  # the unit step response of the second-order system
+        return 1 - np.exp(-zeta * wn * s) * (np.cos(wd * s) + zeta * wn / wd * np.sin(wd * s))
+
+    y = np.zeros((600, 2))
+    for side in range(2):
+        first, second = schedule[0][1][side], schedule[1][1][side]
+        a = tm < 3.0
+        y[a, side] = first * unit(tm[a])
+        y[~a, side] = first + (second - first) * unit(tm[~a] - 3.0)
+    peak = np.exp(-np.pi * zeta / np.sqrt(1 - zeta**2))
+    assert peak == pytest.approx(0.05, abs=5e-4)
+    st = StepTrace(t, np.zeros((600, 2)), y, y, np.zeros((600, 4)), schedule, None)
+    for m in metrics.step_metrics_of(st, y, 0.02, 1):
+        assert m["overshoot_percent"] == pytest.approx(100 * peak, abs=0.1), m
+
+
 def test_a_subset_of_a_batch_keeps_its_own_robots_marks_and_arrays():
     """Survivor F31 (fourth set): ``Trace.robots`` leaving the fields without a time axis
     (where each robot diverged, and why) at the whole batch's. Every per-robot field of a
