@@ -174,6 +174,23 @@ def test_the_belief_figures_of_a_hand_built_case():
     assert wrong["coverage_3sigma"][0] == 0.0
 
 
+def test_the_mean_position_std_is_a_mean_of_the_stds_not_of_the_variances():
+    """A covariance that grows over the run: the larger position std 1, 2, 3 and 6 mm at
+    the four samples after the first. Its mean is 3 mm; the root of the mean variance
+    would be 3.5, the filter seeming less sure than it is on average."""
+    from types import SimpleNamespace
+
+    from ddmr_mj.study.metrics import position_belief
+
+    mm = 1e-3
+    p = np.zeros((1, 5, 3, 3))
+    p[0, 1:, 0, 0] = (np.array([1.0, 2.0, 3.0, 6.0]) * mm) ** 2
+    p[0, 1:, 1, 1] = 0.25 * p[0, 1:, 0, 0]
+    true = np.zeros((1, 5, 3))
+    out = position_belief(SimpleNamespace(est_pose=true, true_pose=true, p_pose=p))
+    assert out["mean_position_std_mm"][0] == pytest.approx(3.0, rel=1e-12)
+
+
 def test_the_nees_components_of_a_hand_built_case_and_their_bands():
     # Block-diagonal P: the position and heading NEES add up to the pose NEES; a heading
     # error of 2 sigma is 4, a position error of (1, 1) sigma is 2.
