@@ -712,6 +712,20 @@ def test_motors_from_a_datasheet_are_the_motors_it_describes(tmp_path, capsys):
         load_model(path)
 
 
+@pytest.mark.parametrize("give", ["both", "neither"])
+def test_a_datasheet_gives_the_rotor_inertia_one_way_only(give):
+    """A datasheet gives the rotor's inertia as the armature or as the mechanical time
+    constant: both (which may disagree) or neither is refused, naming the two, rather than
+    one silently winning."""
+    from ddmr_mj.model.adapt import derive
+
+    sheet = {"gear": 30, "voltage": 12, "no_load_speed_rpm": 329.3, "stall_torque_nm": 0.557}
+    if give == "both":
+        sheet.update(armature=1e-6, mechanical_time_constant_s=0.0557)
+    with pytest.raises(ValueError, match="one of armature or mechanical_time_constant_s"):
+        derive(sheet)
+
+
 def test_the_package_is_the_api_a_notebook_uses(tmp_path):
     """Issue 37, item 2: ``import ddmr_mj as dm`` exposed only ``__version__`` and a run
     needed eight imports. ``dm.run`` takes a scenario's name and RunConfig fields and
