@@ -712,6 +712,20 @@ def test_motors_from_a_datasheet_are_the_motors_it_describes(tmp_path, capsys):
         load_model(path)
 
 
+def test_a_robot_files_misspelt_section_is_refused_naming_the_known_ones(tmp_path):
+    """A misspelt section ([dcmotr]) would leave the robot's motors as its MJCF has them,
+    unseen: it is one line naming it and the sections there are."""
+    from ddmr_mj.model.adapt import SECTIONS, read_robot_file
+
+    path = tmp_path / "r.robot.toml"
+    path.write_text("[dcmotr]\ngear = 30\n")
+    with pytest.raises(exits.UsageError, match=r"unknown section \[dcmotr\]; known: "
+                                               + ", ".join(SECTIONS)):
+        read_robot_file(path)
+    path.write_text("[dcmotor]\ngear = 30\n")
+    assert read_robot_file(path) == {"dcmotor": {"gear": 30}}
+
+
 @pytest.mark.parametrize("give", ["both", "neither"])
 def test_a_datasheet_gives_the_rotor_inertia_one_way_only(give):
     """A datasheet gives the rotor's inertia as the armature or as the mechanical time
