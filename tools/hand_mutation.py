@@ -11,8 +11,9 @@ is **killed** (the first failing test is named); one that passes its tests is ru
 against the whole suite (``--full``, or always when ``tests`` is empty) and is a
 **survivor** only if the whole suite passes (a run that times out gives no verdict:
 **timeout**, to be run again). A bug whose ``old`` text is missing is
-reported as **stale** (the code moved on; rewrite the bug). The verdicts go to stdout as a
-Markdown table and, with ``--out``, to a JSON file.
+reported as **stale** (the code moved on; rewrite the bug), one whose edited Python
+file does not compile as **invalid** (it would fail every test: rewrite it). The verdicts
+go to stdout as a Markdown table and, with ``--out``, to a JSON file.
 
 Run it on a clean work tree: it refuses one with uncommitted changes to the files it edits.
 """
@@ -56,9 +57,15 @@ def run_bug(bug: dict, full: bool, timeout: float) -> dict:
     if text.count(bug["old"]) != 1:
         return {**verdict, "verdict": "stale", "by": f"old text found {text.count(bug['old'])}"
                                                      " times"}
+    mutated = text.replace(bug["old"], bug["new"])
+    if path.suffix == ".py":
+        try:  # a bug that does not compile fails every test: a void kill, not a verdict
+            compile(mutated, str(path), "exec")
+        except SyntaxError as exc:
+            return {**verdict, "verdict": "invalid", "by": f"does not compile: {exc}"}
     tests = list(bug.get("tests", []))
     try:
-        path.write_text(text.replace(bug["old"], bug["new"]), encoding="utf-8")
+        path.write_text(mutated, encoding="utf-8")
         if tests:
             passed, by = _pytest(tests, timeout)
             if passed is None:
