@@ -984,9 +984,9 @@ def test_the_step_figures_are_their_definitions_on_a_first_order_response():
 def test_a_steps_overshoot_is_a_share_of_the_step_not_of_its_target():
     """Fig. 8's overshoot is how far the response passes its target, as a share of the
     step. A second-order response that passes its target by 5% of the step, on steps up
-    from rest (to 0.1 and 0.14 m/s), up from 0.1 to 0.24 and down from 0.14 to 0.04 m/s:
-    5% each (within 0.1%), where a share of the target would give 2.9% on the step up from
-    0.1 and nothing on the step down."""
+    from rest (to 0.1 and 0.14 m/s), then 0.1 up to 0.24 and 0.14 down to 0.04 m/s: 5% each
+    (within 0.1%), where a share of the target would give 2.9% on the second step up and
+    nothing on the step down."""
     from ddmr_mj.study.stepresponse import StepTrace
 
     dt, zeta = 0.01, 0.69  # exp(-pi zeta / sqrt(1 - zeta^2)) = 0.050: a 5% overshoot

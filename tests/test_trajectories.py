@@ -151,11 +151,11 @@ def test_laps_need_a_closed_curve():
 
 @pytest.mark.parametrize("name", ["eight", "flower"])
 def test_a_paths_reference_heading_is_continuous_and_the_integral_of_its_yaw_rate(name):
-    """The eight's tangent turns past -x (its heading runs from 0.83 to -3.98 rad) and the
-    flower's winds a full turn (1.57 to 7.85): the reference heading never jumps (largest
-    step 0.007 and 0.021 rad at 20 ms; bound 0.1, a 2 pi jump is 6.3) and its change since
-    the start is the integral of omega_d (trapezoid at 1 ms: measured 4.9e-9 and 4.1e-7 rad;
-    bound 1e-5)."""
+    """The eight's tangent turns past -x (its heading runs between 0.83 and -3.98 rad)
+    and the flower's winds a full turn (between 1.57 and 7.85): the reference heading never
+    jumps (largest step 0.007 and 0.021 rad at 20 ms; bound 0.1, a 2 pi jump is 6.3) and
+    its change since the start is the integral of omega_d (trapezoid at 1 ms: measured
+    4.9e-9 and 4.1e-7 rad; bound 1e-5)."""
     from ddmr_mj.control.trajectories import BUILTIN
 
     traj = BUILTIN[name]()
