@@ -48,6 +48,19 @@ def test_a_forward_centre_of_mass_loads_the_front_tyres_by_the_lever_rule():
     assert p.half_wheelbase > 0
 
 
+def test_a_centre_of_mass_offset_is_its_shares_of_the_half_wheelbase_track_and_radius():
+    """Survivor S04 (eleventh set): the height offset scaled by the tyre's half width, not
+    the wheel radius. The chassis's centre of mass moves, in its frame, by the offset's
+    three shares of the half wheelbase a, the half track c and the wheel radius r."""
+    nominal = load_model()
+    p = NominalParameters.from_model(nominal)
+    m = perturb(PerturbationFactors(com_offset=(0.2, -0.1, 0.3))).model
+    moved = m.body("chassis").ipos - nominal.body("chassis").ipos
+    want = (0.2 * p.half_wheelbase, -0.1 * p.half_track, 0.3 * p.wheel_radius)
+    np.testing.assert_allclose(moved, want, rtol=1e-9, atol=1e-15)
+    assert len({round(v, 6) for v in (p.half_wheelbase, p.half_track, p.wheel_radius)}) == 3
+
+
 def _chi(factors: PerturbationFactors, v: float = 0.0, half_tracks: float = 8.0) -> float:
     """chi turning in place at 0.1 m/s rim speed (v = 0), or on an arc of ``half_tracks``
     half tracks at forward speed v."""

@@ -981,6 +981,18 @@ def test_the_step_figures_are_their_definitions_on_a_first_order_response():
         100 * first["steady_state_error_mps"] / 0.1, rel=1e-12)
 
 
+def test_the_step_figures_moving_mean_is_centred_and_shrinks_at_the_ends():
+    """Survivor S19 (eleventh set): the shrunk end windows divided by the full window's
+    length. By hand, a 3-sample and a 5-sample mean of (1, 2, 3, 4, 10): each sample's mean
+    over the samples within k // 2 of it that exist."""
+    y = np.array([1.0, 2.0, 3.0, 4.0, 10.0])
+    np.testing.assert_allclose(metrics.centred_mean(y, 3), [1.5, 2.0, 3.0, 17 / 3, 7.0],
+                               rtol=1e-15)
+    np.testing.assert_allclose(metrics.centred_mean(y, 5), [2.0, 2.5, 4.0, 19 / 4, 17 / 3],
+                               rtol=1e-15)
+    np.testing.assert_array_equal(metrics.centred_mean(y, 1), y)
+
+
 def test_a_steps_overshoot_is_a_share_of_the_step_not_of_its_target():
     """Fig. 8's overshoot is how far the response passes its target, as a share of the
     step. A second-order response that passes its target by 5% of the step, on steps up
@@ -1058,6 +1070,128 @@ def test_a_zero_given_on_the_command_line_is_taken_not_dropped():
     assert cfg.sensors.gyro_scale_error == 0.0
     cfg = run_cli.run_config(parse(["eight", "--seed", "0", "--imu", "mpu6050"]), None)
     assert cfg.seed == 0 and cfg.sensors.imu_profile == "mpu6050"
+
+
+def test_each_side_factor_on_the_command_line_goes_to_its_side():
+    """Survivor S02 (eleventh set): ``--motor-constant-scale R,L`` (and
+    ``--resistance-scale``) given to the left and right motors the wrong way round; the
+    parser's tuple was checked, never where it went. Each factor reaches its own side's
+    field, and that side's motor in the perturbed model."""
+    from ddmr_mj import run as run_cli
+
+    parse = run_cli.build_parser().parse_args
+    from ddmr_mj.sim.options import factors_from_args
+
+    args = parse(["eight", "--motor-constant-scale", "1.1,0.9", "--resistance-scale",
+                  "1.2,0.8"])
+    f = run_cli.run_config(args, factors_from_args(args)).factors
+    assert (f.motor_constant_right_scale, f.motor_constant_left_scale) == (1.1, 0.9)
+    assert (f.resistance_right_scale, f.resistance_left_scale) == (1.2, 0.8)
+    nominal, robot = perturb(PerturbationFactors()).model, perturb(f).model
+    idx = RobotIndex.from_model(nominal)
+    for side, k, r in ((idx.right, 1.1, 1.2), (idx.left, 0.9, 0.8)):
+        for w in side:  # a dcmotor's gainprm: resistance, then motor constant
+            a = idx.actuator[w]
+            np.testing.assert_allclose(robot.actuator_gainprm[a, :2]
+                                       / nominal.actuator_gainprm[a, :2], (r, k), rtol=1e-12)
+
+
+def test_a_gyro_scale_error_given_beside_an_imu_profile_is_the_one_taken():
+    """Survivor S31 (eleventh set): ``--gyro-scale-error`` overridden by the ``--imu``
+    profile's own entry when both are given. The explicit value wins over the profile,
+    whose other error terms stay; every robot then has that scale error."""
+    from ddmr_mj import run as run_cli
+    from ddmr_mj.sensing.sensors import IMU_PROFILES
+
+    parse = run_cli.build_parser().parse_args
+    cfg = run_cli.run_config(parse(["eight", "--imu", "mpu6050", "--gyro-scale-error",
+                                    "0.0125"]), None)
+    assert cfg.sensors.gyro_scale_error == 0.0125
+    profile = IMU_PROFILES["mpu6050"]
+    assert profile["gyro_scale_error"] != 0.0125 and profile["gyro_misalignment_std"] > 0
+    assert cfg.sensors.gyro_misalignment_std == profile["gyro_misalignment_std"]
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[prefix + k] = v
+    return out
+
+
+@pytest.mark.parametrize("argv, changed", [
+    (["--estimator", "ukf"], {"estimator": "ukf"}),
+    (["--model", "hbe_robocar"], {"model": "hbe_robocar"}),
+    (["--duration", "7.5"], {"duration": 7.5}),
+    (["--seed", "9"], {"seed": 9}),
+    (["--surface", "tile"], {"surface": "tile"}),
+    (["--gyro-calibration"], {"gyro_calibration": True}),
+    (["--highlevel", "frozen"], {"highlevel.method": "frozen"}),
+    (["--gyro-scale-error", "0.0125"], {"sensors.gyro_scale_error": 0.0125}),
+    (["--gate", "0.999"], {"gates.gyro_nis": pytest.approx(10.828, abs=1e-3),
+                           "gates.accel_nis": pytest.approx(10.828, abs=1e-3)}),
+    (["--uncertainty", "paper"], {"ranges.wheel_radius_asymmetry": 0.0,
+                                  "ranges.motor_constant": 0.0, "ranges.resistance": 0.0}),
+    (["--physics-dt", "0.0005"], {"physics_dt": 0.0005}),
+    (["--perturb"], {"perturb": True, "disturbance": True}),
+    (["--mass-scale", "1.1"], {"perturb": True, "factors.mass_scale": 1.1}),
+    (["--inertia-scale", "0.9"], {"perturb": True, "factors.inertia_scale": 0.9}),
+    (["--wheel-radius-scale", "1.02"], {"perturb": True, "factors.wheel_radius_scale": 1.02}),
+    (["--wheel-radius-asymmetry", "0.01"], {"perturb": True,
+                                            "factors.wheel_radius_asymmetry": 0.01}),
+])
+def test_each_run_option_sets_its_own_setting_and_no_other(argv, changed):
+    """Every option of ``run`` that sets a number, a name or a switch lands in its own
+    field of the run's configuration, with the value given, and changes nothing else
+    (the class of survivor S02, eleventh set: an option's value sent to the wrong field)."""
+    from ddmr_mj import run as run_cli
+    from ddmr_mj.sim.config import as_dict
+    from ddmr_mj.sim.options import factors_from_args
+
+    parse = run_cli.build_parser().parse_args
+
+    def config(extra):
+        args = parse(["eight", *extra])
+        return _flat(as_dict(run_cli.run_config(args, factors_from_args(args))))
+
+    base, got = config([]), config(argv)
+    if any(k.startswith("factors.") for k in changed):
+        nominal = run_cli.run_config(parse(["eight"]), None)
+        base = _flat(as_dict(dataclasses.replace(nominal, factors=PerturbationFactors())))
+        base["perturb"] = False
+    diff = {k: got.get(k) for k in set(base) | set(got) if got.get(k) != base.get(k)}
+    assert diff == changed
+
+
+@pytest.mark.parametrize("argv, changed", [
+    (["--model", "hbe_robocar"], {"model": "hbe_robocar"}),
+    (["--surface", "carpet"], {"surface": "carpet"}),
+    (["--gyro-calibration"], {"gyro_calibration": True}),
+    (["--imu", "mpu6050", "--gyro-scale-error", "-0.02"], {"sensors.gyro_scale_error": -0.02}),
+    (["--gate", "0.99"], {"gates.gyro_nis": pytest.approx(6.635, abs=1e-3),
+                          "gates.accel_nis": pytest.approx(6.635, abs=1e-3)}),
+    (["--uncertainty", "paper"], {"ranges.wheel_radius_asymmetry": 0.0,
+                                  "ranges.motor_constant": 0.0, "ranges.resistance": 0.0}),
+    (["--physics-dt", "0.0005"], {"physics_dt": 0.0005}),
+])
+def test_each_study_option_sets_its_own_setting_and_no_other(argv, changed):
+    """The same for ``montecarlo``: each option of every robot's configuration lands in
+    its own field and changes nothing else."""
+    from ddmr_mj.sim.config import as_dict
+    from ddmr_mj.study import montecarlo
+
+    parse = montecarlo.build_parser().parse_args
+
+    def config(extra):
+        return _flat(as_dict(montecarlo.base_config(parse(["eight", "--runs", "2",
+                                                           *extra]))))
+
+    base, got = config([]), config(argv)
+    diff = {k: got.get(k) for k in set(base) | set(got) if got.get(k) != base.get(k)}
+    assert diff == changed
 
 
 @pytest.mark.parametrize("quantum", ["gyro_quantum", "accel_quantum"])
@@ -1174,6 +1308,33 @@ def test_umbmarks_return_error_is_true_minus_calculated_and_its_worst_is_a_dista
         np.testing.assert_allclose(d.centre, [0.20, 0.03], rtol=1e-12)
         np.testing.assert_allclose(d.worst, [0.7, np.hypot(0.30, 0.04)], rtol=1e-12)
         assert d.lost() == 1
+
+
+def test_umbmark_runs_the_robots_it_is_given_both_ways(monkeypatch):
+    """Survivor S13 (eleventh set): UMBmark's robots seeds 0..runs-1 whatever its
+    ``seed``. Each direction runs the robots seed..seed+runs-1, on a square of the side
+    asked, clockwise first, with the disturbance on."""
+    from ddmr_mj.study import umbmark
+
+    calls = []
+
+    class FakeTrace:
+        stopped = None
+
+        def __init__(self, n):
+            self.true_pose = self.est_pose = np.zeros((n, 2, 3))
+
+    class FakeResult:
+        def __init__(self, n):
+            self.trace = FakeTrace(n)
+
+    def fake(traj, cfg, seeds, nthread=0):
+        calls.append((traj.side, traj.clockwise, cfg.disturbance, list(seeds)))
+        return FakeResult(len(seeds))
+
+    monkeypatch.setattr(umbmark, "run_batch", fake)
+    umbmark.bidirectional_square(runs=3, side=2.0, seed=7)
+    assert calls == [(2.0, True, True, [7, 8, 9]), (2.0, False, True, [7, 8, 9])]
 
 
 def test_a_plugins_error_names_its_innermost_line_outside_the_package(tmp_path):

@@ -116,3 +116,43 @@ def test_the_spins_readings_are_the_loops_gyro_model_by_hand():
                 + (0.1 * np.diff(tilt[:, 0]) - 0.05 * np.diff(tilt[:, 1])) / ts + noise)
     np.testing.assert_allclose(gyrocal.readings(yaw, tilt, imu, noise, ts, 0.0), expected,
                                rtol=1e-12, atol=0)
+
+
+def test_the_calibration_is_its_definition_computed_by_hand(monkeypatch):
+    """Survivors S14, S15 and S36 (eleventh set): both spins reading the first spin's
+    noise samples, the reference heading's errors drawn from the scored robot's own
+    perturbation stream, and the measuring time counted over m + 1 samples. The module
+    doc's fit, by hand: the unit's 2 m noise samples from the calibration's own sensor
+    stream, the first m on the counter-clockwise spin and the next m on the clockwise one;
+    the four reference errors from the calibration's own perturbation stream; G_i = the
+    readings' sum times Ts; T = m Ts; then (1 + s, b) solves G_i = (1 + s) dtheta_i + b T."""
+    from ddmr_mj.model.perturbation import perturb
+
+    cfg = RunConfig(perturb=True, seed=6, sensors=SensorConfig.profile("mpu6050"))
+    model = perturb(cfg.robot_factors(), cfg.model, cfg.physics_dt).model
+    spins = {s: gyrocal.spin(model, s) for s in (1.0, -1.0)}
+    monkeypatch.setattr(gyrocal, "spin", lambda model, sign: spins[sign])
+    got = gyrocal.calibrate_gyro(cfg)
+
+    ts = gyrocal.IMU_TICKS * gyrocal.CONTROL_PERIOD_S
+    m = len(spins[1.0][0]) - 1
+    own = SeedStreams._of(np.random.SeedSequence([gyrocal.GYRO_CALIBRATION_ENTROPY, 6]))
+    unit = ImuNoise.draw(cfg.sensors, own.sensors, 2 * m, ts, SeedStreams.from_seed(6).imu)
+    noise = unit.gyro_bias + unit.gyro_white
+    ref = own.perturbation.standard_normal(4) * gyrocal.REFERENCE_STD_RAD
+    rows, sums = [], []
+    for i, sign in enumerate((1.0, -1.0)):
+        yaw, tilt = spins[sign]
+        g = gyrocal.readings(yaw, tilt, unit, noise[i * m:(i + 1) * m], ts,
+                             cfg.sensors.gyro_quantum)
+        sums.append(g.sum() * ts)
+        rows.append([(yaw[-1] + ref[2 * i + 1]) - (yaw[0] + ref[2 * i]), m * ts])
+    gain, bias = np.linalg.solve(np.array(rows), np.array(sums))
+    assert got.scale == pytest.approx(gain - 1.0, rel=1e-12, abs=1e-15)
+    assert got.bias == pytest.approx(bias, rel=1e-12, abs=1e-15)
+    assert got.turned_rad == pytest.approx((rows[0][0], rows[1][0]), rel=1e-15)
+    # What the hand computation can tell apart: the spins' noise differs, and so do the
+    # calibration's and the scored robot's perturbation draws.
+    assert not np.allclose(noise[:m], noise[m:2 * m])
+    assert SeedStreams.from_seed(6).perturbation.standard_normal() != ref[0] / \
+        gyrocal.REFERENCE_STD_RAD

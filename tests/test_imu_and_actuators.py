@@ -533,3 +533,21 @@ def test_a_calibration_takes_another_ones_noise_terms_only():
     for f in dataclasses.fields(Calibration):
         want = getattr(other if f.name in NOISE_TERMS else tyre, f.name)
         assert getattr(got, f.name) == want, f.name
+
+
+def test_the_loop_reads_the_lateral_axis_of_each_robots_own_unit():
+    """Survivors S10 and S11 (eleventh set): the lateral accelerometer's scale error and its
+    white noise taken from the unit's forward axis. Both axes are drawn alike, so only
+    which one the loop gets tells them apart: each robot's streams hold its unit's y axis
+    (index 1) of the noise, the scale error and the bias, which differ from its x axis."""
+    cfg = RunConfig(duration=1.0, sensors=SensorConfig.profile("mpu6050"))
+    setup = prepare(eight(), cfg)
+    seeds = [3, 4]
+    streams = Streams.draw(setup, cfg, seeds)
+    for i, seed in enumerate(seeds):
+        s = SeedStreams.from_seed(seed)
+        unit = ImuNoise.draw(cfg.sensors, s.sensors, setup.n_hl + 1, setup.ts, s.imu)
+        np.testing.assert_array_equal(streams.accel_noise[i], unit.accel_white[:, 1])
+        assert streams.accel_scale[i] == unit.accel_scale[1] != unit.accel_scale[0]
+        assert streams.accel_bias[i] == unit.accel_bias[1] != unit.accel_bias[0]
+        assert not np.array_equal(unit.accel_white[:, 0], unit.accel_white[:, 1])

@@ -814,3 +814,65 @@ def test_a_trace_is_a_dataframe_of_its_own_samples():
     np.testing.assert_array_equal(one["nis_accel"], tr.nis[1, :, 1])
     np.testing.assert_array_equal(one["gated_gyro"], tr.gated[1, :, 0])
     np.testing.assert_array_equal(one["accel_y"], tr.accel_y[1])
+
+
+def test_every_dataframe_column_is_its_own_array_of_a_made_up_trace():
+    """Survivor S38 (eleventh set): the DataFrame's accelerometer gate column read from the
+    gyro's; a run without gates has both all False, so its columns were the same. A trace
+    whose every array holds its own distinct values: each column of each robot is its
+    array's, and the time column its instants."""
+    from ddmr_mj.core.trace import Trace
+
+    n, n_hl = 3, 4
+    tr = Trace.empty(n, n_hl, 2, 0.02, 0.01, np.zeros((n_hl + 1, 3)),
+                     {"true_pose": (3,), "est_pose": (3,), "p_pose": (3, 3), "nis": (2,)},
+                     None)
+    rng = np.random.default_rng(11)
+    for name in ("ref_pose", "true_pose", "est_pose", "belief", "gyro", "accel_y", "nis",
+                 "innovation"):
+        getattr(tr, name)[...] = rng.standard_normal(getattr(tr, name).shape)
+    tr.gated[...] = rng.random(tr.gated.shape) < 0.5
+    tr.gated[0, 0] = (True, False)  # the two sensors differ at least once
+    df = tr.to_dataframe()
+    for i in range(n):
+        one = df[df["robot"] == i]
+        np.testing.assert_array_equal(one["t"], tr.t_hl)
+        for name, pose in (("ref", tr.ref_pose), ("true", tr.true_pose), ("est", tr.est_pose)):
+            for c, col in enumerate(("x", "y", "theta")):
+                np.testing.assert_array_equal(one[f"{name}_{col}"], pose[i, :, c])
+        for name in ("belief", "gyro", "accel_y"):
+            np.testing.assert_array_equal(one[name], getattr(tr, name)[i])
+        for s, sensor in enumerate(("gyro", "accel")):
+            np.testing.assert_array_equal(one[f"nis_{sensor}"], tr.nis[i, :, s])
+            np.testing.assert_array_equal(one[f"innovation_{sensor}"], tr.innovation[i, :, s])
+            np.testing.assert_array_equal(one[f"gated_{sensor}"], tr.gated[i, :, s])
+
+
+def test_a_results_plot_draws_the_robot_asked_for_from_its_own_arrays():
+    """``Result.plot(robot)`` of a made-up batch: each line is that robot's desired, true
+    and estimated path, and its errors in cm against the trace's instants; the title names
+    its seed."""
+    from ddmr_mj.api import Result
+    from ddmr_mj.core.trace import Trace
+    from ddmr_mj.sim.config import RunConfig
+
+    tr = Trace.empty(3, 5, 2, 0.02, 0.01, np.zeros((6, 3)),
+                     {"true_pose": (3,), "est_pose": (3,), "p_pose": (3, 3)}, None)
+    rng = np.random.default_rng(5)
+    for name in ("ref_pose", "true_pose", "est_pose"):
+        getattr(tr, name)[...] = rng.standard_normal(getattr(tr, name).shape)
+    fig = Result(tr, RunConfig(estimator="odometry"), [4, 8, 15], single=False).plot(robot=1)
+    paths, errors = fig.axes
+    got = [np.column_stack(line.get_data()) for line in paths.get_lines()]
+    for line, pose in zip(got, (tr.ref_pose, tr.true_pose, tr.est_pose), strict=True):
+        np.testing.assert_array_equal(line, pose[1, :, :2])
+    assert paths.get_title() == "seed 8: paths"
+    track, est = (line.get_data() for line in errors.get_lines())
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    np.testing.assert_array_equal(track[0], tr.t_hl)
+    np.testing.assert_allclose(track[1], 100 * np.hypot(*(tr.true_pose[1, :, :2]
+                                                           - tr.ref_pose[1, :, :2]).T))
+    np.testing.assert_allclose(est[1], 100 * np.hypot(*(tr.est_pose[1, :, :2]
+                                                         - tr.true_pose[1, :, :2]).T))

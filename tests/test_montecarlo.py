@@ -90,6 +90,14 @@ def test_csv_and_summary_for_a_small_study(tmp_path):
     assert stats["median"] == pytest.approx(np.median(values))
     assert stats["max"] == pytest.approx(max(values))
     assert stats["p95"] == pytest.approx(np.percentile(values, 95))
+    # Every statistic of every figure of every estimator, from the rows it summarises.
+    for est in ("ekf", "odometry"):
+        for key in FIGURES:
+            v = np.array([float(r[key]) for r in rows if r["estimator"] == est])
+            want = {"median": np.median(v), "mean": np.mean(v), "p95": np.percentile(v, 95),
+                    "max": np.max(v)}
+            got = summary["estimators"][est]["figures"][key]
+            assert got == pytest.approx(want, rel=1e-12, abs=1e-300), (est, key)
     nees = ekf["nees"]
     assert nees["dof"] == 3 and nees["runs"] == 3
     lo, hi = nees["bounds_95"]
@@ -271,6 +279,114 @@ def test_the_summary_reports_each_sensors_nis_over_the_robots_that_did_not_diver
     assert "nis_accel" not in summarise(rows, {"ekf": tr})["ekf"]
 
 
+def _fake_run(n_hl: int = 200, per: int = 2, ts: float = 0.02):
+    """One robot's made-up trace (the fields the paper figures read): the truth at
+    headings about +pi, the reference just across, at about -pi."""
+    from types import SimpleNamespace
+
+    t = np.arange(n_hl + 1) * ts
+    ref = np.zeros((1, n_hl + 1, 3))
+    ref[0, :, 0] = t
+    ref[0, :, 2] = -np.pi + 0.01
+    true = ref.copy()
+    true[0, :, 1] = 0.03
+    true[0, :, 2] = np.pi - 0.01  # 0.02 rad (1.15 deg) from the reference, across +-pi
+    p = np.tile(np.diag([1e-4, 4e-4, 1e-3]), (1, n_hl + 1, 1, 1))
+    return SimpleNamespace(t_hl=t, t_ll=np.arange(n_hl * per) * ts / per, ref_pose=ref,
+                           true_pose=true, est_pose=true.copy(), p_pose=p)
+
+
+def test_the_paper_figures_figures_are_the_runs_own(tmp_path):
+    """Survivors S16 and S21 (eleventh set): the figure's heading RMS from heading errors
+    not wrapped (a robot 0.02 rad off across +-pi shown 360 degrees off), and its belief
+    ellipses spaced in low-level periods (every 0.5 s where the legend says 1 s). On a
+    made-up run: the errors panel's title gives RMS 3.00 cm and heading RMS 1.15 deg; the
+    ellipses panel draws one ellipse per second after the start."""
+    import matplotlib.pyplot as plt
+
+    from ddmr_mj.outputs import plotting
+    from ddmr_mj.study import reproduce
+
+    tr = _fake_run()
+    fig, ax = plotting.figure()
+    reproduce._errors(ax, tr)
+    assert ax.get_title() == "RMS 3.00 cm, final 3.00 cm; heading RMS 1.15 deg"
+    plt.close(fig)
+    fig, ax = plotting.figure()
+    reproduce._ellipses(ax, tr, "x")
+    plt.close(fig)
+    green = [ln for ln in ax.get_lines() if ln.get_color() == plotting.COLORS["ellipse"]
+             and len(ln.get_xdata())]
+    assert len(green) == 4  # at 1, 2, 3 and 4 s of the 4 s run
+    np.testing.assert_allclose(sorted(0.5 * (max(ln.get_xdata()) + min(ln.get_xdata()))
+                                      for ln in green),
+                               [1.0, 2.0, 3.0, 4.0], atol=1e-9)
+
+
+def test_the_paper_reproduction_runs_its_cases_and_tables_their_figures(tmp_path,
+                                                                       monkeypatch):
+    """``ddmr-mj reproduce --seed 3`` (each case cut to 2 s): the square with the EKF on the
+    nominal robot; per scenario the certain robot with odometry, and seed 3's perturbed
+    robot with odometry and with the EKF. Each results.json row is its case's own single
+    run's figures; results.md shows them in cm, mrad and as beliefs; one figure per
+    paper figure and one recording per case."""
+    from ddmr_mj.study import reproduce
+
+    real = reproduce.run
+    monkeypatch.setattr(reproduce, "run", lambda traj, cfg: real(
+        traj, dataclasses.replace(cfg, duration=2.0)))
+    out = tmp_path / "paper"
+    assert reproduce.main(["--seed", "3", "--out", str(out)]) == 0
+    doc = json.loads((out / "results.json").read_text())
+    assert doc["uncertain_robot"] == {"eight": {"seed": 3}, "flower": {"seed": 3}}
+    cases = {r["case"]: r for r in doc["cases"]}
+    want = {"square-certain-ekf": ("square", "ekf", False, None)}
+    for sc in ("eight", "flower"):
+        want[f"{sc}-certain-odometry"] = (sc, "odometry", False, None)
+        want[f"{sc}-uncertain-odometry"] = (sc, "odometry", True, 3)
+        want[f"{sc}-uncertain-ekf"] = (sc, "ekf", True, 3)
+    assert {k: (r["scenario"], r["estimator"], r["perturbed"], r["seed"])
+            for k, r in cases.items()} == want
+    single = run(BUILTIN["flower"](), RunConfig(estimator="ekf", perturb=True, seed=3,
+                                                duration=2.0))
+    m = tracking_metrics(single.trace)
+    row = cases["flower-uncertain-ekf"]
+    for key in ("rms_position_error_m", "final_position_error_m", "rms_heading_error_rad",
+                "mean_belief", "min_belief"):
+        assert row[key] == m[key][0], key
+    assert row["mass_scale"] == single.factors.mass_scale != 1.0
+    line = next(ln for ln in (out / "results.md").read_text().splitlines()
+                if ln.startswith("| flower-uncertain-ekf |"))
+    assert line == (f"| flower-uncertain-ekf | {100 * row['rms_position_error_m']:.2f} | "
+                    f"{100 * row['max_position_error_m']:.2f} | "
+                    f"{100 * row['final_position_error_m']:.2f} | "
+                    f"{1000 * row['rms_heading_error_rad']:.1f} | {row['mean_belief']:.9f} | "
+                    f"{row['min_belief']:.9f} |")
+    figs = sorted(int(p.name[3:5]) for p in out.glob("fig*.png"))
+    assert figs == list(range(9, 20))
+    assert sorted(p.stem for p in out.glob("*.rrd")) == sorted(want)
+
+
+def test_the_median_robot_is_the_one_whose_farther_percentile_is_nearest_50(tmp_path):
+    """Survivor S24 (eleventh set): the robot chosen on the sum of its two percentiles'
+    distances from 50, not the larger one. Ten robots (percentiles 5, 15, ..., 95): seed
+    7 sits at (35, 65), 15 from 50 both ways; seed 2 at (45, 75), 5 and 25 away, the same
+    sum (30) and a lower seed; every other robot is 25 or more away under one estimator.
+    The farther distance picks seed 7; the sum would pick seed 2."""
+    from ddmr_mj.study.reproduce import median_robot
+
+    below = {7: (3, 6), 2: (4, 7), 0: (5, 0), 1: (6, 9), 3: (0, 4), 4: (1, 5), 5: (2, 3),
+             6: (7, 2), 8: (8, 1), 9: (9, 8)}  # seed: robots below it (odometry, ekf)
+    lines = ["seed,estimator,status,rms_position_error_m"]
+    for e, (est, unit) in enumerate((("odometry", 0.01), ("ekf", 0.001))):
+        lines += [f"{s},{est},ok,{unit * (b[e] + 1)}" for s, b in below.items()]
+    path = tmp_path / "runs.csv"
+    path.write_text("\n".join(lines) + "\n")
+    got = median_robot(path)
+    assert got["seed"] == 7
+    assert got["percentile"] == {"odometry": 35.0, "ekf": 65.0}
+
+
 def test_the_paper_figures_median_robot_is_typical_under_both_estimators(tmp_path):
     """``ddmr-mj reproduce --seed median``: by hand, five robots. Their percentiles
     (odometry, ekf): seed 0 (30, 70), 1 (10, 50), 2 (50, 10), 3 (70, 90), 4 (90, 30).
@@ -297,3 +413,58 @@ def test_the_paper_figures_median_robot_is_typical_under_both_estimators(tmp_pat
         median_robot(path, ("odometry", "ukf"))
     with pytest.raises(UsageError, match="cannot read the Monte Carlo study"):
         median_robot(tmp_path / "none.csv")
+
+
+def test_a_studys_figures_draw_the_rows_and_traces_they_are_given(monkeypatch):
+    """rms.png and paths.png of a made-up study (two estimators, five robots, one
+    diverged): the box of each estimator is over its finished robots' RMS (in cm), the
+    title counts them; the black path is the median-RMS robot's; the error band is the 5
+    to 95% of the finished robots' tracking error, its line their median, the dotted one
+    their worst (in cm, against the trace's instants)."""
+    from ddmr_mj.core.trace import Trace
+    from ddmr_mj.outputs import plotting
+    from ddmr_mj.study import outputs
+
+    drawn = []
+    monkeypatch.setattr(plotting, "encode", lambda fig: drawn.append(fig) or {"png": b""})
+    rng = np.random.default_rng(2)
+    traces, rows = {}, []
+    for e in ("ekf", "odometry"):
+        tr = Trace.empty(5, 20, 2, 0.02, 0.01, np.zeros((21, 3)),
+                         {"true_pose": (3,), "est_pose": (3,), "p_pose": (3, 3)}, None)
+        tr.true_pose[...] = rng.standard_normal(tr.true_pose.shape)
+        traces[e] = tr
+        rms = rng.random(5)
+        rows += [{"estimator": e, "status": "diverged" if i == 1 else "ok",
+                  "rms_position_error_m": float(rms[i])} for i in range(5)]
+    outputs.figures("eight", rows, traces)
+    rms_fig, paths_fig = drawn
+    ax = rms_fig.axes[0]
+    assert ax.get_title() == "eight: 4 perturbed robots per estimator (seeded)"
+    medians = [ln.get_ydata()[0] for ln in ax.get_lines() if ln.get_color() == "k"]
+    for k, e in enumerate(traces):
+        ok = [100 * r["rms_position_error_m"] for r in rows
+              if r["estimator"] == e and r["status"] == "ok"]
+        assert medians[k] == pytest.approx(np.median(ok), rel=1e-12)
+    axes = np.array(paths_fig.axes[:4]).reshape(2, 2)
+    for k, e in enumerate(traces):
+        ok = [i for i in range(5) if i != 1]
+        true = traces[e].true_pose[ok]
+        rms = np.array([r["rms_position_error_m"] for r in rows if r["estimator"] == e])[ok]
+        median = ok[int(np.argsort(rms, kind="stable")[len(ok) // 2])]
+        black = [ln for ln in axes[0, k].get_lines() if ln.get_color() == "k"]
+        np.testing.assert_array_equal(np.column_stack(black[0].get_data()),
+                                      traces[e].true_pose[median, :, :2])
+        err = 100 * np.hypot(*(true[..., :2] - traces[e].ref_pose[0, None, :, :2])
+                             .transpose(2, 0, 1))
+        mid, worst = axes[1, k].get_lines()[:2]
+        np.testing.assert_allclose(mid.get_ydata(), np.median(err, axis=0), rtol=1e-12)
+        np.testing.assert_allclose(worst.get_ydata(), err.max(axis=0), rtol=1e-12)
+        np.testing.assert_array_equal(mid.get_xdata(), traces[e].t_hl)
+        band = axes[1, k].collections[0].get_paths()[0].vertices
+        lo, hi = np.percentile(err, [5, 95], axis=0)
+        assert band[:, 1].min() == pytest.approx(lo.min()) and \
+            band[:, 1].max() == pytest.approx(hi.max())
+    import matplotlib.pyplot as plt
+
+    plt.close("all")

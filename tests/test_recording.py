@@ -55,6 +55,33 @@ def _column(chunk, suffix):
     raise KeyError(suffix)
 
 
+def _views(container):
+    for item in getattr(container, "contents", []):
+        if hasattr(item, "origin"):
+            yield item
+        else:
+            yield from _views(item)
+
+
+def test_every_view_of_the_layout_shows_entities_the_recording_holds(recorded):
+    """A view whose origin names no recorded entity is an empty panel. Each view of the
+    layout has an origin under which the recording holds an entity, and each time series
+    view holds at least one series; every recorded series is in one of the views."""
+    from ddmr_mj.outputs.blueprint import blueprint
+
+    _, chunks = _chunks(recorded / "r.rrd")
+    paths = {c.entity_path for c in chunks}
+    views = list(_views(blueprint().root_container))
+    assert len(views) >= 10
+    for v in views:
+        under = [p for p in paths if p == f"/{v.origin}" or p.startswith(f"/{v.origin}/")]
+        assert under, (v.name, v.origin)
+    series = {p for p in paths if p.startswith("/plots/")}
+    shown = {p for p in series for v in views if type(v).__name__ == "TimeSeriesView"
+             and (p == f"/{v.origin}" or p.startswith(f"/{v.origin}/"))}
+    assert shown == series
+
+
 def test_recording_verifies(recorded):
     assert (recorded / "s.json").exists()
     p = _verify(recorded / "r.rrd")

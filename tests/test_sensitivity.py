@@ -53,6 +53,26 @@ def test_the_ishigami_functions_first_order_and_total_indices_are_told_apart():
         assert got[name]["ST"] == pytest.approx(st, abs=0.03), name
 
 
+def test_the_confidence_half_widths_are_95_percent_ones():
+    """Survivor S08 (eleventh set): the half-widths at 90%, called 95%. SALib's half-width
+    is the normal quantile of the level times the bootstrap's spread: from the same
+    resamples (the seed ``indices`` gives SALib, seed + 1) at the 50% level, every one is
+    z(0.975) / z(0.75) = 2.906 times smaller (2.440 for 90%)."""
+    from SALib.analyze import sobol as salib
+    from scipy import stats
+
+    prob = sobol.problem(["a", "b", "c"], [(0, 1), (0, 2), (-1, 1)])
+    x, _ = sobol.design(prob, 64, seed=5)
+    y = 1.0 * x[:, 0] + 2.0 * x[:, 1] + 0.5 * x[:, 2] * x[:, 0]
+    got = sobol.indices(prob, y, seed=5)
+    half = salib.analyze(prob, y, calc_second_order=False, num_resamples=200,
+                         conf_level=0.5, seed=6)
+    ratio = stats.norm.ppf(0.975) / stats.norm.ppf(0.75)
+    for i, name in enumerate(prob["names"]):
+        assert got[name]["S1_conf"] == pytest.approx(ratio * half["S1_conf"][i], rel=1e-9)
+        assert got[name]["ST_conf"] == pytest.approx(ratio * half["ST_conf"][i], rel=1e-9)
+
+
 def test_the_design_gives_a_base_sample_and_its_mixed_rows_one_noise_seed():
     """SALib's rows come in blocks A_j, AB_1 .. AB_D, B_j: each AB_i is A with column i
     from B, and the noise seed (an input that is never swapped) is A's for A and the AB

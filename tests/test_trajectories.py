@@ -74,6 +74,25 @@ def test_square_is_the_papers():
     assert r.theta[-1] == pytest.approx(2 * np.pi)
 
 
+def test_the_clockwise_square_is_the_mirror_image_and_turns_at_its_own_rate():
+    """Survivor S22 (eleventh set): the clockwise square's yaw rate left counter-clockwise.
+    UMBmark's clockwise square is the counter-clockwise one mirrored in x: y, the heading
+    and the yaw rate change sign, and its yaw rate is its heading's derivative."""
+    from ddmr_mj.control.trajectories import SquareTrajectory
+
+    ccw, cw = SquareTrajectory(side=4.0), SquareTrajectory(side=4.0, clockwise=True)
+    t = np.linspace(0, cw.duration, 40_001)
+    a, b = ccw.sample(t), cw.sample(t)
+    np.testing.assert_array_equal(b.x, a.x)
+    np.testing.assert_array_equal(b.y, -a.y)
+    np.testing.assert_array_equal(b.theta, -a.theta)
+    np.testing.assert_array_equal(b.v, a.v)
+    np.testing.assert_array_equal(b.omega, -a.omega)
+    assert b.omega.min() < -0.1 and b.theta[-1] == pytest.approx(-2 * np.pi)
+    dt = t[1] - t[0]
+    np.testing.assert_allclose(np.gradient(b.theta, dt)[1:-1], b.omega[1:-1], atol=2e-3)
+
+
 def test_flower_is_more_demanding_than_the_eight():
     def peak_curvature(t):
         r = t.sample(np.linspace(0, t.duration, 50_001))

@@ -254,25 +254,33 @@ def _main(argv: list[str] | None) -> int:
         return _study(args, out)
 
 
+def base_config(args) -> RunConfig:
+    """Every robot's configuration before its seed: the ``--config`` file's (or the
+    defaults), with the options given on top."""
+    from ddmr_mj.sim.config import from_toml
+
+    base = from_toml(args.config) if args.config is not None else RunConfig()
+    if args.model is not None:
+        base = dataclasses.replace(base, model=args.model)
+    base = dataclasses.replace(base, sensors=sensors_with(base.sensors, args.imu,
+                                                          args.gyro_scale_error),
+                               ranges=ranges_with(base.ranges, args.uncertainty),
+                               surface=args.surface or base.surface,
+                               gyro_calibration=bool(args.gyro_calibration
+                                                     or base.gyro_calibration),
+                               gates=gates_with(base.gates, args.gate))
+    if args.physics_dt is not None:
+        base = dataclasses.replace(base, physics_dt=checked_physics_dt(args.physics_dt))
+    return base
+
+
 def _study(args, out: Path) -> int:
     """The study of ``_main``, with ``out`` locked for this process."""
-    from ddmr_mj.sim.config import from_toml
     from ddmr_mj.sim.size import check_size
 
     check_out(out, explicit=args.out is not None)  # again, now that no other run writes it
-    base = from_toml(args.config) if args.config is not None else RunConfig()
     try:
-        if args.model is not None:
-            base = dataclasses.replace(base, model=args.model)
-        base = dataclasses.replace(base, sensors=sensors_with(base.sensors, args.imu,
-                                                              args.gyro_scale_error),
-                                   ranges=ranges_with(base.ranges, args.uncertainty),
-                                   surface=args.surface or base.surface,
-                                   gyro_calibration=bool(args.gyro_calibration
-                                                         or base.gyro_calibration),
-                                   gates=gates_with(base.gates, args.gate))
-        if args.physics_dt is not None:
-            base = dataclasses.replace(base, physics_dt=checked_physics_dt(args.physics_dt))
+        base = base_config(args)
         if args.duration is None and base.duration is not None:
             args.duration = base.duration
         cfg = dataclasses.replace(base, perturb=True, duration=args.duration)
