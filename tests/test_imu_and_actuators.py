@@ -551,3 +551,26 @@ def test_the_loop_reads_the_lateral_axis_of_each_robots_own_unit():
         assert streams.accel_scale[i] == unit.accel_scale[1] != unit.accel_scale[0]
         assert streams.accel_bias[i] == unit.accel_bias[1] != unit.accel_bias[0]
         assert not np.array_equal(unit.accel_white[:, 0], unit.accel_white[:, 1])
+
+
+def test_a_robots_reported_imu_errors_are_its_own_and_named_right():
+    """What a run's summary reports of its IMU (``Streams.imu_errors``): robot i's own
+    entries, each under its name; the calibrated scale as 1 / correction - 1; zeros where
+    a profile draws none."""
+    n = 3
+    st = Streams(np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2, 4)),
+                 gyro_scale=np.array([0.01, 0.02, 0.03]),
+                 gyro_misalignment=np.array([[0.1, 0.2], [0.3, 0.4], [0.5, 0.6]]),
+                 accel_scale=np.array([-0.1, -0.2, -0.3]),
+                 accel_bias=np.array([1e-3, 2e-3, 3e-3]),
+                 gyro_correction=np.array([1 / 1.01, 1 / 1.0199, 1 / 1.03]))
+    got = st.imu_errors(1)
+    assert got == pytest.approx({"gyro_scale_error": 0.02, "gyro_scale_identified": 0.0199,
+                                 "gyro_misalignment_roll": 0.3, "gyro_misalignment_pitch": 0.4,
+                                 "accel_scale_error": -0.2, "accel_bias_mps2": 2e-3},
+                                rel=1e-12)
+    bare = Streams(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2, 4)))
+    assert bare.imu_errors(0) == dict.fromkeys(
+        ("gyro_scale_error", "gyro_misalignment_roll", "gyro_misalignment_pitch",
+         "accel_scale_error", "accel_bias_mps2"), 0.0)
+    assert not bare.has_imu_errors and st.has_imu_errors
