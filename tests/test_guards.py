@@ -1429,3 +1429,102 @@ def test_a_runs_control_steps_are_its_duration_rounded_and_its_end_warned_of_pas
     assert past_the_end(traj, RunConfig(duration=n * 0.02)) is None
     assert past_the_end(traj, RunConfig(duration=(n + 1) * 0.02)).startswith(
         "warning: the run lasts")
+
+
+def test_the_rms_estimation_error_and_the_nees_average_weigh_what_they_say():
+    """The RMS estimation error is over every sample, the start's included (an error of
+    3 mm at t = 0, 4 mm after it: RMS sqrt((9 + 5 x 16) / 6) mm), and the NEES averaged per
+    step over the robots is their mean (three robots 1, 2, 9: 4, where the median is 2)."""
+    n = 6
+    ref = np.zeros((n, 3))
+    tr = Trace.empty(1, n - 1, 1, 0.02, 0.02, ref, {"true_pose": (3,), "est_pose": (3,),
+                                                    "p_pose": (3, 3), "voltage": (4,)}, None)
+    tr.est_pose[0, :, 0] = [0.003, 0.004, 0.004, 0.004, 0.004, 0.004]
+    tr.p_pose[:] = np.eye(3)
+    fig = metrics.tracking_metrics(tr)
+    assert fig["rms_estimation_error_m"][0] == pytest.approx(
+        1e-3 * math.sqrt((9 + 5 * 16) / 6), rel=1e-12)
+    out = metrics.nees_summary(np.array([[1.0, 1.0], [2.0, 2.0], [9.0, 9.0]]), dof=3)
+    assert out["average_nees"] == pytest.approx(4.0, rel=1e-12)
+    lo, hi = out["bounds_95"]
+    assert out["fraction_of_time_within_bounds"] == float(lo <= 4.0 <= hi) and lo < 2.0 < hi
+
+
+def test_a_diverged_robots_status_names_the_time_of_its_step():
+    """A robot found diverged at high-level step 7 of a 20 ms run is diverged at
+    t = 0.140 s (its step's instant, not a low-level tick's), with the reason."""
+    from ddmr_mj.study.outputs import status_of
+
+    tr = Trace.empty(2, 10, 2, 0.02, 0.01, np.zeros((11, 3)), {"true_pose": (3,)}, None)
+    tr.diverged_at[:] = [-1, 7]
+    tr.diverged_why[:] = ["", "the estimator's pose is not finite"]
+    assert status_of(tr, 0) == "ok"
+    assert status_of(tr, 1) == "diverged at t = 0.140 s (the estimator's pose is not finite)"
+
+
+def test_the_desired_paths_dashes_are_their_length_and_their_gaps_apart():
+    """A straight 1 m path as dashes of 5 cm every 9 cm (4 cm gaps): 12 dashes, each 5 cm
+    long on the line (the last cut at the end), starting at 0, 0.09, 0.18, ... m."""
+    from ddmr_mj.outputs.blueprint import DASH_M, GAP_M, dashes
+
+    xy = np.column_stack([np.linspace(0.0, 1.0, 101), np.zeros(101)])
+    got = dashes(xy)
+    starts = [d[0, 0] for d in got]
+    np.testing.assert_allclose(starts, np.arange(0.0, 1.0, DASH_M + GAP_M), atol=1e-12)
+    assert len(got) == 12 and (DASH_M, GAP_M) == (0.05, 0.04)
+    for d in got[:-1]:
+        assert d[-1, 0] - d[0, 0] == pytest.approx(DASH_M, abs=1e-12)
+        assert np.all(d[:, 1] == 0.0) and np.all(np.diff(d[:, 0]) > 0)
+
+
+def test_progress_off_a_terminal_is_one_line_at_each_tenth_of_the_work():
+    """Off a terminal (a log file, CI) a long job prints one line at 10%, 20%, ... 100%
+    of its work, however finely it reports."""
+    import io
+
+    from ddmr_mj.core.progress import Progress
+
+    class Log(io.StringIO):
+        def isatty(self):
+            return False
+
+    log = Log()
+    bar = Progress(200.0, "s simulated", "eight", delay=0.0, stream=log)
+    for done in np.linspace(0.0, 200.0, 801):
+        bar.update_to(float(done))
+    bar.close()
+    lines = log.getvalue().splitlines()
+    assert [ln.split(": ", 1)[1].split("%")[0] for ln in lines] == [
+        str(10 * k) for k in range(1, 11)]
+    assert lines[0].startswith("eight: 10% (20 of 200 s simulated")
+
+
+def test_a_calibrated_gyros_filter_trusts_its_scale_to_the_calibrations_residual():
+    """With ``gyro_calibration`` the filter's prior std of the gyro scale is the spin
+    calibration's residual, 2e-4 (its variance 4e-8 in P), not the IMU profile's 1%."""
+    from ddmr_mj.estimation import GYRO_SCALE
+    from ddmr_mj.model import gyrocal
+    from ddmr_mj.sim.setup import prepare
+
+    cfg = RunConfig(gyro_calibration=True, duration=1.0)
+    assert gyrocal.believed_sensors(cfg).gyro_scale_std == gyrocal.RESIDUAL_STD == 2e-4
+    nav = prepare(eight(), cfg).nav
+    assert nav.p0_diag[GYRO_SCALE] == pytest.approx(4e-8, rel=1e-12)
+    plain = prepare(eight(), RunConfig(duration=1.0)).nav
+    assert plain.p0_diag[GYRO_SCALE] == pytest.approx(1e-4, rel=1e-12)
+
+
+def test_the_disturbance_is_its_documented_first_order_recursion_on_its_stream():
+    """The disturbance torque of period dt: the stream's (n, wheels) white draws w, then
+    the start state x_-1 ~ N(0, std) per wheel; row k = a x_(k-1) + w_k sqrt(1 - a^2) std
+    with a = exp(-2 pi f_c dt): row 0 is already one step of the filter past the start."""
+    cfg = DisturbanceConfig()
+    dt, n = 0.01, 50
+    got = cfg.sample(np.random.default_rng(4), n, dt, wheels=4)
+    rng = np.random.default_rng(4)
+    a = math.exp(-2 * math.pi * cfg.cutoff_hz * dt)
+    w = rng.standard_normal((n, 4)) * (cfg.std_nm * math.sqrt(1 - a * a))
+    x = rng.standard_normal(4) * cfg.std_nm
+    for k in range(n):
+        x = a * x + w[k]
+        np.testing.assert_allclose(got[k], x, rtol=1e-15, atol=0)

@@ -156,3 +156,22 @@ def test_the_calibration_is_its_definition_computed_by_hand(monkeypatch):
     assert not np.allclose(noise[:m], noise[m:2 * m])
     assert SeedStreams.from_seed(6).perturbation.standard_normal() != ref[0] / \
         gyrocal.REFERENCE_STD_RAD
+
+
+def test_a_spin_settles_and_measures_for_the_times_it_is_given(monkeypatch):
+    """The spin steps the physics in control periods (10 ms, 10 steps at 1 ms): 0.2 s of
+    settling and 0.4 s of measuring are 60 periods, the headings read at every IMU sample
+    (20 ms) of the measuring time (21 of them), from the end of the settling on."""
+    from ddmr_mj.model.robot import load_model
+
+    model = load_model()
+    calls = []
+    real = gyrocal.mujoco.mj_step
+    monkeypatch.setattr(gyrocal.mujoco, "mj_step",
+                        lambda m, d, n: (calls.append((n, d.time)), real(m, d, n)))
+    yaw, tilt = gyrocal.spin(model, 1.0, settle=0.2, measure=0.4)
+    nsub = round(gyrocal.CONTROL_PERIOD_S / model.opt.timestep)
+    assert gyrocal.CONTROL_PERIOD_S == 0.01 and nsub == 10
+    assert [n for n, _ in calls] == [nsub] * 60
+    assert len(yaw) == len(tilt) == 0.4 / (gyrocal.IMU_TICKS * gyrocal.CONTROL_PERIOD_S) + 1
+    assert calls[20][1] == pytest.approx(0.2, abs=1e-9)  # the first heading read here
