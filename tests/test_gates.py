@@ -303,6 +303,20 @@ def test_a_figure_the_filter_does_not_have_is_not_judged():
     assert np.isnan(got["mean_nees"][0]) and got["overconfident"][0] == 0.0
 
 
+def test_a_step_whose_covariance_is_not_positive_definite_has_no_nees():
+    """Survivor U18 (twelfth set): a covariance called positive definite by its largest
+    eigenvalue. One step's P has eigenvalues -1, 1, 1 (indefinite: no covariance, and its
+    NEES could be anything, negative included): the robot's NEES is not judged (NaN),
+    never averaged with that step's value."""
+    tr = _trace(nees_pose=3.0)
+    tr.p_pose[0, 5] = np.diag([-1.0, 1.0, 1.0])
+    assert np.linalg.eigvalsh(tr.p_pose[0, 5])[-1] > 0
+    got = consistency.per_robot(tr)
+    for name in ("mean_nees", "mean_nees_position", "mean_nees_heading"):
+        assert np.isnan(got[name][0]), name
+    assert got["overconfident"][0] == 0.0
+
+
 def test_steps_without_a_reading_never_pull_a_robots_nis_average_down():
     """A robot whose filter skipped some readings (NaN NIS there) and whose NIS is 4
     where it read: its average is not judged (NaN), never the 2 that zeros in the gaps

@@ -574,3 +574,22 @@ def test_a_robots_reported_imu_errors_are_its_own_and_named_right():
         ("gyro_scale_error", "gyro_misalignment_roll", "gyro_misalignment_pitch",
          "accel_scale_error", "accel_bias_mps2"), 0.0)
     assert not bare.has_imu_errors and st.has_imu_errors
+
+
+def test_each_robots_disturbance_is_filtered_at_the_low_level_period_from_its_stream():
+    """Survivor-by-snapshot U12 (twelfth set; only the README picture's figures caught it):
+    the disturbance's low-pass filter stepped at the high-level period. Each robot's
+    torques are its seed's disturbance stream through the filter at the low-level period
+    (10 ms), one row per low-level tick; at 20 ms the same draws give other torques."""
+    cfg = RunConfig(perturb=True, duration=1.0)
+    setup = prepare(eight(), cfg)
+    streams = Streams.draw(setup, cfg, [5, 6])
+    n_ll = setup.n_hl * setup.per_hl
+    assert setup.t_ll == 0.01 and streams.torque.shape == (2, n_ll, 4)
+    for i, seed in enumerate((5, 6)):
+        want = cfg.disturbance_config.sample(SeedStreams.from_seed(seed).disturbance, n_ll,
+                                             0.01, 4)
+        np.testing.assert_array_equal(streams.torque[i], want)
+        slow = cfg.disturbance_config.sample(SeedStreams.from_seed(seed).disturbance, n_ll,
+                                             0.02, 4)
+        assert not np.allclose(slow, want)

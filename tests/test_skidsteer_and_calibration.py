@@ -141,3 +141,47 @@ def test_the_manoeuvres_slip_predicts_the_slip_on_an_eight(model):
     (a_lo, a_hi), (l_lo, l_hi) = SLIP_RATIOS[model]
     assert a_lo / 1.5 < along / calib.disturbance_along < 1.5 * a_hi
     assert l_lo / 1.5 < lateral / calib.disturbance_lateral < 1.5 * l_hi
+
+
+def test_the_calibrations_fits_are_their_definitions_on_made_up_manoeuvres(monkeypatch):
+    """Survivor U28 (twelfth set): the rolling radius fitted as the mean of the straight
+    drives' speed ratios, not by least squares; the HBE-RoboCar's ratios agree to 2e-7,
+    where the two differ by 2e-8, inside the recalibration test's tolerance. On made-up
+    steady states whose ratios differ (0.97, 0.99, 0.95 at 0.05, 0.1, 0.2 m/s) the
+    rolling radius is the least-squares slope through the origin of the forward speed on
+    the rim speed, chi that of the yaw rate on (V_R - V_L) / 2L, and the sideslip that of
+    the lateral speed on -v omega."""
+    from ddmr_mj.model.manoeuvres import SteadyState
+    from ddmr_mj.model.robot import NominalParameters, load_model
+
+    ratio = {0.05: 0.97, 0.1: 0.99, 0.2: 0.95}
+    params = NominalParameters.from_model(load_model())
+    half = params.half_track
+
+    def fake(model, vr, vl, posture=None, **kw):
+        posture.extend([0.0, 0.0])
+        if vr == vl:
+            return SteadyState(vr, vl, vr, vl, 0.0, ratio[round(vr, 6)] * vr, 0.0, 1e-3)
+        w = (vr - vl) / (2 * half * 1.6) * (1 + 0.01 * vr)  # chi 1.6, a little off per run
+        v = 0.5 * (vr + vl) * 0.98
+        return SteadyState(vr, vl, vr, vl, w, v, -0.05 * v * w * (1 + vr), 2e-3)
+
+    monkeypatch.setattr(calibrate, "drive_steady", fake)
+    monkeypatch.setattr(calibrate, "disturbance_slip", lambda *a, **k: {})
+    got = calibrate.identify()["identified"]
+    rim = np.array(sorted(ratio))
+    fwd = np.array([ratio[v] * v for v in rim])
+    ls = float(rim @ fwd / (rim @ rim))
+    assert got["rolling_radius_ratio"] == pytest.approx(ls, rel=1e-11)
+    assert abs(ls - np.mean(fwd / rim)) > 1e-3
+    limit = calibrate.SPEED_MARGIN * params.no_load_wheel_speed * params.wheel_radius
+    states = [fake(None, vr, vl, []) for _, vr, vl in calibrate.manoeuvres(half, limit)]
+    turns = [s for s in states if s.v_right != s.v_left]
+    x = np.array([(s.v_right - s.v_left) / (2 * half) for s in turns])
+    y = np.array([s.omega for s in turns])
+    assert got["effective_track_ratio"] == pytest.approx(float(x @ x / (x @ y)), rel=1e-11)
+    arcs = [s for s in turns if abs(s.v_right + s.v_left) > 1e-12]
+    vw = np.array([s.forward_speed * s.omega for s in arcs])
+    lat = np.array([s.lateral_speed for s in arcs])
+    assert got["sideslip_coefficient_s"] == pytest.approx(float(-(vw @ lat) / (vw @ vw)),
+                                                          rel=1e-11)
