@@ -577,10 +577,11 @@ def test_a_robots_reported_imu_errors_are_its_own_and_named_right():
 
 
 def test_each_robots_disturbance_is_filtered_at_the_low_level_period_from_its_stream():
-    """Survivor-by-snapshot U12 (twelfth set; only the README picture's figures caught it):
-    the disturbance's low-pass filter stepped at the high-level period. Each robot's
-    torques are its seed's disturbance stream through the filter at the low-level period
-    (10 ms), one row per low-level tick; at 20 ms the same draws give other torques."""
+    """The twelfth set's U12, the disturbance's low-pass filter stepped at the high-level
+    period (killed by the README picture's figures first, and by the loop's corner-frequency
+    test): each robot's torques are exactly its seed's disturbance stream through the filter
+    at the low-level period (10 ms), one row per low-level tick; at 20 ms the same draws
+    give other torques."""
     cfg = RunConfig(perturb=True, duration=1.0)
     setup = prepare(eight(), cfg)
     streams = Streams.draw(setup, cfg, [5, 6])

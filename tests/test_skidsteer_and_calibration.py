@@ -150,7 +150,9 @@ def test_the_calibrations_fits_are_their_definitions_on_made_up_manoeuvres(monke
     steady states whose ratios differ (0.97, 0.99, 0.95 at 0.05, 0.1, 0.2 m/s) the
     rolling radius is the least-squares slope through the origin of the forward speed on
     the rim speed, chi that of the yaw rate on (V_R - V_L) / 2L, and the sideslip that of
-    the lateral speed on -v omega."""
+    the lateral speed on -v omega; chi's spread is its std over its median (U05), the
+    largest deviations are absolute (U29: one arc drifts less than the rest), and the
+    vibration is the RMS of the manoeuvres' own."""
     from ddmr_mj.model.manoeuvres import SteadyState
     from ddmr_mj.model.robot import NominalParameters, load_model
 
@@ -164,7 +166,8 @@ def test_the_calibrations_fits_are_their_definitions_on_made_up_manoeuvres(monke
             return SteadyState(vr, vl, vr, vl, 0.0, ratio[round(vr, 6)] * vr, 0.0, 1e-3)
         w = (vr - vl) / (2 * half * 1.6) * (1 + 0.01 * vr)  # chi 1.6, a little off per run
         v = 0.5 * (vr + vl) * 0.98
-        return SteadyState(vr, vl, vr, vl, w, v, -0.05 * v * w * (1 + vr), 2e-3)
+        drift = 0.5 if vr < 0.2 else 1.0  # one slow arc drifts half as much as the rest
+        return SteadyState(vr, vl, vr, vl, w, v, -0.05 * v * w * drift, 2e-3 + 1e-3 * vr)
 
     monkeypatch.setattr(calibrate, "drive_steady", fake)
     monkeypatch.setattr(calibrate, "disturbance_slip", lambda *a, **k: {})
@@ -183,5 +186,20 @@ def test_the_calibrations_fits_are_their_definitions_on_made_up_manoeuvres(monke
     arcs = [s for s in turns if abs(s.v_right + s.v_left) > 1e-12]
     vw = np.array([s.forward_speed * s.omega for s in arcs])
     lat = np.array([s.lateral_speed for s in arcs])
-    assert got["sideslip_coefficient_s"] == pytest.approx(float(-(vw @ lat) / (vw @ vw)),
-                                                          rel=1e-11)
+    beta = float(-(vw @ lat) / (vw @ vw))
+    assert got["sideslip_coefficient_s"] == pytest.approx(beta, rel=1e-11)
+    dev = -lat / vw - beta
+    assert got["sideslip_coefficient_max_dev_s"] == pytest.approx(np.max(np.abs(dev)),
+                                                                  rel=1e-9)
+    assert np.max(np.abs(dev)) > 2 * np.max(dev)  # the largest deviation is downward
+    chi = float(x @ x / (x @ y))
+    ratios = x / y
+    assert got["track_ratio_rel_std"] == pytest.approx(np.std(ratios) / np.median(ratios),
+                                                       rel=1e-9)
+    assert abs(np.median(ratios) / np.mean(ratios) - 1) > 1e-5
+    assert got["track_ratio_max_rel_dev"] == pytest.approx(np.max(np.abs(ratios / chi - 1)),
+                                                           rel=1e-9)
+    assert got["effective_half_track_m"] == pytest.approx(chi * half, rel=1e-11)
+    vib = np.array([s.accel_vibration for s in states])
+    assert got["accel_vibration_std_mps2"] == pytest.approx(np.sqrt(np.mean(vib ** 2)),
+                                                            rel=1e-9)
