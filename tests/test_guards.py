@@ -981,6 +981,29 @@ def test_the_step_figures_are_their_definitions_on_a_first_order_response():
         100 * first["steady_state_error_mps"] / 0.1, rel=1e-12)
 
 
+def test_the_step_figures_read_each_period_at_its_midpoint():
+    """Survivor S18 (eleventh set): the step figures' samples stamped at their period's
+    start. Each 10 ms period's response is its mean over the period, stamped at the
+    period's middle: on a first-order response the settling time is exactly the stamp
+    (t0 + 5 ms + k 10 ms, minus the step's instant) of the first sample that stays in the
+    2% band."""
+    from ddmr_mj.study.stepresponse import StepTrace
+
+    tau, dt = 0.2, 0.01
+    schedule = ((0.0, (0.1, 0.1)), (3.0, (0.2, 0.2)))
+    t = np.arange(600) * dt
+    tm = t + 0.5 * dt
+    y = np.where(tm < 3.0, 0.1 * (1 - np.exp(-tm / tau)),
+                 0.1 * (1 - np.exp(-3.0 / tau)) + 0.1 * (1 - np.exp(-(tm - 3.0) / tau)))
+    y = np.column_stack([y, y])
+    st = StepTrace(t, np.zeros((600, 2)), y, y, np.zeros((600, 4)), schedule, None)
+    first = metrics.step_metrics_of(st, y, 0.02, 1)[0]
+    rel = y[:300, 0] / 0.1
+    k = 1 + int(np.flatnonzero(np.abs(rel - 1.0) > 0.02)[-1])
+    assert first["settling_time_s"] == pytest.approx(tm[k], abs=1e-12)
+    assert abs(tm[k] - t[k]) == pytest.approx(0.005)
+
+
 def test_the_step_figures_moving_mean_is_centred_and_shrinks_at_the_ends():
     """Survivor S19 (eleventh set): the shrunk end windows divided by the full window's
     length. By hand, a 3-sample and a 5-sample mean of (1, 2, 3, 4, 10): each sample's mean
