@@ -1135,14 +1135,11 @@ def test_a_gyro_scale_error_given_beside_an_imu_profile_is_the_one_taken():
     assert cfg.sensors.gyro_misalignment_std == profile["gyro_misalignment_std"]
 
 
-def _flat(d: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flat(v, f"{prefix}{k}."))
-        else:
-            out[prefix + k] = v
-    return out
+def _flat(d: dict) -> dict:
+    """A nested dict as {dotted key: value}."""
+    from ddmr_mj.study.calibrate import flatten
+
+    return dict(flatten(d))
 
 
 @pytest.mark.parametrize("argv, changed", [
