@@ -1294,8 +1294,9 @@ def test_the_spins_reference_heading_errs_independently_at_each_reading():
         assert abs(ref[2 * i + 1] - ref[2 * i]) > 1e-5  # the two errors do not cancel
 
 
-def _umbmark_with(monkeypatch, true_xy, est_xy):
-    """UMBmark's measures on a faked batch: each run's true and estimated paths given."""
+def _umbmark_with(monkeypatch, true_xy, est_xy, calls=None, **kwargs):
+    """UMBmark's measures on a faked batch: each run's true and estimated paths given;
+    ``calls``, if a list, receives each batch's (side, clockwise, disturbance, seeds)."""
     from ddmr_mj.study import umbmark
 
     class FakeTrace:
@@ -1310,9 +1311,13 @@ def _umbmark_with(monkeypatch, true_xy, est_xy):
         def __init__(self, trace):
             self.trace = trace
 
-    monkeypatch.setattr(umbmark, "run_batch", lambda traj, cfg, seeds, nthread=0: FakeResult(
-        FakeTrace(np.asarray(true_xy, float), np.asarray(est_xy, float))))
-    return umbmark.bidirectional_square(runs=2)
+    def fake(traj, cfg, seeds, nthread=0):
+        if calls is not None:
+            calls.append((traj.side, traj.clockwise, cfg.disturbance, list(seeds)))
+        return FakeResult(FakeTrace(np.asarray(true_xy, float), np.asarray(est_xy, float)))
+
+    monkeypatch.setattr(umbmark, "run_batch", fake)
+    return umbmark.bidirectional_square(**{"runs": 2, **kwargs})
 
 
 def test_umbmarks_return_error_is_true_minus_calculated_and_its_worst_is_a_distance(
@@ -1334,26 +1339,9 @@ def test_umbmark_runs_the_robots_it_is_given_both_ways(monkeypatch):
     """Survivor S13 (eleventh set): UMBmark's robots seeds 0..runs-1 whatever its
     ``seed``. Each direction runs the robots seed..seed+runs-1, on a square of the side
     asked, clockwise first, with the disturbance on."""
-    from ddmr_mj.study import umbmark
-
     calls = []
-
-    class FakeTrace:
-        stopped = None
-
-        def __init__(self, n):
-            self.true_pose = self.est_pose = np.zeros((n, 2, 3))
-
-    class FakeResult:
-        def __init__(self, n):
-            self.trace = FakeTrace(n)
-
-    def fake(traj, cfg, seeds, nthread=0):
-        calls.append((traj.side, traj.clockwise, cfg.disturbance, list(seeds)))
-        return FakeResult(len(seeds))
-
-    monkeypatch.setattr(umbmark, "run_batch", fake)
-    umbmark.bidirectional_square(runs=3, side=2.0, seed=7)
+    still = np.zeros((3, 2, 2))
+    _umbmark_with(monkeypatch, still, still, calls, runs=3, side=2.0, seed=7)
     assert calls == [(2.0, True, True, [7, 8, 9]), (2.0, False, True, [7, 8, 9])]
 
 
