@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import mujoco
+import numpy as np
 import pytest
 
 KEYS = ["scenario", "estimator", "seed", "perturbed", "mass_scale", "inertia_scale",
@@ -34,6 +35,40 @@ def test_perturbed_eight_writes_every_key_and_is_deterministic(tmp_path):
     a = {k: v for k, v in outs[0].items() if k != "wall_time_s"}
     b = {k: v for k, v in outs[1].items() if k != "wall_time_s"}
     assert a == b
+
+
+def test_every_descriptive_field_of_a_runs_summary_is_its_own_source(tmp_path):
+    """The summary's fields that describe the run, each against where it comes from:
+    the physics step and the control period (not the low-level one) of the run's own
+    config at a non-default step, the duration the trace reached, the robot's file, the
+    calibration's chi, the IMU profile's name, its unit's drawn errors and the factors."""
+    from ddmr_mj.control.trajectories import eight
+    from ddmr_mj.sim.config import RunConfig
+    from ddmr_mj.sim.simulation import run
+
+    out = tmp_path / "s.json"
+    p = _run("eight", "--perturb", "--seed", "3", "--duration", "0.5", "--physics-dt",
+             "0.0005", "--imu", "ideal", "--no-rrd", "--quiet", "--summary-json", str(out))
+    assert p.returncode == 0, p.stderr
+    s = json.loads(out.read_text())
+    from ddmr_mj.sensing.sensors import SensorConfig
+
+    cfg = RunConfig(perturb=True, seed=3, duration=0.5, physics_dt=0.0005,
+                    sensors=SensorConfig.ideal())
+    res = run(eight(), cfg)
+    assert s["physics_dt_s"] == 0.0005 and s["control_dt_s"] == cfg.high_level_period
+    assert cfg.high_level_period != cfg.low_level_period
+    assert s["duration_s"] == float(res.trace.t_hl[-1]) == 0.5
+    assert s["model"] == res.setup.model_file.name
+    assert s["identified_chi"] == res.setup.calib.effective_track_ratio
+    assert s["imu"] == "ideal" and s["seed"] == 3 and s["estimator"] == cfg.estimator
+    assert {k: s[k] for k in res.factors.as_dict()} == json.loads(
+        json.dumps(res.factors.as_dict()))
+    assert {k: s[k] for k in res.imu} == res.imu
+    assert s["rms_position_error_m"] == pytest.approx(
+        float(np.sqrt(np.mean(np.sum((res.trace.true_pose[0, :, :2]
+                                      - res.trace.ref_pose[0, :, :2]) ** 2, axis=1)))),
+        rel=1e-12)
 
 
 def test_help_lists_options_and_examples():

@@ -76,6 +76,32 @@ def test_the_recorded_commands_and_speeds_are_the_ones_the_loop_used():
         np.testing.assert_array_equal(pose, tr.true_pose[0, j])
 
 
+def test_the_recorded_side_speeds_are_each_sides_own_and_what_the_low_level_law_read():
+    """Bug: the trace's measured side speeds stored as (left, right). On a turning robot
+    (the eight's start bends left) each side's measured speeds over a high-level step
+    add up to that side's encoder displacement of the step (the speed over the low-level
+    period ending at tick k is recorded at k, so step j's are ticks (j-1)per+1 .. j per);
+    and the low-level law, fed the recorded measured and commanded speeds in order,
+    gives the recorded voltages of the right and the left wheels."""
+    from ddmr_mj.control.controllers import LOW_LEVEL
+
+    cfg = RunConfig(estimator="ekf", duration=2.0, perturb=True, seed=3)
+    res = run(eight(), cfg)
+    tr, setup = res.trace, res.setup
+    per, t_ll = setup.per_hl, setup.t_ll
+    v_meas = tr.v_meas[0]
+    n = tr.enc_disp.shape[1] - 1
+    for j in range(1, n):
+        np.testing.assert_allclose(v_meas[(j - 1) * per + 1: j * per + 1].sum(axis=0) * t_ll,
+                                   tr.enc_disp[0, j], rtol=1e-9, atol=1e-12)
+    assert np.abs(tr.enc_disp[0, 1:, 0] - tr.enc_disp[0, 1:, 1]).max() > 1e-4  # it turns
+    low = LOW_LEVEL[cfg.low_level_controller].build(False)(setup, cfg, 1, ScalarOps)
+    idx = setup.index
+    for k in range(v_meas.shape[0]):
+        u_r, u_l = low.step_sides(*v_meas[k], *tr.v_cmd[0, k])
+        assert (u_r, u_l) == (tr.voltage[0, k, idx.right[0]], tr.voltage[0, k, idx.left[0]]), k
+
+
 @pytest.mark.parametrize("exc,word", [(KeyboardInterrupt, "interrupted"),
                                       (exits.Terminated, "terminated")])
 def test_an_interrupted_loop_says_when_and_keeps_the_exception(exc, word, raise_at_call, model):

@@ -307,3 +307,25 @@ def test_the_command_is_the_feed_forward_plus_the_gain_times_the_wrapped_error()
     for pose, w in zip(poses, want, strict=True):
         np.testing.assert_allclose(highlevel.command(ScalarOps, ref, u_d, gain, tuple(pose)),
                                    w, rtol=1e-12)
+
+
+def test_the_recursions_terminal_weight_is_the_last_control_steps_frozen_dare():
+    """Bug: the terminal weight linearised at the reference's last sample (n) with the
+    last control step's feedforward (n - 1), a pair that is no step's error model. On a
+    reference cut while the robot turns (the eight's first 5 s), the last gain is the
+    one-step LQR gain of step n - 1 against the DARE solution of that step's own frozen
+    pair, (F_x(n-1), F_u(n-1)) at theta_d(t_{n-1}), computed here from its definition."""
+    from ddmr_mj.sim.config import RunConfig
+    from ddmr_mj.sim.setup import prepare
+
+    setup = prepare(BUILTIN["eight"](), RunConfig(duration=5.0))
+    theta, u_d, ts, d = setup.ref.theta, setup.u_d, setup.ts, setup.params.d
+    cfg = highlevel.HighLevelConfig()
+    n = len(u_d)
+    assert abs(theta[n] - theta[n - 1]) > 1e-3  # it turns at the cut
+    assert abs(u_d[-1, 0]) > cfg.v_reg  # no regularisation at the cut
+    fx, fu = guidance_jacobians(theta[n - 1], u_d[-1, 0], u_d[-1, 1], ts, d)
+    p = scipy.linalg.solve_discrete_are(fx, fu, cfg.q, cfg.r)
+    k_last = np.linalg.solve(cfg.r + fu.T @ p @ fu, fu.T @ p @ fx)
+    gains = highlevel.gain_schedule(theta, u_d, ts, d, cfg)
+    np.testing.assert_allclose(gains[-1], k_last, rtol=1e-9, atol=1e-12)

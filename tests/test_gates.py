@@ -365,3 +365,38 @@ def test_each_sensors_nis_is_averaged_over_the_readings_not_the_start():
     fig = consistency.per_robot(tr)
     assert fig["mean_nis_gyro"][0] == pytest.approx(1.0, rel=1e-12)
     assert fig["mean_nis_accel"][0] == pytest.approx(1.2, rel=1e-12)
+
+
+def test_the_studys_overconfidence_warning_counts_out_of_the_robots_that_did_not_diverge():
+    """Bug: the warning's denominator counting the diverged robots too (2 of 5 for 2 of
+    the 4 judged). The count is of the robots whose figures were judged; no count, no
+    line."""
+    from pathlib import Path
+
+    from ddmr_mj.study import montecarlo
+
+    entry = {"runs": 5, "diverged": 1, "overconfident": 2}
+    line = montecarlo.overconfidence_warning("ekf", entry, Path("mc"))
+    assert line.startswith("warning: the ekf filter is overconfident on 2 of 4 robots ")
+    assert line.endswith("the overconfident column of mc/runs.csv marks them")
+    assert montecarlo.overconfidence_warning("ekf", {**entry, "overconfident": 0},
+                                             Path("mc")) is None
+    assert montecarlo.overconfidence_warning("odometry", {"runs": 5, "diverged": 0},
+                                             Path("mc")) is None
+
+
+def test_a_short_runs_limit_is_the_upper_end_of_the_two_sided_999_band():
+    """Bug: the limit at the 99.9% quantile (a one-sided band) where the docstring's
+    two-sided 99.9% band ends at 99.95%. A 20-step run whose mean NIS lies between the
+    two quantiles is inside its band: chance exceeds it more often than 1 in 2000."""
+    from scipy import stats
+
+    steps = 20
+    q999, q9995 = (stats.chi2.ppf(p, steps) / steps for p in (0.999, 0.9995))
+    assert q9995 > q999 > consistency.TOLERANCE  # the band, not the tolerance, decides
+    between = 0.5 * (q999 + q9995)
+    assert stats.chi2.sf(between * steps, steps) > 0.0005
+    fig = consistency.per_robot(_trace(nis=(between, 1.0), steps=steps))
+    assert fig["overconfident"][0] == 0.0
+    fig = consistency.per_robot(_trace(nis=(1.001 * q9995, 1.0), steps=steps))
+    assert fig["overconfident"][0] == 1.0

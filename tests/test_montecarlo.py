@@ -468,3 +468,63 @@ def test_a_studys_figures_draw_the_rows_and_traces_they_are_given(monkeypatch):
     import matplotlib.pyplot as plt
 
     plt.close("all")
+
+
+def _made_up_study(robots=4, diverged=1):
+    """Traces and rows of a made-up study of the EKF whose robot ``diverged`` is marked
+    diverged at step 5 while its poses stay finite (its estimate was what failed)."""
+    from ddmr_mj.core.trace import Trace
+    from ddmr_mj.model.perturbation import PerturbationFactors
+    from ddmr_mj.study import outputs
+
+    rng = np.random.default_rng(5)
+    tr = Trace.empty(robots, 20, 2, 0.02, 0.01, np.zeros((21, 3)),
+                     {"true_pose": (3,), "est_pose": (3,), "p_pose": (3, 3), "nis": (2,),
+                      "innovation": (2,), "gated": (2,), "voltage": (4,)}, None)
+    tr.true_pose[...] = rng.standard_normal(tr.true_pose.shape)
+    tr.est_pose[...] = tr.true_pose + 0.01 * rng.standard_normal(tr.true_pose.shape)
+    tr.p_pose[...] = np.eye(3) * 1e-4
+    tr.nis[...], tr.innovation[...] = 1.0, 0.5
+    tr.nis[:, 0] = tr.innovation[:, 0] = np.nan
+    tr.diverged_at[diverged] = 5
+    tr.diverged_why[diverged] = "the estimator's pose is not finite"
+    rows = outputs.rows_of("ekf", list(range(robots)), [PerturbationFactors()] * robots, tr)
+    return tr, rows
+
+
+def test_a_diverged_robots_row_holds_no_figure_even_where_its_poses_are_finite():
+    """Bug: a diverged robot's figures kept in its row when they happen to be finite (an
+    estimator that failed while the physics went on). Its status names the step, and
+    every figure and consistency column is NaN (empty in runs.csv); the others' are
+    finite."""
+    from ddmr_mj.study.consistency import COLUMNS
+    from ddmr_mj.study.outputs import FIGURES as ALL
+
+    _, rows = _made_up_study()
+    assert rows[1]["status"].startswith("diverged at t = 0.100 s")
+    for k in (*ALL, *COLUMNS):
+        assert np.isnan(rows[1][k]), k
+        assert all(np.isfinite(rows[i][k]) for i in (0, 2, 3)), k
+
+
+def test_the_studys_recording_draws_the_paths_of_the_robots_that_did_not_diverge():
+    """Bug: paths.rrd drew the diverged robots' paths too. The recording's true paths
+    of an estimator are those of its finished robots, each its trace's, in order."""
+    import tempfile
+
+    import rerun.chunk as rrc
+
+    from ddmr_mj.study.outputs import rrd_bytes
+
+    tr, rows = _made_up_study()
+    with tempfile.TemporaryDirectory() as d:
+        path = f"{d}/p.rrd"
+        with open(path, "wb") as fh:
+            fh.write(rrd_bytes({"ekf": tr}, rows))
+        chunks = list(rrc.RrdReader(path).stream())
+    rb = next(c for c in chunks if c.entity_path == "/map/ekf/true").to_record_batch()
+    col = next(n for n in rb.schema.names if n.endswith("LineStrips2D:strips"))
+    strips = rb.column(col).to_pylist()[0]
+    assert len(strips) == 3
+    for got, i in zip(strips, (0, 2, 3), strict=True):
+        np.testing.assert_allclose(np.array(got), tr.true_pose[i, :, :2], rtol=1e-6, atol=1e-6)

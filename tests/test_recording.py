@@ -265,6 +265,37 @@ def test_every_recorded_entity_is_the_trace_it_came_from(recorded, lap):
                                    atol=1e-3 * np.abs(4.5 * tr.p_pose[0, j, :2, :2]).max())
 
 
+def test_every_recorded_entity_is_stamped_at_its_own_samples_time(recorded, lap):
+    """Bug: each path segment stamped at its start, not at the sample it ends on (the
+    map then shows the path one sample ahead of the time cursor). Every temporal entity's
+    times, read back from the .rrd: each path segment at its end sample's instant, every
+    high-level series at the high-level instants, every low-level one at the low-level
+    instants, each gate marker at its rejected reading's instant, each ellipse on the
+    whole seconds."""
+    contents = _contents(recorded / "r.rrd")
+    tr = lap.trace
+
+    def times(entity, suffix):
+        return np.array([t for t, name, _ in contents[entity] if name.endswith(suffix)]) * 1e-9
+
+    for name in ("true", "estimated"):
+        np.testing.assert_allclose(times(f"/world/paths/{name}", "strips"), tr.t_hl[1:],
+                                   rtol=0, atol=1e-9, err_msg=name)
+    for entity in contents:
+        if not entity.startswith("/plots/"):
+            continue
+        low = entity.startswith(("/plots/wheels/", "/plots/voltage/"))
+        np.testing.assert_allclose(times(entity, "scalars"), tr.t_ll if low else tr.t_hl,
+                                   rtol=0, atol=1e-9, err_msg=entity)
+    for i, sensor in enumerate(("gyro", "accel")):
+        np.testing.assert_allclose(times(f"/world/gates/{sensor}", "positions"),
+                                   tr.t_hl[np.flatnonzero(tr.gated[0, :, i])], rtol=0,
+                                   atol=1e-9, err_msg=sensor)
+    every = round(recording.ELLIPSE_EVERY_S / (tr.t_hl[1] - tr.t_hl[0]))
+    np.testing.assert_allclose(times("/world/ellipses", "strips"), tr.t_hl[::every], rtol=0,
+                               atol=1e-9)
+
+
 def test_the_map_camera_looks_down_with_y_up():
     eye = recording.top_down_eye(np.array([[-1.0, -0.5], [1.0, 0.5]]))
     up = np.ravel(eye.eye_up.as_arrow_array().to_pylist())
@@ -416,3 +447,71 @@ def test_a_recording_sent_block_by_block_is_the_one_sent_whole(tmp_path, lap):
     dt = lap.trace.t_ll[1] - lap.trace.t_ll[0]  # qpos: every low-level instant, the last too
     expected = np.arange(0, lap.trace.qpos.shape[1], recording.POSE_DECIMATION) * dt
     np.testing.assert_allclose(times * 1e-9, expected, rtol=0, atol=1e-6)
+
+
+def test_every_line_of_the_meta_panel_is_the_runs_own_value():
+    """Bug: the meta panel's inertia factor showing the mass factor (or a period showing
+    another loop's). On a perturbed robot whose factors all differ, each factor line reads
+    its own factor (x to 4 digits, its percentage), and the rates line names the physics
+    step, the low-level and the high-level period, each its own."""
+    import re
+
+    res = run(BUILTIN["eight"](), RunConfig(perturb=True, seed=4, duration=0.2,
+                                            disturbance=True))
+    meta = recording.metadata_for(res)
+    f, cfg = res.factors, res.config
+    factors = {"mass": f.mass_scale, "inertia": f.inertia_scale,
+               "wheel radius": f.wheel_radius_scale}
+    assert len({round(v, 4) for v in factors.values()}) == 3  # the test tells them apart
+    for key, value in factors.items():
+        got = re.fullmatch(r"x(\d+\.\d{4}) \(([+-]\d+\.\d)%\)", meta[key])
+        assert got, meta[key]
+        assert float(got[1]) == pytest.approx(value, abs=5e-5), key
+        assert float(got[2]) == pytest.approx(100 * (value - 1), abs=0.05), key
+    rates = re.fullmatch(r"physics (\S+) ms, low level (\S+) ms, high level and estimator "
+                         r"(\S+) ms", meta["rates"])
+    assert rates, meta["rates"]
+    periods = (res.setup.params.timestep, cfg.low_level_period, cfg.high_level_period)
+    assert len(set(periods)) == 3
+    assert [float(v) * 1e-3 for v in rates.groups()] == pytest.approx(periods, rel=1e-9)
+    d = cfg.disturbance_config
+    assert meta["disturbance torque"] == f"{d.std_nm:g} N m std, {d.cutoff_hz:g} Hz"
+    assert meta["seed"] == 4 and meta["estimator"] == cfg.estimator
+    assert meta["nominal mass"] == f"{res.setup.params.mass:.3f} kg"
+    assert meta["L_eff"] == f"{res.setup.calib.effective_half_track * 1e3:.1f} mm"
+
+
+def test_the_recorded_robot_is_the_runs_own_geometry(recorded, lap):
+    """The 3-D robot drawn from the run's own (perturbed) model: the chassis box is its
+    ``chassis_deck`` geom (centre and half sizes), each wheel's cylinder has the tyre's
+    radius and its visual geom's width, each wheel sits at its body's position, and the
+    spoke is as long as the radius."""
+    from ddmr_mj.model.robot import RobotIndex
+
+    by_entity = _by_entity(_chunks(recorded / "r.rrd")[1])
+    model = lap.model
+    idx = RobotIndex.from_model(model)
+
+    def static(entity, suffix):
+        return next(_column(c, suffix) for c in by_entity[entity] if c.is_static
+                    and any(n.endswith(suffix) for n in c.to_record_batch().schema.names))
+
+    deck = model.geom("chassis_deck")
+    np.testing.assert_allclose(static("/world/robot/chassis", "Boxes3D:half_sizes")[0][0],
+                               deck.size, rtol=1e-6)
+    np.testing.assert_allclose(static("/world/robot/chassis", "Boxes3D:centers")[0][0],
+                               deck.pos, rtol=1e-6, atol=1e-9)
+    contents = _contents(recorded / "r.rrd")
+    for w in idx.wheels:
+        tyre = f"/world/robot/wheel_{w}/tyre"
+        radius = float(model.geom(f"wheel_{w}_tyre").size[0])
+        assert static(tyre, "Cylinders3D:radii")[0][0] == pytest.approx(radius, rel=1e-6)
+        width = 2 * float(model.geom(f"wheel_{w}_visual").size[1])
+        assert static(tyre, "Cylinders3D:lengths")[0][0] == pytest.approx(width, rel=1e-6)
+        spoke = np.array(static(f"/world/robot/wheel_{w}/spoke", "LineStrips3D:strips")[0][0])
+        assert np.linalg.norm(spoke[1] - spoke[0]) == pytest.approx(radius, rel=1e-6)
+        pos = [v for _, name, v in contents[f"/world/robot/wheel_{w}"]
+               if name.endswith("translation")]
+        np.testing.assert_allclose(pos[0][0], model.body(f"wheel_{w}").pos, rtol=1e-6,
+                                   atol=1e-9)
+    assert lap.factors.wheel_radius_scale != 1.0  # the perturbed radius, not the nominal

@@ -52,7 +52,7 @@ def test_recalibration_reproduces_the_committed_file(identification):
         if isinstance(value, str):  # what was measured, in words
             assert fresh[key] == value, key
         else:
-            assert fresh[key] == pytest.approx(value, rel=1e-6), key
+            assert fresh[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
     prov = committed["provenance"]
     assert prov["model_sha256"] == model_sha256(), "MJCF changed: rerun the calibration"
     for key in ("command", "mujoco_version", "date", "method", "fit"):
@@ -203,3 +203,89 @@ def test_the_calibrations_fits_are_their_definitions_on_made_up_manoeuvres(monke
     vib = np.array([s.accel_vibration for s in states])
     assert got["accel_vibration_std_mps2"] == pytest.approx(np.sqrt(np.mean(vib ** 2)),
                                                             rel=1e-9)
+
+
+def test_the_disturbance_slip_is_its_definition_on_made_up_manoeuvres(monkeypatch):
+    """The disturbance calibration's figures against their definitions, on made-up
+    manoeuvres whose every deviation is known: each 20 ms period the robot moves as the
+    odometry model predicts from its encoder counts, plus a drawn slip along and across
+    its heading at the period's end (undisturbed, and larger under each disturbance
+    seed), and the accelerometer reads v omega plus drawn noise. The slip figures are
+    each group's windowed sums (each run's mean removed) as a white std per period, the
+    disturbance's share the root of the variances' difference (not the stds'); the
+    along and lateral slips differ 20- to 30-fold, so that resolving them at the
+    period's start heading (which a turn in place moves by 0.02 rad a period) leaks
+    enough of the along slip into the lateral to show; the
+    accelerometer's turn term is the least-squares fit through the origin of each
+    manoeuvre's extra variance (its seeds' mean less its undisturbed run's) on its
+    mean squared yaw rate."""
+    from ddmr_mj.estimation import NX, NavModel
+    from ddmr_mj.model.calibration import Calibration
+    from ddmr_mj.model.robot import NominalParameters, RobotIndex, load_model
+    from ddmr_mj.sensing.sensors import Encoders, SensorConfig
+
+    model = load_model()
+    params, idx = NominalParameters.from_model(model), RobotIndex.from_model(model)
+    calib = Calibration.load()
+    ts = calibrate.IMU_TICKS * calibrate.CONTROL_PERIOD_S
+    nav = NavModel.build(params, calib, SensorConfig(), ts)
+    scale = Encoders(params.encoder_counts_per_wheel_rev).resolution \
+        * calib.effective_wheel_radius
+    window = calibrate.DISTURBANCE_WINDOW
+    periods = 4 * window
+    slips = {False: ([], []), True: ([], [])}  # disturbed? -> (along, lateral) of each run
+    accel: dict = {}  # (V_R, V_L) -> (mean omega^2, [undisturbed, seeds...] noise variances)
+
+    def fake(mj, vr, vl, settle, measure, torque, samples, lateral_out):
+        disturbed = torque is not None
+        key = 0 if torque is None else int(abs(torque[0, 0]) * 1e12) % 2**32
+        rng = np.random.default_rng([round(1e6 * abs(vr)), round(1e6 * abs(vl)),
+                                     int(vr < 0), key])
+        c_r, c_l = round(vr * ts / scale), round(vl * ts / scale)  # counts per period
+        along = rng.normal(0.0, 3e-5 if disturbed else 1e-5, periods)
+        across = rng.normal(0.0, 1e-6 if disturbed else 5e-7, periods)
+        pose, counts = np.zeros(3), np.zeros(len(idx.wheels))
+        rows = [[*pose, *counts]]
+        for k in range(periods):
+            counts = counts.copy()
+            counts[list(idx.right)] += c_r
+            counts[list(idx.left)] += c_l
+            x = np.zeros((1, NX))
+            x[0, :3], x[0, 5:7] = pose, 1.0
+            pred = nav.motion(x, np.array([c_r * scale]), np.array([c_l * scale]))[0]
+            c, s = np.cos(pred[2]), np.sin(pred[2])
+            pose = np.array([pred[0] + along[k] * c - across[k] * s,
+                             pred[1] + along[k] * s + across[k] * c, pred[2]])
+            rows.append([*pose, *counts])
+        samples.extend(rows)
+        omega = np.diff(np.array(rows)[:, 2]) / ts
+        v_enc = 0.5 * (c_r + c_l) * scale / ts
+        noise = rng.normal(0.0, (2e-3 if disturbed else 1e-3) * (1.0 + abs(vr - vl)), periods)
+        lateral_out.extend(v_enc * omega + noise)
+        slips[disturbed][0].append(along)
+        slips[disturbed][1].append(across)
+        accel.setdefault((vr, vl), (float(np.mean(omega ** 2)), []))[1].append(np.var(noise))
+
+    monkeypatch.setattr(calibrate, "drive_steady", fake)
+    got = calibrate.disturbance_slip(calib)
+    std = {}
+    for disturbed, parts in slips.items():
+        std[disturbed] = []
+        for runs in parts:
+            dev = []
+            for v in runs:
+                sums = v.reshape(-1, window).sum(axis=1)
+                dev.extend(sums - sums.mean())
+            std[disturbed].append(np.sqrt(np.mean(np.square(dev)) / window))
+    assert got["undisturbed_along_m"] == pytest.approx(std[False][0], rel=1e-9, abs=1e-12)
+    assert got["undisturbed_lateral_m"] == pytest.approx(std[False][1], rel=1e-9, abs=1e-12)
+    for i, name in enumerate(("along_m", "lateral_m")):
+        share = np.sqrt(std[True][i] ** 2 - std[False][i] ** 2)
+        assert got[name] == pytest.approx(share, rel=1e-9, abs=1e-12), name
+        assert abs(share - (std[True][i] - std[False][i])) > 0.1 * share
+    w2 = np.array([w for w, _ in accel.values()])
+    more = np.array([max(np.mean(v[1:]) - v[0], 0.0) for _, v in accel.values()])
+    assert all(len(v) == 1 + len(calibrate.DISTURBANCE_SEEDS) for _, v in accel.values())
+    assert got["accel_turn_mps2_per_radps"] == pytest.approx(
+        np.sqrt(more @ w2 / (w2 @ w2)), rel=1e-9, abs=1e-12)
+    assert np.sqrt(w2.max()) * ts > 0.02  # the turns in place turn

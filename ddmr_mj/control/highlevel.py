@@ -27,8 +27,8 @@ The gains depend only on the reference, so they are computed once, before the lo
   the frozen pair ``(F_x(k), F_u(k))`` at every step. Where the frozen pair is not
   stabilisable the model is regularised by using ``v = v_reg`` (signed) in ``F_x``.
 
-The terminal weight of the recursion is the frozen DARE solution at the last reference
-sample, regularised in the same way.
+The terminal weight of the recursion is the frozen DARE solution of the last control
+step's pair (its reference heading and feedforward), regularised in the same way.
 """
 
 from __future__ import annotations

@@ -121,7 +121,8 @@ def path_bounds(xy: np.ndarray) -> np.ndarray:
 
 def robot_geometry(model, idx) -> dict:
     """What the recording draws: the chassis box (the ``chassis_deck`` geom, or a box over
-    the wheels), each wheel's position, the tyre radius and width."""
+    the wheels), each wheel's position and tyre radius (``radii``; an asymmetric robot's
+    sides differ), the first tyre's radius and the tyres' width."""
     first = idx.wheels[0]
     radius = float(model.geom(f"wheel_{first}_tyre").size[0])
     try:
@@ -136,5 +137,6 @@ def robot_geometry(model, idx) -> dict:
         xy = np.abs(np.array(list(wheel_pos.values()))[:, :2]).max(axis=0)
         half = np.array([xy[0] + radius, max(xy[1] - width, 0.5 * xy[1]), 0.5 * radius])
         pos = np.array([0.0, 0.0, half[2]])
+    radii = {w: float(model.geom(f"wheel_{w}_tyre").size[0]) for w in idx.wheels}
     return {"chassis_half": half, "chassis_pos": pos, "wheel_pos": wheel_pos,
-            "radius": radius, "width": width}
+            "radius": radius, "radii": radii, "width": width}

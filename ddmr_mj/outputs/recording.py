@@ -130,11 +130,11 @@ class Recorder:
                     rr.Transform3D(rotation_axis_angle=rr.RotationAxisAngle(
                         axis=(1, 0, 0), angle=rr.Angle(rad=np.pi / 2))), static=True)
             rec.log(f"world/robot/wheel_{w}/tyre",
-                    rr.Cylinders3D(lengths=[g["width"]], radii=[g["radius"]],
+                    rr.Cylinders3D(lengths=[g["width"]], radii=[g["radii"][w]],
                                    colors=[(30, 30, 30)]), static=True)
             # A spoke, so that the wheel's rotation is visible.
             rec.log(f"world/robot/wheel_{w}/spoke",
-                    rr.LineStrips3D([[[0, 0, 0], [g["radius"], 0, 0]]], radii=0.002,
+                    rr.LineStrips3D([[[0, 0, 0], [g["radii"][w], 0, 0]]], radii=0.002,
                                     colors=[(250, 200, 0)]), static=True)
         for name in ("true", "estimated"):  # their segments arrive with time (see send)
             rec.log(f"world/paths/{name}", rr.LineStrips3D.from_fields(

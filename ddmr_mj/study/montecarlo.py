@@ -343,11 +343,8 @@ def _study(args, out: Path) -> int:
         report.study_table(summary)
         print(f"wrote {out}/ in {time.perf_counter() - t0:.1f} s:\n{report.study_files(out)}")
     for est, entry in summary["estimators"].items():
-        if isinstance(entry, dict) and entry.get("overconfident"):
-            print(f"warning: the {est} filter is overconfident on {entry['overconfident']} of "
-                  f"{entry['runs'] - entry['diverged']} robots (an average NIS or NEES above "
-                  f"{consistency.TOLERANCE:g} times its degrees of freedom); the "
-                  f"overconfident column of {out}/runs.csv marks them", file=sys.stderr)
+        if line := overconfidence_warning(est, entry, out):
+            print(line, file=sys.stderr)
     bad = summary["diverged"]
     if bad:
         listed, more = _diverged_list(bad), ""
@@ -360,6 +357,17 @@ def _study(args, out: Path) -> int:
                   f"accept)", file=sys.stderr)
             return exits.DIVERGED
     return exits.OK
+
+
+def overconfidence_warning(est: str, entry, out: Path) -> str | None:
+    """The warning line for an estimator whose summary ``entry`` counts overconfident
+    robots, out of the robots that did not diverge; None if it counts none."""
+    if not (isinstance(entry, dict) and entry.get("overconfident")):
+        return None
+    return (f"warning: the {est} filter is overconfident on {entry['overconfident']} of "
+            f"{entry['runs'] - entry['diverged']} robots (an average NIS or NEES above "
+            f"{consistency.TOLERANCE:g} times its degrees of freedom); the "
+            f"overconfident column of {out}/runs.csv marks them")
 
 
 def _diverged_list(bad: list[dict], groups: int = 3, seeds: int = 6) -> str:
