@@ -323,6 +323,30 @@ def test_the_paper_figures_figures_are_the_runs_own(tmp_path):
                                [1.0, 2.0, 3.0, 4.0], atol=1e-9)
 
 
+def test_the_paper_figures_rms_are_roots_of_mean_squares_not_means():
+    """Bug: the figure's heading RMS taken as the mean of the absolute errors (equal on a
+    run whose error is constant). Errors that alternate, 1 and 5 cm off the path and
+    0.01 and 0.03 rad off its heading (across +-pi): the title gives the RMS, 3.61 cm and
+    1.28 deg, not the means, 3.00 cm and 1.15 deg; the final error is the last sample's."""
+    import matplotlib.pyplot as plt
+
+    from ddmr_mj.outputs import plotting
+    from ddmr_mj.study import reproduce
+
+    tr = _fake_run(n_hl=199)
+    odd = np.arange(tr.true_pose.shape[1]) % 2 == 1
+    tr.true_pose[0, :, 1] = np.where(odd, 0.05, 0.01)
+    tr.true_pose[0, :, 2] = np.where(odd, np.pi - 0.02, -np.pi + 0.02)  # 0.03 and 0.01 rad
+    fig, ax = plotting.figure()
+    reproduce._errors(ax, tr)
+    plt.close(fig)
+    rms_cm = 100 * np.sqrt((0.01 ** 2 + 0.05 ** 2) / 2)
+    rms_deg = np.degrees(np.sqrt((0.01 ** 2 + 0.03 ** 2) / 2))
+    assert ax.get_title() == (f"RMS {rms_cm:.2f} cm, final 5.00 cm; "
+                              f"heading RMS {rms_deg:.2f} deg")
+    assert f"{rms_cm:.2f}" == "3.61" and f"{rms_deg:.2f}" == "1.28"
+
+
 def test_the_paper_reproduction_runs_its_cases_and_tables_their_figures(tmp_path,
                                                                        monkeypatch):
     """``ddmr-mj reproduce --seed 3`` (each case cut to 2 s): the square with the EKF on the
@@ -478,7 +502,8 @@ def _made_up_study(robots=4, diverged=1):
     from ddmr_mj.study import outputs
 
     rng = np.random.default_rng(5)
-    tr = Trace.empty(robots, 20, 2, 0.02, 0.01, np.zeros((21, 3)),
+    s = np.linspace(0.0, 1.0, 21)
+    tr = Trace.empty(robots, 20, 2, 0.02, 0.01, np.column_stack([s, 0.5 * s ** 2, s]),
                      {"true_pose": (3,), "est_pose": (3,), "p_pose": (3, 3), "nis": (2,),
                       "innovation": (2,), "gated": (2,), "voltage": (4,)}, None)
     tr.true_pose[...] = rng.standard_normal(tr.true_pose.shape)
@@ -509,7 +534,8 @@ def test_a_diverged_robots_row_holds_no_figure_even_where_its_poses_are_finite()
 
 def test_the_studys_recording_draws_the_paths_of_the_robots_that_did_not_diverge():
     """Bug: paths.rrd drew the diverged robots' paths too. The recording's true paths
-    of an estimator are those of its finished robots, each its trace's, in order."""
+    of an estimator are those of its finished robots, each its trace's, in order, over
+    the reference path."""
     import tempfile
 
     import rerun.chunk as rrc
@@ -528,3 +554,8 @@ def test_the_studys_recording_draws_the_paths_of_the_robots_that_did_not_diverge
     assert len(strips) == 3
     for got, i in zip(strips, (0, 2, 3), strict=True):
         np.testing.assert_allclose(np.array(got), tr.true_pose[i, :, :2], rtol=1e-6, atol=1e-6)
+    rb = next(c for c in chunks if c.entity_path == "/map/ekf/reference").to_record_batch()
+    col = next(n for n in rb.schema.names if n.endswith("LineStrips2D:strips"))
+    (ref,) = rb.column(col).to_pylist()[0]
+    np.testing.assert_allclose(np.array(ref), tr.ref_pose[0, :, :2], rtol=1e-6, atol=1e-6)
+    assert np.ptp(tr.ref_pose[0, :, 1]) > 0.1
