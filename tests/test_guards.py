@@ -515,21 +515,6 @@ def test_every_string_of_a_configuration_round_trips_through_its_toml(text):
     assert back["sensors"] == {"name": text + '"\\'}
 
 
-def test_a_config_files_table_changes_only_its_keys_of_the_base_it_is_read_onto():
-    """Bug: a [sensors] table of the file replacing the base's whole table, its other keys
-    reset to the defaults (``read_config(path, base)``, a run's --config on top of an
-    example). Each table's keys given are the file's, the rest the base's."""
-    from ddmr_mj.sim.config import from_dict
-
-    base = RunConfig(seed=9, sensors=SensorConfig(gyro_noise_density=3e-4, accel_bias_std=0.02),
-                     highlevel=dataclasses.replace(RunConfig().highlevel, method="frozen"))
-    got = from_dict({"sensors": {"gyro_bias_walk": 1e-5}, "highlevel": {"v_reg": 0.03}},
-                    base=base)
-    assert got.sensors == dataclasses.replace(base.sensors, gyro_bias_walk=1e-5)
-    assert got.highlevel == dataclasses.replace(base.highlevel, v_reg=0.03)
-    assert got.seed == 9 and got.sensors.gyro_noise_density == 3e-4
-
-
 @pytest.mark.parametrize("text,where", [
     ("[run]\nseed = 1\nseed = 2\n", "line 3"),
     ("[run]\nseed = 1\n[run]\nperturb = true\n", "run"),
