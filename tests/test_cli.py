@@ -278,3 +278,22 @@ def test_the_list_subcommands_name_every_registered_choice(capsys):
     p = _run("--help")
     usage = p.stdout.split("\n\n")[0]
     assert "ekf-paper" not in usage and "--estimator NAME" in usage
+
+
+def test_the_runs_progress_bar_counts_simulated_seconds(monkeypatch):
+    """A run's progress bar advances in simulated seconds: the control steps done times
+    the control period (not the low-level one), ending at the run's duration."""
+    from ddmr_mj import run as run_cli
+
+    seen = []
+
+    class Bar:
+        def update_to(self, done):
+            seen.append(done)
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(run_cli, "_progress", lambda total, quiet: Bar())
+    assert run_cli.main(["eight", "--duration", "2", "--no-rrd", "--quiet"]) == 0
+    assert seen == pytest.approx([0.0, 1.0, 2.0], abs=1e-12)

@@ -329,3 +329,22 @@ def test_the_recursions_terminal_weight_is_the_last_control_steps_frozen_dare():
     k_last = np.linalg.solve(cfg.r + fu.T @ p @ fu, fu.T @ p @ fx)
     gains = highlevel.gain_schedule(theta, u_d, ts, d, cfg)
     np.testing.assert_allclose(gains[-1], k_last, rtol=1e-9, atol=1e-12)
+
+
+def test_the_step_experiments_poses_are_each_periods_start_and_the_end():
+    """Survivor W12 (fourteenth set): the step experiment's recorded poses taken after
+    each period's physics, so that its start pose is never recorded (and its last is
+    recorded twice). ``qpos[k]`` is the state at the start of period k: the first the
+    robot at rest at the origin, its wheels at zero; the last, ``qpos[n]``, the end."""
+    from ddmr_mj.model.robot import RobotIndex, load_model
+    from ddmr_mj.study.stepresponse import step_response
+
+    st = step_response(duration=0.2)
+    idx = RobotIndex.from_model(load_model())
+    a = idx.root_qposadr
+    assert st.qpos.shape[0] == len(st.t) + 1
+    np.testing.assert_array_equal(st.qpos[0, a: a + 2], [0.0, 0.0])
+    np.testing.assert_array_equal(st.qpos[0, idx.wheel_qposadr], 0.0)
+    moved = np.abs(np.diff(st.qpos[:, idx.wheel_qposadr], axis=0)).min(axis=1)
+    assert (moved[1:] > 0).all()  # each later period's start differs from the one before
+    assert not np.array_equal(st.qpos[-1], st.qpos[-2])

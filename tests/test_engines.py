@@ -159,3 +159,16 @@ def test_a_scheduler_without_dask_is_refused(tmp_path, capsys):
     assert montecarlo.main([*ARGS, "--out", str(tmp_path / "mc"), "--scheduler",
                             "tcp://127.0.0.1:1"]) == exits.USAGE
     assert "--scheduler is for --engine dask" in capsys.readouterr().err
+
+
+def test_a_batchs_progress_is_in_simulated_seconds():
+    """``run_robots``'s ``step(done)`` for a batch: the simulated seconds (control steps
+    times the control period, not the low-level one), ending at the duration."""
+    from ddmr_mj.control.trajectories import BUILTIN
+    from ddmr_mj.sim.config import RunConfig
+    from ddmr_mj.study.executors import run_robots
+
+    seen = []
+    cfg = RunConfig(estimator="odometry", perturb=True, duration=2.0)
+    run_robots(BUILTIN["eight"](), cfg, [0, 1], step=seen.append)
+    assert seen == pytest.approx([0.0, 1.0, 2.0], abs=1e-12)

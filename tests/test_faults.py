@@ -596,3 +596,17 @@ def test_a_too_small_address_space_is_one_line_before_any_library_loads(tmp_path
         assert p.returncode == 2, p.stderr[-500:]
         assert p.stderr.startswith("error: the address-space limit (ulimit -v) is 0.49 GiB")
         assert len(p.stderr.strip().splitlines()) == 1
+
+
+def test_a_viewer_url_without_a_port_takes_its_schemes_default():
+    """``--connect rerun+http://HOST/proxy``: Rerun's gRPC port 9876; ``rerun+https``:
+    443; a given port is kept; anything else is one line, exit 2."""
+    from ddmr_mj.core.exits import UsageError
+    from ddmr_mj.outputs.viewer import check_viewer_url
+
+    assert check_viewer_url("rerun+http://127.0.0.1/proxy") == ("127.0.0.1", 9876)
+    assert check_viewer_url("rerun+https://viewer.example/proxy") == ("viewer.example", 443)
+    assert check_viewer_url("rerun+http://localhost:9000/proxy") == ("localhost", 9000)
+    for bad in ("http://127.0.0.1:9876/proxy", "rerun+http://127.0.0.1:99999/proxy"):
+        with pytest.raises(UsageError):
+            check_viewer_url(bad)

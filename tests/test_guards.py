@@ -1291,6 +1291,33 @@ def test_a_stored_chunk_is_taken_only_for_the_very_seeds_it_holds(tmp_path):
     np.testing.assert_array_equal(got.trace.true_pose, tr.true_pose)
 
 
+def test_a_stored_chunk_reads_back_every_field_it_was_saved_with(tmp_path):
+    """A chunk's trace through the store is the trace saved: each array, the steps done,
+    and whether it stopped (None for a finished chunk, its words for a stopped one), its
+    robots' factors and wall time."""
+    from ddmr_mj.model.perturbation import PerturbationFactors
+    from ddmr_mj.study.chunks import ChunkResult, ChunkStore
+
+    store = ChunkStore(tmp_path / "c", {"kind": "test"}, resume=False)
+    rng = np.random.default_rng(3)
+    factors = [PerturbationFactors(mass_scale=1.1), PerturbationFactors(com_offset=(0.1, 0, 0))]
+    for seeds, stopped in (([0, 1], None), ([2, 3], "interrupted at t = 0.020 s")):
+        tr = Trace.empty(2, 2, 1, 0.02, 0.02, np.zeros((3, 3)),
+                         {"true_pose": (3,), "nis": (2,)}, None)
+        tr.true_pose[:] = rng.standard_normal(tr.true_pose.shape)
+        tr.nis[:] = np.nan
+        tr.n_done, tr.stopped = 1 if stopped else 2, stopped
+        store.save(ChunkResult("ekf", seeds, tr, factors, 1.5))
+        got = store.load("ekf", seeds)
+        assert got.trace.stopped == stopped and got.trace.n_done == tr.n_done
+        for f in Trace.arrays():
+            a, b = getattr(got.trace, f.name), getattr(tr, f.name)
+            assert (a is None) == (b is None), f.name
+            if a is not None:
+                np.testing.assert_array_equal(a, b, err_msg=f.name)
+        assert got.factors == factors and got.wall_s == 1.5
+
+
 # ------------------------------------------------ the seventh hand-written set's survivors
 
 

@@ -73,3 +73,27 @@ def test_integer_states_and_inputs_are_computed_in_floating_point(nav):
         np.testing.assert_array_equal(np.reshape(predicted, -1), moved)
     out = guidance_step(np.array([0, 0, 1]), np.array([1, 1]), 0.02, 0.0)
     np.testing.assert_allclose(out, [0.02 * math.cos(1.0), 0.02 * math.sin(1.0), 1.02])
+
+
+def test_the_tilt_sines_are_the_world_z_axis_in_the_body_frame():
+    """Survivor W17 (fourteenth set): the spin calibration's pitch sine with its z x
+    product's sign flipped (the loop's had its own copy of the expression). On random unit
+    quaternions the roll and pitch sines are the rotation matrix's ``R[2, 1]`` and
+    ``-R[2, 0]``, exactly, and for a small roll or pitch alone they are its sine."""
+    import mujoco
+
+    from ddmr_mj.core.kinematics import tilt_sines
+
+    rng = np.random.default_rng(11)
+    for q in rng.standard_normal((200, 4)):
+        q /= np.linalg.norm(q)
+        m = np.zeros(9)
+        mujoco.mju_quat2Mat(m, q)
+        r = m.reshape(3, 3)
+        roll, pitch = tilt_sines(*q)
+        assert roll == pytest.approx(r[2, 1], abs=1e-12)
+        assert pitch == pytest.approx(-r[2, 0], abs=1e-12)
+    for axis, k in ((np.array([1.0, 0, 0]), 0), (np.array([0, 1.0, 0]), 1)):
+        q = np.concatenate([[math.cos(0.01)], math.sin(0.01) * axis])  # 0.02 rad about it
+        assert tilt_sines(*q)[k] == pytest.approx(math.sin(0.02), rel=1e-12)
+        assert tilt_sines(*q)[1 - k] == 0.0

@@ -213,3 +213,32 @@ def test_a_wheels_axle_inertia_is_its_tensor_about_the_hinge_whatever_its_princi
     model = mujoco.MjModel.from_xml_string(text)
     assert axle_inertia(model, 1, 0) == pytest.approx(full[1], rel=1e-9)
     assert not np.allclose(model.body_iquat[1], [1, 0, 0, 0])  # principal axes turned
+
+
+def test_the_nominal_parameters_are_about_the_robots_own_centre_of_mass():
+    """Survivor W05 (fourteenth set): the robot's centre of mass taken from its bodies'
+    frame origins, not their centres of mass (the same on a robot whose bodies are centred
+    on their frames, as the shipped ones are). With the chassis's centre of mass moved
+    forward and sideways, ``d`` is the distance from MuJoCo's own centre of mass of the
+    robot (the chassis subtree's) to point A, and the yaw inertia is about the vertical
+    through that centre: each body's own plus its mass times its centre's distance."""
+    import mujoco
+
+    from ddmr_mj.model.perturbation import PerturbationFactors, perturb
+    from ddmr_mj.model.robot import CHASSIS, POINT_A, NominalParameters, robot_bodies
+
+    model = perturb(PerturbationFactors(com_offset=(0.3, -0.2, 0.0))).model
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    com = data.subtree_com[model.body(CHASSIS).id]
+    a = data.site_xpos[model.site(POINT_A).id]
+    params = NominalParameters.from_model(model)
+    assert params.d == pytest.approx(float(np.hypot(*(com[:2] - a[:2]))), rel=1e-9)
+    assert params.d > 0.005  # the offset moved it off point A
+    jz = 0.0
+    for name in robot_bodies(model):
+        b = model.body(name).id
+        rot = data.ximat[b].reshape(3, 3)
+        jz += (rot @ np.diag(model.body_inertia[b]) @ rot.T)[2, 2] + model.body_mass[b] * (
+            float(np.sum((data.xipos[b][:2] - com[:2]) ** 2)))
+    assert params.yaw_inertia == pytest.approx(jz, rel=1e-9)

@@ -559,3 +559,34 @@ def test_the_studys_recording_draws_the_paths_of_the_robots_that_did_not_diverge
     (ref,) = rb.column(col).to_pylist()[0]
     np.testing.assert_allclose(np.array(ref), tr.ref_pose[0, :, :2], rtol=1e-6, atol=1e-6)
     assert np.ptp(tr.ref_pose[0, :, 1]) > 0.1
+
+
+def test_the_estimators_list_reads_names_with_spaces_around_them():
+    """``--estimators "ekf, odometry"`` (as one types a list) is the two names; an empty
+    name is skipped, an unknown or repeated one refused."""
+    import argparse
+
+    from ddmr_mj.study.montecarlo import _estimators
+
+    assert _estimators(" ekf , odometry,") == ["ekf", "odometry"]
+    for bad in ("ekf, ekf", "ekf, kalman", " , "):
+        with pytest.raises(argparse.ArgumentTypeError):
+            _estimators(bad)
+
+
+def test_the_paper_speed_figure_is_the_true_speed_in_metres_per_second(tmp_path):
+    """Fig. 11's true speed from the positions over time (m/s): a made-up robot moving
+    at 0.1 m/s along x and 0.05 along y reads 0.112 m/s at every instant, beside the
+    desired speed given (not its displacement per 20 ms sample)."""
+    from ddmr_mj.study import reproduce
+
+    tr = _fake_run(n_hl=50)
+    tr.true_pose[0, :, 0] = 0.1 * tr.t_hl
+    tr.true_pose[0, :, 1] = 0.05 * tr.t_hl
+    ref_v = np.full(len(tr.t_hl), 0.14)
+    ax = reproduce._speed_figure(tr, ref_v, tmp_path / "f.png")
+    desired, true = ax.get_lines()[:2]
+    np.testing.assert_allclose(true.get_ydata(), np.hypot(0.1, 0.05), rtol=1e-9)
+    np.testing.assert_array_equal(true.get_xdata(), tr.t_hl)
+    np.testing.assert_array_equal(desired.get_ydata(), ref_v)
+    assert (tmp_path / "f.png").exists() and (tmp_path / "f.svg").exists()

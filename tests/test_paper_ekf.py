@@ -258,3 +258,17 @@ def test_the_tuning_terms_add_what_they_say_and_nothing_when_off(nav):
     reused2, _ = stepped(nav, 2, reuse=True)
     r2 = base2.gyro_heading_var(2)
     assert s_in(reused2) - s_in(base2) == pytest.approx(r2, rel=1e-6)  # 2 r - r
+
+
+def test_the_paper_filters_gyro_heading_starts_at_the_start_heading():
+    """Survivor W19 (fourteenth set): the gyro-integrated heading that the paper's filter
+    takes as its measurement integrated from zero, not from the start heading (the same on
+    a run that starts at heading zero, as every built-in path does). A robot at rest at
+    heading 1 rad whose gyro reads zero keeps its heading, and its innovation is zero."""
+    setup = prepare(eight(), RunConfig(estimator="ekf-paper", duration=1.0))
+    f = ESTIMATORS["ekf-paper"].build(True)(setup.nav, np.array([[0.5, -0.2, 1.0]]),
+                                             VectorOps)
+    for _ in range(5):
+        pose, _ = f.step(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), None)
+    np.testing.assert_allclose(pose[0], [0.5, -0.2, 1.0], rtol=0, atol=1e-12)
+    assert f.innovation[0, 0] == 0.0

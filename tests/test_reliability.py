@@ -633,3 +633,18 @@ def test_every_help_lists_the_exit_codes():
             assert main(["--help"]) == 0
         text = buf.getvalue()
         assert "exit status:" in text and "143  terminated" in text and "130" in text
+
+
+def test_the_diverged_list_groups_its_robots_and_counts_those_not_shown():
+    """The stderr line's list of diverged robots: one group per estimator and status, at
+    most six seeds each and 'and N more' for the rest (N not counting those shown), at
+    most three groups and a count of the others."""
+    from ddmr_mj.study.montecarlo import _diverged_list
+
+    bad = [{"estimator": "ekf", "status": "diverged at t = 1.000 s", "seed": s}
+           for s in range(8)]
+    bad += [{"estimator": "ukf", "status": "diverged at t = 2.000 s", "seed": 3}]
+    bad += [{"estimator": e, "status": "x", "seed": 1} for e in ("a", "b")]
+    assert _diverged_list(bad) == (
+        "ekf seeds 0, 1, 2, 3, 4, 5 and 2 more diverged at t = 1.000 s; "
+        "ukf seed 3 diverged at t = 2.000 s; a seed 1 x; and 1 other group(s) in runs.csv")

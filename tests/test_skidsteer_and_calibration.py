@@ -171,7 +171,8 @@ def test_the_calibrations_fits_are_their_definitions_on_made_up_manoeuvres(monke
 
     monkeypatch.setattr(calibrate, "drive_steady", fake)
     monkeypatch.setattr(calibrate, "disturbance_slip", lambda *a, **k: {})
-    got = calibrate.identify()["identified"]
+    doc = calibrate.identify()
+    got = doc["identified"]
     rim = np.array(sorted(ratio))
     fwd = np.array([ratio[v] * v for v in rim])
     ls = float(rim @ fwd / (rim @ rim))
@@ -203,6 +204,25 @@ def test_the_calibrations_fits_are_their_definitions_on_made_up_manoeuvres(monke
     vib = np.array([s.accel_vibration for s in states])
     assert got["accel_vibration_std_mps2"] == pytest.approx(np.sqrt(np.mean(vib ** 2)),
                                                             rel=1e-9)
+    # Survivor W28 (fourteenth set): each manoeuvre's row holds its own figures (its
+    # rolling-radius or track ratio), not another manoeuvre's.
+    rows = doc["manoeuvres"]
+    assert len(rows) == len(states)
+    for row, s in zip(rows, states, strict=True):
+        if row["manoeuvre"].startswith("straight"):
+            assert row["rolling_radius_ratio"] == pytest.approx(ratio[round(s.v_right, 6)],
+                                                                rel=1e-9), row["manoeuvre"]
+        else:
+            assert row["effective_track_ratio"] == pytest.approx(
+                (s.v_right - s.v_left) / (2 * half * s.omega), rel=1e-9), row["manoeuvre"]
+    fit = doc["provenance"]["fit"]
+    arc = [r["effective_track_ratio"] for r in rows if r["manoeuvre"].startswith("arc")]
+    assert (fit["arc_ratio_min"], fit["arc_ratio_max"]) == pytest.approx(
+        (min(arc), max(arc)), rel=1e-9)
+    assert fit["arc_ratio_median"] == pytest.approx(float(np.median(arc)), rel=1e-9)
+    resid = y - x / chi
+    assert fit["residual_rms_rad_s"] == pytest.approx(float(np.sqrt(np.mean(resid ** 2))),
+                                                      rel=1e-9)
 
 
 def test_the_disturbance_slip_is_its_definition_on_made_up_manoeuvres(monkeypatch):
@@ -289,3 +309,26 @@ def test_the_disturbance_slip_is_its_definition_on_made_up_manoeuvres(monkeypatc
     assert got["accel_turn_mps2_per_radps"] == pytest.approx(
         np.sqrt(more @ w2 / (w2 @ w2)), rel=1e-9, abs=1e-12)
     assert np.sqrt(w2.max()) * ts > 0.02  # the turns in place turn
+
+
+def test_a_manoeuvres_vibration_is_the_std_of_its_accelerometer_readings(monkeypatch):
+    """Survivor W04 (fourteenth set): a steady manoeuvre's accelerometer vibration taken
+    as the RMS of its 20 ms readings, the steady centripetal mean in it (a turn's v omega
+    read as noise). Readings made up to alternate about a mean of 0.5 m/s^2 by +-0.1:
+    the vibration is their standard deviation (about 0.1), not their RMS (about 0.51)."""
+    from ddmr_mj.model import manoeuvres
+    from ddmr_mj.model.robot import load_model
+
+    count = {"k": 0}
+
+    def reading(ops, ts, prev_yaw, yaw, prev_v, vel):
+        count["k"] += 1
+        return 0.0, 0.5 + (0.1 if count["k"] % 2 else -0.1)
+
+    monkeypatch.setattr(manoeuvres, "integrating_imu", reading)
+    state = manoeuvres.drive_steady(load_model(), 0.1, 0.1, settle=0.2, measure=0.4)
+    # One reading per 20 ms period between the measuring time's 20 samples.
+    assert count["k"] == 19
+    made = np.array([0.5 + (0.1 if k % 2 else -0.1) for k in range(1, 20)])
+    assert state.accel_vibration == pytest.approx(float(np.std(made)), rel=1e-12)
+    assert abs(np.sqrt(np.mean(made ** 2)) - np.std(made)) > 0.3

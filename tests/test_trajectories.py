@@ -185,3 +185,19 @@ def test_a_paths_reference_heading_is_continuous_and_the_integral_of_its_yaw_rat
     turned = np.concatenate([[0.0], np.cumsum(0.5 * (fine.omega[1:] + fine.omega[:-1])
                                               * 0.001)])
     np.testing.assert_allclose(fine.theta - fine.theta[0], turned, rtol=0, atol=1e-5)
+
+
+def test_the_fastest_wheel_speed_a_reference_asks_is_either_sides():
+    """Survivor W02 (fourteenth set): the check of what 12 V can deliver took the right
+    wheel's speed alone, v + L omega, so a right turn (omega < 0) asked the left wheel
+    for more than it checked. The fastest wheel is the larger of |v + L w| and
+    |v - L w|, and its time is the sample's."""
+    from ddmr_mj.control.trajectories import Reference, max_wheel_speed_needed
+
+    t = np.array([0.0, 1.0, 2.0])
+    ref = Reference(t, np.zeros(3), np.zeros(3), np.zeros(3), np.array([0.1, 0.1, 0.05]),
+                    np.array([0.5, -2.0, 0.0]))
+    half = 0.08
+    need, when = max_wheel_speed_needed(ref, half)
+    assert need == pytest.approx(0.1 + half * 2.0, rel=1e-12) and when == 1.0
+    assert abs(0.1 + half * -2.0) < need  # the right wheel's own is far less

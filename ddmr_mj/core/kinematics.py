@@ -22,6 +22,13 @@ def yaw_from_quat(q: np.ndarray) -> np.ndarray:
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+def tilt_sines(qw, qx, qy, qz):
+    """The sines of roll and pitch of a unit quaternion (w, x, y, z), to first order in
+    the tilt: the world z axis's components along the body y and x axes (``R[2, 1]`` and
+    ``-R[2, 0]`` of its rotation matrix). Floats or arrays."""
+    return 2.0 * (qw * qx + qy * qz), 2.0 * (qw * qy - qz * qx)
+
+
 # ------------------------------------------------------------------ guidance (eqs. 7, 14, 19)
 
 

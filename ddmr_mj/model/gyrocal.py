@@ -25,7 +25,7 @@ import dataclasses
 import mujoco
 import numpy as np
 
-from ddmr_mj.core.kinematics import wrap_angle, yaw_from_quat
+from ddmr_mj.core.kinematics import tilt_sines, wrap_angle, yaw_from_quat
 from ddmr_mj.model.manoeuvres import CONTROL_PERIOD_S, IMU_TICKS, SidePI
 
 #: The gyro calibration's seed-sequence entropy: its draws are no scored robot's.
@@ -78,9 +78,8 @@ def spin(model: mujoco.MjModel, sign: float, settle: float = SETTLE_S,
     for k in range(n_total + 1):
         if k >= n_settle and (k - n_settle) % IMU_TICKS == 0:
             q = data.qpos[root + 3: root + 7]
-            qw, qx, qy, qz = q
             yaw.append(float(yaw_from_quat(q)))
-            tilt.append((2.0 * (qw * qx + qy * qz), 2.0 * (qw * qy - qz * qx)))
+            tilt.append(tilt_sines(*q))
         if k == n_total:
             break
         pi.apply(data, target)

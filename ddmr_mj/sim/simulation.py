@@ -34,7 +34,7 @@ from ddmr_mj.control.controllers import HIGH_LEVEL, LOW_LEVEL
 from ddmr_mj.control.trajectories import Trajectory
 from ddmr_mj.core.divergence import check_shapes, guarded, not_finite
 from ddmr_mj.core.exits import interrupt_word
-from ddmr_mj.core.kinematics import wheel_speeds
+from ddmr_mj.core.kinematics import tilt_sines, wheel_speeds
 from ddmr_mj.core.trace import Trace
 from ddmr_mj.estimation import ESTIMATORS, belief
 from ddmr_mj.model.perturbation import PerturbationFactors, perturb
@@ -138,8 +138,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
         return x, y, ops.arctan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
 
     def tilt_of(root):  # the sines of roll and pitch, to first order in the tilt
-        _, _, _, qw, qx, qy, qz = root
-        return 2.0 * (qw * qx + qy * qz), 2.0 * (qw * qy - qz * qx)
+        return tilt_sines(*root[3:7])
 
     counts = read_counts()
     last_ll = last_hl = counts

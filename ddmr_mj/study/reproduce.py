@@ -132,6 +132,21 @@ def _errors(ax, tr):
     plotting.legend_below(ax, ncol=1)
 
 
+def _speed_figure(tr, ref_v, path: Path):
+    """Fig. 11: the true speed of point A (m/s, from its positions over time) against the
+    desired ``ref_v`` at the trace's instants; returns the figure's axes."""
+    fig, ax = plotting.figure(figsize=(6.5, 3.2))
+    speed = np.hypot(*np.gradient(tr.true_pose[0, :, :2], tr.t_hl, axis=0).T)
+    ax.plot(tr.t_hl, ref_v, "--", color=C["desired"], lw=1.2, label="desired")
+    ax.plot(tr.t_hl, speed, color=C["true"], lw=1, label="true (MuJoCo)")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("speed of point A (m/s)")
+    ax.set_title("Fig. 11: speed, square (peak 0.14 m/s)")
+    plotting.legend_outside(ax)
+    plotting.save(fig, path)
+    return ax
+
+
 def _path_figure(tr, title, path: Path, est=True) -> None:
     fig, (ax1, ax2) = plotting.figure(1, 2, figsize=(7.5, 4.2),
                                       gridspec_kw={"width_ratios": [1.2, 1]})
@@ -204,16 +219,8 @@ def _main(argv: list[str] | None = None) -> None:
     fig, ax = plotting.figure(figsize=(6.5, 3.4))
     _belief(ax, tr, "Fig. 10: degree of belief, square")
     plotting.save(fig, args.out / "fig10_square_belief.png")
-    fig, ax = plotting.figure(figsize=(6.5, 3.2))
-    speed = np.hypot(*np.gradient(tr.true_pose[0, :, :2], tr.t_hl, axis=0).T)
-    ref_v = BUILTIN["square"]().sample(tr.t_hl).v
-    ax.plot(tr.t_hl, ref_v, "--", color=C["desired"], lw=1.2, label="desired")
-    ax.plot(tr.t_hl, speed, color=C["true"], lw=1, label="true (MuJoCo)")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("speed of point A (m/s)")
-    ax.set_title("Fig. 11: speed, square (peak 0.14 m/s)")
-    plotting.legend_outside(ax)
-    plotting.save(fig, args.out / "fig11_square_speed.png")
+    _speed_figure(tr, BUILTIN["square"]().sample(tr.t_hl).v,
+                  args.out / "fig11_square_speed.png")
 
     for scenario, (fa, fb, fc, fd) in numbers.items():
         pick = chosen[scenario]
