@@ -532,22 +532,18 @@ def test_a_diverged_robots_row_holds_no_figure_even_where_its_poses_are_finite()
         assert all(np.isfinite(rows[i][k]) for i in (0, 2, 3)), k
 
 
-def test_the_studys_recording_draws_the_paths_of_the_robots_that_did_not_diverge():
+def test_the_studys_recording_draws_the_paths_of_the_robots_that_did_not_diverge(tmp_path):
     """Bug: paths.rrd drew the diverged robots' paths too. The recording's true paths
     of an estimator are those of its finished robots, each its trace's, in order, over
     the reference path."""
-    import tempfile
-
     import rerun.chunk as rrc
 
     from ddmr_mj.study.outputs import rrd_bytes
 
     tr, rows = _made_up_study()
-    with tempfile.TemporaryDirectory() as d:
-        path = f"{d}/p.rrd"
-        with open(path, "wb") as fh:
-            fh.write(rrd_bytes({"ekf": tr}, rows))
-        chunks = list(rrc.RrdReader(path).stream())
+    path = tmp_path / "p.rrd"
+    path.write_bytes(rrd_bytes({"ekf": tr}, rows))
+    chunks = list(rrc.RrdReader(str(path)).stream())
     rb = next(c for c in chunks if c.entity_path == "/map/ekf/true").to_record_batch()
     col = next(n for n in rb.schema.names if n.endswith("LineStrips2D:strips"))
     strips = rb.column(col).to_pylist()[0]

@@ -124,7 +124,8 @@ def robot_geometry(model, idx) -> dict:
     the wheels), each wheel's position and tyre radius (``radii``; an asymmetric robot's
     sides differ), the first tyre's radius and the tyres' width."""
     first = idx.wheels[0]
-    radius = float(model.geom(f"wheel_{first}_tyre").size[0])
+    radii = {w: float(model.geom(f"wheel_{w}_tyre").size[0]) for w in idx.wheels}
+    radius = radii[first]
     try:
         width = 2.0 * float(model.geom(f"wheel_{first}_visual").size[1])
     except KeyError:
@@ -137,6 +138,5 @@ def robot_geometry(model, idx) -> dict:
         xy = np.abs(np.array(list(wheel_pos.values()))[:, :2]).max(axis=0)
         half = np.array([xy[0] + radius, max(xy[1] - width, 0.5 * xy[1]), 0.5 * radius])
         pos = np.array([0.0, 0.0, half[2]])
-    radii = {w: float(model.geom(f"wheel_{w}_tyre").size[0]) for w in idx.wheels}
     return {"chassis_half": half, "chassis_pos": pos, "wheel_pos": wheel_pos,
             "radius": radius, "radii": radii, "width": width}
