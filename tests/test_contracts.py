@@ -111,13 +111,43 @@ def test_an_interrupted_loop_says_when_and_keeps_the_exception(exc, word, raise_
     cfg = RunConfig(estimator="ekf", duration=3.0)
     setup = prepare(eight(), cfg)
     raise_at_call(SinglePlant, 123, exc)
-    tr = closed_loop(setup, cfg, SinglePlant(model), Streams.draw(setup, cfg, [0]))
+    tr = closed_loop(setup, cfg, SinglePlant(model), Streams.draw(setup, cfg, [0]),
+                     compiled=False)
     # Call 123 is the 3rd low-level period of high-level step 61 (t = 1.22 s): step 61's
     # sample is recorded, its physics not done.
     assert tr.n_done == 61 and tr.stopped == f"{word} at t = 1.220 s"
     assert type(tr.interrupt) is exc
     cut = tr.truncated()
     assert cut.true_pose.shape[1] == 62 and cut.voltage.shape[1] == 122
+
+
+@pytest.mark.parametrize("exc,word", [(KeyboardInterrupt, "interrupted"),
+                                      (exits.Terminated, "terminated")])
+def test_the_compiled_loop_is_interrupted_between_its_chunks(exc, word, model, monkeypatch):
+    # The compiled loop runs 50 control steps a call (to the next progress point); Ctrl-C
+    # or SIGTERM during one is raised when it returns: here after its third, which ends
+    # at step 100 (t = 2 s), whose sample is recorded.
+    from ddmr_mj.sim import compiled_loop
+
+    chunk, calls = compiled_loop.single_chunk, []
+
+    def interrupted(*args):
+        out = chunk(*args)
+        calls.append(out[1])
+        if len(calls) == 3:
+            raise exc()
+        return out
+
+    monkeypatch.setattr(compiled_loop, "single_chunk", interrupted)
+    cfg = RunConfig(estimator="ekf", duration=3.0)
+    setup = prepare(eight(), cfg)
+    tr = closed_loop(setup, cfg, SinglePlant(model), Streams.draw(setup, cfg, [0]))
+    assert calls == [0, 50, 100]
+    assert tr.n_done == 50 and tr.stopped == f"{word} at t = 1.000 s"
+    assert type(tr.interrupt) is exc
+    cut = tr.truncated()
+    assert cut.true_pose.shape[1] == 51 and cut.voltage.shape[1] == 100
+    np.testing.assert_array_equal(cut.voltage[0, -1] != 0.0, True)
 
 
 def test_a_run_given_a_calibration_uses_it():

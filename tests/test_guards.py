@@ -382,7 +382,7 @@ def test_every_period_the_loop_uses_is_the_configs(low, high, monkeypatch):
 
     monkeypatch.setattr(SinglePlant, "step", counted)
     streams = Streams.draw(setup, cfg, [cfg.seed])
-    tr = closed_loop(setup, cfg, SinglePlant(model), streams)
+    tr = closed_loop(setup, cfg, SinglePlant(model), streams, compiled=False)
     assert set(steps) == {setup.per_ll}
     assert len(steps) == setup.n_hl * setup.per_hl == round(0.6 / low)
     rate = np.angle(np.exp(1j * np.diff(tr.true_pose[0, :, 2]))) / high
@@ -554,6 +554,7 @@ def _nan_into_single_run(monkeypatch, run_index: int, call: int):
 
     monkeypatch.setattr(SinglePlant, "__init__", init)
     monkeypatch.setattr(SinglePlant, "step", step)
+    monkeypatch.setenv("DDMR_MJ_COMPILED", "0")  # the Python loop, which calls step
 
 
 @pytest.fixture

@@ -231,20 +231,28 @@ def _child(script: str, cwd: Path, **kw) -> subprocess.Popen:
 
 
 #: A child that runs the command line and prints "stepping" once the loop has made 100
-#: low-level steps: the parent signals it then, not after a guessed sleep.
+#: low-level steps (or the compiled loop 3 of its chunks): the parent signals it then,
+#: not after a guessed sleep.
 _ANNOUNCE = """
     import sys
-    from ddmr_mj.sim import plant
+    from ddmr_mj.sim import compiled_loop, plant
     from ddmr_mj import {module} as cli
     cls = {plant}
-    orig = cls.step
+    orig, chunk = cls.step, compiled_loop.single_chunk
     count = [0]
     def step(self, nstep):
         orig(self, nstep)
         count[0] += 1
         if count[0] == 100:
             print("stepping", flush=True)
+    def chunked(*args):
+        out = chunk(*args)
+        count[0] += 40
+        if count[0] == 120:
+            print("stepping", flush=True)
+        return out
     cls.step = step
+    compiled_loop.single_chunk = chunked
     sys.exit(cli.main({args!r}))
 """
 

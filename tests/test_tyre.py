@@ -219,6 +219,7 @@ def test_a_consider_state_keeps_its_prior_and_never_moves_and_batches_bit_for_bi
                  self.x[:, 9].copy()))
             return out
         monkeypatch.setattr(cls, "step", spy)
+    monkeypatch.setenv("DDMR_MJ_COMPILED", "0")  # the Python loop, which calls step
     cfg = RunConfig(estimator="ekf", perturb=True, duration=6.0)
     single = [run(eight(), RunConfig(**{**cfg.__dict__, "seed": s})).trace for s in (0, 1)]
     batch = run_batch(eight(), cfg, [0, 1], nthread=1).trace

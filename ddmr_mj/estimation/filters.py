@@ -141,8 +141,22 @@ class BatchEKF(NavFilter):
             self.innovation = np.full((len(self.x), NZ), np.nan)
             self.gated = np.zeros((len(self.x), NZ), dtype=bool)
             self._gating = bool(np.isfinite(model.gates).any())  # else gated stays False
+        self._kernel = _kernel(model, len(self.x)) if model.accel else None
 
     def step(self, dr, dl, gyro, accel_y, true_pose):
+        kernel = self._kernel
+        if kernel is not None and kernel.batch(self.x, self.p, dr, dl, gyro, accel_y,
+                                               self.update_enabled):
+            self.x, self.p = kernel.xs.copy(), kernel.ps.copy()
+            if self.update_enabled:
+                info = kernel.infos
+                self.nis, self.innovation = info[:, 0:2].copy(), info[:, 2:4].copy()
+                self.gated = info[:, 4:6] > 0
+            return self.pose, self.p_pose
+        return self._step_numpy(dr, dl, gyro, accel_y)
+
+    def _step_numpy(self, dr, dl, gyro, accel_y):
+        """The step in NumPy (see :meth:`EKF._step_numpy`)."""
         m = self.model
         x, p = predict(self.ops, m, self.x, self.p, dr, dl)
         if self.update_enabled:
@@ -232,6 +246,13 @@ class FilterpyEKF(NavFilter):
         return self.pose, self.p_pose
 
 
+def _kernel(model: NavModel, n: int):
+    """The compiled EKF step for ``n`` robots (numba: imported by the EKF's first use)."""
+    from ddmr_mj.estimation.compiled import Kernel
+
+    return Kernel(model, n)
+
+
 def inv2(s: np.ndarray) -> np.ndarray:
     """``scipy.linalg.inv(s)`` of one 2 x 2 matrix, the same bits, in a tenth of the time.
 
@@ -294,10 +315,25 @@ class EKF(NavFilter):
         if update:
             self.nis = self.innovation = (math.nan, math.nan)
             self.gated = (False, False)
+        self._kernel = _kernel(model, 1) if model.accel else None
 
     def step(self, dr, dl, gyro, accel_y, true_pose):
-        m = self.model
         dr, dl, gyro, accel_y = ScalarOps.inputs(dr, dl, gyro, accel_y)
+        kernel = self._kernel
+        if kernel is not None and kernel.step(0, self.x[0], self.p[0], dr, dl, gyro, accel_y,
+                                              self.update_enabled):
+            self.x[0], self.p[0] = kernel.x, kernel.p
+            if self.update_enabled:
+                nis0, nis1, z0, z1, g0, g1 = kernel.info.tolist()
+                self.nis, self.innovation, self.gated = (nis0, nis1), (z0, z1), (g0 > 0,
+                                                                                 g1 > 0)
+            return self.pose, self.p_pose
+        return self._step_numpy(dr, dl, gyro, accel_y)
+
+    def _step_numpy(self, dr, dl, gyro, accel_y):
+        """The step in NumPy: what the compiled kernel computes, and what runs where it
+        does not (the gyro alone; an innovation covariance scipy inverts otherwise)."""
+        m = self.model
         x, f, q = m.linearise(ScalarOps, self.x[0], dr, dl)
         p = np.dot(f, self.p[0]).dot(f.T) + q  # filterpy's predict
         if self.update_enabled:  # filterpy's update, with h and hx written out

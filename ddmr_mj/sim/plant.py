@@ -89,6 +89,10 @@ class SinglePlant:
         self._unstable = [int(w) for w in UNSTABLE]
         self._warning = self.data.warning
 
+    def fresh(self) -> SinglePlant:
+        """The same robot on a new ``MjData``, as this plant was made."""
+        return SinglePlant(self.model)
+
     def reader(self, field: str, adr) -> Callable[[], tuple]:
         values, pick = getattr(self.data, field), operator.itemgetter(*adr)
         return lambda: pick(values.tolist())

@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import operator
+import os
 from collections.abc import Callable, Sequence
 
 import mujoco
@@ -62,8 +63,12 @@ def side_means(idx: RobotIndex) -> Callable:
 def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                 record_qpos: bool = True,
                 progress: Callable[[int, Trace], None] | None = None,
-                progress_every: int = 50) -> Trace:
+                progress_every: int = 50, compiled: bool | None = None) -> Trace:
     """Run the loop on ``plant`` (n robots) and return the full-length Trace.
+
+    With ``compiled`` (the default, unless the environment sets ``DDMR_MJ_COMPILED=0``) the
+    stages :mod:`ddmr_mj.sim.compiled_loop` covers run compiled, with the same bits; False
+    runs the Python loop whatever the stages.
 
     If the simulation diverges or is interrupted (KeyboardInterrupt) the loop stops and the
     returned Trace says so in ``stopped``; call ``trace.truncated()`` for the part done.
@@ -162,7 +167,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     steer = guarded(high, "command", "high-level controller", config.controller, clock)
     drive = guarded(low, "step_sides", "low-level controller", config.low_level_controller,
                      clock)
-    plugin_estimator = estimate is not estimator.step
+    plugin_estimator = estimate != estimator.step  # guarded: a plugin's, wrapped
 
     def diverge(j: int, what: str, *values) -> bool:
         """Mark the robots whose ``values`` are not finite as diverged at step ``j``
@@ -179,8 +184,20 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
             return True
         return False
 
+    steps = range(n_hl + 1)  # the Python loop's, unless the compiled loop runs them
+    if compiled is None:
+        compiled = os.environ.get("DDMR_MJ_COMPILED", "1") != "0"
+    if compiled:
+        from ddmr_mj.sim import compiled_loop  # numba: imported by a run that uses it
+    if compiled and compiled_loop.supports(estimator, high, low, plant, plugin_estimator):
+        done = compiled_loop.run(tr, plant, setup, config, streams, estimator, high, low,
+                                 progress, progress_every)
+        if done is None:  # handed back: the Python loop, from the start on a fresh plant
+            return closed_loop(setup, config, plant.fresh(), streams, record_qpos, progress,
+                               progress_every, compiled=False)
+        ll_k, steps = done, range(0)
     try:
-        for j in range(n_hl + 1):
+        for j in steps:
             root = read_root()
             true = pose_of(root)
             counts = read_counts() if j else counts

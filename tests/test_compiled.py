@@ -1,0 +1,162 @@
+"""The compiled loop and EKF step: the Python loop's bits, and the Python loop where they
+hand back (ddmr_mj.sim.compiled_loop, ddmr_mj.estimation.compiled)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ddmr_mj.control.trajectories import eight, square
+from ddmr_mj.estimation import compiled
+from ddmr_mj.estimation.gates import GateConfig
+from ddmr_mj.model.perturbation import perturb
+from ddmr_mj.sensing.sensors import SensorConfig
+from ddmr_mj.sim import compiled_loop
+from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.plant import SinglePlant
+from ddmr_mj.sim.robots import Streams
+from ddmr_mj.sim.setup import prepare
+from ddmr_mj.sim.simulation import closed_loop, run
+
+_FIELDS = ("true_pose", "est_pose", "p_pose", "enc_disp", "nis", "innovation", "gated",
+           "command", "v_meas", "v_cmd", "voltage", "v_true", "gyro", "accel_y", "qpos",
+           "belief")
+
+
+def _both(cfg, traj=None, spy=None):
+    """The trace of ``cfg``'s run by the compiled loop and by the Python loop."""
+    traj = traj or eight()
+    setup = prepare(traj, cfg)
+    robot = perturb(cfg.robot_factors(), cfg.model, cfg.physics_dt)
+    out = []
+    for flag in (True, False):
+        streams = Streams.draw(setup, cfg, [cfg.seed])
+        out.append(closed_loop(setup, cfg, SinglePlant(robot.model), streams,
+                               compiled=flag))
+    return out
+
+
+def _same_bits(a, b):
+    assert a.n_done == b.n_done and a.stopped == b.stopped
+    for name in _FIELDS:
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.dtype == y.dtype and x.shape == y.shape, name
+        assert x.tobytes() == y.tobytes(), name
+
+
+@pytest.mark.parametrize("cfg", [
+    RunConfig(estimator="ekf", perturb=True, seed=0, duration=4.0),  # the first command's
+    RunConfig(estimator="odometry", perturb=True, seed=1, duration=4.0),
+    RunConfig(estimator="ekf", seed=2, duration=3.0, sensors=SensorConfig.ideal()),
+    RunConfig(estimator="ekf", perturb=True, seed=3, duration=4.0,
+              gates=GateConfig(gyro_nis=2.0, accel_nis=2.0)),
+    RunConfig(estimator="ekf-without-asymmetry", perturb=True, seed=4, duration=3.0),
+    RunConfig(estimator="ekf-scale-state", perturb=True, seed=5, duration=3.0,
+              low_level_period=0.005, high_level_period=0.03),
+    RunConfig(estimator="ekf", perturb=True, seed=6, duration=3.0, gyro_calibration=True),
+    RunConfig(estimator="ekf", perturb=True, seed=7, duration=3.0, model="ddmr_caster_tyre"),
+], ids=["ekf", "odometry", "ideal-imu", "gated", "ablation", "periods", "gyro-calibrated",
+        "two-wheel"])
+def test_the_compiled_loop_gives_the_python_loops_bits(cfg, monkeypatch):
+    taken = []
+    real = compiled_loop.run
+    monkeypatch.setattr(compiled_loop, "run", lambda *a: taken.append(real(*a)) or taken[-1])
+    fast, slow = _both(cfg)
+    assert len(taken) == 1 and taken[0] is not None  # the compiled loop ran it, whole
+    _same_bits(fast, slow)
+    if cfg.estimator != "odometry":
+        assert np.isfinite(fast.nis[0, 1:]).all() and fast.gated.any() == (
+            cfg.gates.gyro_nis == 2.0)
+
+
+def test_the_compiled_loop_follows_a_turn_in_place_and_a_stop():
+    # UMBmark's square: a 4 m leg, a stop, a turn in place (at rest the encoders'
+    # increments are zero and the innovation covariance diagonal: scipy's diagonal path).
+    cfg = RunConfig(estimator="ekf", seed=8, duration=16.0)
+    fast, slow = _both(cfg, square())
+    _same_bits(fast, slow)
+    turn = np.abs(np.angle(np.exp(1j * np.diff(fast.true_pose[0, :, 2]))))
+    assert turn.max() > 0.01 and (fast.enc_disp[0, 1:] == 0.0).all(axis=1).any()
+
+
+def test_a_step_it_does_not_handle_hands_the_run_to_the_python_loop(monkeypatch):
+    # A NaN in the physics after the second chunk: the compiled loop hands back, and the
+    # Python loop runs the robot from the start on a fresh plant (here the NaN is gone,
+    # so it runs to the end), giving exactly its own bits.
+    chunk, calls, taken = compiled_loop.single_chunk, [], []
+
+    def poisoned(*args):
+        out = chunk(*args)
+        calls.append(out)
+        if len(calls) == 2:
+            args[20][0, 0] = np.nan  # qpos
+        return out
+
+    real = compiled_loop.run
+    monkeypatch.setattr(compiled_loop, "single_chunk", poisoned)
+    monkeypatch.setattr(compiled_loop, "run", lambda *a: taken.append(real(*a)) or taken[-1])
+    cfg = RunConfig(estimator="ekf", perturb=True, seed=0, duration=3.0)
+    fast, slow = _both(cfg)
+    assert taken == [None] and calls[2][0] == compiled_loop.ANOMALY and calls[2][1] == 51
+    _same_bits(fast, slow)
+
+
+def test_other_stages_run_the_python_loop(monkeypatch):
+    calls = []
+    monkeypatch.setattr(compiled_loop, "run", lambda *a: calls.append(a))
+    for name in ("ukf", "truth", "ekf-paper", "ekf-without-accelerometer"):
+        cfg = RunConfig(estimator=name, duration=0.2)
+        fast, slow = _both(cfg)
+        _same_bits(fast, slow)
+    monkeypatch.setenv("DDMR_MJ_COMPILED", "0")
+    run(eight(), RunConfig(duration=0.2))
+    assert calls == []
+
+
+_SHAPES = [((11, 11), (11, 11)), ((11, 5), (5, 11)), ((11, 11), (11, 2)), ((2, 11), (11, 2)),
+           ((11, 2), (2, 2)), ((11, 2), (2, 11))]
+
+
+@pytest.mark.parametrize("sa,sb", _SHAPES)
+def test_each_product_is_numpys_bit_for_bit(sa, sb):
+    # The EKF's products, with NumPy's BLAS (OpenBLAS's Haswell kernels here): a failure
+    # on another machine says its BLAS sums in another order (the compiled filter then
+    # differs from the NumPy one in the last bits).
+    rng = np.random.default_rng(0)
+    out = np.empty((sa[0], sb[1]))
+    for _ in range(300):
+        a, b = rng.standard_normal(sa), rng.standard_normal(sb)
+        compiled.gemm(a, b, out)
+        assert out.tobytes() == np.dot(a, b).tobytes()
+        bt = np.ascontiguousarray(b.T)
+        compiled.gemm(a, bt.T, out)  # a transposed operand, as F P F' passes F'
+        assert out.tobytes() == np.dot(a, bt.T).tobytes()
+
+
+@pytest.fixture(scope="module")
+def stream():
+    """Sensor streams of a perturbed, disturbed closed-loop eight, and its filter model."""
+    cfg = RunConfig(estimator="ekf", perturb=True, seed=2, duration=20.0)
+    setup = prepare(eight(), cfg)
+    tr = closed_loop(setup, cfg, SinglePlant(perturb(cfg.robot_factors()).model),
+                     Streams.draw(setup, cfg, [2]))
+    return setup.nav, tr.true_pose[0, 0], tr.enc_disp[0, 1:], tr.gyro[0, 1:], tr.accel_y[0, 1:]
+
+
+def test_the_compiled_step_is_the_numpy_step_on_a_stream(stream):
+    # The EKF's compiled step against its NumPy step, both fed one stream, with the gates
+    # and a consider state; the NumPy path is the filter's own fallback, and filterpy's
+    # EKF is the reference both are checked against (tests/test_estimation.py).
+    from ddmr_mj.estimation.filters import EKF
+
+    nav, pose0, enc, gyros, accs = stream
+    model = dataclasses.replace(nav.considered(7), gates=(3.0, 3.0), accel_turn=0.05)
+    a, b = EKF(model, pose0[None]), EKF(model, pose0[None])
+    gated = 0
+    for (dr, dl), gyro, acc in zip(enc, gyros, accs, strict=True):
+        a.step(dr, dl, gyro, acc, None)
+        b._step_numpy(float(dr), float(dl), float(gyro), float(acc))
+        assert a.x.tobytes() == b.x.tobytes() and a.p.tobytes() == b.p.tobytes()
+        assert (a.nis, a.innovation, a.gated) == (b.nis, b.innovation, b.gated)
+        gated += any(a.gated)
+    assert len(enc) == 1000 and 10 < gated < 900
