@@ -1,6 +1,6 @@
 """Where the closed loop's time goes, per control step: a profile of each part.
 
-    python benchmarks/profile.py [--duration 120] [--runs 64] [--reps 3]
+    python benchmarks/profile.py [--duration 120] [--runs 64] [--reps 3] [--compiled]
 
 Issue 38, item 1 (docs/speed.md, "The loop's profile"). The 120 s eight (EKF, perturbed seed
 0, recording off; a warm run, the gain schedule remembered) and a batch of ``--runs``
@@ -17,6 +17,10 @@ robots over one lap, each run once with every part below wrapped in a timer:
 - trace writes (``ops.put``) and divergence checks (``ops.finite``, ``not_finite``, the
   plant's warning counters);
 - the rest of the loop, by difference with an unwrapped run of the same robot(s).
+
+This is the Python loop (``DDMR_MJ_COMPILED=0``), whose parts are Python calls. With
+``--compiled``, the compiled loop (:mod:`ddmr_mj.sim.compiled_loop`): the single run against
+a replay of its inputs, and the batch's three compiled stages and its physics.
 
 Each wrapper's own cost (measured on a no-op in the same process) is subtracted per call.
 Prints microseconds per control step (20 ms; per robot for the batch) and each part's
@@ -161,13 +165,80 @@ def profile(label: str, body, steps: int, robots: int, reps: int) -> dict:
     return {"total_us": total, "parts_us": parts}
 
 
+def profile_compiled(traj, cfg, runs: int, reps: int) -> None:
+    """The compiled loop's parts: the single run against its replay, and the batch's stages
+    (each timed around its call, with the physics between)."""
+    from replay import replay_single
+
+    from ddmr_mj.sim import compiled_loop
+
+    steps = round(cfg.duration / cfg.high_level_period)
+    simulation.run(traj, cfg)
+    loop, bare = [], []
+    for _ in range(reps):
+        t = time.perf_counter()
+        res = simulation.run(traj, cfg)
+        loop.append(time.perf_counter() - t)
+        bare.append(replay_single(res)[0])
+    per = 1e6 / steps
+    m_loop, m_bare = statistics.median(loop), statistics.median(bare)
+    print(f"\nsingle run, eight, EKF, recording off, compiled: {m_loop * per:.1f} us per "
+          f"control step (median of {reps}), its replay's physics {m_bare * per:.1f}, the "
+          f"rest {(m_loop - m_bare) * per:.1f} (set-up included: the gain schedule's "
+          f"recursion, the draws)")
+    timers = Timers()
+    timers.measure_overhead()
+    parts = {"physics": (BatchPlant, "step"),
+             "sensing, IMU, estimator, high-level law, their trace writes":
+                 (compiled_loop, "batch_high"),
+             "encoder speeds, low-level law, actuation": (compiled_loop, "batch_low"),
+             "the low-level trace writes": (compiled_loop, "batch_after")}
+    saved = {name: getattr(o, a) for name, (o, a) in parts.items()}
+    one = dataclasses.replace(cfg, duration=None)
+    lap = len(simulation.run_batch(traj, one, [0], nthread=2).trace.t_hl) - 1
+    simulation.run_batch(traj, one, list(range(runs)), nthread=2)
+    walls = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        simulation.run_batch(traj, one, list(range(runs)), nthread=2)
+        walls.append(time.perf_counter() - t)
+    try:
+        for name, (o, a) in parts.items():
+            setattr(o, a, timers.wrap(name, saved[name]))
+        simulation.run_batch(traj, one, list(range(runs)), nthread=2)
+    finally:
+        for name, (o, a) in parts.items():
+            setattr(o, a, saved[name])
+    per = 1e6 / (lap * runs)
+    total = statistics.median(walls) * per
+    print(f"\nbatch of {runs}, one lap, EKF, 2 threads, compiled: {total:.1f} us per control "
+          f"step per robot (median of {reps})")
+    print("| part | us per control step per robot | share |")
+    print("| --- | --- | --- |")
+    rest = total
+    for name in parts:
+        v = timers.net(name) * per
+        rest -= v
+        print(f"| {name} | {v:.1f} | {100 * v / total:.0f}% |")
+    print(f"| the rest: the Python loop around the stages, the set-up | {rest:.1f} | "
+          f"{100 * rest / total:.0f}% |")
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--duration", type=float, default=120.0)
     p.add_argument("--runs", type=int, default=64)
     p.add_argument("--reps", type=int, default=3)
+    p.add_argument("--compiled", action="store_true",
+                   help="profile the compiled loop (the default runs the Python loop, whose "
+                        "parts can be wrapped one by one)")
     args = p.parse_args()
     print(f"{platform.machine()}, {os.cpu_count()} cores, MuJoCo {mujoco.__version__}")
+    if args.compiled:
+        profile_compiled(eight(), RunConfig(estimator="ekf", perturb=True, seed=0,
+                                            duration=args.duration), args.runs, args.reps)
+        return 0
+    os.environ["DDMR_MJ_COMPILED"] = "0"
     traj = eight()
     cfg = RunConfig(estimator="ekf", perturb=True, seed=0, duration=args.duration)
     steps = round(args.duration / cfg.high_level_period)

@@ -1,15 +1,17 @@
 """The strictest baseline: the closed loop against a bare ``mj_step`` replay of the very
 voltages and disturbance torques it applied, same model, same ``nstep``, same start.
 
-    python benchmarks/replay.py [--duration 120] [--reps 5] [--runs 64] [--model NAME]
+    python benchmarks/replay.py [--duration 120] [--reps 5] [--runs 64,256] [--ukf]
+                                [--model NAME]
 
 Single run (the eight, EKF, perturbed seed 0, three laps by default): the closed loop with
 the recording off and with the ``.rrd`` encoded, both cold (the gain schedule computed, as
 in a fresh process), and warm (a second run on the reference, its schedule remembered);
 each against ``mj_step`` replaying its voltages and torques on a fresh ``MjData`` (the
 replay ends at the loop's final pose, bit for bit: checked). Batched Monte Carlo
-(``--runs`` robots, one lap): ``run_batch`` against ``Batch.step`` replaying every robot's
-inputs. Prints medians of ``--reps`` in one process,
+(``--runs`` robots, one lap, each size in turn): ``run_batch`` against ``Batch.step``
+replaying every robot's inputs, and with ``--ukf`` the UKF's batch against the EKF's.
+Prints medians of ``--reps`` in one process (``--reps // 2`` for the batches),
 the ratios and the real-time factor, and exits 0.
 """
 
@@ -28,6 +30,7 @@ import numpy as np
 from ddmr_mj.control import highlevel
 from ddmr_mj.control.trajectories import eight
 from ddmr_mj.model.perturbation import perturb
+from ddmr_mj.model.robot import DEFAULT_MODEL
 from ddmr_mj.outputs import recording
 from ddmr_mj.sim.config import RunConfig
 from ddmr_mj.sim.plant import BatchPlant, SinglePlant, initial_qpos
@@ -85,10 +88,13 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--duration", type=float, default=120.0)
     p.add_argument("--reps", type=int, default=5)
-    p.add_argument("--runs", type=int, default=64)
+    p.add_argument("--runs", type=lambda t: [int(v) for v in t.split(",")], default=[64],
+                   help="robots per batch, comma-separated (default 64)")
+    p.add_argument("--ukf", action="store_true", help="time the UKF batch too")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--model", default=None,
-                   help="the robot (default hbe_robocar; hbe_robocar_tyre: the explicit tyre)")
+                   help="the robot (default: the default robot, hbe_robocar_tyre, the explicit "
+                        "tyre; hbe_robocar: MuJoCo's contact)")
     args = p.parse_args()
     cfg = RunConfig(estimator="ekf", perturb=True, seed=0, duration=args.duration,
                     model=args.model)
@@ -117,27 +123,45 @@ def main() -> int:
     steps = round(args.duration / res.model.opt.timestep)
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"MuJoCo {mujoco.__version__}; medians of {args.reps}; model "
-          f"{args.model or 'hbe_robocar'}")
+          f"{args.model or DEFAULT_MODEL}")
     print(f"single run, eight x3, EKF, {args.duration:g} s simulated ({steps} physics steps):")
+    def paired(times):
+        """The median of the pairs' ratios (each run over the replay made beside it)."""
+        return statistics.median(t / b for t, b in zip(times, bare, strict=True))
+
     print(f"  replay {m_bare:.3f} s ({1e6 * m_bare / steps:.1f} us/step), loop {m_loop:.3f} s "
           f"-> ratio {m_loop / m_bare:.2f} (recording off), {m_rrd / m_bare:.2f} (with the "
           f"recording encoded); real-time factor {args.duration / m_loop:.1f}")
+    print(f"  medians of the {args.reps} pairs' ratios: {paired(loop):.2f} (recording off), "
+          f"{paired(loop_rrd):.2f} (with the recording), {paired(warm):.2f} (warm)")
     print(f"  a second run on the same reference in the process (gain schedule remembered): "
           f"{m_warm:.3f} s -> ratio {m_warm / m_bare:.2f}, real-time factor "
           f"{args.duration / m_warm:.1f}; the replay's own real-time factor "
           f"{args.duration / m_bare:.1f}")
-    seeds = list(range(args.runs))
     one = eight()
     bcfg = dataclasses.replace(cfg, duration=None)
-    batch, bare_b = [], []
-    for _ in range(max(1, args.reps // 2)):
-        t0 = time.perf_counter()
-        bres = run_batch(one, bcfg, seeds, nthread=args.threads)
-        batch.append(time.perf_counter() - t0)
-        bare_b.append(replay_batch(bres, bcfg, seeds, args.threads))
-    mb, mbb = statistics.median(batch), statistics.median(bare_b)
-    print(f"batched Monte Carlo, {args.runs} robots x one lap, EKF, {args.threads} threads:")
-    print(f"  replay {mbb:.2f} s, run_batch {mb:.2f} s -> ratio {mb / mbb:.2f}")
+    ucfg = dataclasses.replace(bcfg, estimator="ukf")
+    for runs in args.runs:
+        seeds = list(range(runs))
+        batch, bare_b, ukf = [], [], []
+        for _ in range(max(1, args.reps // 2)):  # interleaved, so a drift hits all alike
+            t0 = time.perf_counter()
+            bres = run_batch(one, bcfg, seeds, nthread=args.threads)
+            batch.append(time.perf_counter() - t0)
+            bare_b.append(replay_batch(bres, bcfg, seeds, args.threads))
+            if args.ukf:
+                t0 = time.perf_counter()
+                run_batch(one, ucfg, seeds, nthread=args.threads)
+                ukf.append(time.perf_counter() - t0)
+        pairs = [b / r for b, r in zip(batch, bare_b, strict=True)]
+        mb, mbb = statistics.median(batch), statistics.median(bare_b)
+        print(f"batched Monte Carlo, {runs} robots x one lap, EKF, {args.threads} threads:")
+        print(f"  replay {mbb:.2f} s, run_batch {mb:.2f} s -> ratio {mb / mbb:.2f} (median of "
+              f"the pairs {statistics.median(pairs):.2f}: "
+              f"{', '.join(f'{r:.2f}' for r in pairs)})")
+        if args.ukf:
+            mu = statistics.median(ukf)
+            print(f"  the UKF batch {mu:.2f} s -> {mu / mb:.2f} times the EKF batch")
     return 0
 
 

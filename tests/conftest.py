@@ -117,18 +117,20 @@ def raise_at_call(monkeypatch):
 
 @pytest.fixture
 def nan_into_robot(monkeypatch):
-    """``install(robot_index, call)``: after its ``call``-th step, a ``BatchPlant`` puts a
-    NaN into robot ``robot_index``'s state (that one robot diverges)."""
+    """``install(robot_index, call)``: after its ``call``-th step, each ``BatchPlant`` puts
+    a NaN into robot ``robot_index``'s state (that one robot diverges; a fresh plant, as the
+    compiled loop's hand-back makes, diverges at the same step, as real physics would)."""
 
     def install(robot_index: int, call: int) -> None:
         from ddmr_mj.sim.plant import BatchPlant
 
-        orig, count = BatchPlant.step, {"n": 0}
+        orig = BatchPlant.step
 
         def step(self, nstep):
             orig(self, nstep)
-            count["n"] += 1
-            if count["n"] == call:
+            count = self.__dict__.setdefault("_nan_calls", [0])
+            count[0] += 1
+            if count[0] == call:
                 self._qpos[robot_index, 0] = float("nan")
 
         monkeypatch.setattr(BatchPlant, "step", step)

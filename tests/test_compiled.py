@@ -160,3 +160,47 @@ def test_the_compiled_step_is_the_numpy_step_on_a_stream(stream):
         assert (a.nis, a.innovation, a.gated) == (b.nis, b.innovation, b.gated)
         gated += any(a.gated)
     assert len(enc) == 1000 and 10 < gated < 900
+
+
+def _batch_both(cfg, seeds):
+    from ddmr_mj.sim.plant import BatchPlant
+
+    setup = prepare(eight(), cfg, robots=len(seeds))
+    models = [perturb(RunConfig(**{**cfg.__dict__, "seed": s}).robot_factors(),
+                      cfg.model).model for s in seeds]
+    out = []
+    for flag in (True, False):
+        streams = Streams.draw(setup, cfg, seeds)
+        out.append(closed_loop(setup, cfg, BatchPlant(models, nthread=1), streams,
+                               record_qpos=False, compiled=flag))
+    return out
+
+
+def test_a_compiled_batch_gives_the_python_loops_bits_and_each_robot_its_own(monkeypatch):
+    taken = []
+    real = compiled_loop.run
+    monkeypatch.setattr(compiled_loop, "run", lambda *a: taken.append(real(*a)) or taken[-1])
+    cfg = RunConfig(estimator="ekf", perturb=True, duration=3.0)
+    fast, slow = _batch_both(cfg, [0, 1, 2])
+    assert len(taken) == 1 and taken[0] is not None
+    for name in _FIELDS:
+        if name != "qpos":
+            assert getattr(fast, name).tobytes() == getattr(slow, name).tobytes(), name
+    alone = _both(RunConfig(**{**cfg.__dict__, "seed": 1}))[0]
+    assert fast.est_pose[1].tobytes() == alone.est_pose[0].tobytes()
+
+
+def test_a_batch_robot_that_diverges_hands_the_batch_to_the_python_loop(nan_into_robot,
+                                                                         monkeypatch):
+    # Robot 1's state NaN after 0.6 s: the compiled batch hands back, and the Python loop
+    # (on a fresh batch, where the same thing happens) marks it and runs the others whole.
+    taken = []
+    real = compiled_loop.run
+    monkeypatch.setattr(compiled_loop, "run", lambda *a: taken.append(real(*a)) or taken[-1])
+    nan_into_robot(1, 60)
+    cfg = RunConfig(estimator="ekf", perturb=True, duration=2.0)
+    fast, slow = _batch_both(cfg, [0, 1, 2])
+    assert taken == [None]
+    assert fast.diverged_at.tolist() == slow.diverged_at.tolist() == [-1, 30, -1]
+    for name in ("true_pose", "est_pose", "voltage", "nis"):
+        assert getattr(fast, name).tobytes() == getattr(slow, name).tobytes(), name

@@ -323,6 +323,24 @@ def test_the_default_disturbance_is_a_tenth_of_the_friction_limited_wheel_torque
     assert np.std(tau) == pytest.approx(cfg.std_nm, rel=0.03)
 
 
+def test_the_disturbance_is_its_first_order_recursion_bit_for_bit():
+    # tau_k = a tau_{k-1} + w_k, from a stationary start, as documented; the sampler
+    # filters the whole sequence at once and must make exactly these operations.
+    import math
+
+    from ddmr_mj.model.perturbation import DisturbanceConfig
+
+    cfg = DisturbanceConfig(std_nm=0.02, cutoff_hz=2.0)
+    tau = cfg.sample(np.random.default_rng(5), 3000, 0.01, 4)
+    rng = np.random.default_rng(5)
+    a = math.exp(-2.0 * math.pi * 2.0 * 0.01)
+    w = rng.standard_normal((3000, 4)) * (0.02 * math.sqrt(1.0 - a * a))
+    state = rng.standard_normal(4) * 0.02
+    for k in range(3000):
+        state = a * state + w[k]
+        assert tau[k].tobytes() == state.tobytes(), k
+
+
 def test_the_loop_applies_the_pre_drawn_torques_and_the_whole_physics_period(model):
     """Bugs: the loop applying 0.1 tau_d, and 9 ms of physics per 10 ms tick."""
     cfg = RunConfig(estimator="truth", duration=2.0, perturb=True, seed=2)

@@ -40,6 +40,8 @@ from numba.extending import intrinsic
  BIAS_WALK, GYRO_VAR, ACCEL_VAR, GATE_GYRO, GATE_ACCEL) = range(14)
 #: What :func:`ekf_step` returns: done, or the inverse needs scipy's other path.
 DONE, NEEDS_SCIPY = 0, 1
+#: Floats of work space :func:`ekf_step` takes.
+WORKSPACE = 1015
 
 
 @intrinsic
@@ -55,34 +57,79 @@ def fma(typingctx, a, b, c):
 
 
 @numba.njit(cache=True)
+def _lanes(a, b, out, i, lane_cols):
+    """Row ``i``'s first ``lane_cols`` entries, in OpenBLAS's four lanes (:func:`gemm`)."""
+    kk = a.shape[1]
+    for j in range(lane_cols):
+        s0 = s1 = s2 = s3 = 0.0
+        q = 0
+        while q + 4 <= kk:
+            s0 = fma(a[i, q], b[q, j], s0)
+            s1 = fma(a[i, q + 1], b[q + 1, j], s1)
+            s2 = fma(a[i, q + 2], b[q + 2, j], s2)
+            s3 = fma(a[i, q + 3], b[q + 3, j], s3)
+            q += 4
+        while q < kk:
+            s0 = fma(a[i, q], b[q, j], s0)
+            q += 1
+        out[i, j] = (s0 + s1) + (s2 + s3)
+
+
+@numba.njit(cache=True)
+def _rows(a, b, out, i0, i1, first):
+    """Rows ``i0 .. i1 - 1`` from column ``first`` on, each entry summed in order of the
+    inner index (fused), two rows and four columns side by side."""
+    kk, n = a.shape[1], b.shape[1]
+    i = i0
+    while i + 2 <= i1:
+        j = first
+        while j + 4 <= n:
+            c0 = c1 = c2 = c3 = d0 = d1 = d2 = d3 = 0.0
+            for q in range(kk):
+                ai, ak = a[i, q], a[i + 1, q]
+                b0, b1, b2, b3 = b[q, j], b[q, j + 1], b[q, j + 2], b[q, j + 3]
+                c0, c1, c2, c3 = fma(ai, b0, c0), fma(ai, b1, c1), fma(ai, b2, c2), fma(ai, b3, c3)
+                d0, d1, d2, d3 = fma(ak, b0, d0), fma(ak, b1, d1), fma(ak, b2, d2), fma(ak, b3, d3)
+            out[i, j], out[i, j + 1], out[i, j + 2], out[i, j + 3] = c0, c1, c2, c3
+            out[i + 1, j], out[i + 1, j + 1], out[i + 1, j + 2], out[i + 1, j + 3] = d0, d1, d2, d3
+            j += 4
+        while j < n:
+            c0 = d0 = 0.0
+            for q in range(kk):
+                c0, d0 = fma(a[i, q], b[q, j], c0), fma(a[i + 1, q], b[q, j], d0)
+            out[i, j], out[i + 1, j] = c0, d0
+            j += 1
+        i += 2
+    if i < i1:
+        for j in range(first, n):
+            acc = 0.0
+            for q in range(kk):
+                acc = fma(a[i, q], b[q, j], acc)
+            out[i, j] = acc
+
+
+@numba.njit(cache=True)
 def gemm(a, b, out):
     """``out = a @ b``, each entry summed as OpenBLAS sums it (the module doc), for the
     shapes the filter uses: both sides 2 or more, the inner dimension 11 or less (others,
-    a vector above all, OpenBLAS sums otherwise)."""
+    a vector above all, OpenBLAS sums otherwise). ``b`` C-contiguous is the fast case."""
     m, kk = a.shape
     n = b.shape[1]
-    lane_row = m - 1 if m % 2 == 1 and kk >= 8 else -1
-    lane_cols = 8 * (n // 8)
-    for i in range(m):
-        for j in range(n):
-            if i == lane_row and j < lane_cols:
-                s0 = s1 = s2 = s3 = 0.0
-                q = 0
-                while q + 4 <= kk:
-                    s0 = fma(a[i, q], b[q, j], s0)
-                    s1 = fma(a[i, q + 1], b[q + 1, j], s1)
-                    s2 = fma(a[i, q + 2], b[q + 2, j], s2)
-                    s3 = fma(a[i, q + 3], b[q + 3, j], s3)
-                    q += 4
-                while q < kk:
-                    s0 = fma(a[i, q], b[q, j], s0)
-                    q += 1
-                out[i, j] = (s0 + s1) + (s2 + s3)
-            else:
-                acc = 0.0
-                for q in range(kk):
-                    acc = fma(a[i, q], b[q, j], acc)
-                out[i, j] = acc
+    if m % 2 == 1 and kk >= 8:  # the last row: its first 8 (n // 8) entries in lanes
+        _rows(a, b, out, 0, m - 1, 0)
+        _lanes(a, b, out, m - 1, 8 * (n // 8))
+        _rows(a, b, out, m - 1, m, 8 * (n // 8))
+    else:
+        _rows(a, b, out, 0, m, 0)
+
+
+@numba.njit(cache=True)
+def _transposed(a, out):
+    """``a.T`` into ``out`` (C-contiguous), for :func:`gemm`'s fast case."""
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            out[j, i] = a[i, j]
+    return out
 
 
 @numba.njit(cache=True)
@@ -130,9 +177,9 @@ def _column(d_dd, d_mid, d_lat, dd, lat, c, sn):
 
 
 @numba.njit(cache=True)
-def linearise(k, x, dr, dl, x_out, f, q, g, gq):
+def linearise(k, x, dr, dl, x_out, f, q, g, gq, t5):
     """:meth:`NavModel.linearise` of one robot: ``f(x, u)`` into ``x_out``, F into ``f``,
-    Q into ``q`` (``g``, ``gq``: (11, 5) work arrays). ``k``: :func:`constants`."""
+    Q into ``q`` (``g``, ``gq``, ``t5``: (11, 5) work arrays). ``k``: :func:`constants`."""
     ts, l_eff, sideslip = k[TS], k[HALF_TRACK], k[SIDESLIP]
     # NavModel._increments (slip 0.0, along 0.0), then _parts
     drr = dr + x[8] * dr
@@ -186,31 +233,36 @@ def linearise(k, x, dr, dl, x_out, f, q, g, gq):
     for i in range(11):
         for j in range(5):
             gq[i, j] = g[i, j] * qu[j]
-    gemm(gq, g.T, q)
+    gemm(gq, _transposed(g, t5.reshape((5, 11))), q)
     q[4, 4] += k[BIAS_WALK]
 
 
 @numba.njit(cache=True)
 def ekf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, update, x_out, p_out,
-             info):
+             info, ws):
     """One step of :class:`filters.EKF` (with the accelerometer) for one robot.
 
     ``k``: :func:`constants`; ``consider``: (11,) True for a consider state; ``accel_turn``:
     the accelerometer's turn term; ``x (11,)``, ``p (11, 11)`` the prior. Writes the
     posterior into ``x_out``, ``p_out`` and ``(nis_gyro, nis_accel, z_gyro, z_accel,
-    gated_gyro, gated_accel)`` into ``info``; returns :data:`DONE`, or :data:`NEEDS_SCIPY`
-    (nothing usable written: run the NumPy filter instead).
+    gated_gyro, gated_accel)`` into ``info`` (``ws``: :data:`WORKSPACE` floats of work
+    space); returns :data:`DONE`, or :data:`NEEDS_SCIPY` (nothing usable written: run the
+    NumPy filter instead).
     """
     ts = k[TS]
-    f = np.empty((11, 11))
-    q = np.empty((11, 11))
-    g = np.empty((11, 5))
-    gq = np.empty((11, 5))
-    w = np.empty((11, 11))
-    pp = np.empty((11, 11))
-    linearise(k, x, dr, dl, x_out, f, q, g, gq)
+    f, q = ws[0:121].reshape((11, 11)), ws[121:242].reshape((11, 11))
+    w, pp = ws[242:363].reshape((11, 11)), ws[363:484].reshape((11, 11))
+    t11, kh = ws[484:605].reshape((11, 11)), ws[605:726].reshape((11, 11))
+    g, gq = ws[726:781].reshape((11, 5)), ws[781:836].reshape((11, 5))
+    t5 = ws[836:891].reshape((11, 5))
+    h, ht = ws[891:913].reshape((2, 11)), ws[913:935].reshape((11, 2))
+    pht, gain = ws[935:957].reshape((11, 2)), ws[957:979].reshape((11, 2))
+    kr = ws[979:1001].reshape((11, 2))
+    s, s_inv = ws[1001:1005].reshape((2, 2)), ws[1005:1009].reshape((2, 2))
+    r, y = ws[1009:1013].reshape((2, 2)), ws[1013:1015]
+    linearise(k, x, dr, dl, x_out, f, q, g, gq, t5)
     gemm(f, p, w)  # filterpy's predict: (F P) F' + Q
-    gemm(w, f.T, pp)
+    gemm(w, _transposed(f, t11), pp)
     for i in range(11):
         for j in range(11):
             pp[i, j] += q[i, j]
@@ -219,9 +271,8 @@ def ekf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, update, x_out
         p_out[:, :] = pp
         return DONE
     v_enc = 0.5 * (dr + dl) / ts
-    y = np.empty(2)
     y[0] = gyro - ((1.0 + x_out[7]) * x_out[3] + x_out[4])
-    h = np.zeros((2, 11))
+    h[:, :] = 0.0
     h[0, 4] = h[1, 9] = 1.0
     h[0, 3] = 1.0 + x_out[7]
     h[0, 7] = x_out[3]
@@ -230,14 +281,12 @@ def ekf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, update, x_out
     h[1, 5] = ka * v_enc * x_out[3]
     h[1, 10] = x_out[5] * v_enc * x_out[3]
     y[1] = accel_y - (ka * x_out[5] * v_enc * x_out[3] + x_out[9])
-    r = np.zeros((2, 2))
+    r[:, :] = 0.0
     r[0, 0], r[1, 1] = k[GYRO_VAR], k[ACCEL_VAR]
     if accel_turn:
         turn = accel_turn * x_out[3]
         r[1, 1] = k[ACCEL_VAR] + turn * turn
-    pht = np.empty((11, 2))
-    s = np.empty((2, 2))
-    gemm(pp, h.T, pht)
+    gemm(pp, _transposed(h, ht), pht)
     gemm(h, pht, s)
     for i in range(2):
         for j in range(2):
@@ -254,31 +303,27 @@ def ekf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, update, x_out
         if gated1:
             h[1, :] = 0.0
             y[1] = 0.0
-        gemm(pp, h.T, pht)
+        gemm(pp, _transposed(h, ht), pht)
         gemm(h, pht, s)
         for i in range(2):
             for j in range(2):
                 s[i, j] += r[i, j]
-    s_inv = np.empty((2, 2))
     if not _inv2(s[0, 0], s[0, 1], s[1, 0], s[1, 1], s_inv):
         return NEEDS_SCIPY
-    gain = np.empty((11, 2))
     gemm(pht, s_inv, gain)
     for i in range(11):
         if consider[i]:
             gain[i, 0] = gain[i, 1] = 0.0
     for i in range(11):  # x + K y: OpenBLAS's gemv sums the two products as fma(k0, y0, k1 y1)
         x_out[i] = x_out[i] + fma(gain[i, 0], y[0], gain[i, 1] * y[1])
-    kh = np.empty((11, 11))
     gemm(gain, h, kh)
     for i in range(11):
         for j in range(11):
             kh[i, j] = (1.0 if i == j else 0.0) - kh[i, j]  # I - K H
     gemm(kh, pp, w)
-    gemm(w, kh.T, p_out)
-    kr = np.empty((11, 2))
+    gemm(w, _transposed(kh, t11), p_out)
     gemm(gain, r, kr)
-    gemm(kr, gain.T, w)
+    gemm(kr, _transposed(gain, h), w)
     for i in range(11):
         for j in range(11):
             p_out[i, j] += w[i, j]
@@ -302,13 +347,13 @@ def constants(model) -> np.ndarray:
 
 @numba.njit(cache=True)
 def ekf_batch(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, update, x_out, p_out,
-              info):
+              info, ws):
     """:func:`ekf_step` on each robot of ``x (n, 11)``, ``p (n, 11, 11)`` (inputs and
     ``accel_turn`` (n,)); returns :data:`NEEDS_SCIPY` if any robot does (then nothing
     written is to be used)."""
     for i in range(x.shape[0]):
         if ekf_step(k, consider, accel_turn[i], x[i], p[i], dr[i], dl[i], gyro[i],
-                    accel_y[i], update, x_out[i], p_out[i], info[i]) != DONE:
+                    accel_y[i], update, x_out[i], p_out[i], info[i], ws) != DONE:
             return NEEDS_SCIPY
     return DONE
 
@@ -325,6 +370,7 @@ class Kernel:
         self.x, self.p, self.info = np.empty(11), np.empty((11, 11)), np.zeros(6)
         self.xs, self.ps = np.empty((n, 11)), np.empty((n, 11, 11))
         self.infos = np.zeros((n, 6))
+        self.ws = np.empty(WORKSPACE)
 
     def batch(self, x, p, dr, dl, gyro, accel_y, update) -> bool:
         """Every robot's step into ``self.xs``, ``self.ps``, ``self.infos``; False if the
@@ -335,11 +381,11 @@ class Kernel:
         return ekf_batch(
             self.constants, self.consider, self.turns, np.ascontiguousarray(x),
             np.ascontiguousarray(p), dr, dl, gyro, accel_y, update, self.xs, self.ps,
-            self.infos) == DONE
+            self.infos, self.ws) == DONE
 
     def step(self, i, x, p, dr, dl, gyro, accel_y, update) -> bool:
         """Robot ``i``'s step into ``self.x``, ``self.p``, ``self.info``; False if the NumPy
         filter must make it (:data:`NEEDS_SCIPY`)."""
         turn = self.turn if np.ndim(self.turn) == 0 else self.turn[i]
         return ekf_step(self.constants, self.consider, float(turn), x, p, dr, dl, gyro,
-                        accel_y, update, self.x, self.p, self.info) == DONE
+                        accel_y, update, self.x, self.p, self.info, self.ws) == DONE

@@ -392,9 +392,9 @@ class DisturbanceConfig:
         start."""
         a = math.exp(-2.0 * math.pi * self.cutoff_hz * dt)
         w = rng.standard_normal((n, wheels)) * (self.std_nm * math.sqrt(1.0 - a * a))
-        out = np.empty((n, wheels))
         state = rng.standard_normal(wheels) * self.std_nm
-        for k in range(n):
-            state = a * state + w[k]
-            out[k] = state
-        return out
+        # out[k] = a out[k-1] + w[k] from out[-1] = state: lfilter's first-order recursion
+        # makes exactly these IEEE operations (a test checks it), without a Python loop.
+        import scipy.signal
+
+        return scipy.signal.lfilter([1.0], [1.0, -a], w, axis=0, zi=(a * state)[None])[0]

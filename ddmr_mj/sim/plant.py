@@ -154,6 +154,19 @@ class BatchPlant:
         self._ctrl, self._qfrc = b.bind("ctrl"), b.bind("qfrc_applied")
         self._sens = b.bind("sensordata")
         self._act = self.index.actuator.tolist()
+        self.nthread = nthread
+
+    def fresh(self) -> BatchPlant:
+        """The same robots on a new batch, as this plant was made."""
+        return BatchPlant(self.models, nthread=self.nthread)
+
+    @property
+    def ctrl(self) -> np.ndarray:
+        return self._ctrl
+
+    @property
+    def qfrc_applied(self) -> np.ndarray:
+        return self._qfrc
 
     @property
     def qpos0(self) -> np.ndarray:
