@@ -133,9 +133,11 @@ def _transposed(a, out):
 
 
 @numba.njit(cache=True)
-def _inv2(a, b, c, d, out):
-    """:func:`filters.inv2` into ``out``, with scipy's diagonal and triangular paths; False
-    where scipy would factor a symmetric matrix that is not positive definite."""
+def inv2_into(a, b, c, d, out):
+    """``scipy.linalg.inv([[a, b], [c, d]])`` into ``out``, its bits (:func:`~ddmr_mj.
+    estimation.filters.inv2`): the diagonal and triangular paths, Cholesky for a symmetric
+    positive definite matrix, LU with partial pivoting for any other; False where scipy
+    would find a symmetric matrix not positive definite (``out`` then unused)."""
     if b == 0.0 or c == 0.0:  # scipy: diagonal, or triangular (LAPACK trtri)
         i11, i22 = 1.0 / a, 1.0 / d
         out[0, 0], out[1, 1] = i11, i22
@@ -308,7 +310,7 @@ def ekf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, update, x_out
         for i in range(2):
             for j in range(2):
                 s[i, j] += r[i, j]
-    if not _inv2(s[0, 0], s[0, 1], s[1, 0], s[1, 1], s_inv):
+    if not inv2_into(s[0, 0], s[0, 1], s[1, 0], s[1, 1], s_inv):
         return NEEDS_SCIPY
     gemm(pht, s_inv, gain)
     for i in range(11):

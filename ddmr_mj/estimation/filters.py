@@ -257,38 +257,18 @@ def inv2(s: np.ndarray) -> np.ndarray:
     """``scipy.linalg.inv(s)`` of one 2 x 2 matrix, the same bits, in a tenth of the time.
 
     scipy (1.15 and later) inverts a symmetric positive definite matrix by Cholesky
-    (LAPACK potrf, potri) and any other by LU with partial pivoting (getrf, getri); for a
-    2 x 2 matrix each is a handful of IEEE operations, written out here in LAPACK's order
-    (OpenBLAS scales by a reciprocal where it divides). A test checks the bits against
-    scipy on thousands of matrices of both kinds. A matrix with a zero off-diagonal entry
-    (scipy then takes a diagonal or triangular path), or a symmetric one that is not
-    positive definite, goes to scipy itself.
+    (LAPACK potrf, potri), any other by LU with partial pivoting (getrf, getri), a diagonal
+    or triangular one by its own path; for a 2 x 2 matrix each is a handful of IEEE
+    operations, written out in LAPACK's order by
+    :func:`ddmr_mj.estimation.compiled.inv2_into` (OpenBLAS scales by a reciprocal where it
+    divides). A test checks the bits against scipy on thousands of matrices of every kind.
+    A symmetric matrix that is not positive definite goes to scipy itself.
     """
+    from ddmr_mj.estimation.compiled import inv2_into  # numba: imported on first use
+
     (a, b), (c, d) = s.tolist()
-    if b == 0.0 or c == 0.0:
-        return scipy.linalg.inv(s)
-    if b == c:
-        if not a > 0.0:
-            return scipy.linalg.inv(s)
-        u11 = math.sqrt(a)
-        u12 = b * (1.0 / u11)
-        rest = d - u12 * u12
-        if not rest > 0.0:
-            return scipy.linalg.inv(s)
-        i11, i22 = 1.0 / u11, 1.0 / math.sqrt(rest)
-        i12 = (i11 * u12) * (-i22)
-        off = i12 * i22
-        return np.array([[i11 * i11 + i12 * i12, off], [off, i22 * i22]])
-    swap = abs(c) > abs(a)
-    if swap:
-        a, b, c, d = c, d, a, b
-    lower = c * (1.0 / a)
-    i11, i22 = 1.0 / a, 1.0 / (d - lower * b)
-    i12 = (i11 * b) * (-i22)
-    m11, m21 = i11 - i12 * lower, -(i22 * lower)
-    if swap:
-        return np.array([[i12, m11], [i22, m21]])
-    return np.array([[m11, i12], [m21, i22]])
+    out = np.empty((2, 2))
+    return out if inv2_into(a, b, c, d, out) else scipy.linalg.inv(s)
 
 
 class EKF(NavFilter):

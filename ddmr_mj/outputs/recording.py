@@ -212,7 +212,7 @@ class Recorder:
             b = _with_z(pose[js, :2], PATH_Z[name])
             strips = np.stack([a, b], axis=1)  # (n, 2 points, 3)
             self.rec.send_columns(f"world/paths/{name}", indexes=[t],
-                                  columns=rr.LineStrips3D.columns(strips=list(strips))
+                                  columns=rr.LineStrips3D.columns(strips=strips)
                                   .partition(np.ones(len(js), dtype=int)))
 
     def _gates(self, trace, j0: int, j1: int, t_hl: rr.TimeColumn) -> None:
