@@ -16,6 +16,23 @@ from ddmr_mj.model.calibration import Calibration  # noqa: E402
 from ddmr_mj.model.robot import NominalParameters, load_model  # noqa: E402
 from ddmr_mj.study import calibrate  # noqa: E402
 
+
+def pytest_sessionstart(session):
+    """numba's cache of a compiled function is kept while its own file is unchanged, even
+    when a kernel it calls in another module changed (ddmr_mj.core.blas under the EKF and
+    the gain recursion): a stale cache would test old code. The package's cache is cleared
+    once, before the workers start, so that the suite compiles what is there."""
+    if hasattr(session.config, "workerinput"):  # an xdist worker: the controller did it
+        return
+    import pathlib
+
+    import ddmr_mj
+
+    for pattern in ("*.nbi", "*.nbc"):
+        for path in pathlib.Path(ddmr_mj.__file__).parent.rglob(pattern):
+            path.unlink(missing_ok=True)
+
+
 _approx = pytest.approx
 
 

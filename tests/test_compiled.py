@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from ddmr_mj.control.trajectories import eight, square
-from ddmr_mj.estimation import compiled
+from ddmr_mj.core import blas
 from ddmr_mj.estimation.gates import GateConfig
 from ddmr_mj.model.perturbation import perturb
 from ddmr_mj.sensing.sensors import SensorConfig
@@ -126,10 +126,10 @@ def test_each_product_is_numpys_bit_for_bit(sa, sb):
     out = np.empty((sa[0], sb[1]))
     for _ in range(300):
         a, b = rng.standard_normal(sa), rng.standard_normal(sb)
-        compiled.gemm(a, b, out)
+        blas.gemm(a, b, out)
         assert out.tobytes() == np.dot(a, b).tobytes()
         bt = np.ascontiguousarray(b.T)
-        compiled.gemm(a, bt.T, out)  # a transposed operand, as F P F' passes F'
+        blas.gemm(a, bt.T, out)  # a transposed operand, as F P F' passes F'
         assert out.tobytes() == np.dot(a, bt.T).tobytes()
 
 
@@ -204,3 +204,40 @@ def test_a_batch_robot_that_diverges_hands_the_batch_to_the_python_loop(nan_into
     assert fast.diverged_at.tolist() == slow.diverged_at.tolist() == [-1, 30, -1]
     for name in ("true_pose", "est_pose", "voltage", "nis"):
         assert getattr(fast, name).tobytes() == getattr(slow, name).tobytes(), name
+
+
+def test_the_2x2_solve_is_lapacks_bit_for_bit():
+    rng = np.random.default_rng(3)
+    out = np.empty((2, 3))
+    a = rng.standard_normal((3000, 2, 2)) * 10.0 ** rng.uniform(-4, 4, (3000, 1, 1))
+    a[::7, 1, 0] = a[::7, 0, 0]  # a tie of the pivots keeps the first row
+    a[::11, 1, 0] = -a[::11, 0, 0]
+    for m in a:
+        b = rng.standard_normal((2, 3))
+        blas.solve2(m, b, out)
+        assert out.tobytes() == np.linalg.solve(m, b).tobytes()
+
+
+@pytest.mark.parametrize("path", ["eight", "flower", "square"])
+def test_the_compiled_gain_recursion_is_numpys_bit_for_bit(path):
+    # The NumPy recursion gain_schedule ran before it was compiled, as the reference.
+    from ddmr_mj.control import highlevel
+    from ddmr_mj.control.trajectories import BUILTIN
+
+    cfg = RunConfig(duration=40.0)
+    setup = prepare(BUILTIN[path](), cfg)
+    conf, ts, d = cfg.highlevel, setup.ts, setup.params.d
+    got = highlevel.gain_schedule(setup.ref.theta, setup.u_d, ts, d, conf)
+    q, r, n = conf.q, conf.r, len(setup.u_d)
+    fx, fu = highlevel.error_model(setup.ref.theta, setup.u_d, ts, d)
+    _, p = highlevel._dare_gain(*highlevel._regularised(
+        setup.ref.theta[n - 1], setup.u_d[-1, 0], setup.u_d[-1, 1], ts, d, conf.v_reg), q, r)
+    want = np.empty((n, 2, 3))
+    for k in range(n - 1, -1, -1):
+        a, b = fx[k], fu[k]
+        pb = np.dot(p, b)
+        kk = np.linalg.solve(r + np.dot(b.T, pb), np.dot(pb.T, a))
+        p = q + np.dot(np.dot(a.T, p), a - np.dot(b, kk))
+        p = 0.5 * (p + p.T)
+        want[k] = kk
+    assert n == 2000 and got.tobytes() == want.tobytes()

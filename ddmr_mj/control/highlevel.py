@@ -90,15 +90,6 @@ def _regularised(theta, v, w, ts, d, v_reg):
     return guidance_jacobians(theta, v, w, ts, d)
 
 
-try:  # numpy's own solve kernel, which np.linalg.solve wraps in argument checks
-    from numpy.linalg import _umath_linalg
-
-    def _solve(a, b):
-        return _umath_linalg.solve(a, b, signature="dd->d")
-except ImportError:  # pragma: no cover - a numpy without it
-    _solve = np.linalg.solve
-
-
 def _dare_gain(fx, fu, q, r):
     p = scipy.linalg.solve_discrete_are(fx, fu, q, r)
     k = np.linalg.solve(r + fu.T @ p @ fu, fu.T @ p @ fx)
@@ -117,18 +108,12 @@ def gain_schedule(ref_theta: np.ndarray, u_d: np.ndarray, ts: float, d: float,
     fxt, fut = _regularised(ref_theta[n - 1], u_d[-1, 0], u_d[-1, 1], ts, d, config.v_reg)
     _, p = _dare_gain(fxt, fut, q, r)
     gains = np.empty((n, 2, 3))
-    # np.dot and the solve gufunc are what ``@`` and np.linalg.solve compute, the same
-    # bits, without their per-call checks: the recursion is 6,000 small steps on a 120 s
-    # run, and they halve its cost (0.2 -> 0.12 s).
-    dot = np.dot
-    fx_t, fu_t = fx.transpose(0, 2, 1), fu.transpose(0, 2, 1)
-    for k in range(n - 1, -1, -1):
-        a, b = fx[k], fu[k]
-        pb = dot(p, b)
-        kk = _solve(r + dot(fu_t[k], pb), dot(pb.T, a))
-        p = q + dot(dot(fx_t[k], p), a - dot(b, kk))
-        p = 0.5 * (p + p.T)
-        gains[k] = kk
+    # The recursion is 6,000 small steps on a 120 s run: compiled, NumPy's bits, 0.08 ->
+    # 0.002 s (ddmr_mj.control.gain_kernel; numba imported by the first schedule made).
+    from ddmr_mj.control.gain_kernel import recursion
+
+    recursion(np.ascontiguousarray(fx, dtype=float), np.ascontiguousarray(fu, dtype=float),
+              q, r, np.array(p, dtype=float), gains)
     if not np.isfinite(gains).all():
         raise np.linalg.LinAlgError("the gain recursion met a singular matrix")
     return gains

@@ -10,19 +10,12 @@ exactly what it computes alone.
 **The same bits as NumPy.** Every scalar expression is the Python one, term for term (numba,
 without fast-math, neither fuses nor reorders IEEE operations, and its ``sin``, ``cos`` and
 ``sqrt`` are the C library's, as NumPy's are here). The matrix products are where NumPy
-calls BLAS: :func:`gemm` sums each entry in the order OpenBLAS's kernels do, measured on
-this machine's NumPy (OpenBLAS 0.3.31, its Haswell kernels, which it also runs on AMD Zen):
-fused multiply-adds in order of the inner index, except the last row of a matrix with an
-odd number of rows, whose first ``8 (n // 8)`` columns OpenBLAS sums in four lanes when the
-inner dimension is 8 or more (the inner index modulo 4 over whole blocks of four, the rest
-into the first lane, then ``(l0 + l1) + (l2 + l3)``); a product with a two-element vector,
-``a0 x0 + a1 x1``, is ``fma(a0, x0, a1 x1)``. A test compares each product with NumPy's on
-random matrices of every shape used, and the compiled filter with the NumPy one on a whole
-stream; on a machine whose BLAS sums otherwise the two differ in the last bits and the test
-says so. The innovation covariance's inverse is :func:`~ddmr_mj.estimation.filters.inv2`'s
-(scipy's bits, with scipy's diagonal and triangular paths); where scipy would factor a
-symmetric matrix that is not positive definite, the step reports it and the caller runs the
-NumPy filter.
+calls BLAS: :func:`ddmr_mj.core.blas.gemm` sums each entry in OpenBLAS's order, and a
+product with a two-element vector, ``a0 x0 + a1 x1``, is OpenBLAS's ``fma(a0, x0, a1 x1)``.
+A test compares the compiled filter with the NumPy one on a whole stream. The innovation
+covariance's inverse is scipy's bits (:func:`inv2_into`: its diagonal and triangular
+paths, Cholesky, LU); where scipy would factor a symmetric matrix that is not positive
+definite, the step reports it and the caller runs the NumPy filter.
 """
 
 from __future__ import annotations
@@ -31,9 +24,8 @@ import math
 
 import numba
 import numpy as np
-from llvmlite import ir
-from numba.core import types
-from numba.extending import intrinsic
+
+from ddmr_mj.core.blas import _transposed, fma, gemm
 
 #: Indices into the constants vector :func:`constants` builds.
 (TS, HALF_TRACK, SIDESLIP, SIDESLIP_DEV, SLIP_REL, SLIP_FLOOR, ENC_VAR, DIST_LAT, DIST_ALONG,
@@ -42,94 +34,6 @@ from numba.extending import intrinsic
 DONE, NEEDS_SCIPY = 0, 1
 #: Floats of work space :func:`ekf_step` takes.
 WORKSPACE = 1015
-
-
-@intrinsic
-def fma(typingctx, a, b, c):
-    """``a b + c`` rounded once (LLVM's fma: the CPU's instruction, or its exact emulation)."""
-    sig = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, signature, args):
-        d = ir.DoubleType()
-        fn = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
-        return builder.call(fn, args)
-    return sig, codegen
-
-
-@numba.njit(cache=True)
-def _lanes(a, b, out, i, lane_cols):
-    """Row ``i``'s first ``lane_cols`` entries, in OpenBLAS's four lanes (:func:`gemm`)."""
-    kk = a.shape[1]
-    for j in range(lane_cols):
-        s0 = s1 = s2 = s3 = 0.0
-        q = 0
-        while q + 4 <= kk:
-            s0 = fma(a[i, q], b[q, j], s0)
-            s1 = fma(a[i, q + 1], b[q + 1, j], s1)
-            s2 = fma(a[i, q + 2], b[q + 2, j], s2)
-            s3 = fma(a[i, q + 3], b[q + 3, j], s3)
-            q += 4
-        while q < kk:
-            s0 = fma(a[i, q], b[q, j], s0)
-            q += 1
-        out[i, j] = (s0 + s1) + (s2 + s3)
-
-
-@numba.njit(cache=True)
-def _rows(a, b, out, i0, i1, first):
-    """Rows ``i0 .. i1 - 1`` from column ``first`` on, each entry summed in order of the
-    inner index (fused), two rows and four columns side by side."""
-    kk, n = a.shape[1], b.shape[1]
-    i = i0
-    while i + 2 <= i1:
-        j = first
-        while j + 4 <= n:
-            c0 = c1 = c2 = c3 = d0 = d1 = d2 = d3 = 0.0
-            for q in range(kk):
-                ai, ak = a[i, q], a[i + 1, q]
-                b0, b1, b2, b3 = b[q, j], b[q, j + 1], b[q, j + 2], b[q, j + 3]
-                c0, c1, c2, c3 = fma(ai, b0, c0), fma(ai, b1, c1), fma(ai, b2, c2), fma(ai, b3, c3)
-                d0, d1, d2, d3 = fma(ak, b0, d0), fma(ak, b1, d1), fma(ak, b2, d2), fma(ak, b3, d3)
-            out[i, j], out[i, j + 1], out[i, j + 2], out[i, j + 3] = c0, c1, c2, c3
-            out[i + 1, j], out[i + 1, j + 1], out[i + 1, j + 2], out[i + 1, j + 3] = d0, d1, d2, d3
-            j += 4
-        while j < n:
-            c0 = d0 = 0.0
-            for q in range(kk):
-                c0, d0 = fma(a[i, q], b[q, j], c0), fma(a[i + 1, q], b[q, j], d0)
-            out[i, j], out[i + 1, j] = c0, d0
-            j += 1
-        i += 2
-    if i < i1:
-        for j in range(first, n):
-            acc = 0.0
-            for q in range(kk):
-                acc = fma(a[i, q], b[q, j], acc)
-            out[i, j] = acc
-
-
-@numba.njit(cache=True)
-def gemm(a, b, out):
-    """``out = a @ b``, each entry summed as OpenBLAS sums it (the module doc), for the
-    shapes the filter uses: both sides 2 or more, the inner dimension 11 or less (others,
-    a vector above all, OpenBLAS sums otherwise). ``b`` C-contiguous is the fast case."""
-    m, kk = a.shape
-    n = b.shape[1]
-    if m % 2 == 1 and kk >= 8:  # the last row: its first 8 (n // 8) entries in lanes
-        _rows(a, b, out, 0, m - 1, 0)
-        _lanes(a, b, out, m - 1, 8 * (n // 8))
-        _rows(a, b, out, m - 1, m, 8 * (n // 8))
-    else:
-        _rows(a, b, out, 0, m, 0)
-
-
-@numba.njit(cache=True)
-def _transposed(a, out):
-    """``a.T`` into ``out`` (C-contiguous), for :func:`gemm`'s fast case."""
-    for i in range(a.shape[0]):
-        for j in range(a.shape[1]):
-            out[j, i] = a[i, j]
-    return out
 
 
 @numba.njit(cache=True)
