@@ -3,8 +3,8 @@
 :func:`ddmr_mj.control.highlevel.gain_schedule`'s loop, step for step: the products in
 OpenBLAS's order (:func:`ddmr_mj.core.blas.gemm`), LAPACK's 2 x 2 solve
 (:func:`ddmr_mj.core.blas.solve2`) and the same elementwise sums. A 120 s reference is
-6,000 steps, about 0.12 s in NumPy (most of a cold run's set-up); a test compares the two
-bit for bit on the shipped paths.
+6,000 steps: 0.002 s compiled, 0.08 s in NumPy calls; a test compares the two bit for bit
+on the shipped paths.
 """
 
 from __future__ import annotations

@@ -108,7 +108,7 @@ def gain_schedule(ref_theta: np.ndarray, u_d: np.ndarray, ts: float, d: float,
     fxt, fut = _regularised(ref_theta[n - 1], u_d[-1, 0], u_d[-1, 1], ts, d, config.v_reg)
     _, p = _dare_gain(fxt, fut, q, r)
     gains = np.empty((n, 2, 3))
-    # The recursion is 6,000 small steps on a 120 s run: compiled, NumPy's bits, 0.08 ->
+    # The recursion is 6,000 small steps on a 120 s run: compiled, with NumPy's bits, in
     # 0.002 s (ddmr_mj.control.gain_kernel; numba imported by the first schedule made).
     from ddmr_mj.control.gain_kernel import recursion
 

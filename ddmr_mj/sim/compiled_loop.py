@@ -1,8 +1,8 @@
 """The closed loop compiled with numba, for the default stages: the same steps as
 :func:`ddmr_mj.sim.simulation.closed_loop`, in the same order, with the same bits.
 
-The Python loop costs about 160 µs a control step around 80 µs of physics (docs/speed.md,
-"The loop's profile"), nearly all of it the interpreter and NumPy's per-call overhead.
+In the Python loop the interpreter and NumPy's per-call overhead cost more than the physics
+they drive (docs/speed.md).
 Here each stage of a control step is compiled (:mod:`numba`) for the stages most runs use:
 the EKF family with its accelerometer, or odometry (:mod:`ddmr_mj.estimation.compiled`),
 the adaptive LQR's gain schedule and the integral LQR. One robot runs whole chunks of
