@@ -271,7 +271,6 @@ class Kernel:
         self.constants = constants(model)
         self.consider = np.zeros(11, dtype=np.bool_)
         self.consider[list(model.consider)] = True
-        self.turn = model.accel_turn
         self.turns = np.broadcast_to(np.asarray(model.accel_turn, dtype=float), (n,)).copy()
         self.x, self.p, self.info = np.empty(11), np.empty((11, 11)), np.zeros(6)
         self.xs, self.ps = np.empty((n, 11)), np.empty((n, 11, 11))
@@ -292,6 +291,5 @@ class Kernel:
     def step(self, i, x, p, dr, dl, gyro, accel_y, update) -> bool:
         """Robot ``i``'s step into ``self.x``, ``self.p``, ``self.info``; False if the NumPy
         filter must make it (:data:`NEEDS_SCIPY`)."""
-        turn = self.turn if np.ndim(self.turn) == 0 else self.turn[i]
-        return ekf_step(self.constants, self.consider, float(turn), x, p, dr, dl, gyro,
+        return ekf_step(self.constants, self.consider, self.turns[i], x, p, dr, dl, gyro,
                         accel_y, update, self.x, self.p, self.info, self.ws) == DONE

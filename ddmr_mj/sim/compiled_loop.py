@@ -94,7 +94,8 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
     step met what this loop hands back (the module doc), and then ``tr`` and the plant are
     spent."""
     from ddmr_mj.core.exits import interrupt_word
-    from ddmr_mj.estimation.compiled import constants
+    from ddmr_mj.core.kinematics import tilt_sines, yaw_from_quat
+    from ddmr_mj.estimation.compiled import Kernel
     from ddmr_mj.estimation.filters import OdometryEstimator
     from ddmr_mj.sensing.sensors import Encoders, counts_per_wheel_rev
     from ddmr_mj.sim.plant import UNSTABLE
@@ -130,10 +131,7 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
     ints = [np.asarray(a, dtype=np.int64) for a in (
         idx.right, idx.left, idx.encoder_adr, idx.actuator, idx.side_of_wheel,
         idx.wheel_dofadr, idx.wheel_qposadr)]
-    model = estimator.model
-    consider = np.zeros(11, dtype=np.bool_)
-    consider[list(model.consider)] = True
-    turns = np.broadcast_to(np.asarray(model.accel_turn, dtype=float), (n,)).copy()
+    ekf = Kernel(estimator.model, n)  # its constants, consider states and turn terms
     kl = np.array(low._kv + low._kx + low._ki, dtype=float)
     if single:
         data = plant.data
@@ -145,22 +143,20 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
         ctrl, qfrc, warn = plant.ctrl, plant.qfrc_applied, plant.batch.warning[:, :, 1]
     unstable = np.array([int(w) for w in UNSTABLE], dtype=np.int64)
     a = idx.root_qposadr
-    qw, qx, qy, qz = (qpos[:, a + c] for c in range(3, 7))
     counts = np.floor(sens[:, ints[2]] * enc.inv_resolution)
     carry = Carry(counts=counts, last_ll=counts.copy(), last_hl=counts.copy(),
                   prev_wheel=qpos[:, ints[6]].copy(),
-                  prev_true=np.stack([qpos[:, a], qpos[:, a + 1], np.arctan2(
-                      2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))], axis=1),
+                  prev_true=np.stack([qpos[:, a], qpos[:, a + 1],
+                                      yaw_from_quat(qpos[:, a + 3:a + 7])], axis=1),
                   prev_vel=qvel[:, idx.root_dofadr:idx.root_dofadr + 2].copy(),
-                  prev_tilt=np.stack([2.0 * (qw * qx + qy * qz), 2.0 * (qw * qy - qz * qx)],
-                                     axis=1),
+                  prev_tilt=np.stack(tilt_sines(*qpos[:, a + 3:a + 7].T), axis=1),
                   xi=np.zeros((n, 2)), cmd=np.zeros((n, 2)), v_meas=np.zeros((n, 2)),
                   volts=np.zeros((n, 2)))
     work = Work(np.empty((1, 11)), np.empty((1, 11, 11)), np.zeros((1, 6)),
                 np.empty((1, WORKSPACE)))
     arrays = tuple(np.zeros((n, 1, plant.model.nq)) if name == "qpos" and tr.qpos is None
                    else getattr(tr, name) for name in _TRACE)
-    fixed = (params, flags, tuple(ints), constants(model), consider, turns, imu, g_fix,
+    fixed = (params, flags, tuple(ints), ekf.constants, ekf.consider, ekf.turns, imu, g_fix,
              np.ascontiguousarray(streams.gyro_noise), np.ascontiguousarray(
                  streams.accel_noise), np.ascontiguousarray(setup.ref.pose),
              np.ascontiguousarray(setup.u_d), np.ascontiguousarray(high.gains), kl,

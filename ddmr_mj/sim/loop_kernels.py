@@ -134,6 +134,8 @@ def high_level(i, j, params, flags, idx, k_ekf, consider, turns, imu, g_fix, gyr
         if ekf_step(k_ekf, consider, turns[i], x[i], p[i], d_r, d_l, gyro, acc_y, update,
                     x_out, p_out, info, work.ws[0]) != DONE:
             return ANOMALY
+        # Every entry, not the pose alone as the Python loop checks: a NaN elsewhere makes
+        # scipy's inverse raise there, so that is the Python loop's to meet.
         for m in range(11):
             if not math.isfinite(x_out[m]):
                 return ANOMALY
