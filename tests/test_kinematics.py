@@ -97,3 +97,29 @@ def test_the_tilt_sines_are_the_world_z_axis_in_the_body_frame():
         q = np.concatenate([[math.cos(0.01)], math.sin(0.01) * axis])  # 0.02 rad about it
         assert tilt_sines(*q)[k] == pytest.approx(math.sin(0.02), rel=1e-12)
         assert tilt_sines(*q)[1 - k] == 0.0
+
+
+def test_every_heading_is_cs_atan2_on_both_backends_and_in_the_compiled_loop():
+    """The loop's heading (``pose_of``, ``yaw_from_quat``) and the compiled loop's are C's
+    ``atan2``, bit for bit, on floats and on arrays. NumPy's own ``arctan2`` takes a vector
+    path on CPUs with AVX-512 that differs in the last bit for about 7% of arguments (found
+    on an AMD EPYC: the compiled loop's headings then differed from the Python loop's)."""
+    import numba
+
+    rng = np.random.default_rng(5)
+    y, x = rng.standard_normal((2, 20000)) * 10.0 ** rng.uniform(-3, 3, (2, 20000))
+    c = np.array([math.atan2(a, b) for a, b in zip(y, x, strict=True)])
+    compiled = numba.njit(lambda a, b: math.atan2(a, b))
+    assert VectorOps.arctan2(y, x).tobytes() == c.tobytes()
+    assert [ScalarOps.arctan2(a, b) for a, b in zip(y[:2000], x[:2000], strict=True)] == \
+        c[:2000].tolist()
+    assert [compiled(a, b) for a, b in zip(y[:2000], x[:2000], strict=True)] == \
+        c[:2000].tolist()
+    half = rng.uniform(-math.pi, math.pi, 5000) / 2.0  # unit quaternions about z, tilted
+    q = np.stack([np.cos(half), 0.01 * y[:5000] / 100, 0.01 * x[:5000] / 100,
+                  np.sin(half)], axis=1)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    w, qx, qy, z = q.T
+    assert yaw_from_quat(q).tobytes() == np.array(
+        [math.atan2(a, b) for a, b in zip(2.0 * (w * z + qx * qy),
+                                         1.0 - 2.0 * (qy * qy + z * z), strict=True)]).tobytes()

@@ -8,6 +8,8 @@ the last axis holds the components.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -19,7 +21,7 @@ def wrap_angle(a):
 def yaw_from_quat(q: np.ndarray) -> np.ndarray:
     """Heading (rad) of unit quaternions ``(..., 4)`` in MuJoCo's (w, x, y, z) order."""
     w, x, y, z = (q[..., i] for i in range(4))
-    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return c_arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def tilt_sines(qw, qx, qy, qz):
@@ -93,3 +95,25 @@ def chord_step(pose, dD, dth, lateral):
 def wheel_speeds(v, w, half_track: float):
     """Paper eq. (23) without corrections: ``V_R = v + L w``, ``V_L = v - L w``."""
     return v + half_track * w, v - half_track * w
+
+
+def _atan2(y, x):
+    return math.atan2(y, x)
+
+
+_C_ATAN2 = []
+
+
+def c_arctan2(y, x):
+    """C's ``atan2`` (the C library's, as ``math.atan2`` and numba's), element by element.
+
+    Not ``np.arctan2``: on a CPU with AVX-512, NumPy computes it with its own vector code,
+    which differs from C's in the last bit for about 7% of arguments (measured on an AMD EPYC
+    with AVX-512F, NumPy 2.4), so a run's headings would depend on the CPU and differ from
+    the compiled loop's (:mod:`ddmr_mj.sim.loop_kernels`), which calls C's.
+    """
+    if not _C_ATAN2:  # compiled on first use (cached)
+        import numba
+
+        _C_ATAN2.append(numba.vectorize(["float64(float64, float64)"], cache=True)(_atan2))
+    return _C_ATAN2[0](y, x)

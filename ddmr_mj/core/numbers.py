@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ddmr_mj.core.kinematics import wrap_angle
+from ddmr_mj.core.kinematics import c_arctan2, wrap_angle
 
 
 class VectorOps:
@@ -31,16 +31,20 @@ class VectorOps:
     and on Python floats for one robot (:class:`ScalarOps`), with the same result bit for
     bit: IEEE arithmetic does not care which it is given, and every function here gives the
     same bits on a float as on an array element (``floor`` and ``clip`` are exact, Python's
-    ``%`` is numpy's ``mod`` algorithm, and the transcendental functions are numpy's own
-    ufuncs in both). The test suite checks the two paths against each other, bit for bit.
+    ``%`` is numpy's ``mod`` algorithm, ``sin`` and ``cos`` are numpy's own ufuncs in both,
+    and ``arctan2`` is C's in both, :func:`c_arctan2`). The test suite checks the two paths
+    against each other, bit for bit.
     """
 
     batched = True
     floor = staticmethod(np.floor)
     sin = staticmethod(np.sin)
     cos = staticmethod(np.cos)
-    arctan2 = staticmethod(np.arctan2)
     wrap = staticmethod(wrap_angle)
+
+    @staticmethod
+    def arctan2(y, x):
+        return c_arctan2(y, x)
 
     @staticmethod
     def floor_each(values, scale: float) -> list:
@@ -171,7 +175,7 @@ class ScalarOps:
         floor = math.floor
         return [float(floor(v * scale)) for v in values]
 
-    # NumPy's, not math's: the same bits as the batch (math.atan2 differs in the last bit).
+    # NumPy's sin and cos (the batch's); C's atan2, as the batch's (c_arctan2).
     @staticmethod
     def sin(a):
         return float(np.sin(a))
@@ -180,9 +184,7 @@ class ScalarOps:
     def cos(a):
         return float(np.cos(a))
 
-    @staticmethod
-    def arctan2(y, x):
-        return float(np.arctan2(y, x))
+    arctan2 = staticmethod(math.atan2)
 
     @staticmethod
     def clip(a, limit: float):
@@ -203,3 +205,4 @@ class ScalarOps:
     @staticmethod
     def finite(*values) -> bool:
         return all(math.isfinite(v) for v in values)
+
