@@ -116,9 +116,11 @@ def failing_writes(monkeypatch):
 def raise_at_call(monkeypatch):
     """``install(cls, call, exc=KeyboardInterrupt)``: ``cls.step`` raises ``exc()`` on its
     ``call``-th call, counted over all plants of that class (a Ctrl-C or SIGTERM in the
-    middle of the physics)."""
+    middle of the physics). Runs not asked for the compiled loop run the Python loop, which
+    calls ``step``."""
 
     def install(cls, call: int, exc=KeyboardInterrupt) -> None:
+        monkeypatch.setenv("DDMR_MJ_COMPILED", "0")
         orig, count = cls.step, {"n": 0}
 
         def step(self, nstep):
@@ -136,10 +138,13 @@ def raise_at_call(monkeypatch):
 def nan_into_robot(monkeypatch):
     """``install(robot_index, call)``: after its ``call``-th step, each ``BatchPlant`` puts
     a NaN into robot ``robot_index``'s state (that one robot diverges; a fresh plant, as the
-    compiled loop's hand-back makes, diverges at the same step, as real physics would)."""
+    compiled loop's hand-back makes, diverges at the same step, as real physics would). The
+    Python loop, which calls ``step``, runs every batch not asked for the compiled loop."""
 
     def install(robot_index: int, call: int) -> None:
         from ddmr_mj.sim.plant import BatchPlant
+
+        monkeypatch.setenv("DDMR_MJ_COMPILED", "0")
 
         orig = BatchPlant.step
 

@@ -192,15 +192,24 @@ def test_a_compiled_batch_gives_the_python_loops_bits_and_each_robot_its_own(mon
 
 def test_a_batch_robot_that_diverges_hands_the_batch_to_the_python_loop(nan_into_robot,
                                                                          monkeypatch):
-    # Robot 1's state NaN after 0.6 s: the compiled batch hands back, and the Python loop
-    # (on a fresh batch, where the same thing happens) marks it and runs the others whole.
-    taken = []
+    # Robot 1's state NaN after 0.6 s in the Python loop's batch, and after the compiled
+    # batch's second chunk in its (the compiled batch steps each robot's own MjData): the
+    # compiled batch hands back, and the Python loop (on a fresh batch, where the same thing
+    # happens) marks it and runs the others whole.
+    taken, calls, chunk = [], [], compiled_loop.batch_chunk
+
+    def poisoned(*args):
+        chunk(*args)
+        calls.append(int(args[6].max()))  # status
+        if len(calls) == 2:
+            args[22][1, 0] = np.nan  # robot 1's qpos
     real = compiled_loop.run
     monkeypatch.setattr(compiled_loop, "run", lambda *a: taken.append(real(*a)) or taken[-1])
+    monkeypatch.setattr(compiled_loop, "batch_chunk", poisoned)
     nan_into_robot(1, 60)
     cfg = RunConfig(estimator="ekf", perturb=True, duration=2.0)
     fast, slow = _batch_both(cfg, [0, 1, 2])
-    assert taken == [None]
+    assert taken == [None] and calls == [compiled_loop.OK] * 2 + [compiled_loop.ANOMALY]
     assert fast.diverged_at.tolist() == slow.diverged_at.tolist() == [-1, 30, -1]
     for name in ("true_pose", "est_pose", "voltage", "nis"):
         assert getattr(fast, name).tobytes() == getattr(slow, name).tobytes(), name

@@ -238,7 +238,7 @@ _ANNOUNCE = """
     from ddmr_mj.sim import compiled_loop, plant
     from ddmr_mj import {module} as cli
     cls = {plant}
-    orig, chunk = cls.step, compiled_loop.single_chunk
+    orig, chunk, batch = cls.step, compiled_loop.single_chunk, compiled_loop.batch_chunk
     count = [0]
     def step(self, nstep):
         orig(self, nstep)
@@ -251,8 +251,14 @@ _ANNOUNCE = """
         if count[0] == 120:
             print("stepping", flush=True)
         return out
+    def batched(*args):
+        batch(*args)
+        count[0] += 40
+        if count[0] == 120:
+            print("stepping", flush=True)
     cls.step = step
     compiled_loop.single_chunk = chunked
+    compiled_loop.batch_chunk = batched
     sys.exit(cli.main({args!r}))
 """
 

@@ -7,9 +7,11 @@ Here each stage of a control step is compiled (:mod:`numba`) for the stages most
 the EKF family with its accelerometer, or odometry (:mod:`ddmr_mj.estimation.compiled`),
 the adaptive LQR's gain schedule and the integral LQR. One robot runs whole chunks of
 control steps in one call, ``mj_step`` included (called from the compiled code through
-MuJoCo's C library); a batch runs each stage on every robot between its
-``mujoco.batch.Batch`` steps. Any other estimator or controller, a plugin, or a
-configuration this module does not cover runs the Python loop (:func:`supports`).
+MuJoCo's C library); a batch runs the same chunks robot by robot, each on an ``MjData`` of
+its own with the state its ``mujoco.batch.Batch`` row holds, the robots shared out over
+numba's threads (as many as the batch's), and hands the final states back to the batch.
+Any other estimator or controller, a plugin, or a configuration this module does not cover
+runs the Python loop (:func:`supports`).
 
 **What it does not handle, it hands back.** The first time a step meets anything unusual
 (a non-finite pose, estimate, command or voltage, a MuJoCo instability warning, an
@@ -31,6 +33,7 @@ from ddmr_mj.sim.loop_kernels import (
     A_Q,
     ANOMALY,
     COUNTS_SCALE,
+    CTRL,
     DISTURBED,
     G_FIX,
     G_Q,
@@ -39,6 +42,7 @@ from ddmr_mj.sim.loop_kernels import (
     INV_RES,
     L_EFF,
     LIMIT,
+    NFIELD,
     NFLAG,
     NHL,
     NPARAM,
@@ -46,25 +50,27 @@ from ddmr_mj.sim.loop_kernels import (
     PER_HL,
     PER_LL,
     PERIOD,
+    QFRC,
+    QPOS,
+    QVEL,
     RECORD_QPOS,
     ROOT_Q,
     ROOT_V,
+    SENS,
     SPEED_SCALE,
     T_LL,
     TRUE_SCALE,
     TS,
     UPDATE,
+    WARN,
     WARN0,
-    batch_after,
-    batch_high,
-    batch_low,
+    batch_chunk,
     single_chunk,
 )
 
-__all__ = ["ANOMALY", "OK", "batch_after", "batch_high", "batch_low", "run", "single_chunk",
-           "supports"]
+__all__ = ["ANOMALY", "OK", "batch_chunk", "run", "single_chunk", "supports"]
 
-Carry = collections.namedtuple("Carry", "counts last_ll last_hl prev_wheel prev_true "
+Carry = collections.namedtuple("Carry", "counts last_ll last_hl prev_wheel wheel prev_true "
                                         "prev_vel prev_tilt xi cmd v_meas volts")
 Work = collections.namedtuple("Work", "x p info ws")
 _TRACE = ("true_pose", "est_pose", "p_pose", "enc_disp", "nis", "innovation", "gated",
@@ -85,7 +91,7 @@ def supports(estimator, high, low, plant, plugin_estimator: bool) -> bool:
             return False
     elif type(estimator) is not OdometryEstimator:
         return False
-    return (type(plant) is SinglePlant and _LIB is not None) or type(plant) is BatchPlant
+    return _LIB is not None and type(plant) in (SinglePlant, BatchPlant)
 
 
 def run(tr, plant, setup, config, streams, estimator, high, low, progress,
@@ -138,22 +144,25 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
         qpos, qvel = data.qpos[None], data.qvel[None]
         sens, ctrl, qfrc = data.sensordata[None], data.ctrl[None], data.qfrc_applied[None]
         warn = data.warning.number[None]
-    else:
-        qpos, qvel, sens = plant.qpos, plant.qvel, plant.sensordata
-        ctrl, qfrc, warn = plant.ctrl, plant.qfrc_applied, plant.batch.warning[:, :, 1]
+    else:  # each robot on its own MjData; the stages see (n, ...) mirrors of its fields
+        datas = _datas(plant)
+        qpos, qvel = (np.array([getattr(d, f) for d in datas]) for f in ("qpos", "qvel"))
+        sens, ctrl = (np.array([getattr(d, f) for d in datas]) for f in ("sensordata", "ctrl"))
+        qfrc = np.array([d.qfrc_applied for d in datas])
+        warn = np.array([d.warning.number for d in datas], dtype=np.int64)
     unstable = np.array([int(w) for w in UNSTABLE], dtype=np.int64)
     a = idx.root_qposadr
     counts = np.floor(sens[:, ints[2]] * enc.inv_resolution)
     carry = Carry(counts=counts, last_ll=counts.copy(), last_hl=counts.copy(),
-                  prev_wheel=qpos[:, ints[6]].copy(),
+                  prev_wheel=qpos[:, ints[6]].copy(), wheel=np.empty((n, len(ints[6]))),
                   prev_true=np.stack([qpos[:, a], qpos[:, a + 1],
                                       yaw_from_quat(qpos[:, a + 3:a + 7])], axis=1),
                   prev_vel=qvel[:, idx.root_dofadr:idx.root_dofadr + 2].copy(),
                   prev_tilt=np.stack(tilt_sines(*qpos[:, a + 3:a + 7].T), axis=1),
                   xi=np.zeros((n, 2)), cmd=np.zeros((n, 2)), v_meas=np.zeros((n, 2)),
                   volts=np.zeros((n, 2)))
-    work = Work(np.empty((1, 11)), np.empty((1, 11, 11)), np.zeros((1, 6)),
-                np.empty((1, WORKSPACE)))
+    work = Work(np.empty((n, 11)), np.empty((n, 11, 11)), np.zeros((n, 6)),
+                np.empty((n, WORKSPACE)))
     arrays = tuple(np.zeros((n, 1, plant.model.nq)) if name == "qpos" and tr.qpos is None
                    else getattr(tr, name) for name in _TRACE)
     fixed = (params, flags, tuple(ints), ekf.constants, ekf.consider, ekf.turns, imu, g_fix,
@@ -162,15 +171,16 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
              np.ascontiguousarray(setup.u_d), np.ascontiguousarray(high.gains), kl,
              np.ascontiguousarray(streams.torque, dtype=float), qpos, qvel, sens, ctrl, qfrc,
              warn, unstable, carry, estimator.x, estimator.p, work, arrays)
-    if not single:
-        return _run_batch(tr, plant, setup, progress, progress_every, fixed)
     every = progress_every if progress is not None else 50
-    m_addr, d_addr = plant.model._address, data._address
+    if single:
+        chunk = _single(plant.model._address, data._address, fixed)
+    else:
+        chunk = _batch(plant, datas, setup.per_hl, fixed)
     j, ll_k, n_hl = 0, 0, setup.n_hl
     try:
         while True:
             stop = min(j if j % every == 0 else (j // every + 1) * every, n_hl)
-            status, done, ll_k = single_chunk(j, stop + 1, ll_k, m_addr, d_addr, *fixed)
+            status, done, ll_k = chunk(j, stop + 1, ll_k)
             if status != OK:
                 return None
             tr.n_done = done
@@ -182,36 +192,56 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM, between two chunks
         tr.stopped = f"{interrupt_word(exc)} at t = {tr.n_done * setup.ts:.3f} s"
         tr.interrupt = exc
+    if not single:  # the batch's rows hold the final states, as after the Python loop
+        plant.qpos[:] = qpos
+        plant.qvel[:] = qvel
     return ll_k
 
 
-def _run_batch(tr, plant, setup, progress, progress_every, fixed) -> int | None:
-    """:func:`run`'s loop for a batch: each stage on every robot, the physics between."""
-    from ddmr_mj.core.exits import interrupt_word
+def _single(m_addr, d_addr, fixed):
+    def chunk(j0, j1, ll_k):
+        return single_chunk(j0, j1, ll_k, m_addr, d_addr, *fixed)
+    return chunk
 
-    (params, flags, idx, k_ekf, consider, turns, imu, g_fix, gyro_noise, accel_noise, refs,
-     u_d, gains, kl, torque, qpos, qvel, sens, ctrl, qfrc, warn, unstable, carry, x, p, work,
-     arrays) = fixed
-    per_hl, per_ll, ll_k = setup.per_hl, setup.per_ll, 0
-    try:
-        for j in range(setup.n_hl + 1):
-            if batch_high(j, params, flags, idx, k_ekf, consider, turns, imu, g_fix,
-                          gyro_noise, accel_noise, refs, u_d, gains, qpos, qvel, sens, warn,
-                          unstable, carry, x, p, work, arrays) != OK:
-                return None
-            tr.n_done = j
-            if j == setup.n_hl:
-                break
-            for _ in range(per_hl):
-                if batch_low(ll_k, params, flags, idx, kl, torque, qpos, sens, ctrl, qfrc,
-                             carry, arrays) != OK:
-                    return None
-                plant.step(per_ll)
-                batch_after(ll_k, params, idx, qpos, carry, arrays)
-                ll_k += 1
-            if progress is not None and j % progress_every == 0:
-                progress(j, tr)
-    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM
-        tr.stopped = f"{interrupt_word(exc)} at t = {tr.n_done * setup.ts:.3f} s"
-        tr.interrupt = exc
-    return ll_k
+
+def _datas(plant) -> list:
+    """One MjData per robot of a BatchPlant, in the state its batch row holds (as
+    SinglePlant.set_qpos leaves one: that state, at rest, after mj_forward)."""
+    import mujoco
+
+    datas = []
+    for i, model in enumerate(plant.models):
+        d = mujoco.MjData(model)
+        d.qpos[:], d.qvel[:] = plant.qpos[i], plant.qvel[i]
+        mujoco.mj_forward(model, d)
+        datas.append(d)
+    return datas
+
+
+def _batch(plant, datas, per_hl, fixed):
+    """A chunk of control steps of every robot, on ``min(robots, the batch's threads)`` of
+    numba's threads; ANOMALY if any robot met one."""
+    import numba
+
+    n = len(datas)
+    m_addr = np.array([m._address for m in plant.models], dtype=np.int64)
+    d_addr = np.array([d._address for d in datas], dtype=np.int64)
+    fields = np.zeros((n, NFIELD), dtype=np.int64)
+    for i, d in enumerate(datas):
+        for c, a in ((QPOS, d.qpos), (QVEL, d.qvel), (SENS, d.sensordata), (CTRL, d.ctrl),
+                     (QFRC, d.qfrc_applied), (WARN, d.warning.lastinfo)):
+            fields[i, c] = a.ctypes.data
+    status = np.zeros(n, dtype=np.int64)
+    threads = min(n, plant.nthread or numba.config.NUMBA_NUM_THREADS)
+
+    def chunk(j0, j1, ll_k):
+        before = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        try:
+            batch_chunk(j0, j1, ll_k, m_addr, d_addr, fields, status, *fixed)
+        finally:
+            numba.set_num_threads(before)
+        n_hl = int(fixed[1][NHL])  # steps j0 .. j1 - 1 done, each but the last (n_hl)
+        return int(status.max()), min(j1 - 1, n_hl), min(j1, n_hl) * per_hl  # per_hl ticks
+    chunk.datas = datas  # alive while the chunks run: the addresses are theirs
+    return chunk

@@ -14,7 +14,6 @@ import os
 import llvmlite.binding
 import mujoco
 import numba
-import numpy as np
 from llvmlite import ir
 from numba.core import types
 from numba.extending import intrinsic
@@ -50,6 +49,26 @@ def _pointer(typingctx, address):
 
     def codegen(context, builder, signature, args):
         return builder.inttoptr(args[0], ir.IntType(8).as_pointer())
+    return sig, codegen
+
+
+@intrinsic
+def _doubles(typingctx, address):
+    """An integer address as a ``double *``."""
+    sig = types.CPointer(types.float64)(types.intp)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
+    return sig, codegen
+
+
+@intrinsic
+def _ints(typingctx, address):
+    """An integer address as an ``int *``."""
+    sig = types.CPointer(types.int32)(types.intp)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.IntType(32).as_pointer())
     return sig, codegen
 
 
@@ -127,12 +146,10 @@ def high_level(i, j, params, flags, idx, k_ekf, consider, turns, imu, g_fix, gyr
         if flags[G_FIX]:
             gyro = gyro * g_fix[i]
         d_r, d_l = _means(counts, last_hl, right, left, params[COUNTS_SCALE])
-        # One work space for every robot (they run one after another): it stays in the
-        # cache, where one per robot would be fetched again after each physics step.
-        x_out, p_out, info = work.x[0], work.p[0], work.info[0]
+        x_out, p_out, info = work.x[i], work.p[i], work.info[i]  # each robot's own
         update = flags[UPDATE] != 0
         if ekf_step(k_ekf, consider, turns[i], x[i], p[i], d_r, d_l, gyro, acc_y, update,
-                    x_out, p_out, info, work.ws[0]) != DONE:
+                    x_out, p_out, info, work.ws[i]) != DONE:
             return ANOMALY
         # Every entry, not the pose alone as the Python loop checks: a NaN elsewhere makes
         # scipy's inverse raise there, so that is the Python loop's to meet.
@@ -223,8 +240,7 @@ def after_physics(i, ll_k, params, idx, qpos, carry, tr_v_true, tr_v_meas, tr_v_
                   tr_voltage):
     """Robot ``i``'s records of low-level step ``ll_k`` after the physics."""
     right, left, side, wq = idx[0], idx[1], idx[4], idx[6]
-    prev = carry.prev_wheel[i]
-    wheel = np.empty(wq.shape[0])
+    prev, wheel = carry.prev_wheel[i], carry.wheel[i]
     for w in range(wq.shape[0]):
         wheel[w] = qpos[i, wq[w]]
     tr_v_true[i, ll_k, 0], tr_v_true[i, ll_k, 1] = _means(wheel, prev, right, left,
@@ -262,33 +278,64 @@ def single_chunk(j0, j1, ll_k, m_addr, d_addr, params, flags, idx, k_ekf, consid
     return OK, j1 - 1, ll_k
 
 
+# The fields of a robot's MjData a batch's chunk mirrors, by column of its ``fields``.
+QPOS, QVEL, SENS, CTRL, QFRC, WARN, NFIELD = range(7)
+
+
 @numba.njit(cache=True)
-def batch_high(j, params, flags, idx, k_ekf, consider, turns, imu, g_fix, gyro_noise,
-               accel_noise, refs, u_d, gains, qpos, qvel, sens, warn, unstable, carry, x, p,
-               work, tr):
-    """:func:`high_level` for every robot of a batch; ANOMALY at the first that has one.
-    (On numba's threads the physics' own threads ran half as fast: one thread here.)"""
-    for i in range(x.shape[0]):
+def _copy(src, dst, n):
+    for k in range(n):
+        dst[k] = src[k]
+
+
+@numba.njit(cache=True)
+def _robot_steps(i, j0, j1, ll_k, m_addr, d_addr, fields, params, flags, idx, k_ekf,
+                 consider, turns, imu, g_fix, gyro_noise, accel_noise, refs, u_d, gains, kl,
+                 torque, qpos, qvel, sens, ctrl, qfrc, warn, unstable, carry, x, p, work, tr):
+    """Control steps ``j0 .. j1 - 1`` of robot ``i`` of a batch, on its own ``MjData``
+    (``d_addr``): the stages read and write the (n, ...) mirrors of its fields, which are
+    copied in before and out after each ``mj_step``. Returns OK or ANOMALY."""
+    model, data = _pointer(m_addr), _pointer(d_addr)
+    nq, nv, ns, nu = qpos.shape[1], qvel.shape[1], sens.shape[1], ctrl.shape[1]
+    f = fields[i]
+    d_qpos, d_qvel = numba.carray(_doubles(f[QPOS]), nq), numba.carray(_doubles(f[QVEL]), nv)
+    d_sens, d_ctrl = numba.carray(_doubles(f[SENS]), ns), numba.carray(_doubles(f[CTRL]), nu)
+    d_qfrc = numba.carray(_doubles(f[QFRC]), nv)
+    d_warn = numba.carray(_ints(f[WARN]), 2 * warn.shape[1])  # {lastinfo, number} each
+    for j in range(j0, j1):
         if high_level(i, j, params, flags, idx, k_ekf, consider, turns, imu, g_fix,
                       gyro_noise, accel_noise, refs, u_d, gains, qpos, qvel, sens, warn,
                       unstable, carry, x, p, work, tr[0], tr[1], tr[2], tr[3], tr[4], tr[5],
                       tr[6], tr[7], tr[8], tr[9]) != OK:
             return ANOMALY
+        if j == flags[NHL]:
+            return OK
+        for _ in range(flags[PER_HL]):
+            if low_level(i, ll_k, params, flags, idx, kl, torque, qpos, sens, ctrl, qfrc,
+                         carry, tr[10]) != OK:
+                return ANOMALY
+            _copy(ctrl[i], d_ctrl, nu)
+            _copy(qfrc[i], d_qfrc, nv)
+            for _ in range(flags[PER_LL]):
+                _mj_step(model, data)
+            _copy(d_qpos, qpos[i], nq)
+            _copy(d_qvel, qvel[i], nv)
+            _copy(d_sens, sens[i], ns)
+            for w in range(warn.shape[1]):
+                warn[i, w] = d_warn[2 * w + 1]
+            after_physics(i, ll_k, params, idx, qpos, carry, tr[11], tr[12], tr[13], tr[14])
+            ll_k += 1
     return OK
 
 
-@numba.njit(cache=True)
-def batch_low(ll_k, params, flags, idx, kl, torque, qpos, sens, ctrl, qfrc, carry, tr):
-    """:func:`low_level` for every robot of a batch."""
-    for i in range(qpos.shape[0]):
-        if low_level(i, ll_k, params, flags, idx, kl, torque, qpos, sens, ctrl, qfrc, carry,
-                     tr[10]) != OK:
-            return ANOMALY
-    return OK
-
-
-@numba.njit(cache=True)
-def batch_after(ll_k, params, idx, qpos, carry, tr):
-    """:func:`after_physics` for every robot of a batch."""
-    for i in range(qpos.shape[0]):
-        after_physics(i, ll_k, params, idx, qpos, carry, tr[11], tr[12], tr[13], tr[14])
+@numba.njit(cache=True, parallel=True)
+def batch_chunk(j0, j1, ll_k, m_addr, d_addr, fields, status, params, flags, idx, k_ekf,
+                consider, turns, imu, g_fix, gyro_noise, accel_noise, refs, u_d, gains, kl,
+                torque, qpos, qvel, sens, ctrl, qfrc, warn, unstable, carry, x, p, work, tr):
+    """Control steps ``j0 .. j1 - 1`` of every robot of a batch, each on its own
+    ``MjData``, the robots shared out over numba's threads; ``status[i]`` OK or ANOMALY."""
+    for i in numba.prange(qpos.shape[0]):
+        status[i] = _robot_steps(i, j0, j1, ll_k, m_addr[i], d_addr[i], fields, params,
+                                 flags, idx, k_ekf, consider, turns, imu, g_fix, gyro_noise,
+                                 accel_noise, refs, u_d, gains, kl, torque, qpos, qvel, sens,
+                                 ctrl, qfrc, warn, unstable, carry, x, p, work, tr)
