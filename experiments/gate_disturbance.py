@@ -22,7 +22,7 @@ import numpy as np
 from ddmr_mj.control.trajectories import eight
 from ddmr_mj.core.options import OneLineParser, fraction, int_at_least
 from ddmr_mj.estimation.gates import GateConfig
-from ddmr_mj.model.perturbation import DisturbanceConfig
+from ddmr_mj.model.disturbance import DisturbanceConfig
 from ddmr_mj.sim.config import RunConfig
 from ddmr_mj.sim.options import gates_with
 from ddmr_mj.sim.simulation import run_batch

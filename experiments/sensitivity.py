@@ -32,7 +32,8 @@ import numpy as np
 
 from ddmr_mj.control.trajectories import eight
 from ddmr_mj.core.progress import progress_bar
-from ddmr_mj.model.perturbation import DisturbanceConfig, PerturbationFactors
+from ddmr_mj.model.disturbance import DisturbanceConfig
+from ddmr_mj.model.perturbation import PerturbationFactors
 from ddmr_mj.outputs import plotting
 from ddmr_mj.sim.config import RunConfig
 from ddmr_mj.sim.simulation import run_batch

@@ -32,7 +32,8 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 import numpy as np
 
 from ddmr_mj.core.options import UsageError, int_at_least
-from ddmr_mj.model.perturbation import DisturbanceConfig, PerturbationFactors
+from ddmr_mj.model.disturbance import DisturbanceConfig
+from ddmr_mj.model.perturbation import PerturbationFactors
 from ddmr_mj.outputs import plotting
 from ddmr_mj.sim.config import RunConfig, as_dict
 from ddmr_mj.sim.robots import RobotVariant

@@ -313,7 +313,7 @@ def test_the_default_disturbance_is_a_tenth_of_the_friction_limited_wheel_torque
     """Bug: the default disturbance level doubled. The documented default is 10% of
     mu m g r / 4, the torque at which one wheel of four slips; the sampled torque has it
     as its standard deviation (measured 0.01003 over 2e5 periods; bound 3%)."""
-    from ddmr_mj.model.perturbation import DisturbanceConfig
+    from ddmr_mj.model.disturbance import DisturbanceConfig
 
     mu = float(model.geom("wheel_fl_tyre").friction[0])
     limit = mu * params.mass * 9.81 * params.wheel_radius / 4
@@ -328,7 +328,7 @@ def test_the_disturbance_is_its_first_order_recursion_bit_for_bit():
     # filters the whole sequence at once and must make exactly these operations.
     import math
 
-    from ddmr_mj.model.perturbation import DisturbanceConfig
+    from ddmr_mj.model.disturbance import DisturbanceConfig
 
     cfg = DisturbanceConfig(std_nm=0.02, cutoff_hz=2.0)
     tau = cfg.sample(np.random.default_rng(5), 3000, 0.01, 4)

@@ -187,7 +187,8 @@ def test_the_calibration_draws_from_streams_no_scored_robot_has(monkeypatch):
     its first seed, and it is none of the 4 streams of any study seed 0..4095 (their first
     draws all differ)."""
     from ddmr_mj.model.calibration import Calibration
-    from ddmr_mj.model.perturbation import DisturbanceConfig, SeedStreams
+    from ddmr_mj.model.disturbance import DisturbanceConfig
+    from ddmr_mj.model.perturbation import SeedStreams
     from ddmr_mj.study import calibrate
 
     seen = []

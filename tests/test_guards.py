@@ -33,9 +33,9 @@ from ddmr_mj.core.kinematics import wrap_angle
 from ddmr_mj.core.numbers import ScalarOps, VectorOps
 from ddmr_mj.core.trace import Trace
 from ddmr_mj.estimation import ESTIMATORS, PaperEKF
+from ddmr_mj.model.disturbance import DisturbanceConfig
 from ddmr_mj.model.perturbation import (
     MAX_WHEELS,
-    DisturbanceConfig,
     PerturbationFactors,
     PerturbationRanges,
     SeedStreams,

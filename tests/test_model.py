@@ -8,14 +8,16 @@ import numpy as np
 import pytest
 
 from ddmr_mj.model import robot
+from ddmr_mj.model.disturbance import DisturbanceConfig
 from ddmr_mj.model.perturbation import (
-    DisturbanceConfig,
     PerturbationFactors,
     PerturbationRanges,
     SeedStreams,
     perturb,
+    perturb_many,
 )
 from ddmr_mj.model.robot import model_path
+from ddmr_mj.sim.config import RunConfig
 
 #: The HBE-RoboCar's wheels and bodies, as the MJCF names them (written out here, not read
 #: from the code under test).
@@ -242,3 +244,19 @@ def test_the_nominal_parameters_are_about_the_robots_own_centre_of_mass():
         jz += (rot @ np.diag(model.body_inertia[b]) @ rot.T)[2, 2] + model.body_mass[b] * (
             float(np.sum((data.xipos[b][:2] - com[:2]) ** 2)))
     assert params.yaw_inertia == pytest.approx(jz, rel=1e-9)
+
+
+def test_perturb_many_gives_perturbs_models_array_for_array():
+    # A batch's robots are made by perturb_many (the nominal robot compiled once): each
+    # MjModel equals perturb's, every array field, the tyre plugin's included (MjSpec.copy,
+    # a faster start, drops the engine plugin: robots on it would not drive).
+    factors = [RunConfig(perturb=True, seed=s).robot_factors() for s in (0, 1)]
+    factors.append(PerturbationFactors())
+    for one, many in zip([perturb(f, None, 0.0005).model for f in factors],
+                         [r.model for r in perturb_many(factors, None, 0.0005)], strict=True):
+        fields = [k for k in dir(one) if not k.startswith("_")
+                  and isinstance(getattr(one, k), np.ndarray)]
+        assert len(fields) > 100 and one.nplugin == many.nplugin == 1
+        for k in fields:
+            assert np.array_equal(getattr(one, k), getattr(many, k), equal_nan=True), k
+        assert one.opt.timestep == many.opt.timestep == 0.0005

@@ -12,8 +12,9 @@ from ddmr_mj.estimation import NavModel, initial_state
 from ddmr_mj.estimation.filters import EKF, BatchEKF
 from ddmr_mj.estimation.ukf import BatchUKF, FilterpyUKF
 from ddmr_mj.model.calibration import Calibration
+from ddmr_mj.model.disturbance import DisturbanceConfig
 from ddmr_mj.model.manoeuvres import CONTROL_PERIOD_S, IMU_TICKS, drive_steady
-from ddmr_mj.model.perturbation import DisturbanceConfig, SeedStreams
+from ddmr_mj.model.perturbation import SeedStreams
 from ddmr_mj.model.robot import NominalParameters, RobotIndex, load_model
 from ddmr_mj.sensing.sensors import Encoders, SensorConfig
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import mujoco
@@ -250,8 +251,12 @@ def perturbed_spec(factors: PerturbationFactors, model: Path | str | None = None
                    timestep: float | None = None) -> mujoco.MjSpec:
     """An MjSpec of the robot with ``factors`` applied (see :class:`PerturbationFactors`),
     at physics step ``timestep`` (None: the MJCF's)."""
-    spec = load_spec(model, timestep)
-    nominal = load_model(model)
+    return _applied(factors, load_spec(model, timestep), load_model(model))
+
+
+def _applied(factors: PerturbationFactors, spec: mujoco.MjSpec,
+             nominal: mujoco.MjModel) -> mujoco.MjSpec:
+    """``spec`` (the robot's) with ``factors`` applied; ``nominal``: its compiled model."""
     idx = RobotIndex.from_model(nominal)
     for name in robot_bodies(nominal):
         body = spec.body(name)
@@ -317,6 +322,18 @@ def perturb(factors: PerturbationFactors, model: Path | str | None = None,
     return PerturbedRobot(perturbed_spec(factors, model, timestep).compile(), factors)
 
 
+def perturb_many(factors: Sequence[PerturbationFactors], model: Path | str | None = None,
+                 timestep: float | None = None) -> list[PerturbedRobot]:
+    """:func:`perturb` of each of ``factors`` (the same models), the nominal robot compiled
+    once for all of them. (Each reads its own spec: ``MjSpec.copy`` drops an engine plugin's
+    instance, the explicit tyre, in MuJoCo 4.2.)"""
+    if not all(isinstance(f, PerturbationFactors) for f in factors):
+        raise TypeError("factors must be PerturbationFactors")
+    nominal = None if all(f.is_nominal for f in factors) else load_model(model)
+    return [perturb(f, model, timestep) if f.is_nominal else PerturbedRobot(
+        _applied(f, load_spec(model, timestep), nominal).compile(), f) for f in factors]
+
+
 # ------------------------------------------------------------------- seeded random streams
 
 
@@ -361,40 +378,3 @@ def _checked_seed(seed) -> int:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     return int(seed)
-
-
-# -------------------------------------------------------------------- disturbance torque
-
-
-@dataclasses.dataclass(frozen=True)
-class DisturbanceConfig:
-    """The paper's random disturbance torque tau_d, applied at each wheel joint.
-
-    A first-order low-pass filtered white noise, independent per wheel, with stationary
-    standard deviation ``std_nm`` and corner frequency ``cutoff_hz``, held constant over
-    each low-level period. Defaults: 0.01 N m (about 10% of the friction-limited wheel
-    torque mu m g r / 4 = 0.9 x 1.4 x 9.81 x 0.0325 / 4 = 0.10 N m) and 1 Hz (slow floor
-    and gearbox irregularities, well inside the low-level bandwidth).
-    """
-
-    std_nm: float = 0.01
-    cutoff_hz: float = 1.0
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.std_nm) and self.std_nm >= 0):
-            raise ValueError(f"disturbance std_nm must be >= 0, got {self.std_nm}")
-        if not (math.isfinite(self.cutoff_hz) and self.cutoff_hz > 0):
-            raise ValueError(f"disturbance cutoff_hz must be > 0, got {self.cutoff_hz}")
-
-    def sample(self, rng: np.random.Generator, n: int, dt: float, wheels: int = 4
-               ) -> np.ndarray:
-        """``(n, wheels)`` torques (N m), one row per period ``dt``, stationary from the
-        start."""
-        a = math.exp(-2.0 * math.pi * self.cutoff_hz * dt)
-        w = rng.standard_normal((n, wheels)) * (self.std_nm * math.sqrt(1.0 - a * a))
-        state = rng.standard_normal(wheels) * self.std_nm
-        # out[k] = a out[k-1] + w[k] from out[-1] = state: lfilter's first-order recursion
-        # makes exactly these IEEE operations (a test checks it), without a Python loop.
-        import scipy.signal
-
-        return scipy.signal.lfilter([1.0], [1.0, -a], w, axis=0, zi=(a * state)[None])[0]

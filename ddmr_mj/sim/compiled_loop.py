@@ -237,10 +237,12 @@ def _batch(plant, datas, per_hl, fixed):
     def chunk(j0, j1, ll_k):
         before = numba.get_num_threads()
         numba.set_num_threads(threads)
+        size = numba.set_parallel_chunksize(1)  # each thread takes the next robot
         try:
             batch_chunk(j0, j1, ll_k, m_addr, d_addr, fields, status, *fixed)
         finally:
             numba.set_num_threads(before)
+            numba.set_parallel_chunksize(size)
         n_hl = int(fixed[1][NHL])  # steps j0 .. j1 - 1 done, each but the last (n_hl)
         return int(status.max()), min(j1 - 1, n_hl), min(j1, n_hl) * per_hl  # per_hl ticks
     chunk.datas = datas  # alive while the chunks run: the addresses are theirs

@@ -26,9 +26,9 @@ from pathlib import Path
 from ddmr_mj.control import highlevel
 from ddmr_mj.core.exits import UsageError
 from ddmr_mj.estimation.gates import GateConfig
+from ddmr_mj.model.disturbance import DisturbanceConfig
 from ddmr_mj.model.ground import SURFACES
 from ddmr_mj.model.perturbation import (
-    DisturbanceConfig,
     PerturbationFactors,
     PerturbationRanges,
     SeedStreams,

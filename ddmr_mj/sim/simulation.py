@@ -38,7 +38,7 @@ from ddmr_mj.core.exits import interrupt_word
 from ddmr_mj.core.kinematics import tilt_sines, wheel_speeds
 from ddmr_mj.core.trace import Trace
 from ddmr_mj.estimation import ESTIMATORS, belief
-from ddmr_mj.model.perturbation import PerturbationFactors, perturb
+from ddmr_mj.model.perturbation import PerturbationFactors, perturb, perturb_many
 from ddmr_mj.model.robot import RobotIndex
 from ddmr_mj.sensing.sensors import Encoders, counts_per_wheel_rev, integrating_imu, quantise
 from ddmr_mj.sim.config import RunConfig
@@ -374,7 +374,7 @@ def run_batch(traj: Trajectory, config: RunConfig, seeds: Sequence[int], nthread
         setup = dataclasses.replace(setup, nav=dataclasses.replace(setup.nav,
                                                                    accel_turn=np.array(turn)))
     factors = [c.robot_factors() for c in singles]
-    models = [perturb(f, config.model, config.physics_dt).model for f in factors]
+    models = [r.model for r in perturb_many(factors, config.model, config.physics_dt)]
     streams = Streams.draw(setup, config, seeds, singles)
     plant = BatchPlant(models, nthread=nthread)
     trace = closed_loop(setup, config, plant, streams, record_qpos=record_qpos,

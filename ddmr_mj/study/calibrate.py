@@ -97,7 +97,8 @@ def disturbance_slip(calib_partial, model: str | None = None,
     undisturbed baseline.
     """
     from ddmr_mj.estimation import NX, NavModel
-    from ddmr_mj.model.perturbation import DisturbanceConfig, SeedStreams
+    from ddmr_mj.model.disturbance import DisturbanceConfig
+    from ddmr_mj.model.perturbation import SeedStreams
     from ddmr_mj.sensing.sensors import SensorConfig
 
     mj = load_model(model, timestep)
