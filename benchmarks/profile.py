@@ -20,7 +20,9 @@ robots over one lap, each run once with every part below wrapped in a timer:
 
 This is the Python loop (``DDMR_MJ_COMPILED=0``), whose parts are Python calls. With
 ``--compiled``, the compiled loop (:mod:`ddmr_mj.sim.compiled_loop`): the single run against
-a replay of its inputs, and the batch's three compiled stages and its physics.
+a replay of its inputs; the batch as its chunks (physics and stages in one compiled call
+per chunk, timed around it), the physics alone (each robot's ``mj_step`` replaying the
+loop's inputs on numba's threads, as the chunks run it), and the set-up outside the chunks.
 
 Each wrapper's own cost (measured on a no-op in the same process) is subtracted per call.
 Prints microseconds per control step (20 ms; per robot for the batch) and each part's
@@ -38,6 +40,7 @@ import statistics
 import time
 
 import mujoco
+import numpy as np
 
 from ddmr_mj.control.highlevel import AdaptiveLqr
 from ddmr_mj.control.lowlevel import IntegralLqr
@@ -166,8 +169,8 @@ def profile(label: str, body, steps: int, robots: int, reps: int) -> dict:
 
 
 def profile_compiled(traj, cfg, runs: int, reps: int) -> None:
-    """The compiled loop's parts: the single run against its replay, and the batch's stages
-    (each timed around its call, with the physics between)."""
+    """The compiled loop's parts: the single run against its replay; the batch's chunks,
+    its physics alone and its set-up."""
     from replay import replay_single
 
     from ddmr_mj.sim import compiled_loop
@@ -186,42 +189,111 @@ def profile_compiled(traj, cfg, runs: int, reps: int) -> None:
           f"control step (median of {reps}), its replay's physics {m_bare * per:.1f}, the "
           f"rest {(m_loop - m_bare) * per:.1f} (set-up included: the gain schedule's "
           f"recursion, the draws)")
-    timers = Timers()
-    timers.measure_overhead()
-    parts = {"physics": (BatchPlant, "step"),
-             "sensing, IMU, estimator, high-level law, their trace writes":
-                 (compiled_loop, "batch_high"),
-             "encoder speeds, low-level law, actuation": (compiled_loop, "batch_low"),
-             "the low-level trace writes": (compiled_loop, "batch_after")}
-    saved = {name: getattr(o, a) for name, (o, a) in parts.items()}
     one = dataclasses.replace(cfg, duration=None)
-    lap = len(simulation.run_batch(traj, one, [0], nthread=2).trace.t_hl) - 1
-    simulation.run_batch(traj, one, list(range(runs)), nthread=2)
-    walls = []
-    for _ in range(reps):
+    seeds = list(range(runs))
+    res = simulation.run_batch(traj, one, seeds, nthread=2, record_qpos=True)  # warm
+    lap = len(res.trace.t_hl) - 1
+    real, spent = compiled_loop.batch_chunk, [0.0]
+
+    def timed(*a):
         t = time.perf_counter()
-        simulation.run_batch(traj, one, list(range(runs)), nthread=2)
-        walls.append(time.perf_counter() - t)
+        real(*a)
+        spent[0] += time.perf_counter() - t
+    walls, chunks, physics = [], [], []
+    compiled_loop.batch_chunk = timed
     try:
-        for name, (o, a) in parts.items():
-            setattr(o, a, timers.wrap(name, saved[name]))
-        simulation.run_batch(traj, one, list(range(runs)), nthread=2)
+        for _ in range(reps):  # interleaved with the physics alone, so a drift hits both
+            spent[0] = 0.0
+            t = time.perf_counter()
+            simulation.run_batch(traj, one, seeds, nthread=2)
+            walls.append(time.perf_counter() - t)
+            chunks.append(spent[0])
+            physics.append(compiled_physics(res, one, 2))
     finally:
-        for name, (o, a) in parts.items():
-            setattr(o, a, saved[name])
+        compiled_loop.batch_chunk = real
     per = 1e6 / (lap * runs)
-    total = statistics.median(walls) * per
+    total, chunk, phys = (statistics.median(v) * per for v in (walls, chunks, physics))
     print(f"\nbatch of {runs}, one lap, EKF, 2 threads, compiled: {total:.1f} us per control "
           f"step per robot (median of {reps})")
     print("| part | us per control step per robot | share |")
     print("| --- | --- | --- |")
-    rest = total
-    for name in parts:
-        v = timers.net(name) * per
-        rest -= v
+    for name, v in (("physics: mj_step on each robot's MjData, numba's threads, the loop's "
+                     "inputs", phys),
+                    ("the stages: sensing, IMU, EKF, both laws, trace writes, checks",
+                     chunk - phys),
+                    ("the set-up: perturbed models, draws, MjData, trace, outside the chunks",
+                     total - chunk)):
         print(f"| {name} | {v:.1f} | {100 * v / total:.0f}% |")
-    print(f"| the rest: the Python loop around the stages, the set-up | {rest:.1f} | "
-          f"{100 * rest / total:.0f}% |")
+
+
+def compiled_physics(res, cfg, threads: int) -> float:
+    """Seconds of the physics alone, as the compiled batch runs it: each robot's
+    ``mj_step`` on its own MjData from the same start, with the loop's voltages and
+    torques, the robots shared out over numba's threads; checked against the loop's final
+    states."""
+    import numba
+
+    from ddmr_mj.model.perturbation import perturb_many
+    from ddmr_mj.sim.plant import initial_qpos
+    from ddmr_mj.sim.robots import Streams
+
+    models = [r.model for r in perturb_many(res.factors, cfg.model)]
+    idx, n = BatchPlant(models).index, len(models)
+    q0 = initial_qpos(np.array([m.qpos0 for m in models]), idx,
+                      np.tile(res.trace.ref_pose[0, 0], (n, 1)))
+    datas = []
+    for i, m in enumerate(models):
+        d = mujoco.MjData(m)
+        d.qpos[:] = q0[i]
+        mujoco.mj_forward(m, d)
+        datas.append(d)
+    addr = np.array([[m._address, d._address, d.ctrl.ctypes.data, d.qfrc_applied.ctypes.data]
+                     for m, d in zip(models, datas, strict=True)], dtype=np.int64)
+    torque = np.ascontiguousarray(Streams.draw(res.setup, cfg, res.seeds).torque)
+    before = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        t = time.perf_counter()
+        _replay(addr, np.ascontiguousarray(res.trace.voltage), torque,
+                np.asarray(idx.actuator, dtype=np.int64),
+                np.asarray(idx.wheel_dofadr, dtype=np.int64), res.setup.per_ll,
+                models[0].nu, models[0].nv)
+        wall = time.perf_counter() - t
+    finally:
+        numba.set_num_threads(before)
+    assert all(np.array_equal(d.qpos, res.trace.qpos[i, -1]) for i, d in enumerate(datas)), \
+        "the replay is not the loop"
+    return wall
+
+
+def _replay_kernel():
+    import numba
+
+    from ddmr_mj.sim.loop_kernels import _doubles, _mj_step, _pointer
+
+    @numba.njit(parallel=True)
+    def replay(addr, volts, torque, act, dof, per, nu, nv):
+        for i in numba.prange(addr.shape[0]):
+            m, d = _pointer(addr[i, 0]), _pointer(addr[i, 1])
+            ctrl = numba.carray(_doubles(addr[i, 2]), nu)
+            qfrc = numba.carray(_doubles(addr[i, 3]), nv)
+            for k in range(volts.shape[1]):
+                for w in range(act.shape[0]):
+                    ctrl[act[w]] = volts[i, k, w]
+                for w in range(dof.shape[0]):
+                    qfrc[dof[w]] = torque[i, k, w]
+                for _ in range(per):
+                    _mj_step(m, d)
+    return replay
+
+
+def _replay(*args):
+    if not _REPLAY:
+        _REPLAY.append(_replay_kernel())
+    _REPLAY[0](*args)
+
+
+_REPLAY = []
 
 
 def main() -> int:

@@ -171,7 +171,9 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
              np.ascontiguousarray(setup.u_d), np.ascontiguousarray(high.gains), kl,
              np.ascontiguousarray(streams.torque, dtype=float), qpos, qvel, sens, ctrl, qfrc,
              warn, unstable, carry, estimator.x, estimator.p, work, arrays)
-    every = progress_every if progress is not None else 50
+    # Control steps a call: between calls a Ctrl-C is seen and progress reported; a
+    # batch's threads wait for each other at the end of each call.
+    every = progress_every if progress is not None else (50 if single else 250)
     if single:
         chunk = _single(plant.model._address, data._address, fixed)
     else:
