@@ -5,6 +5,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from ddmr_mj.control.trajectories import eight, square
 from ddmr_mj.core import blas
@@ -104,7 +105,7 @@ def test_a_step_it_does_not_handle_hands_the_run_to_the_python_loop(monkeypatch)
 def test_other_stages_run_the_python_loop(monkeypatch):
     calls = []
     monkeypatch.setattr(compiled_loop, "run", lambda *a: calls.append(a))
-    for name in ("ukf", "truth", "ekf-paper", "ekf-without-accelerometer"):
+    for name in ("ukf-scale-state", "truth", "ekf-paper", "ekf-without-accelerometer"):
         cfg = RunConfig(estimator=name, duration=0.2)
         fast, slow = _both(cfg)
         _same_bits(fast, slow)
@@ -193,7 +194,7 @@ def test_a_compiled_batch_gives_the_python_loops_bits_and_each_robot_its_own(mon
 def test_a_batch_robot_that_diverges_hands_the_batch_to_the_python_loop(nan_into_robot,
                                                                          monkeypatch):
     # Robot 1's state NaN after 0.6 s in the Python loop's batch, and after the compiled
-    # batch's second chunk in its (the compiled batch steps each robot's own MjData): the
+    # batch's first chunk in its (the compiled batch steps each robot's own MjData): the
     # compiled batch hands back, and the Python loop (on a fresh batch, where the same thing
     # happens) marks it and runs the others whole.
     taken, calls, chunk = [], [], compiled_loop.batch_chunk
@@ -201,7 +202,7 @@ def test_a_batch_robot_that_diverges_hands_the_batch_to_the_python_loop(nan_into
     def poisoned(*args):
         chunk(*args)
         calls.append(int(args[6].max()))  # status
-        if len(calls) == 2:
+        if len(calls) == 1:
             args[22][1, 0] = np.nan  # robot 1's qpos
     real = compiled_loop.run
     monkeypatch.setattr(compiled_loop, "run", lambda *a: taken.append(real(*a)) or taken[-1])
@@ -209,7 +210,7 @@ def test_a_batch_robot_that_diverges_hands_the_batch_to_the_python_loop(nan_into
     nan_into_robot(1, 60)
     cfg = RunConfig(estimator="ekf", perturb=True, duration=2.0)
     fast, slow = _batch_both(cfg, [0, 1, 2])
-    assert taken == [None] and calls == [compiled_loop.OK] * 2 + [compiled_loop.ANOMALY]
+    assert taken == [None] and calls == [compiled_loop.OK, compiled_loop.ANOMALY]
     assert fast.diverged_at.tolist() == slow.diverged_at.tolist() == [-1, 30, -1]
     for name in ("true_pose", "est_pose", "voltage", "nis"):
         assert getattr(fast, name).tobytes() == getattr(slow, name).tobytes(), name
@@ -250,3 +251,78 @@ def test_the_compiled_gain_recursion_is_numpys_bit_for_bit(path):
         p = 0.5 * (p + p.T)
         want[k] = kk
     assert n == 2000 and got.tobytes() == want.tobytes()
+
+
+def test_the_compiled_ukf_step_is_the_numpy_step_to_1e_12_of_each_std(stream):
+    # BatchUKF's step against the compiled one, each step from the NumPy filter's prior
+    # (so each step's own difference, not their sum): the state and the covariance to
+    # 1e-12 of the posterior's std (measured: 4.5e-13; the sigma points' Cholesky factor is
+    # the textbook recursion, scipy's LAPACK differs in the last bits), the gate's verdicts
+    # equal, the NIS and innovations to 1e-9. With the gates, a consider state and the
+    # accelerometer's turn term, and without them.
+    from ddmr_mj.estimation import compiled, compiled_ukf
+    from ddmr_mj.estimation.ukf import BatchUKF
+
+    nav, pose0, enc, gyros, accs = stream
+    for model in (nav, dataclasses.replace(nav.considered(7), gates=(3.0, 3.0),
+                                           accel_turn=0.05)):
+        ref, ker = BatchUKF(model, pose0[None]), compiled.Kernel(model, 1)
+        k = compiled_ukf.constants(ker.constants, ref.wm, ref.wc, ref.scale)
+        x, p = np.empty(11), np.empty((11, 11))
+        info, ws = np.zeros(6), np.empty(compiled_ukf.WORKSPACE)
+        gated = 0
+        for (dr, dl), gyro, acc in zip(enc, gyros, accs, strict=True):
+            x0, p0 = ref.x[0].copy(), ref.p[0].copy()
+            ref.step(np.array([dr]), np.array([dl]), np.array([gyro]), np.array([acc]), None)
+            assert compiled_ukf.ukf_step(k, ker.consider, ker.turns[0], x0, p0, float(dr),
+                                         float(dl), float(gyro), float(acc), x, p, info,
+                                         ws) == compiled.DONE
+            sd = np.sqrt(np.diag(ref.p[0]))
+            assert np.all(np.abs(x - ref.x[0]) <= 1e-12 * sd)
+            assert np.all(np.abs(p - ref.p[0]) <= 1e-12 * np.outer(sd, sd))
+            np.testing.assert_allclose(info[:4], [*ref.nis[0], *ref.innovation[0]],
+                                       rtol=1e-9, atol=1e-12)
+            assert (info[4] > 0, info[5] > 0) == tuple(ref.gated[0])
+            gated += bool(ref.gated[0].any())
+        assert (gated > 10) == np.isfinite(model.gates).all()
+
+
+def test_the_compiled_ukf_cholesky_is_scipys_factor():
+    # Upper triangular, U'U = A to 1e-15 of A's largest entry (measured 3.2e-16), and
+    # scipy's U to 1e-11 of each column's largest entry (measured 1.7e-12 on these
+    # matrices, whose eigenvalues spread over eight decades).
+    from ddmr_mj.estimation.compiled_ukf import cholesky_upper
+
+    rng = np.random.default_rng(1)
+    u = np.empty((11, 11))
+    for _ in range(200):
+        b = rng.standard_normal((11, 11)) * 10.0 ** rng.uniform(-4, 0, 11)
+        a = b @ b.T + np.diag(10.0 ** rng.uniform(-8, -2, 11))
+        assert cholesky_upper(a, u)
+        ref = scipy.linalg.cholesky(a)
+        assert np.array_equal(np.triu(u), u)
+        assert np.abs(u.T @ u - a).max() <= 1e-15 * np.abs(a).max()
+        assert np.all(np.abs(u - ref) <= 1e-11 * np.abs(ref).max(axis=0))
+    a[3, 3] = -1.0  # not positive definite: scipy raises, this says so
+    assert not cholesky_upper(a, u)
+
+
+def test_a_compiled_ukf_batch_robot_is_its_single_run_and_near_the_python_loop(monkeypatch):
+    # Robot i of a compiled UKF batch is its compiled single run, bit for bit; the compiled
+    # loop is the Python loop's to within the tolerance the step's differences make (over
+    # 3 s of a perturbed eight, measured 1e-8 m on the true pose: the encoders' counts and
+    # the contacts amplify a 1e-13 difference of the estimate).
+    taken = []
+    real = compiled_loop.run
+    monkeypatch.setattr(compiled_loop, "run", lambda *a: taken.append(real(*a)) or taken[-1])
+    cfg = RunConfig(estimator="ukf", perturb=True, duration=3.0)
+    fast, slow = _batch_both(cfg, [0, 1, 2])
+    alone = _both(RunConfig(**{**cfg.__dict__, "seed": 1}))
+    assert len(taken) == 2 and None not in taken  # the batch and the single run, compiled
+    for name in _FIELDS:
+        if name != "qpos":
+            assert getattr(fast, name)[1].tobytes() == getattr(alone[0], name)[0].tobytes(), \
+                name
+    np.testing.assert_allclose(fast.est_pose, slow.est_pose, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(fast.true_pose, slow.true_pose, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(fast.p_pose, slow.p_pose, rtol=1e-6, atol=0)

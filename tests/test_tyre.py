@@ -280,6 +280,7 @@ def test_the_consider_ukf_keeps_the_gyro_scale_at_its_prior_and_batches_bit_for_
             (self.x[:, GYRO_SCALE].copy(), self.p[:, GYRO_SCALE, GYRO_SCALE].copy()))
         return out
     monkeypatch.setattr(BatchUKF, "step", spy)
+    monkeypatch.setenv("DDMR_MJ_COMPILED", "0")  # the Python loop, which calls step
     cfg = RunConfig(estimator="ukf", perturb=True, duration=4.0)
     one = run(eight(), RunConfig(**{**cfg.__dict__, "seed": 1})).trace
     batch = run_batch(eight(), cfg, [0, 1], nthread=1).trace

@@ -22,7 +22,7 @@ import math
 import numpy as np
 import scipy.linalg
 
-from ddmr_mj.core.kinematics import wrap_angle
+from ddmr_mj.core.kinematics import c_arctan2, wrap_angle
 from ddmr_mj.core.numbers import ScalarOps, VectorOps
 from ddmr_mj.estimation.filters import (
     NavFilter,
@@ -49,8 +49,8 @@ def weighted_sum(weights, sigmas):
 def state_mean(sigmas, weights):
     """The weighted mean of sigma points (k, ..., 8); the heading on the circle."""
     x = weighted_sum(weights, sigmas)
-    x[..., 2] = np.arctan2(weighted_sum(weights, np.sin(sigmas[..., 2])),
-                           weighted_sum(weights, np.cos(sigmas[..., 2])))
+    x[..., 2] = c_arctan2(weighted_sum(weights, np.sin(sigmas[..., 2])),
+                          weighted_sum(weights, np.cos(sigmas[..., 2])))
     return x
 
 

@@ -61,6 +61,7 @@ from ddmr_mj.sim.loop_kernels import (
     T_LL,
     TRUE_SCALE,
     TS,
+    UNSCENTED,
     UPDATE,
     WARN,
     WARN0,
@@ -82,6 +83,7 @@ def supports(estimator, high, low, plant, plugin_estimator: bool) -> bool:
     from ddmr_mj.control.highlevel import AdaptiveLqr
     from ddmr_mj.control.lowlevel import IntegralLqr
     from ddmr_mj.estimation.filters import EKF, BatchEKF, OdometryEstimator
+    from ddmr_mj.estimation.ukf import BatchUKF
     from ddmr_mj.sim.plant import BatchPlant, SinglePlant
 
     if plugin_estimator or type(high) is not AdaptiveLqr or type(low) is not IntegralLqr:
@@ -89,7 +91,7 @@ def supports(estimator, high, low, plant, plugin_estimator: bool) -> bool:
     if type(estimator) in (EKF, BatchEKF):
         if not (estimator.model.accel and estimator.update_enabled):
             return False
-    elif type(estimator) is not OdometryEstimator:
+    elif type(estimator) not in (OdometryEstimator, BatchUKF):
         return False
     return _LIB is not None and type(plant) in (SinglePlant, BatchPlant)
 
@@ -101,8 +103,10 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
     spent."""
     from ddmr_mj.core.exits import interrupt_word
     from ddmr_mj.core.kinematics import tilt_sines, yaw_from_quat
+    from ddmr_mj.estimation import compiled_ukf
     from ddmr_mj.estimation.compiled import Kernel
     from ddmr_mj.estimation.filters import OdometryEstimator
+    from ddmr_mj.estimation.ukf import BatchUKF
     from ddmr_mj.sensing.sensors import Encoders, counts_per_wheel_rev
     from ddmr_mj.sim.plant import UNSTABLE
 
@@ -138,6 +142,10 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
         idx.right, idx.left, idx.encoder_adr, idx.actuator, idx.side_of_wheel,
         idx.wheel_dofadr, idx.wheel_qposadr)]
     ekf = Kernel(estimator.model, n)  # its constants, consider states and turn terms
+    unscented = type(estimator) is BatchUKF
+    flags[UNSCENTED] = unscented
+    constants = (compiled_ukf.constants(ekf.constants, estimator.wm, estimator.wc,
+                                        estimator.scale) if unscented else ekf.constants)
     kl = np.array(low._kv + low._kx + low._ki, dtype=float)
     if single:
         data = plant.data
@@ -162,10 +170,10 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
                   xi=np.zeros((n, 2)), cmd=np.zeros((n, 2)), v_meas=np.zeros((n, 2)),
                   volts=np.zeros((n, 2)))
     work = Work(np.empty((n, 11)), np.empty((n, 11, 11)), np.zeros((n, 6)),
-                np.empty((n, WORKSPACE)))
+                np.empty((n, max(WORKSPACE, compiled_ukf.WORKSPACE))))
     arrays = tuple(np.zeros((n, 1, plant.model.nq)) if name == "qpos" and tr.qpos is None
                    else getattr(tr, name) for name in _TRACE)
-    fixed = (params, flags, tuple(ints), ekf.constants, ekf.consider, ekf.turns, imu, g_fix,
+    fixed = (params, flags, tuple(ints), constants, ekf.consider, ekf.turns, imu, g_fix,
              np.ascontiguousarray(streams.gyro_noise), np.ascontiguousarray(
                  streams.accel_noise), np.ascontiguousarray(setup.ref.pose),
              np.ascontiguousarray(setup.u_d), np.ascontiguousarray(high.gains), kl,

@@ -19,6 +19,7 @@ from numba.core import types
 from numba.extending import intrinsic
 
 from ddmr_mj.estimation.compiled import DONE, ekf_step
+from ddmr_mj.estimation.compiled_ukf import ukf_step
 
 OK, ANOMALY = 0, 1
 
@@ -27,7 +28,7 @@ OK, ANOMALY = 0, 1
  PERIOD, NPARAM) = range(13)
 # The int flags (``flags``).
 (IMU_ERRORS, G_FIX, DISTURBED, RECORD_QPOS, UPDATE, NHL, PER_HL, PER_LL, ROOT_Q, ROOT_V,
- WARN0, NFLAG) = range(12)
+ WARN0, UNSCENTED, NFLAG) = range(13)
 
 
 def _libmujoco() -> str | None:
@@ -148,8 +149,13 @@ def high_level(i, j, params, flags, idx, k_ekf, consider, turns, imu, g_fix, gyr
         d_r, d_l = _means(counts, last_hl, right, left, params[COUNTS_SCALE])
         x_out, p_out, info = work.x[i], work.p[i], work.info[i]  # each robot's own
         update = flags[UPDATE] != 0
-        if ekf_step(k_ekf, consider, turns[i], x[i], p[i], d_r, d_l, gyro, acc_y, update,
-                    x_out, p_out, info, work.ws[i]) != DONE:
+        if flags[UNSCENTED]:
+            done = ukf_step(k_ekf, consider, turns[i], x[i], p[i], d_r, d_l, gyro, acc_y,
+                            x_out, p_out, info, work.ws[i])
+        else:
+            done = ekf_step(k_ekf, consider, turns[i], x[i], p[i], d_r, d_l, gyro, acc_y,
+                            update, x_out, p_out, info, work.ws[i])
+        if done != DONE:
             return ANOMALY
         # Every entry, not the pose alone as the Python loop checks: a NaN elsewhere makes
         # scipy's inverse raise there, so that is the Python loop's to meet.

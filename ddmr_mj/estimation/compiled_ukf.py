@@ -1,0 +1,255 @@
+"""The UKF's step compiled with numba: :class:`~ddmr_mj.estimation.ukf.BatchUKF`'s
+arithmetic for one robot, in its order, without NumPy's per-call cost.
+
+**Not its bits: within a stated tolerance.** Every elementwise expression is the NumPy
+one, term for term (the weighted sums over the sigma points in order, the per-point
+covariance loops, the motion and measurement models, C's ``sin``, ``cos`` and ``atan2``),
+the 2 x 2 inverse is LAPACK's (:func:`ddmr_mj.core.blas.solve2` on the identity, NumPy's
+``inv``), and the small products are OpenBLAS's order (:func:`ddmr_mj.core.blas.gemm`). The
+Cholesky factor of the sigma points is not: scipy's comes from LAPACK's ``potrf`` as
+OpenBLAS runs it, this one from the textbook recursion, and the two differ in the last
+bits. A test holds a whole stream of steps against the NumPy filter to a relative 1e-12 of
+each quantity's scale (docs/design.md), and robot i of a batch is its single run, bit for
+bit (both run this step). ``DDMR_MJ_COMPILED=0`` runs the NumPy filter.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ddmr_mj.core.blas import fma, gemm, solve2
+from ddmr_mj.estimation.compiled import (
+    ACCEL_VAR,
+    DONE,
+    GATE_ACCEL,
+    GATE_GYRO,
+    GYRO_VAR,
+    HALF_TRACK,
+    NEEDS_SCIPY,
+    SIDESLIP,
+    TS,
+    linearise,
+)
+
+NX, NS = 11, 23
+#: After :func:`~ddmr_mj.estimation.compiled.constants`' 14: the sigma points' scale, then
+#: the mean's and the covariance's weights.
+SCALE, WM, WC, NCONST = 14, 15, 15 + NS, 15 + 2 * NS
+#: Floats of work space :func:`ukf_step` takes.
+WORKSPACE = 4 * 121 + 3 * 55 + 2 * NS * NX + NS * 2 + NX + 7 * 22 + 22 + NX
+
+
+def constants(ekf_constants: np.ndarray, wm: np.ndarray, wc: np.ndarray,
+              scale: float) -> np.ndarray:
+    """The EKF's constants followed by the UKF's (:data:`SCALE`, :data:`WM`, :data:`WC`)."""
+    out = np.empty(NCONST)
+    out[:SCALE] = ekf_constants
+    out[SCALE], out[WM:WC], out[WC:] = scale, wm, wc
+    return out
+
+
+@numba.njit(cache=True)
+def _wrap(a):
+    return math.pi - (math.pi - a) % (2.0 * math.pi)
+
+
+@numba.njit(cache=True)
+def cholesky_upper(a, u):
+    """``u`` upper triangular with ``u' u = a`` (scipy.linalg.cholesky's factor, to the
+    last bits); False if ``a`` is not positive definite (scipy raises)."""
+    n = a.shape[0]
+    u[:, :] = 0.0
+    for j in range(n):
+        s = a[j, j]
+        for m in range(j):
+            s -= u[m, j] * u[m, j]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        u[j, j] = d
+        for i in range(j + 1, n):
+            t = a[j, i]
+            for m in range(j):
+                t -= u[m, j] * u[m, i]
+            u[j, i] = t / d
+    return True
+
+
+@numba.njit(cache=True)
+def _sigmas(k, x, p, sig, work, u):
+    """BatchUKF._sigmas: the 2 NX + 1 points of ``x``, ``p``; False without a factor."""
+    scale = k[SCALE]
+    for i in range(NX):
+        for j in range(NX):
+            work[i, j] = scale * p[i, j]
+    if not cholesky_upper(work, u):
+        return False
+    sig[0, :] = x
+    for m in range(NX):
+        for i in range(NX):
+            sig[m + 1, i] = x[i] - (-u[m, i])  # state_residual(x, -u[:, m])
+            sig[NX + m + 1, i] = x[i] - u[m, i]
+        sig[m + 1, 2] = _wrap(sig[m + 1, 2])
+        sig[NX + m + 1, 2] = _wrap(sig[NX + m + 1, 2])
+    return True
+
+
+@numba.njit(cache=True)
+def _motion(k, s, dr, dl, out):
+    """NavModel.motion of one point (no noise inputs)."""
+    ts = k[TS]
+    drr = dr + s[8] * dr
+    dd = s[5] * (0.5 * (drr + dl)) + 0.0
+    dth = s[6] * ((drr - dl) / (2.0 * k[HALF_TRACK])) + 0.0
+    lat = -k[SIDESLIP] * (dd * dth) / ts + 0.0
+    mid = s[2] + 0.5 * dth
+    c, sn = math.cos(mid), math.sin(mid)
+    out[:] = s
+    out[0] = s[0] + (dd * c - lat * sn)
+    out[1] = s[1] + (dd * sn + lat * c)
+    out[2] = s[2] + dth
+    out[3] = dth / ts
+
+
+@numba.njit(cache=True)
+def _mean(k, sig, out, circular):
+    """weighted_sum over the points in order (state_mean: the heading on the circle)."""
+    n = sig.shape[1]
+    for i in range(n):
+        acc = k[WM] * sig[0, i]
+        for m in range(1, NS):
+            acc = acc + k[WM + m] * sig[m, i]
+        out[i] = acc
+    if circular:
+        sa, ca = k[WM] * math.sin(sig[0, 2]), k[WM] * math.cos(sig[0, 2])
+        for m in range(1, NS):
+            sa = sa + k[WM + m] * math.sin(sig[m, 2])
+            ca = ca + k[WM + m] * math.cos(sig[m, 2])
+        out[2] = math.atan2(sa, ca)
+
+
+@numba.njit(cache=True)
+def _cross(k, a, ma, b, mb, wrap_a, wrap_b, out, da, db):
+    """sum_k wc_k (a_k - ma)(b_k - mb)' over the points, in order (out zeroed first)."""
+    out[:, :] = 0.0
+    for m in range(NS):
+        for i in range(a.shape[1]):
+            da[i] = a[m, i] - ma[i]
+        for i in range(b.shape[1]):
+            db[i] = b[m, i] - mb[i]
+        if wrap_a:
+            da[2] = _wrap(da[2])
+        if wrap_b:
+            db[2] = _wrap(db[2])
+        w = k[WC + m]
+        for i in range(a.shape[1]):
+            for j in range(b.shape[1]):
+                out[i, j] += w * (da[i] * db[j])
+
+
+@numba.njit(cache=True)
+def ukf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, x_out, p_out, info, ws):
+    """One step of :class:`~ddmr_mj.estimation.ukf.BatchUKF` for one robot (``k``:
+    :func:`constants`); writes as :func:`~ddmr_mj.estimation.compiled.ekf_step` does and
+    returns :data:`DONE`, or :data:`NEEDS_SCIPY` where scipy's Cholesky would raise."""
+    f, q = ws[0:121].reshape((NX, NX)), ws[121:242].reshape((NX, NX))
+    work, u = ws[242:363].reshape((NX, NX)), ws[363:484].reshape((NX, NX))
+    g, gq = ws[484:539].reshape((NX, 5)), ws[539:594].reshape((NX, 5))
+    t5 = ws[594:649].reshape((NX, 5))
+    o = 649
+    sig = ws[o:o + NS * NX].reshape((NS, NX))
+    sig_f = ws[o + NS * NX:o + 2 * NS * NX].reshape((NS, NX))
+    o += 2 * NS * NX
+    sig_h = ws[o:o + NS * 2].reshape((NS, 2))
+    o += NS * 2
+    xp = ws[o:o + NX]
+    o += NX
+    pxz, kg = ws[o:o + 22].reshape((NX, 2)), ws[o + 22:o + 44].reshape((NX, 2))
+    kt, st = ws[o + 44:o + 66].reshape((2, NX)), ws[o + 66:o + 88].reshape((2, NX))
+    pxz_t, dx = ws[o + 88:o + 110].reshape((2, NX)), ws[o + 110:o + 121]
+    o += 7 * 22
+    s, s_inv = ws[o:o + 4].reshape((2, 2)), ws[o + 4:o + 8].reshape((2, 2))
+    eye, r = ws[o + 8:o + 12].reshape((2, 2)), ws[o + 12:o + 16].reshape((2, 2))
+    zp, dz, y = ws[o + 16:o + 18], ws[o + 18:o + 20], ws[o + 20:o + 22]
+    db = ws[o + 22:o + 22 + NX]
+    ts = k[TS]
+    linearise(k, x, dr, dl, xp, f, q, g, gq, t5)  # q: process_noise at the prior
+    if not _sigmas(k, x, p, sig, work, u):
+        return NEEDS_SCIPY
+    for m in range(NS):
+        _motion(k, sig[m], dr, dl, sig_f[m])
+    _mean(k, sig_f, xp, True)
+    _cross(k, sig_f, xp, sig_f, xp, True, True, p_out, dx, db)
+    for i in range(NX):
+        for j in range(NX):
+            p_out[i, j] = p_out[i, j] + q[i, j]
+    if not _sigmas(k, xp, p_out, sig_f, work, u):
+        return NEEDS_SCIPY
+    v_enc = 0.5 * (dr + dl) / ts
+    for m in range(NS):
+        sm = sig_f[m]
+        sig_h[m, 0] = (1.0 + sm[7]) * sm[3] + sm[4]
+        sig_h[m, 1] = (1.0 + sm[10]) * sm[5] * v_enc * sm[3] + sm[9]
+    _mean(k, sig_h, zp, False)
+    r[:, :] = 0.0
+    r[0, 0], r[1, 1] = k[GYRO_VAR], k[ACCEL_VAR]
+    if accel_turn:
+        turn = accel_turn * xp[3]
+        r[1, 1] = k[ACCEL_VAR] + turn * turn
+    _cross(k, sig_h, zp, sig_h, zp, False, False, s, dz, db)
+    for i in range(2):
+        for j in range(2):
+            s[i, j] = s[i, j] + r[i, j]
+    _cross(k, sig_f, xp, sig_h, zp, True, False, pxz, dx, dz)
+    y[0], y[1] = gyro - zp[0], accel_y - zp[1]
+    info[0], info[1] = y[0] * y[0] / s[0, 0], y[1] * y[1] / s[1, 1]
+    info[2], info[3] = y[0] / math.sqrt(s[0, 0]), y[1] / math.sqrt(s[1, 1])
+    gating = math.isfinite(k[GATE_GYRO]) or math.isfinite(k[GATE_ACCEL])
+    out0 = gating and info[0] > k[GATE_GYRO]
+    out1 = gating and info[1] > k[GATE_ACCEL]
+    info[4], info[5] = out0, out1
+    if out0 or out1:  # a rejected reading: its cross-terms, its Pxz column and y zeroed
+        s[0, 1] = s[1, 0] = 0.0
+        for i in range(NX):
+            if out0:
+                pxz[i, 0] = 0.0
+            if out1:
+                pxz[i, 1] = 0.0
+        if out0:
+            y[0] = 0.0
+        if out1:
+            y[1] = 0.0
+    eye[:, :] = 0.0
+    eye[0, 0] = eye[1, 1] = 1.0
+    solve2(s, eye, s_inv)  # np.linalg.inv: LAPACK's gesv on the identity
+    gemm(pxz, s_inv, kg)
+    any_consider = False
+    for i in range(NX):
+        if consider[i]:
+            kg[i, 0] = kg[i, 1] = 0.0
+            any_consider = True
+    for i in range(NX):
+        kt[0, i], kt[1, i] = kg[i, 0], kg[i, 1]
+    gemm(s, kt, st)
+    if any_consider:  # P - K Pxz' - Pxz K' + K (S K')
+        for i in range(NX):
+            pxz_t[0, i], pxz_t[1, i] = pxz[i, 0], pxz[i, 1]
+        gemm(kg, pxz_t, work)
+        gemm(pxz, kt, u)
+        gemm(kg, st, f)
+        for i in range(NX):
+            for j in range(NX):
+                p_out[i, j] = ((p_out[i, j] - work[i, j]) - u[i, j]) + f[i, j]
+    else:
+        gemm(kg, st, f)
+        for i in range(NX):
+            for j in range(NX):
+                p_out[i, j] = p_out[i, j] - f[i, j]
+    for i in range(NX):
+        x_out[i] = xp[i] + fma(kg[i, 0], y[0], kg[i, 1] * y[1])
+    x_out[2] = _wrap(x_out[2])
+    return DONE
+
