@@ -141,6 +141,9 @@ def main() -> int:
     one = eight()
     bcfg = dataclasses.replace(cfg, duration=None)
     ucfg = dataclasses.replace(bcfg, estimator="ukf")
+    for est in ("ekf", "ukf") if args.ukf else ("ekf",):  # not timed: the first batch of a
+        run_batch(one, dataclasses.replace(bcfg, estimator=est, duration=0.1), [0, 1],
+                  nthread=args.threads)  # process loads the compiled loop (or compiles it)
     for runs in args.runs:
         seeds = list(range(runs))
         batch, bare_b, ukf = [], [], []
