@@ -37,6 +37,14 @@ def _both(cfg, traj=None, spy=None):
     return out
 
 
+@pytest.fixture
+def taken(monkeypatch):
+    """What each ``compiled_loop.run`` returned, in order (None: handed back)."""
+    out, real = [], compiled_loop.run
+    monkeypatch.setattr(compiled_loop, "run", lambda *a: out.append(real(*a)) or out[-1])
+    return out
+
+
 def _same_bits(a, b):
     assert a.n_done == b.n_done and a.stopped == b.stopped
     for name in _FIELDS:
@@ -58,10 +66,7 @@ def _same_bits(a, b):
     RunConfig(estimator="ekf", perturb=True, seed=7, duration=3.0, model="ddmr_caster_tyre"),
 ], ids=["ekf", "odometry", "ideal-imu", "gated", "ablation", "periods", "gyro-calibrated",
         "two-wheel"])
-def test_the_compiled_loop_gives_the_python_loops_bits(cfg, monkeypatch):
-    taken = []
-    real = compiled_loop.run
-    monkeypatch.setattr(compiled_loop, "run", lambda *a: taken.append(real(*a)) or taken[-1])
+def test_the_compiled_loop_gives_the_python_loops_bits(cfg, taken):
     fast, slow = _both(cfg)
     assert len(taken) == 1 and taken[0] is not None  # the compiled loop ran it, whole
     _same_bits(fast, slow)
@@ -80,11 +85,11 @@ def test_the_compiled_loop_follows_a_turn_in_place_and_a_stop():
     assert turn.max() > 0.01 and (fast.enc_disp[0, 1:] == 0.0).all(axis=1).any()
 
 
-def test_a_step_it_does_not_handle_hands_the_run_to_the_python_loop(monkeypatch):
+def test_a_step_it_does_not_handle_hands_the_run_to_the_python_loop(monkeypatch, taken):
     # A NaN in the physics after the second chunk: the compiled loop hands back, and the
     # Python loop runs the robot from the start on a fresh plant (here the NaN is gone,
     # so it runs to the end), giving exactly its own bits.
-    chunk, calls, taken = compiled_loop.single_chunk, [], []
+    chunk, calls = compiled_loop.single_chunk, []
 
     def poisoned(*args):
         out = chunk(*args)
@@ -93,9 +98,7 @@ def test_a_step_it_does_not_handle_hands_the_run_to_the_python_loop(monkeypatch)
             args[20][0, 0] = np.nan  # qpos
         return out
 
-    real = compiled_loop.run
     monkeypatch.setattr(compiled_loop, "single_chunk", poisoned)
-    monkeypatch.setattr(compiled_loop, "run", lambda *a: taken.append(real(*a)) or taken[-1])
     cfg = RunConfig(estimator="ekf", perturb=True, seed=0, duration=3.0)
     fast, slow = _both(cfg)
     assert taken == [None] and calls[2][0] == compiled_loop.ANOMALY and calls[2][1] == 51
@@ -177,10 +180,7 @@ def _batch_both(cfg, seeds):
     return out
 
 
-def test_a_compiled_batch_gives_the_python_loops_bits_and_each_robot_its_own(monkeypatch):
-    taken = []
-    real = compiled_loop.run
-    monkeypatch.setattr(compiled_loop, "run", lambda *a: taken.append(real(*a)) or taken[-1])
+def test_a_compiled_batch_gives_the_python_loops_bits_and_each_robot_its_own(taken):
     cfg = RunConfig(estimator="ekf", perturb=True, duration=3.0)
     fast, slow = _batch_both(cfg, [0, 1, 2])
     assert len(taken) == 1 and taken[0] is not None
@@ -192,20 +192,18 @@ def test_a_compiled_batch_gives_the_python_loops_bits_and_each_robot_its_own(mon
 
 
 def test_a_batch_robot_that_diverges_hands_the_batch_to_the_python_loop(nan_into_robot,
-                                                                         monkeypatch):
+                                                                         monkeypatch, taken):
     # Robot 1's state NaN after 0.6 s in the Python loop's batch, and after the compiled
     # batch's first chunk in its (the compiled batch steps each robot's own MjData): the
     # compiled batch hands back, and the Python loop (on a fresh batch, where the same thing
     # happens) marks it and runs the others whole.
-    taken, calls, chunk = [], [], compiled_loop.batch_chunk
+    calls, chunk = [], compiled_loop.batch_chunk
 
     def poisoned(*args):
         chunk(*args)
         calls.append(int(args[6].max()))  # status
         if len(calls) == 1:
             args[22][1, 0] = np.nan  # robot 1's qpos
-    real = compiled_loop.run
-    monkeypatch.setattr(compiled_loop, "run", lambda *a: taken.append(real(*a)) or taken[-1])
     monkeypatch.setattr(compiled_loop, "batch_chunk", poisoned)
     nan_into_robot(1, 60)
     cfg = RunConfig(estimator="ekf", perturb=True, duration=2.0)
@@ -307,14 +305,11 @@ def test_the_compiled_ukf_cholesky_is_scipys_factor():
     assert not cholesky_upper(a, u)
 
 
-def test_a_compiled_ukf_batch_robot_is_its_single_run_and_near_the_python_loop(monkeypatch):
+def test_a_compiled_ukf_batch_robot_is_its_single_run_and_near_the_python_loop(taken):
     # Robot i of a compiled UKF batch is its compiled single run, bit for bit; the compiled
     # loop is the Python loop's to within the tolerance the step's differences make (over
     # 3 s of a perturbed eight, measured 1e-8 m on the true pose: the encoders' counts and
     # the contacts amplify a 1e-13 difference of the estimate).
-    taken = []
-    real = compiled_loop.run
-    monkeypatch.setattr(compiled_loop, "run", lambda *a: taken.append(real(*a)) or taken[-1])
     cfg = RunConfig(estimator="ukf", perturb=True, duration=3.0)
     fast, slow = _batch_both(cfg, [0, 1, 2])
     alone = _both(RunConfig(**{**cfg.__dict__, "seed": 1}))
