@@ -61,10 +61,11 @@ from ddmr_mj.sim.loop_kernels import (
     T_LL,
     TRUE_SCALE,
     TS,
-    UNSCENTED,
     UPDATE,
     WARN,
     WARN0,
+    EkfWork,
+    UkfWork,
     batch_chunk,
     single_chunk,
 )
@@ -73,7 +74,6 @@ __all__ = ["ANOMALY", "OK", "batch_chunk", "run", "single_chunk", "supports"]
 
 Carry = collections.namedtuple("Carry", "counts last_ll last_hl prev_wheel wheel prev_true "
                                         "prev_vel prev_tilt xi cmd v_meas volts")
-Work = collections.namedtuple("Work", "x p info ws")
 _TRACE = ("true_pose", "est_pose", "p_pose", "enc_disp", "nis", "innovation", "gated",
           "gyro", "accel_y", "command", "qpos", "v_true", "v_meas", "v_cmd", "voltage")
 
@@ -143,7 +143,6 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
         idx.wheel_dofadr, idx.wheel_qposadr)]
     ekf = Kernel(estimator.model, n)  # its constants, consider states and turn terms
     unscented = type(estimator) is BatchUKF
-    flags[UNSCENTED] = unscented
     constants = (compiled_ukf.constants(ekf.constants, estimator.wm, estimator.wc,
                                         estimator.scale) if unscented else ekf.constants)
     kl = np.array(low._kv + low._kx + low._ki, dtype=float)
@@ -169,8 +168,9 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
                   prev_tilt=np.stack(tilt_sines(*qpos[:, a + 3:a + 7].T), axis=1),
                   xi=np.zeros((n, 2)), cmd=np.zeros((n, 2)), v_meas=np.zeros((n, 2)),
                   volts=np.zeros((n, 2)))
-    work = Work(np.empty((n, 11)), np.empty((n, 11, 11)), np.zeros((n, 6)),
-                np.empty((n, max(WORKSPACE, compiled_ukf.WORKSPACE))))
+    work = (UkfWork if unscented else EkfWork)(
+        np.empty((n, 11)), np.empty((n, 11, 11)), np.zeros((n, 6)),
+        np.empty((n, compiled_ukf.WORKSPACE if unscented else WORKSPACE)))
     arrays = tuple(np.zeros((n, 1, plant.model.nq)) if name == "qpos" and tr.qpos is None
                    else getattr(tr, name) for name in _TRACE)
     fixed = (params, flags, tuple(ints), constants, ekf.consider, ekf.turns, imu, g_fix,

@@ -6,6 +6,7 @@ order; the module doc of :mod:`~ddmr_mj.sim.compiled_loop` says what is covered.
 
 from __future__ import annotations
 
+import collections
 import ctypes
 import glob
 import math
@@ -16,7 +17,7 @@ import mujoco
 import numba
 from llvmlite import ir
 from numba.core import types
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 
 from ddmr_mj.estimation.compiled import DONE, ekf_step
 from ddmr_mj.estimation.compiled_ukf import ukf_step
@@ -28,7 +29,37 @@ OK, ANOMALY = 0, 1
  PERIOD, NPARAM) = range(13)
 # The int flags (``flags``).
 (IMU_ERRORS, G_FIX, DISTURBED, RECORD_QPOS, UPDATE, NHL, PER_HL, PER_LL, ROOT_Q, ROOT_V,
- WARN0, UNSCENTED, NFLAG) = range(13)
+ WARN0, NFLAG) = range(12)
+
+#: A loop's filter work space (its posterior, its info, its scratch), whose type tells which
+#: filter it runs (:func:`filter_step`), so that each compiled loop holds its own filter's
+#: step only (the UKF's doubled the first run's compile time as a branch of every loop).
+EkfWork = collections.namedtuple("EkfWork", "x p info ws")
+UkfWork = collections.namedtuple("UkfWork", "x p info ws")
+
+
+def filter_step(kind, k, consider, turn, x, p, dr, dl, gyro, accel_y, update, x_out, p_out,
+                info, ws):
+    """The EKF's or the UKF's step (``ekf_step``, ``ukf_step``) by the type of ``kind``, a
+    loop's work space (:data:`EkfWork`, :data:`UkfWork`); compiled code only."""
+    raise NotImplementedError("filter_step runs in compiled code")
+
+
+@overload(filter_step)
+def _filter_step(kind, k, consider, turn, x, p, dr, dl, gyro, accel_y, update, x_out, p_out,
+                 info, ws):
+    if isinstance(kind, types.NamedTuple) and kind.instance_class is UkfWork:
+        def unscented(kind, k, consider, turn, x, p, dr, dl, gyro, accel_y, update, x_out,
+                      p_out, info, ws):
+            return ukf_step(k, consider, turn, x, p, dr, dl, gyro, accel_y, x_out, p_out,
+                            info, ws)
+        return unscented
+
+    def extended(kind, k, consider, turn, x, p, dr, dl, gyro, accel_y, update, x_out, p_out,
+                 info, ws):
+        return ekf_step(k, consider, turn, x, p, dr, dl, gyro, accel_y, update, x_out,
+                        p_out, info, ws)
+    return extended
 
 
 def _libmujoco() -> str | None:
@@ -149,13 +180,8 @@ def high_level(i, j, params, flags, idx, k_ekf, consider, turns, imu, g_fix, gyr
         d_r, d_l = _means(counts, last_hl, right, left, params[COUNTS_SCALE])
         x_out, p_out, info = work.x[i], work.p[i], work.info[i]  # each robot's own
         update = flags[UPDATE] != 0
-        if flags[UNSCENTED]:
-            done = ukf_step(k_ekf, consider, turns[i], x[i], p[i], d_r, d_l, gyro, acc_y,
-                            x_out, p_out, info, work.ws[i])
-        else:
-            done = ekf_step(k_ekf, consider, turns[i], x[i], p[i], d_r, d_l, gyro, acc_y,
-                            update, x_out, p_out, info, work.ws[i])
-        if done != DONE:
+        if filter_step(work, k_ekf, consider, turns[i], x[i], p[i], d_r, d_l, gyro,
+                       acc_y, update, x_out, p_out, info, work.ws[i]) != DONE:
             return ANOMALY
         # Every entry, not the pose alone as the Python loop checks: a NaN elsewhere makes
         # scipy's inverse raise there, so that is the Python loop's to meet.
