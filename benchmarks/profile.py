@@ -192,6 +192,7 @@ def profile_compiled(traj, cfg, runs: int, reps: int) -> None:
     one = dataclasses.replace(cfg, duration=None)
     seeds = list(range(runs))
     res = simulation.run_batch(traj, one, seeds, nthread=2, record_qpos=True)  # warm
+    compiled_physics(res, one, 2)  # warm: its replay kernel compiles on first use
     lap = len(res.trace.t_hl) - 1
     real, spent = compiled_loop.batch_chunk, [0.0]
 
@@ -234,11 +235,12 @@ def compiled_physics(res, cfg, threads: int) -> float:
     import numba
 
     from ddmr_mj.model.perturbation import perturb_many
+    from ddmr_mj.model.robot import RobotIndex
     from ddmr_mj.sim.plant import initial_qpos
     from ddmr_mj.sim.robots import Streams
 
     models = [r.model for r in perturb_many(res.factors, cfg.model)]
-    idx, n = BatchPlant(models).index, len(models)
+    idx, n = RobotIndex.from_model(models[0]), len(models)
     q0 = initial_qpos(np.array([m.qpos0 for m in models]), idx,
                       np.tile(res.trace.ref_pose[0, 0], (n, 1)))
     datas = []

@@ -40,11 +40,8 @@ class VectorOps:
     floor = staticmethod(np.floor)
     sin = staticmethod(np.sin)
     cos = staticmethod(np.cos)
+    arctan2 = staticmethod(c_arctan2)
     wrap = staticmethod(wrap_angle)
-
-    @staticmethod
-    def arctan2(y, x):
-        return c_arctan2(y, x)
 
     @staticmethod
     def floor_each(values, scale: float) -> list:

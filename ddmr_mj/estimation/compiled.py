@@ -76,6 +76,24 @@ def inv2_into(a, b, c, d, out):
 
 
 @numba.njit(cache=True)
+def wrap(a):
+    """``wrap_angle`` of one angle, its bits (Python's ``%`` is numpy's ``mod``)."""
+    return math.pi - (math.pi - a) % (2.0 * math.pi)
+
+
+@numba.njit(cache=True)
+def parts(k, x, dr, dl):
+    """NavModel._increments (no slip) and _parts of one state: ``(dD, dtheta, lateral,
+    cos, sin)`` of the mid-period heading; ``k``: :func:`constants`."""
+    drr = dr + x[8] * dr
+    dd = x[5] * (0.5 * (drr + dl)) + 0.0
+    dth = x[6] * ((drr - dl) / (2.0 * k[HALF_TRACK])) + 0.0
+    lat = -k[SIDESLIP] * (dd * dth) / k[TS]
+    mid = x[2] + 0.5 * dth
+    return dd, dth, lat, math.cos(mid), math.sin(mid)
+
+
+@numba.njit(cache=True)
 def _column(d_dd, d_mid, d_lat, dd, lat, c, sn):
     """NavModel._jacobians' ``column``: (d x, d y) of the chord step."""
     return (d_dd * c - dd * sn * d_mid - d_lat * sn - lat * c * d_mid,
@@ -87,13 +105,7 @@ def linearise(k, x, dr, dl, x_out, f, q, g, gq, t5):
     """:meth:`NavModel.linearise` of one robot: ``f(x, u)`` into ``x_out``, F into ``f``,
     Q into ``q`` (``g``, ``gq``, ``t5``: (11, 5) work arrays). ``k``: :func:`constants`."""
     ts, l_eff, sideslip = k[TS], k[HALF_TRACK], k[SIDESLIP]
-    # NavModel._increments (slip 0.0, along 0.0), then _parts
-    drr = dr + x[8] * dr
-    dd = x[5] * (0.5 * (drr + dl)) + 0.0
-    dth = x[6] * ((drr - dl) / (2.0 * l_eff)) + 0.0
-    lat = -sideslip * (dd * dth) / ts
-    mid = x[2] + 0.5 * dth
-    c, sn = math.cos(mid), math.sin(mid)
+    dd, dth, lat, c, sn = parts(k, x, dr, dl)
     for i in range(11):
         x_out[i] = x[i]
     x_out[0] = x[0] + (dd * c - lat * sn)
@@ -173,7 +185,7 @@ def ekf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, update, x_out
         for j in range(11):
             pp[i, j] += q[i, j]
     if not update:
-        x_out[2] = math.pi - (math.pi - x_out[2]) % (2.0 * math.pi)
+        x_out[2] = wrap(x_out[2])
         p_out[:, :] = pp
         return DONE
     v_enc = 0.5 * (dr + dl) / ts
@@ -233,7 +245,7 @@ def ekf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, update, x_out
     for i in range(11):
         for j in range(11):
             p_out[i, j] += w[i, j]
-    x_out[2] = math.pi - (math.pi - x_out[2]) % (2.0 * math.pi)
+    x_out[2] = wrap(x_out[2])
     return DONE
 
 

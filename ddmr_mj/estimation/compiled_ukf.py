@@ -27,11 +27,11 @@ from ddmr_mj.estimation.compiled import (
     GATE_ACCEL,
     GATE_GYRO,
     GYRO_VAR,
-    HALF_TRACK,
     NEEDS_SCIPY,
-    SIDESLIP,
     TS,
     linearise,
+    parts,
+    wrap,
 )
 
 NX, NS = 11, 23
@@ -49,11 +49,6 @@ def constants(ekf_constants: np.ndarray, wm: np.ndarray, wc: np.ndarray,
     out[:SCALE] = ekf_constants
     out[SCALE], out[WM:WC], out[WC:] = scale, wm, wc
     return out
-
-
-@numba.njit(cache=True)
-def _wrap(a):
-    return math.pi - (math.pi - a) % (2.0 * math.pi)
 
 
 @numba.njit(cache=True)
@@ -92,26 +87,21 @@ def _sigmas(k, x, p, sig, work, u):
         for i in range(NX):
             sig[m + 1, i] = x[i] - (-u[m, i])  # state_residual(x, -u[:, m])
             sig[NX + m + 1, i] = x[i] - u[m, i]
-        sig[m + 1, 2] = _wrap(sig[m + 1, 2])
-        sig[NX + m + 1, 2] = _wrap(sig[NX + m + 1, 2])
+        sig[m + 1, 2] = wrap(sig[m + 1, 2])
+        sig[NX + m + 1, 2] = wrap(sig[NX + m + 1, 2])
     return True
 
 
 @numba.njit(cache=True)
 def _motion(k, s, dr, dl, out):
-    """NavModel.motion of one point (no noise inputs)."""
-    ts = k[TS]
-    drr = dr + s[8] * dr
-    dd = s[5] * (0.5 * (drr + dl)) + 0.0
-    dth = s[6] * ((drr - dl) / (2.0 * k[HALF_TRACK])) + 0.0
-    lat = -k[SIDESLIP] * (dd * dth) / ts + 0.0
-    mid = s[2] + 0.5 * dth
-    c, sn = math.cos(mid), math.sin(mid)
+    """NavModel.motion of one point (no noise inputs: the lateral slip's 0.0 added)."""
+    dd, dth, lat, c, sn = parts(k, s, dr, dl)
+    lat = lat + 0.0
     out[:] = s
     out[0] = s[0] + (dd * c - lat * sn)
     out[1] = s[1] + (dd * sn + lat * c)
     out[2] = s[2] + dth
-    out[3] = dth / ts
+    out[3] = dth / k[TS]
 
 
 @numba.njit(cache=True)
@@ -141,9 +131,9 @@ def _cross(k, a, ma, b, mb, wrap_a, wrap_b, out, da, db):
         for i in range(b.shape[1]):
             db[i] = b[m, i] - mb[i]
         if wrap_a:
-            da[2] = _wrap(da[2])
+            da[2] = wrap(da[2])
         if wrap_b:
-            db[2] = _wrap(db[2])
+            db[2] = wrap(db[2])
         w = k[WC + m]
         for i in range(a.shape[1]):
             for j in range(b.shape[1]):
@@ -250,6 +240,6 @@ def ukf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, x_out, p_out,
                 p_out[i, j] = p_out[i, j] - f[i, j]
     for i in range(NX):
         x_out[i] = xp[i] + fma(kg[i, 0], y[0], kg[i, 1] * y[1])
-    x_out[2] = _wrap(x_out[2])
+    x_out[2] = wrap(x_out[2])
     return DONE
 

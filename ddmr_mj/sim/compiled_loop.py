@@ -153,9 +153,8 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
         warn = data.warning.number[None]
     else:  # each robot on its own MjData; the stages see (n, ...) mirrors of its fields
         datas = _datas(plant)
-        qpos, qvel = (np.array([getattr(d, f) for d in datas]) for f in ("qpos", "qvel"))
-        sens, ctrl = (np.array([getattr(d, f) for d in datas]) for f in ("sensordata", "ctrl"))
-        qfrc = np.array([d.qfrc_applied for d in datas])
+        qpos, qvel, sens, ctrl, qfrc = (np.array([getattr(d, f) for d in datas]) for f in (
+            "qpos", "qvel", "sensordata", "ctrl", "qfrc_applied"))
         warn = np.array([d.warning.number for d in datas], dtype=np.int64)
     unstable = np.array([int(w) for w in UNSTABLE], dtype=np.int64)
     a = idx.root_qposadr

@@ -19,7 +19,7 @@ from llvmlite import ir
 from numba.core import types
 from numba.extending import intrinsic, overload
 
-from ddmr_mj.estimation.compiled import DONE, ekf_step
+from ddmr_mj.estimation.compiled import DONE, ekf_step, wrap
 from ddmr_mj.estimation.compiled_ukf import ukf_step
 
 OK, ANOMALY = 0, 1
@@ -105,11 +105,6 @@ def _ints(typingctx, address):
 
 
 @numba.njit(cache=True)
-def _wrap(a):
-    return math.pi - (math.pi - a) % (2.0 * math.pi)
-
-
-@numba.njit(cache=True)
 def _means(now, before, right, left, scale):
     """simulation.side_means: each side's mean increment times ``scale``."""
     if right.shape[0] == 2:
@@ -156,7 +151,7 @@ def high_level(i, j, params, flags, idx, k_ekf, consider, turns, imu, g_fix, gyr
             total > flags[WARN0]):
         return ANOMALY
     if j > 0:
-        dth = _wrap(th - prev_true[2])
+        dth = wrap(th - prev_true[2])
         mid = prev_true[2] + 0.5 * dth
         pv = carry.prev_vel[i]
         rate = dth / ts
@@ -212,7 +207,7 @@ def high_level(i, j, params, flags, idx, k_ekf, consider, turns, imu, g_fix, gyr
     if j == flags[NHL]:
         return OK
     (rx_d, ry_d, rth), (vd, wd) = (refs[j, 0], refs[j, 1], refs[j, 2]), (u_d[j, 0], u_d[j, 1])
-    e0, e1, e2 = rx_d - x[i, 0], ry_d - x[i, 1], _wrap(rth - x[i, 2])
+    e0, e1, e2 = rx_d - x[i, 0], ry_d - x[i, 1], wrap(rth - x[i, 2])
     k0, k1 = gains[j, 0], gains[j, 1]
     v = vd + (e0 * k0[0] + e1 * k0[1] + e2 * k0[2])
     w = wd + (e0 * k1[0] + e1 * k1[1] + e2 * k1[2])

@@ -161,14 +161,6 @@ class BatchPlant:
         return BatchPlant(self.models, nthread=self.nthread)
 
     @property
-    def ctrl(self) -> np.ndarray:
-        return self._ctrl
-
-    @property
-    def qfrc_applied(self) -> np.ndarray:
-        return self._qfrc
-
-    @property
     def qpos0(self) -> np.ndarray:
         return np.array([m.qpos0 for m in self.models])
 
