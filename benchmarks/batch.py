@@ -27,7 +27,7 @@ from ddmr_mj.control.trajectories import eight
 from ddmr_mj.model.perturbation import perturb
 from ddmr_mj.model.robot import RobotIndex
 from ddmr_mj.sim.config import LOW_LEVEL_PERIOD, RunConfig
-from ddmr_mj.sim.plant import BatchPlant, initial_qpos
+from ddmr_mj.sim.plant import BatchPlant, initial_qpos, profiler_off
 from ddmr_mj.sim.simulation import run_batch
 
 
@@ -93,4 +93,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with profiler_off():  # bare MuJoCo as the loop runs it: no timers (plant.py)
+        main()

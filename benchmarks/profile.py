@@ -51,7 +51,7 @@ from ddmr_mj.estimation.navmodel import NavModel
 from ddmr_mj.sensing.sensors import Encoders
 from ddmr_mj.sim import simulation
 from ddmr_mj.sim.config import RunConfig
-from ddmr_mj.sim.plant import BatchPlant, SinglePlant
+from ddmr_mj.sim.plant import BatchPlant, SinglePlant, profiler_off
 
 PARTS = ("physics", "sensing", "IMU model", "estimator: linearise",
          "estimator: predict P, updates", "high-level law", "low-level law", "actuation",
@@ -328,4 +328,5 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    with profiler_off():  # bare MuJoCo as the loop runs it: no timers (plant.py)
+        raise SystemExit(main())

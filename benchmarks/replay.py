@@ -1,28 +1,39 @@
 """The strictest baseline: the closed loop against a bare ``mj_step`` replay of the very
 voltages and disturbance torques it applied, same model, same ``nstep``, same start.
 
-    python benchmarks/replay.py [--duration 120] [--reps 5] [--runs 64,256] [--ukf]
-                                [--model NAME]
+    python benchmarks/replay.py [--duration 120] [--reps 5] [--runs 64,256] [--batch-reps 5]
+                                [--ukf] [--model NAME]
 
 Single run (the eight, EKF, perturbed seed 0, three laps by default): the closed loop with
-the recording off and with the ``.rrd`` encoded, both cold (the gain schedule computed, as
+the recording off and with the ``.rrd`` written, both cold (the gain schedule computed, as
 in a fresh process), and warm (a second run on the reference, its schedule remembered);
 each against ``mj_step`` replaying its voltages and torques on a fresh ``MjData`` (the
 replay ends at the loop's final pose, bit for bit: checked). Batched Monte Carlo
 (``--runs`` robots, one lap, each size in turn): ``run_batch`` against ``Batch.step``
 replaying every robot's inputs, and with ``--ukf`` the UKF's batch against the EKF's.
-Prints medians of ``--reps`` in one process (``--reps // 2`` for the batches),
+Prints medians of ``--reps`` pairs in one process (``--batch-reps`` for the batches),
 the ratios and the real-time factor, and exits 0.
+
+"With the recording" writes the ``.rrd`` as ``run`` does (encoded in memory, written to a
+file in a temporary directory when the output is closed), inside the timed section. Every
+timed section starts after ``gc.collect()``: a full collection owed by the process's earlier
+work (about 0.19 s here, over the 250 000 objects that numba, SciPy and Rerun leave) would
+otherwise fall inside one member of a pair at random. The process's first run, which loads
+the compiled loop from numba's cache, is timed apart and printed, not paired.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import os
 import platform
+import shutil
 import statistics
+import tempfile
 import time
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -33,7 +44,7 @@ from ddmr_mj.model.perturbation import perturb
 from ddmr_mj.model.robot import DEFAULT_MODEL
 from ddmr_mj.outputs import recording
 from ddmr_mj.sim.config import RunConfig
-from ddmr_mj.sim.plant import BatchPlant, SinglePlant, initial_qpos
+from ddmr_mj.sim.plant import BatchPlant, SinglePlant, initial_qpos, profiler_off
 from ddmr_mj.sim.simulation import run, run_batch
 
 
@@ -49,6 +60,7 @@ def replay_single(res) -> tuple[float, np.ndarray]:
     volts = tr.voltage[0]
     torque = res_torque(res)
     act, dof = idx.actuator, idx.wheel_dofadr
+    gc.collect()
     t0 = time.perf_counter()
     for k in range(len(volts)):
         data.ctrl[act] = volts[k]
@@ -76,6 +88,7 @@ def replay_batch(res, cfg, seeds, nthread) -> float:
     torque = Streams.draw(res.setup, cfg, seeds).torque
     volts = res.trace.voltage
     per = res.setup.per_ll
+    gc.collect()
     t0 = time.perf_counter()
     for k in range(volts.shape[1]):
         plant.set_wheel_ctrl([volts[:, k, w] for w in range(volts.shape[2])])
@@ -84,12 +97,32 @@ def replay_batch(res, cfg, seeds, nthread) -> float:
     return time.perf_counter() - t0
 
 
+def timed(fn, *args):
+    """``fn(*args)`` and its wall time, from a collected heap."""
+    gc.collect()
+    t0 = time.perf_counter()
+    out = fn(*args)
+    return out, time.perf_counter() - t0
+
+
+def run_recorded(traj, cfg, rrd: Path):
+    """A run and its recording, written as ``python -m ddmr_mj.run`` writes it."""
+    res = run(traj, cfg)
+    out = recording.Output(rrd)
+    recording.Recorder(out.rec, res.model, res.setup.params,
+                       recording.metadata_for(res)).send(res.trace, 0, len(res.trace.t_hl) - 1)
+    out.close()
+    return res
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--duration", type=float, default=120.0)
     p.add_argument("--reps", type=int, default=5)
     p.add_argument("--runs", type=lambda t: [int(v) for v in t.split(",")], default=[64],
                    help="robots per batch, comma-separated (default 64)")
+    p.add_argument("--batch-reps", type=int, default=5,
+                   help="pairs per batch size (default 5)")
     p.add_argument("--ukf", action="store_true", help="time the UKF batch too")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--model", default=None,
@@ -99,24 +132,22 @@ def main() -> int:
     cfg = RunConfig(estimator="ekf", perturb=True, seed=0, duration=args.duration,
                     model=args.model)
     traj = eight(laps=3)
+    t0 = time.perf_counter()
+    run(traj, cfg)  # the process's first run: loads the compiled loop
+    first = time.perf_counter() - t0
     loop, warm, loop_rrd, bare = [], [], [], []
+    tmp = Path(tempfile.mkdtemp(prefix="ddmr_mj-bench-"))
     for _ in range(args.reps):
         highlevel._SCHEDULES.clear()  # a cold run, as a fresh process's first run is
-        t0 = time.perf_counter()
-        res = run(traj, cfg)
-        loop.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        run(traj, cfg)  # warm: the gain schedule of this reference is remembered
-        warm.append(time.perf_counter() - t0)
+        res, seconds = timed(run, traj, cfg)
+        loop.append(seconds)
+        warm.append(timed(run, traj, cfg)[1])  # warm: this reference's schedule remembered
         highlevel._SCHEDULES.clear()
-        t0 = time.perf_counter()
-        res2 = run(traj, cfg)
-        rec = recording.Recorder(recording.Output(None).rec, res2.model, res2.setup.params,
-                                 recording.metadata_for(res2))
-        rec.send(res2.trace, 0, len(res2.trace.t_hl) - 1)
-        loop_rrd.append(time.perf_counter() - t0)
+        loop_rrd.append(timed(run_recorded, traj, cfg, tmp / "eight.rrd")[1])
         wall, qpos = replay_single(res)
         bare.append(wall)
+    assert (tmp / "eight.rrd").stat().st_size > 1e6, "the recording was not written"
+    shutil.rmtree(tmp)
     assert np.array_equal(qpos, res.trace.qpos[0, -1]), "the replay is not the loop"
     m_loop, m_warm, m_rrd, m_bare = (statistics.median(v)
                                      for v in (loop, warm, loop_rrd, bare))
@@ -124,6 +155,7 @@ def main() -> int:
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"MuJoCo {mujoco.__version__}; medians of {args.reps}; model "
           f"{args.model or DEFAULT_MODEL}")
+    print(f"the process's first run (loading the compiled loop): {first:.2f} s, not paired")
     print(f"single run, eight x3, EKF, {args.duration:g} s simulated ({steps} physics steps):")
     def paired(times):
         """The median of the pairs' ratios (each run over the replay made beside it)."""
@@ -133,7 +165,10 @@ def main() -> int:
           f"-> ratio {m_loop / m_bare:.2f} (recording off), {m_rrd / m_bare:.2f} (with the "
           f"recording encoded); real-time factor {args.duration / m_loop:.1f}")
     print(f"  medians of the {args.reps} pairs' ratios: {paired(loop):.2f} (recording off), "
-          f"{paired(loop_rrd):.2f} (with the recording), {paired(warm):.2f} (warm)")
+          f"{paired(loop_rrd):.2f} (with the recording), {paired(warm):.2f} (warm); each "
+          f"side's fastest of {args.reps} over the replay's fastest: "
+          f"{min(loop) / min(bare):.2f}, {min(loop_rrd) / min(bare):.2f}, "
+          f"{min(warm) / min(bare):.2f}")
     print(f"  a second run on the same reference in the process (gain schedule remembered): "
           f"{m_warm:.3f} s -> ratio {m_warm / m_bare:.2f}, real-time factor "
           f"{args.duration / m_warm:.1f}; the replay's own real-time factor "
@@ -147,21 +182,19 @@ def main() -> int:
     for runs in args.runs:
         seeds = list(range(runs))
         batch, bare_b, ukf = [], [], []
-        for _ in range(max(1, args.reps // 2)):  # interleaved, so a drift hits all alike
-            t0 = time.perf_counter()
-            bres = run_batch(one, bcfg, seeds, nthread=args.threads)
-            batch.append(time.perf_counter() - t0)
+        for _ in range(args.batch_reps):  # interleaved, so a drift hits all alike
+            bres, seconds = timed(run_batch, one, bcfg, seeds, args.threads)
+            batch.append(seconds)
             bare_b.append(replay_batch(bres, bcfg, seeds, args.threads))
             if args.ukf:
-                t0 = time.perf_counter()
-                run_batch(one, ucfg, seeds, nthread=args.threads)
-                ukf.append(time.perf_counter() - t0)
+                ukf.append(timed(run_batch, one, ucfg, seeds, args.threads)[1])
         pairs = [b / r for b, r in zip(batch, bare_b, strict=True)]
         mb, mbb = statistics.median(batch), statistics.median(bare_b)
         print(f"batched Monte Carlo, {runs} robots x one lap, EKF, {args.threads} threads:")
         print(f"  replay {mbb:.2f} s, run_batch {mb:.2f} s -> ratio {mb / mbb:.2f} (median of "
               f"the pairs {statistics.median(pairs):.2f}: "
-              f"{', '.join(f'{r:.2f}' for r in pairs)})")
+              f"{', '.join(f'{r:.2f}' for r in pairs)}; the fastest over the fastest "
+              f"{min(batch) / min(bare_b):.2f})")
         if args.ukf:
             mu = statistics.median(ukf)
             print(f"  the UKF batch {mu:.2f} s -> {mu / mb:.2f} times the EKF batch")
@@ -169,4 +202,5 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    with profiler_off():  # bare MuJoCo as the loop runs it: no timers (plant.py)
+        raise SystemExit(main())

@@ -32,7 +32,7 @@ from ddmr_mj.model.robot import RobotIndex, load_model
 from ddmr_mj.outputs import recording
 from ddmr_mj.sim import plant
 from ddmr_mj.sim.config import LOW_LEVEL_PERIOD, RunConfig
-from ddmr_mj.sim.plant import initial_qpos
+from ddmr_mj.sim.plant import initial_qpos, profiler_off
 from ddmr_mj.sim.simulation import run
 
 LAP = eight().duration  # one lap of the eight, s
@@ -110,4 +110,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with profiler_off():  # bare MuJoCo as the loop runs it: no timers (plant.py)
+        main()

@@ -25,6 +25,7 @@ from replay import replay_single
 
 from ddmr_mj.control.trajectories import eight
 from ddmr_mj.sim.config import RunConfig
+from ddmr_mj.sim.plant import profiler_off
 from ddmr_mj.sim.simulation import run
 
 
@@ -54,4 +55,5 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    with profiler_off():  # bare MuJoCo as the loop runs it: no timers (plant.py)
+        raise SystemExit(main())

@@ -126,9 +126,7 @@ PROGRESS_DELAY = 2.0
 
 
 def _progress(duration_s: float, quiet: bool):
-    """Progress in seconds simulated (a bar or lines), or None; deferred imports first."""
-    for deferred in ("control", "scipy.signal", "scipy.stats"):
-        __import__(deferred)
+    """Progress in seconds simulated (a bar or lines), or None."""
     if quiet:
         return None
     from ddmr_mj.core.progress import Progress

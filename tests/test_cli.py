@@ -124,6 +124,20 @@ def test_a_refused_command_does_not_wait_for_the_heavy_imports(module):
     assert p.stdout.strip() == "[]", p.stdout
 
 
+@pytest.mark.parametrize("extra", [["--perturb"], ["--imu", "mpu6050"]])
+def test_a_run_imports_none_of_the_heavy_modules(tmp_path, extra):
+    # The run's LQR designs, its noise filters and its chi-square bands come from SciPy's
+    # core and numba (about 2.5 s of a 5.4 s command when python-control, scipy.signal and
+    # scipy.stats were imported for them); filterpy only for the filterpy EKF.
+    code = ("import sys; from ddmr_mj import run as m; code = m.main(['eight', '--duration', "
+            f"'0.5', '--no-rrd', '--quiet', *{extra!r}]); "
+            f"print(sorted(set({HEAVY!r}) & set(sys.modules))); sys.exit(code)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=300, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip().splitlines()[-1] == "[]", p.stdout
+
+
 @pytest.mark.parametrize("args", [
     ["eight", "--rrd", "no/such/dir/r.rrd"],
     ["eight", "--rrd", "r.txt"],

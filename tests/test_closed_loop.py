@@ -97,3 +97,44 @@ def test_same_seed_same_run():
     b = run(BUILTIN["eight"](), cfg).trace
     np.testing.assert_array_equal(a.qpos, b.qpos)
     np.testing.assert_array_equal(a.est_pose, b.est_pose)
+
+
+def test_the_loop_runs_mujoco_without_its_profiler_and_restores_it():
+    # The Python bindings install a timer callback at import; each mj_step then reads the
+    # clock for MjData.timer (a fifth of a step on the default robot). The loop turns it
+    # off for its run, the physics is the same bit for bit, and the callback is back after.
+    import mujoco
+
+    from ddmr_mj.control.trajectories import eight
+    from ddmr_mj.model.robot import load_model
+    from ddmr_mj.sim.plant import SinglePlant, _time_callback, profiler_off
+    from ddmr_mj.sim.robots import Streams
+    from ddmr_mj.sim.setup import prepare
+    from ddmr_mj.sim.simulation import closed_loop
+
+    step = mujoco.mjtTimer.mjTIMER_STEP
+    pointer = _time_callback()
+    assert pointer is not None and pointer.value  # the bindings' timer is installed
+    before = pointer.value
+    cfg = RunConfig(duration=0.2)
+    setup = prepare(eight(), cfg)
+    model = load_model(cfg.model)
+    poses = []
+    for compiled in (True, False):
+        plant = SinglePlant(model)
+        tr = closed_loop(setup, cfg, plant, Streams.draw(setup, cfg, [cfg.seed]),
+                         compiled=compiled)
+        assert plant.data.timer[step].number > 0, compiled
+        assert plant.data.timer[step].duration == 0.0, compiled
+        assert pointer.value == before
+        poses.append(tr.true_pose)
+    np.testing.assert_array_equal(*poses)
+    with profiler_off():
+        assert pointer.value is None
+        with profiler_off():  # nested: the outer block keeps it off
+            pass
+        assert pointer.value is None
+    assert pointer.value == before
+    data = mujoco.MjData(model)
+    mujoco.mj_step(model, data, nstep=5)
+    assert data.timer[step].duration > 0.0  # and on outside the loop

@@ -3,6 +3,7 @@ hand back (ddmr_mj.sim.compiled_loop, ddmr_mj.estimation.compiled)."""
 
 import dataclasses
 
+import numba
 import numpy as np
 import pytest
 import scipy.linalg
@@ -135,6 +136,32 @@ def test_each_product_is_numpys_bit_for_bit(sa, sb):
         bt = np.ascontiguousarray(b.T)
         blas.gemm(a, bt.T, out)  # a transposed operand, as F P F' passes F'
         assert out.tobytes() == np.dot(a, bt.T).tobytes()
+
+
+@pytest.mark.parametrize("inner", [11, 5, 2])
+def test_each_vector_product_is_numpys_bit_for_bit(inner):
+    # gemm11, the filter's 11-column products in vector registers, against NumPy (and so
+    # against gemm): C-contiguous operands take the vector code, others gemm's; zeros of
+    # either sign, infinities and NaNs (a diverging filter's) included.
+    @numba.njit
+    def product(a, b, out):
+        blas.gemm11(a, b, out)
+
+    rng = np.random.default_rng(inner)
+    out = np.empty((11, 11))
+    for trial in range(300):
+        a, b = rng.standard_normal((11, inner)), rng.standard_normal((inner, 11))
+        a[rng.random(a.shape) < 0.2] = 0.0
+        b[rng.random(b.shape) < 0.1] = -0.0
+        if trial % 25 == 0:
+            a[trial % 11, 0], b[0, trial % 11] = np.inf, np.nan
+        with np.errstate(invalid="ignore"):
+            want = np.dot(a, b)
+        product(a, b, out)
+        assert out.tobytes() == want.tobytes(), trial
+        bt = np.ascontiguousarray(b.T)
+        product(a, bt.T, out)
+        assert out.tobytes() == want.tobytes(), trial
 
 
 @pytest.fixture(scope="module")

@@ -341,6 +341,28 @@ def test_the_disturbance_is_its_first_order_recursion_bit_for_bit():
         assert tau[k].tobytes() == state.tobytes(), k
 
 
+def test_the_first_order_recursion_is_scipys_lfilter_bit_for_bit():
+    # The disturbance and the gyro's bias walk filter with core.numbers.first_order instead
+    # of scipy.signal.lfilter (0.6 s to import); scipy is the oracle, in columns and alone,
+    # from a start state and from rest (where a -0 first drive must come out +0 as lfilter's).
+    import math
+
+    import scipy.signal
+
+    from ddmr_mj.core.numbers import first_order
+
+    rng = np.random.default_rng(11)
+    for trial in range(50):
+        a = math.exp(-rng.uniform(1e-3, 3.0))
+        w, start = rng.standard_normal((400, 4)), rng.standard_normal(4)
+        ref = scipy.signal.lfilter([1.0], [1.0, -a], w, axis=0, zi=(a * start)[None])[0]
+        assert first_order(a, w, start).tobytes() == ref.tobytes(), trial
+        d = rng.standard_normal(300)
+        d[0] = -0.0 if trial % 2 else d[0]
+        assert (first_order(a, d).tobytes()
+                == scipy.signal.lfilter([1.0], [1.0, -a], d).tobytes()), trial
+
+
 def test_the_loop_applies_the_pre_drawn_torques_and_the_whole_physics_period(model):
     """Bugs: the loop applying 0.1 tau_d, and 9 ms of physics per 10 ms tick."""
     cfg = RunConfig(estimator="truth", duration=2.0, perturb=True, seed=2)

@@ -75,6 +75,17 @@ def test_a_pole_too_slow_or_not_positive_is_refused_with_the_reason(params, cali
         assert str(err.value) == f"pole must be positive, got {bad}"
 
 
+@pytest.mark.parametrize("pole", [11.0, 15.0, 40.0])
+def test_the_integral_lqr_is_python_controls_lqr_bit_for_bit(params, calib, pole):
+    # The design solves the CARE with SciPy as python-control's lqr does without slycot;
+    # python-control is the oracle (its gain, Riccati solution and closed-loop poles).
+    d = lowlevel.design(params, calib, pole=pole)
+    k, x, e = control.lqr(d.a_aug, d.b_aug, d.q, d.r)
+    assert d.k.tobytes() == np.asarray(k).tobytes()
+    assert d.p.tobytes() == np.asarray(x).tobytes()
+    assert d.eigenvalues.tobytes() == np.asarray(e).tobytes()
+
+
 def test_discrete_implementation_matches_the_continuous_design(design):
     """ZOH plant at the low-level period, sampled speed, forward-Euler integrator."""
     period = lowlevel.LOW_LEVEL_PERIOD if hasattr(lowlevel, "LOW_LEVEL_PERIOD") else 0.01

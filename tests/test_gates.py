@@ -400,3 +400,19 @@ def test_a_short_runs_limit_is_the_upper_end_of_the_two_sided_999_band():
     assert fig["overconfident"][0] == 0.0
     fig = consistency.per_robot(_trace(nis=(1.001 * q9995, 1.0), steps=steps))
     assert fig["overconfident"][0] == 1.0
+
+
+def test_the_chi_square_quantile_is_scipy_stats_bit_for_bit():
+    # Gates, consistency bands and the NEES bounds take core.numbers.chi2_ppf instead of
+    # scipy.stats (0.3 s to import); scipy.stats is the oracle, on floats and arrays.
+    from scipy import stats
+
+    from ddmr_mj.core.numbers import chi2_ppf
+
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        q, dof = float(rng.uniform(0.0, 1.0)), int(rng.integers(1, 200_000))
+        assert chi2_ppf(q, dof) == stats.chi2.ppf(q, dof), (q, dof)
+    q = np.array([0.025, 0.975, 0.999, 0.9995, 0.99])
+    for dof in (1, 2, 3, 512, 256 * 3000):
+        assert chi2_ppf(q, dof).tobytes() == stats.chi2.ppf(q, dof).tobytes(), dof

@@ -179,9 +179,13 @@ def design(params: NominalParameters, calib: Calibration, pole: float = 15.0,
     q[:2, :2] = t @ np.diag(q_v) @ t
     q[2:, 2:] = t @ np.diag(q_xi) @ t
     r = rho * np.eye(2)
-    import control  # 2 s to import (it loads matplotlib): only when a design is made
+    import scipy.linalg
 
-    k, p, e = control.lqr(a_aug, b_aug, q, r)
+    # python-control's lqr as it runs without slycot (a test holds the two equal, bit for
+    # bit), without the second that importing python-control (and matplotlib) costs.
+    p = scipy.linalg.solve_continuous_are(a_aug, b_aug, q, r)
+    k = np.linalg.solve(r, b_aug.T @ p)
+    e, _ = np.linalg.eig(a_aug - b_aug @ k)
     return LowLevelDesign(a_c=a_c, b_c=b_c, a_aug=a_aug, b_aug=b_aug, q=q, r=r,
                           k=np.asarray(k), p=np.asarray(p), eigenvalues=np.asarray(e),
                           pole=pole, voltage_limit=params.voltage_limit,

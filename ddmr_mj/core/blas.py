@@ -12,14 +12,20 @@ lane, then ``(l0 + l1) + (l2 + l3)``); for the solve, LU with partial pivoting, 
 reciprocals, without fused operations. Tests compare both with NumPy on random matrices
 of every shape used; on a machine whose BLAS sums otherwise they differ in the last bits
 and the tests say so.
+
+:func:`gemm11` makes the same operations in vector registers for the filter's products with
+11 columns (the covariance's 11 x 11 ones, four a step, and three smaller): a vector
+fused multiply-add is eight (or four) scalar ones side by side, each entry still summed one
+term at a time in order of the inner index, so only the speed differs (0.09 against 0.34 µs
+for an 11 x 11 product, measured here).
 """
 
 from __future__ import annotations
 
 import numba
 from llvmlite import ir
-from numba.core import types
-from numba.extending import intrinsic
+from numba.core import cgutils, types
+from numba.extending import intrinsic, overload
 
 
 @intrinsic
@@ -128,3 +134,101 @@ def solve2(a, b, out):
         x1 = (b[bottom, j] - lower * y0) * inv11
         out[0, j] = (y0 - a01 * x1) * inv00
         out[1, j] = x1
+
+
+def _splat(builder, x, vt):
+    undef = ir.Constant(vt, ir.Undefined)
+    one = builder.insert_element(undef, x, ir.Constant(ir.IntType(32), 0))
+    return builder.shuffle_vector(one, undef, ir.Constant(ir.VectorType(ir.IntType(32),
+                                                                          vt.count), None))
+
+
+def _vector_gemm(m: int, kk: int):
+    """An intrinsic ``out = a @ b`` for C-contiguous (m, kk) and (kk, 11) float64 arrays:
+    :func:`gemm`'s sums in vector registers, eight columns and three, each entry's fused
+    multiply-adds still one at a time in order of the inner index (an odd product's last
+    row's first eight in OpenBLAS's four lanes), so the same IEEE operations as
+    :func:`gemm`'s scalar ones."""
+    lanes_row = m - 1 if m % 2 == 1 and kk >= 8 else -1
+    whole = 4 * (kk // 4)
+
+    @intrinsic
+    def product(typingctx, a, b, out):
+        c2 = types.Array(types.float64, 2, "C")
+        if not (a == c2 and b == c2 and out == c2):
+            return None
+
+        def codegen(context, builder, signature, args):
+            pa, pb, po = (context.make_array(t)(context, builder, v).data
+                          for t, v in zip(signature.args, args, strict=True))
+            d, i32, i64 = ir.DoubleType(), ir.IntType(32), ir.IntType(64)
+            v8, v4 = ir.VectorType(d, 8), ir.VectorType(d, 4)
+            fma8, fma4 = (cgutils.get_or_insert_function(
+                builder.module, ir.FunctionType(v, [v] * 3), f"llvm.fma.v{v.count}f64")
+                for v in (v8, v4))
+
+            def at(p, idx):
+                return builder.gep(p, [ir.Constant(i64, idx)])
+
+            def load3(p, idx):
+                vec = ir.Constant(v4, [0.0] * 4)
+                for lane in range(3):
+                    vec = builder.insert_element(vec, builder.load(at(p, idx + lane)),
+                                                 ir.Constant(i32, lane))
+                return vec
+
+            b8 = [builder.load(builder.bitcast(at(pb, 11 * k), v8.as_pointer()), align=8)
+                  for k in range(kk)]
+            b3 = [load3(pb, 11 * k + 8) for k in range(kk)]
+            for i in range(m):
+                aik = [builder.load(at(pa, kk * i + k)) for k in range(kk)]
+                acc3, acc8 = ir.Constant(v4, [0.0] * 4), ir.Constant(v8, [0.0] * 8)
+                lanes = [acc8] * 4
+                for k in range(kk):
+                    acc3 = builder.call(fma4, [_splat(builder, aik[k], v4), b3[k], acc3])
+                    ln = (k % 4 if k < whole else 0) if i == lanes_row else 0
+                    lanes[ln] = builder.call(fma8, [_splat(builder, aik[k], v8), b8[k],
+                                                    lanes[ln]])
+                acc8 = lanes[0] if i != lanes_row else builder.fadd(
+                    builder.fadd(lanes[0], lanes[1]), builder.fadd(lanes[2], lanes[3]))
+                builder.store(acc8, builder.bitcast(at(po, 11 * i), v8.as_pointer()),
+                              align=8)
+                for lane in range(3):
+                    builder.store(builder.extract_element(acc3, ir.Constant(i32, lane)),
+                                  at(po, 11 * i + 8 + lane))
+            return context.get_dummy_value()
+        return types.void(a, b, out), codegen
+    return product
+
+
+_gemm11, _gemm11x5, _gemm11x2 = (_vector_gemm(11, kk) for kk in (11, 5, 2))
+
+
+def gemm11(a, b, out):
+    """:func:`gemm` (the same bits), in vector registers where all three are C-contiguous,
+    ``a`` has 11 rows and 11, 5 or 2 columns and ``b`` 11 columns: the filter's covariance
+    products (``out`` apart from both); compiled code only."""
+    raise NotImplementedError("gemm11 runs in compiled code")
+
+
+@overload(gemm11)
+def _gemm11_impl(a, b, out):
+    c11 = types.Array(types.float64, 2, "C")
+    if a == c11 and b == c11 and out == c11:
+        def vector(a, b, out):
+            kk = a.shape[1]
+            if a.shape[0] != 11 or b.shape != (kk, 11) or out.shape != (11, 11):
+                gemm(a, b, out)
+            elif kk == 11:
+                _gemm11(a, b, out)
+            elif kk == 5:
+                _gemm11x5(a, b, out)
+            elif kk == 2:
+                _gemm11x2(a, b, out)
+            else:
+                gemm(a, b, out)
+        return vector
+
+    def scalar(a, b, out):
+        gemm(a, b, out)
+    return scalar

@@ -203,3 +203,39 @@ class ScalarOps:
     def finite(*values) -> bool:
         return all(math.isfinite(v) for v in values)
 
+
+
+def _first_order(a, w, start, out):
+    for k in range(w.shape[0]):
+        for c in range(w.shape[1]):
+            start[c] = a * start[c] + w[k, c]
+            out[k, c] = start[c]
+
+
+_FIRST_ORDER = []
+
+
+def first_order(a: float, w: np.ndarray, start: np.ndarray | float = 0.0) -> np.ndarray:
+    """``y[k] = a y[k-1] + w[k]`` from ``y[-1] = start``, down the first axis of ``w``
+    (each column on its own): ``scipy.signal.lfilter([1], [1, -a], w, axis=0, zi=a start)``
+    bit for bit (the same IEEE operations; a test holds it), compiled on first use, without
+    the 0.6 s that importing ``scipy.signal`` costs."""
+    if not _FIRST_ORDER:
+        import numba
+
+        _FIRST_ORDER.append(numba.njit(cache=True)(_first_order))
+    w = np.asarray(w, dtype=float)
+    cols = np.ascontiguousarray(w.reshape(len(w), -1))
+    state = np.array(np.broadcast_to(np.asarray(start, dtype=float), cols.shape[1:]))
+    out = np.empty_like(cols)
+    _FIRST_ORDER[0](float(a), cols, state, out)
+    return out.reshape(w.shape)
+
+
+def chi2_ppf(q, dof):
+    """The chi-square quantile ``scipy.stats.chi2.ppf(q, dof)`` bit for bit (SciPy computes
+    it as ``2 gammaincinv(dof / 2, q)``; a test holds the two equal), without the 0.3 s that
+    importing ``scipy.stats`` costs."""
+    from scipy.special import gammaincinv
+
+    return 2.0 * gammaincinv(np.asarray(dof, dtype=float) / 2.0, q)

@@ -10,7 +10,8 @@ exactly what it computes alone.
 **The same bits as NumPy.** Every scalar expression is the Python one, term for term (numba,
 without fast-math, neither fuses nor reorders IEEE operations, and its ``sin``, ``cos`` and
 ``sqrt`` are the C library's, as NumPy's are here). The matrix products are where NumPy
-calls BLAS: :func:`ddmr_mj.core.blas.gemm` sums each entry in OpenBLAS's order, and a
+calls BLAS: :func:`ddmr_mj.core.blas.gemm` sums each entry in OpenBLAS's order (the
+11-column products in vector registers, :func:`~ddmr_mj.core.blas.gemm11`), and a
 product with a two-element vector, ``a0 x0 + a1 x1``, is OpenBLAS's ``fma(a0, x0, a1 x1)``.
 A test compares the compiled filter with the NumPy one on a whole stream. The innovation
 covariance's inverse is scipy's bits (:func:`inv2_into`: its diagonal and triangular
@@ -25,7 +26,7 @@ import math
 import numba
 import numpy as np
 
-from ddmr_mj.core.blas import _transposed, fma, gemm
+from ddmr_mj.core.blas import _transposed, fma, gemm, gemm11
 
 #: Indices into the constants vector :func:`constants` builds.
 (TS, HALF_TRACK, SIDESLIP, SIDESLIP_DEV, SLIP_REL, SLIP_FLOOR, ENC_VAR, DIST_LAT, DIST_ALONG,
@@ -151,7 +152,7 @@ def linearise(k, x, dr, dl, x_out, f, q, g, gq, t5):
     for i in range(11):
         for j in range(5):
             gq[i, j] = g[i, j] * qu[j]
-    gemm(gq, _transposed(g, t5.reshape((5, 11))), q)
+    gemm11(gq, _transposed(g, t5.reshape((5, 11))), q)
     q[4, 4] += k[BIAS_WALK]
 
 
@@ -179,8 +180,8 @@ def ekf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, update, x_out
     s, s_inv = ws[1001:1005].reshape((2, 2)), ws[1005:1009].reshape((2, 2))
     r, y = ws[1009:1013].reshape((2, 2)), ws[1013:1015]
     linearise(k, x, dr, dl, x_out, f, q, g, gq, t5)
-    gemm(f, p, w)  # filterpy's predict: (F P) F' + Q
-    gemm(w, _transposed(f, t11), pp)
+    gemm11(f, p, w)  # filterpy's predict: (F P) F' + Q
+    gemm11(w, _transposed(f, t11), pp)
     for i in range(11):
         for j in range(11):
             pp[i, j] += q[i, j]
@@ -234,14 +235,14 @@ def ekf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, update, x_out
             gain[i, 0] = gain[i, 1] = 0.0
     for i in range(11):  # x + K y: OpenBLAS's gemv sums the two products as fma(k0, y0, k1 y1)
         x_out[i] = x_out[i] + fma(gain[i, 0], y[0], gain[i, 1] * y[1])
-    gemm(gain, h, kh)
+    gemm11(gain, h, kh)
     for i in range(11):
         for j in range(11):
             kh[i, j] = (1.0 if i == j else 0.0) - kh[i, j]  # I - K H
-    gemm(kh, pp, w)
-    gemm(w, _transposed(kh, t11), p_out)
+    gemm11(kh, pp, w)
+    gemm11(w, _transposed(kh, t11), p_out)
     gemm(gain, r, kr)
-    gemm(kr, _transposed(gain, h), w)
+    gemm11(kr, _transposed(gain, h), w)
     for i in range(11):
         for j in range(11):
             p_out[i, j] += w[i, j]

@@ -17,6 +17,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from ddmr_mj.core.numbers import chi2_ppf
+
 #: The readings a gate can reject, in the order of the filters' measurement vector.
 GATED_SENSORS = ("gyro", "accel")
 
@@ -25,9 +27,7 @@ def threshold_for(probability: float, dof: int = 1) -> float:
     """The NIS below which a consistent filter's innovation lies with ``probability``."""
     if not 0.0 < probability < 1.0:
         raise ValueError(f"a gate's probability must be in (0, 1), got {probability!r}")
-    from scipy import stats  # 1 s to import: only when a gate is asked for by probability
-
-    return float(stats.chi2.ppf(probability, dof))
+    return float(chi2_ppf(probability, dof))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 
+from ddmr_mj.core.numbers import first_order
+
 
 @dataclasses.dataclass(frozen=True)
 class DisturbanceConfig:
@@ -35,8 +37,4 @@ class DisturbanceConfig:
         a = math.exp(-2.0 * math.pi * self.cutoff_hz * dt)
         w = rng.standard_normal((n, wheels)) * (self.std_nm * math.sqrt(1.0 - a * a))
         state = rng.standard_normal(wheels) * self.std_nm
-        # out[k] = a out[k-1] + w[k] from out[-1] = state: lfilter's first-order recursion
-        # makes exactly these IEEE operations (a test checks it), without a Python loop.
-        import scipy.signal
-
-        return scipy.signal.lfilter([1.0], [1.0, -a], w, axis=0, zi=(a * state)[None])[0]
+        return first_order(a, w, state)  # out[k] = a out[k-1] + w[k], out[-1] = state

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from ddmr_mj.core.numbers import VectorOps
+from ddmr_mj.core.numbers import VectorOps, first_order
 
 #: The largest value each noise or error term may take: a hundred times the worst consumer
 #: MEMS part's, or its full scale (an ADC step above it reads nothing but zero). The
@@ -229,9 +229,7 @@ class ImuNoise:
             sigma = config.gyro_bias_instability
             drive = gm * (sigma * math.sqrt(1.0 - a * a))
             drive[0] = gm[0] * sigma  # stationary from the start
-            from scipy.signal import lfilter  # 2 s to import: only when a bias walks
-
-            bias = bias + lfilter([1.0], [1.0, -a], drive)
+            bias = bias + first_order(a, drive)
         scale = (config.gyro_scale_error if config.gyro_scale_error is not None
                  else u[0] * config.gyro_scale_std)
         m = config.gyro_misalignment_std

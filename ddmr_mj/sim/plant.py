@@ -9,8 +9,12 @@ the plant names the backend its numbers come in (``ops``: Python floats for one 
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import operator
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 from typing import Protocol
 
 import mujoco
@@ -22,6 +26,46 @@ from ddmr_mj.model.robot import RobotIndex
 #: MuJoCo warnings that mean the simulation blew up; MuJoCo resets the state after them.
 UNSTABLE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
             mujoco.mjtWarning.mjWARN_BADQACC)
+
+
+def _time_callback() -> ctypes.c_void_p | None:
+    """MuJoCo's ``mjcb_time`` pointer, in the library the Python bindings loaded."""
+    for lib in sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*")):
+        try:
+            return ctypes.c_void_p.in_dll(ctypes.CDLL(str(lib)), "mjcb_time")
+        except (OSError, ValueError):
+            continue
+    return None
+
+
+_PROFILER = {"lock": threading.Lock(), "depth": 0, "saved": None, "pointer": None}
+
+
+@contextlib.contextmanager
+def profiler_off() -> Iterator[None]:
+    """MuJoCo's built-in profiler off inside the block, and as it was after it.
+
+    The Python bindings install a timer callback (``mjcb_time``) when ``mujoco`` is imported,
+    so every ``mj_step`` reads the clock for each of its ``MjData.timer`` entries: a fifth
+    of a step's cost on the default robot (docs/speed.md). The loop reads no timer, and the
+    physics is the same bit for bit without them. Nested and concurrent blocks restore the
+    callback when the last one ends; where the library cannot be found this does nothing.
+    """
+    st = _PROFILER
+    with st["lock"]:
+        if st["depth"] == 0:
+            if st["pointer"] is None:
+                st["pointer"] = _time_callback()
+            if st["pointer"] is not None:
+                st["saved"], st["pointer"].value = st["pointer"].value, None
+        st["depth"] += 1
+    try:
+        yield
+    finally:
+        with st["lock"]:
+            st["depth"] -= 1
+            if st["depth"] == 0 and st["pointer"] is not None:
+                st["pointer"].value = st["saved"]
 
 
 class Plant(Protocol):

@@ -42,7 +42,7 @@ from ddmr_mj.model.perturbation import PerturbationFactors, perturb, perturb_man
 from ddmr_mj.model.robot import RobotIndex
 from ddmr_mj.sensing.sensors import Encoders, counts_per_wheel_rev, integrating_imu, quantise
 from ddmr_mj.sim.config import RunConfig
-from ddmr_mj.sim.plant import BatchPlant, SinglePlant, initial_qpos
+from ddmr_mj.sim.plant import BatchPlant, SinglePlant, initial_qpos, profiler_off
 from ddmr_mj.sim.robots import RobotVariant, Streams, robot_configs
 from ddmr_mj.sim.setup import Setup, prepare
 
@@ -60,6 +60,7 @@ def side_means(idx: RobotIndex) -> Callable:
                                        (now[l0] - before[l0]) * scale)
 
 
+@profiler_off()
 def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
                 record_qpos: bool = True,
                 progress: Callable[[int, Trace], None] | None = None,

@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from ddmr_mj.core.numbers import chi2_ppf
 from ddmr_mj.core.trace import Trace
 from ddmr_mj.estimation.gates import GATED_SENSORS
 from ddmr_mj.study.metrics import nees, nees_components
@@ -107,9 +108,7 @@ def whiteness(trace: Trace, lags=WHITENESS_LAGS) -> dict[str, dict]:
 
 def _upper(dof: int, steps: int) -> float:
     """The largest average of ``steps`` chi-square(``dof``) values called consistent."""
-    from scipy import stats  # 1 s to import: only when a run is checked
-
-    band = float(stats.chi2.ppf(0.9995, dof * max(steps, 1))) / max(steps, 1)
+    band = float(chi2_ppf(0.9995, dof * max(steps, 1))) / max(steps, 1)
     return max(TOLERANCE * dof, band)
 
 

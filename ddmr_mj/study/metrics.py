@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ddmr_mj.core.kinematics import wrap_angle
+from ddmr_mj.core.numbers import chi2_ppf
 from ddmr_mj.core.trace import Trace
 
 
@@ -92,9 +93,7 @@ def nees_summary(values: np.ndarray, dof: int = 3) -> dict:
     inside them."""
     n = values.shape[0]
     per_time = values.mean(axis=0)
-    from scipy import stats  # 1 s to import: only when a band is asked for
-
-    lo, hi = stats.chi2.ppf([0.025, 0.975], dof * n) / n
+    lo, hi = chi2_ppf(np.array([0.025, 0.975]), dof * n) / n
     return {"average_nees": float(per_time.mean()), "dof": dof, "runs": n,
             "bounds_95": [float(lo), float(hi)],
             "fraction_of_time_within_bounds": float(np.mean((per_time >= lo) &
