@@ -40,6 +40,17 @@ def fma(typingctx, a, b, c):
     return sig, codegen
 
 
+@intrinsic
+def doubles(typingctx, address):
+    """An integer address as a ``double *`` (for ``numba.carray``: an array without a
+    reference count)."""
+    sig = types.CPointer(types.float64)(types.intp)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
+    return sig, codegen
+
+
 @numba.njit(cache=True)
 def _lanes(a, b, out, i, lane_cols):
     """Row ``i``'s first ``lane_cols`` entries, in OpenBLAS's four lanes (:func:`gemm`)."""

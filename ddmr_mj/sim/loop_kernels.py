@@ -19,6 +19,7 @@ from llvmlite import ir
 from numba.core import types
 from numba.extending import intrinsic, overload
 
+from ddmr_mj.core.blas import doubles as _doubles
 from ddmr_mj.estimation.compiled import DONE, ekf_step, wrap
 from ddmr_mj.estimation.compiled_ukf import ukf_step
 
@@ -81,16 +82,6 @@ def _pointer(typingctx, address):
 
     def codegen(context, builder, signature, args):
         return builder.inttoptr(args[0], ir.IntType(8).as_pointer())
-    return sig, codegen
-
-
-@intrinsic
-def _doubles(typingctx, address):
-    """An integer address as a ``double *``."""
-    sig = types.CPointer(types.float64)(types.intp)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
     return sig, codegen
 
 
