@@ -16,8 +16,8 @@ and the tests say so.
 :func:`gemm11` makes the same operations in vector registers for the filter's products with
 11 columns (the covariance's 11 x 11 ones, four a step, and three smaller): a vector
 fused multiply-add is eight (or four) scalar ones side by side, each entry still summed one
-term at a time in order of the inner index, so only the speed differs (0.09 against 0.34 µs
-for an 11 x 11 product, measured here).
+term at a time in order of the inner index, so only the speed differs (0.064 against 0.28
+µs for an 11 x 11 product here: ``python benchmarks/ekf_step.py``).
 """
 
 from __future__ import annotations
