@@ -52,6 +52,15 @@ def doubles(typingctx, address):
 
 
 @numba.njit(cache=True)
+def work_view(ws, offset, rows, cols):
+    """``rows x cols`` floats of the 1-D C-contiguous work space ``ws`` from float
+    ``offset`` on, as a C array without a reference count (``numba.carray`` over its
+    address): numba counts the references of every view it makes, and a filter's step
+    makes twenty. ``ws`` must outlive the view."""
+    return numba.carray(doubles(ws.ctypes.data + 8 * offset), (rows, cols))
+
+
+@numba.njit(cache=True)
 def _lanes(a, b, out, i, lane_cols):
     """Row ``i``'s first ``lane_cols`` entries, in OpenBLAS's four lanes (:func:`gemm`)."""
     kk = a.shape[1]

@@ -26,7 +26,7 @@ import math
 import numba
 import numpy as np
 
-from ddmr_mj.core.blas import _transposed, doubles, fma, gemm, gemm11
+from ddmr_mj.core.blas import _transposed, fma, gemm, gemm11, work_view
 
 #: Indices into the constants vector :func:`constants` builds.
 (TS, HALF_TRACK, SIDESLIP, SIDESLIP_DEV, SLIP_REL, SLIP_FLOOR, ENC_VAR, DIST_LAT, DIST_ALONG,
@@ -157,12 +157,6 @@ def linearise(k, x, dr, dl, x_out, f, q, g, gq, t5):
 
 
 @numba.njit(cache=True)
-def _view(address, offset, rows, cols):
-    """``rows x cols`` floats of a work space from float ``offset`` on, as a C array."""
-    return numba.carray(doubles(address + 8 * offset), (rows, cols))
-
-
-@numba.njit(cache=True)
 def ekf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, update, x_out, p_out,
              info, ws):
     """One step of :class:`filters.EKF` (with the accelerometer) for one robot.
@@ -175,19 +169,17 @@ def ekf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, update, x_out
     NumPy filter instead).
     """
     ts = k[TS]
-    # The work space's views without reference counts (numba.carray over its address):
-    # numba counts references of every view it makes, about a third of the step's cost.
-    if ws.shape[0] < WORKSPACE or ws.strides[0] != 8:  # the views need it whole, in a row
+    if ws.shape[0] < WORKSPACE or ws.strides[0] != 8:  # its views need it whole, in a row
         return NEEDS_SCIPY
-    at = ws.ctypes.data
-    f, q = _view(at, 0, 11, 11), _view(at, 121, 11, 11)
-    w, pp = _view(at, 242, 11, 11), _view(at, 363, 11, 11)
-    t11, kh = _view(at, 484, 11, 11), _view(at, 605, 11, 11)
-    g, gq, t5 = _view(at, 726, 11, 5), _view(at, 781, 11, 5), _view(at, 836, 11, 5)
-    h, ht = _view(at, 891, 2, 11), _view(at, 913, 11, 2)
-    pht, gain, kr = _view(at, 935, 11, 2), _view(at, 957, 11, 2), _view(at, 979, 11, 2)
-    s, s_inv, r = _view(at, 1001, 2, 2), _view(at, 1005, 2, 2), _view(at, 1009, 2, 2)
-    y = _view(at, 1013, 1, 2)[0]
+    f, q = work_view(ws, 0, 11, 11), work_view(ws, 121, 11, 11)
+    w, pp = work_view(ws, 242, 11, 11), work_view(ws, 363, 11, 11)
+    t11, kh = work_view(ws, 484, 11, 11), work_view(ws, 605, 11, 11)
+    g, gq, t5 = work_view(ws, 726, 11, 5), work_view(ws, 781, 11, 5), work_view(ws, 836, 11, 5)
+    h, ht = work_view(ws, 891, 2, 11), work_view(ws, 913, 11, 2)
+    pht, gain = work_view(ws, 935, 11, 2), work_view(ws, 957, 11, 2)
+    kr, s = work_view(ws, 979, 11, 2), work_view(ws, 1001, 2, 2)
+    s_inv, r = work_view(ws, 1005, 2, 2), work_view(ws, 1009, 2, 2)
+    y = work_view(ws, 1013, 1, 2)[0]
     linearise(k, x, dr, dl, x_out, f, q, g, gq, t5)
     gemm11(f, p, w)  # filterpy's predict: (F P) F' + Q
     gemm11(w, _transposed(f, t11), pp)

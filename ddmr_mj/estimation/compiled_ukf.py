@@ -20,7 +20,7 @@ import math
 import numba
 import numpy as np
 
-from ddmr_mj.core.blas import fma, gemm, solve2
+from ddmr_mj.core.blas import fma, gemm, solve2, work_view
 from ddmr_mj.estimation.compiled import (
     ACCEL_VAR,
     DONE,
@@ -145,26 +145,27 @@ def ukf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, x_out, p_out,
     """One step of :class:`~ddmr_mj.estimation.ukf.BatchUKF` for one robot (``k``:
     :func:`constants`); writes as :func:`~ddmr_mj.estimation.compiled.ekf_step` does and
     returns :data:`DONE`, or :data:`NEEDS_SCIPY` where scipy's Cholesky would raise."""
-    f, q = ws[0:121].reshape((NX, NX)), ws[121:242].reshape((NX, NX))
-    work, u = ws[242:363].reshape((NX, NX)), ws[363:484].reshape((NX, NX))
-    g, gq = ws[484:539].reshape((NX, 5)), ws[539:594].reshape((NX, 5))
-    t5 = ws[594:649].reshape((NX, 5))
+    if ws.shape[0] < WORKSPACE or ws.strides[0] != 8:  # its views need it whole, in a row
+        return NEEDS_SCIPY
+    f, q = work_view(ws, 0, NX, NX), work_view(ws, 121, NX, NX)
+    work, u = work_view(ws, 242, NX, NX), work_view(ws, 363, NX, NX)
+    g, gq, t5 = work_view(ws, 484, NX, 5), work_view(ws, 539, NX, 5), work_view(ws, 594, NX, 5)
     o = 649
-    sig = ws[o:o + NS * NX].reshape((NS, NX))
-    sig_f = ws[o + NS * NX:o + 2 * NS * NX].reshape((NS, NX))
+    sig, sig_f = work_view(ws, o, NS, NX), work_view(ws, o + NS * NX, NS, NX)
     o += 2 * NS * NX
-    sig_h = ws[o:o + NS * 2].reshape((NS, 2))
+    sig_h = work_view(ws, o, NS, 2)
     o += NS * 2
-    xp = ws[o:o + NX]
+    xp = work_view(ws, o, 1, NX)[0]
     o += NX
-    pxz, kg = ws[o:o + 22].reshape((NX, 2)), ws[o + 22:o + 44].reshape((NX, 2))
-    kt, st = ws[o + 44:o + 66].reshape((2, NX)), ws[o + 66:o + 88].reshape((2, NX))
-    pxz_t, dx = ws[o + 88:o + 110].reshape((2, NX)), ws[o + 110:o + 121]
+    pxz, kg = work_view(ws, o, NX, 2), work_view(ws, o + 22, NX, 2)
+    kt, st = work_view(ws, o + 44, 2, NX), work_view(ws, o + 66, 2, NX)
+    pxz_t, dx = work_view(ws, o + 88, 2, NX), work_view(ws, o + 110, 1, NX)[0]
     o += 7 * 22
-    s, s_inv = ws[o:o + 4].reshape((2, 2)), ws[o + 4:o + 8].reshape((2, 2))
-    eye, r = ws[o + 8:o + 12].reshape((2, 2)), ws[o + 12:o + 16].reshape((2, 2))
-    zp, dz, y = ws[o + 16:o + 18], ws[o + 18:o + 20], ws[o + 20:o + 22]
-    db = ws[o + 22:o + 22 + NX]
+    s, s_inv = work_view(ws, o, 2, 2), work_view(ws, o + 4, 2, 2)
+    eye, r = work_view(ws, o + 8, 2, 2), work_view(ws, o + 12, 2, 2)
+    zp, dz = work_view(ws, o + 16, 1, 2)[0], work_view(ws, o + 18, 1, 2)[0]
+    y = work_view(ws, o + 20, 1, 2)[0]
+    db = work_view(ws, o + 22, 1, NX)[0]
     ts = k[TS]
     linearise(k, x, dr, dl, xp, f, q, g, gq, t5)  # q: process_noise at the prior
     if not _sigmas(k, x, p, sig, work, u):

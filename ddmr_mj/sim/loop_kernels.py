@@ -8,12 +8,9 @@ from __future__ import annotations
 
 import collections
 import ctypes
-import glob
 import math
-import os
 
 import llvmlite.binding
-import mujoco
 import numba
 from llvmlite import ir
 from numba.core import types
@@ -22,6 +19,7 @@ from numba.extending import intrinsic, overload
 from ddmr_mj.core.blas import doubles as _doubles
 from ddmr_mj.estimation.compiled import DONE, ekf_step, wrap
 from ddmr_mj.estimation.compiled_ukf import ukf_step
+from ddmr_mj.sim.plant import libmujoco
 
 OK, ANOMALY = 0, 1
 
@@ -63,12 +61,7 @@ def _filter_step(kind, k, consider, turn, x, p, dr, dl, gyro, accel_y, update, x
     return extended
 
 
-def _libmujoco() -> str | None:
-    found = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*")))
-    return found[0] if found else None
-
-
-_LIB = _libmujoco()
+_LIB = libmujoco()
 if _LIB is not None:  # mj_step by its symbol, so that the compiled code can be cached
     ctypes.CDLL(_LIB, mode=ctypes.RTLD_GLOBAL)
     llvmlite.binding.load_library_permanently(_LIB)

@@ -28,14 +28,19 @@ UNSTABLE = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
             mujoco.mjtWarning.mjWARN_BADQACC)
 
 
+def libmujoco() -> str | None:
+    """The path of the MuJoCo library the Python bindings loaded (None if not found)."""
+    found = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*"))
+    return str(found[0]) if found else None
+
+
 def _time_callback() -> ctypes.c_void_p | None:
     """MuJoCo's ``mjcb_time`` pointer, in the library the Python bindings loaded."""
-    for lib in sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*")):
-        try:
-            return ctypes.c_void_p.in_dll(ctypes.CDLL(str(lib)), "mjcb_time")
-        except (OSError, ValueError):
-            continue
-    return None
+    lib = libmujoco()
+    try:
+        return None if lib is None else ctypes.c_void_p.in_dll(ctypes.CDLL(lib), "mjcb_time")
+    except (OSError, ValueError):
+        return None
 
 
 _PROFILER = {"lock": threading.Lock(), "depth": 0, "saved": None, "pointer": None}
