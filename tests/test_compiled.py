@@ -9,7 +9,7 @@ import pytest
 import scipy.linalg
 
 from ddmr_mj.control.trajectories import eight, square
-from ddmr_mj.core import blas
+from ddmr_mj.core import blas, exits
 from ddmr_mj.estimation.gates import GateConfig
 from ddmr_mj.model.perturbation import perturb
 from ddmr_mj.sensing.sensors import SensorConfig
@@ -193,7 +193,10 @@ def test_the_compiled_step_is_the_numpy_step_on_a_stream(stream):
     assert len(enc) == 1000 and 10 < gated < 900
 
 
-def _batch_both(cfg, seeds):
+def _batch_both(cfg, seeds, nthread=1, streams_of=None, **loop):
+    """The compiled and the Python loop's batch of ``seeds`` on ``nthread`` threads, each
+    on the streams ``streams_of(streams)`` gives (None: as drawn), ``loop``: closed_loop's
+    other arguments (each a function of nothing, made anew for each loop)."""
     from ddmr_mj.sim.plant import BatchPlant
 
     setup = prepare(eight(), cfg, robots=len(seeds))
@@ -202,8 +205,10 @@ def _batch_both(cfg, seeds):
     out = []
     for flag in (True, False):
         streams = Streams.draw(setup, cfg, seeds)
-        out.append(closed_loop(setup, cfg, BatchPlant(models, nthread=1), streams,
-                               record_qpos=False, compiled=flag))
+        streams = streams if streams_of is None else streams_of(streams)
+        out.append(closed_loop(setup, cfg, BatchPlant(models, nthread=nthread), streams,
+                               record_qpos=False, compiled=flag,
+                               **{k: v() for k, v in loop.items()}))
     return out
 
 
@@ -216,6 +221,67 @@ def test_a_compiled_batch_gives_the_python_loops_bits_and_each_robot_its_own(tak
             assert getattr(fast, name).tobytes() == getattr(slow, name).tobytes(), name
     alone = _both(RunConfig(**{**cfg.__dict__, "seed": 1}))[0]
     assert fast.est_pose[1].tobytes() == alone.est_pose[0].tobytes()
+
+
+def _reports():
+    """A progress callback, and the steps it was called at."""
+    steps = []
+    return steps, lambda j, tr: steps.append((j, tr.true_pose[:, j].tobytes()))
+
+
+@pytest.mark.parametrize("seeds", [[0, 1, 2], [3, 4]], ids=["3-robots", "2-robots"])
+def test_a_batch_on_two_threads_has_the_bits_and_the_progress_of_the_python_loop(seeds,
+                                                                                   taken):
+    # Chunks of 10 control steps (the progress interval), each robot's on whichever of two
+    # threads is free (with 3 robots one thread runs two of a chunk's robots, and which
+    # changes from chunk to chunk): the Python loop's bits, and its progress reports: the
+    # same steps, each with that step's sample written.
+    cfg = RunConfig(estimator="ekf", perturb=True, duration=3.0)
+    fast_steps, fast_cb = _reports()
+    slow_steps, slow_cb = _reports()
+    callbacks = iter((fast_cb, slow_cb))
+    fast, slow = _batch_both(cfg, seeds, nthread=2, progress=lambda: next(callbacks),
+                             progress_every=lambda: 10)
+    assert len(taken) == 1 and taken[0] is not None
+    for name in _FIELDS:
+        if name != "qpos":
+            assert getattr(fast, name).tobytes() == getattr(slow, name).tobytes(), name
+    assert [j for j, _ in fast_steps] == [j for j, _ in slow_steps] == list(range(0, 150, 10))
+    assert fast_steps == slow_steps
+
+
+@pytest.mark.parametrize("exc,word", [(KeyboardInterrupt, "interrupted"),
+                                      (exits.Terminated, "terminated")])
+def test_an_interrupted_batch_stops_every_robot_after_the_same_step(exc, word):
+    # Ctrl-C or SIGTERM (here raised in the progress report of step 40) during a batch on
+    # two threads: every robot stops after step 40, the trace says so, what was done is
+    # the whole run's, and the batch's rows hold each robot's state after that step.
+    from ddmr_mj.sim.plant import BatchPlant
+
+    cfg = RunConfig(estimator="ekf", perturb=True, duration=3.0)
+    seeds = [0, 1, 2]
+    setup = prepare(eight(), cfg, robots=len(seeds))
+    models = [perturb(RunConfig(**{**cfg.__dict__, "seed": s}).robot_factors()).model
+              for s in seeds]
+
+    def stop(j, tr):
+        if j == 40:
+            raise exc()
+    plants = [BatchPlant(models, nthread=2) for _ in range(2)]
+    cut, whole = (closed_loop(setup, cfg, plant, Streams.draw(setup, cfg, seeds),
+                              record_qpos=False, progress=progress, progress_every=10)
+                  for plant, progress in zip(plants, (stop, None), strict=True))
+    assert type(cut.interrupt) is exc and cut.stopped == f"{word} at t = 0.800 s"
+    part, n = cut.truncated(), cut.n_done
+    assert n == 40
+    for name, length in (("true_pose", n + 1), ("est_pose", n + 1), ("p_pose", n + 1),
+                         ("nis", n + 1), ("command", n), ("voltage", 2 * n)):
+        x = getattr(part, name)
+        assert x.shape[1] == length and x.tobytes() == getattr(
+            whole, name)[:, :length].tobytes(), name
+    assert whole.stopped is None and whole.n_done == setup.n_hl
+    # step 40's physics done: each row is at sample 41's pose
+    np.testing.assert_array_equal(plants[0].qpos[:, :2], whole.true_pose[:, n + 1, :2])
 
 
 def test_a_batch_robot_that_diverges_hands_the_batch_to_the_python_loop(nan_into_robot,
@@ -348,3 +414,27 @@ def test_a_compiled_ukf_batch_robot_is_its_single_run_and_near_the_python_loop(t
     np.testing.assert_allclose(fast.est_pose, slow.est_pose, rtol=0, atol=1e-7)
     np.testing.assert_allclose(fast.true_pose, slow.true_pose, rtol=0, atol=1e-7)
     np.testing.assert_allclose(fast.p_pose, slow.p_pose, rtol=1e-6, atol=0)
+
+
+@pytest.mark.parametrize("poison", [False, True], ids=["whole", "handed-back"])
+def test_a_batch_frees_each_robots_mjdata_when_its_chunks_are_over(poison, monkeypatch):
+    # The compiled batch makes one mjData a robot through MuJoCo's C library (about 15 MB
+    # of arena each, virtual): each is freed once when the run ends, whole or handed back
+    # to the Python loop (robot 1's torque NaN from t = 0.6 s), so a study's batches do
+    # not accumulate them.
+    from ddmr_mj.sim import raw_data
+
+    lib, freed = raw_data._lib(), []
+    real = lib.mj_deleteData
+    monkeypatch.setattr(lib, "mj_deleteData", lambda d: freed.append(d) or real(d))
+
+    def poisoned(streams):
+        torque = np.array(streams.torque, dtype=float)
+        torque[1, 60:] = np.nan
+        return dataclasses.replace(streams, torque=torque)
+    made = []
+    monkeypatch.setattr(raw_data.RawDatas, "__init__", lambda self, *a, real_init=(
+        raw_data.RawDatas.__init__): real_init(self, *a) or made.extend(self.addresses))
+    cfg = RunConfig(estimator="ekf", perturb=True, duration=1.0)
+    _batch_both(cfg, [0, 1, 2], streams_of=poisoned if poison else None)
+    assert len(made) == 3 and sorted(freed) == sorted(made)

@@ -170,9 +170,14 @@ class AdaptiveLqr:
         self.ops = ops
         self.gains = cached_gain_schedule(setup.ref.theta, setup.u_d, setup.ts,
                                           setup.params.d, config.highlevel)
-        self._refs = setup.ref.pose.tolist()
-        self._u_d = setup.u_d.tolist()
-        self._k = self.gains.tolist()
+        self._arrays = (setup.ref.pose, setup.u_d, self.gains)
+        self._lists = None  # the schedule as lists of floats, made by the first command
 
     def command(self, j: int, pose) -> tuple:
-        return command(self.ops, self._refs[j], self._u_d[j], self._k[j], pose)
+        # Lists, since a step's values are indexed as floats faster than as arrays; made
+        # on first use, since the compiled loop never calls this (about 1e5 floats for a
+        # 120 s run, whose allocation could set off a collection of the whole heap).
+        if self._lists is None:
+            self._lists = tuple(a.tolist() for a in self._arrays)
+        refs, u_d, k = self._lists
+        return command(self.ops, refs[j], u_d[j], k[j], pose)

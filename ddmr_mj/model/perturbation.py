@@ -15,7 +15,14 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from ddmr_mj.model.robot import CHASSIS, RobotIndex, load_model, load_spec, robot_bodies
+from ddmr_mj.model.robot import (
+    CHASSIS,
+    RobotIndex,
+    load_model,
+    load_spec,
+    robot_bodies,
+    spec_maker,
+)
 
 MAX_ASYMMETRY = 0.1  #: the largest left/right wheel-radius asymmetry (a fraction) accepted
 #: Sane bounds for any perturbation factor; beyond them the robot is a different robot.
@@ -255,10 +262,12 @@ def perturbed_spec(factors: PerturbationFactors, model: Path | str | None = None
 
 
 def _applied(factors: PerturbationFactors, spec: mujoco.MjSpec,
-             nominal: mujoco.MjModel) -> mujoco.MjSpec:
-    """``spec`` (the robot's) with ``factors`` applied; ``nominal``: its compiled model."""
-    idx = RobotIndex.from_model(nominal)
-    for name in robot_bodies(nominal):
+             nominal: mujoco.MjModel, idx: RobotIndex | None = None,
+             bodies: Sequence[str] | None = None) -> mujoco.MjSpec:
+    """``spec`` (the robot's) with ``factors`` applied; ``nominal``: its compiled model,
+    ``idx`` and ``bodies`` its index and :func:`robot_bodies` (None: found here)."""
+    idx = RobotIndex.from_model(nominal) if idx is None else idx
+    for name in robot_bodies(nominal) if bodies is None else bodies:
         body = spec.body(name)
         body.mass = body.mass * factors.mass_scale
         body.inertia = np.asarray(body.inertia) * factors.inertia_scale
@@ -329,9 +338,13 @@ def perturb_many(factors: Sequence[PerturbationFactors], model: Path | str | Non
     instance, the explicit tyre, in MuJoCo 4.2.)"""
     if not all(isinstance(f, PerturbationFactors) for f in factors):
         raise TypeError("factors must be PerturbationFactors")
-    nominal = None if all(f.is_nominal for f in factors) else load_model(model)
+    if all(f.is_nominal for f in factors):
+        return [perturb(f, model, timestep) for f in factors]
+    nominal = load_model(model)
+    idx, bodies, make = RobotIndex.from_model(nominal), robot_bodies(nominal), spec_maker(
+        model, timestep)
     return [perturb(f, model, timestep) if f.is_nominal else PerturbedRobot(
-        _applied(f, load_spec(model, timestep), nominal).compile(), f) for f in factors]
+        _applied(f, make(), nominal, idx, bodies).compile(), f) for f in factors]
 
 
 # ------------------------------------------------------------------- seeded random streams

@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import mujoco
@@ -120,8 +121,8 @@ def _plugins_for(path: Path) -> None:
     model without them needs no C compiler."""
     from ddmr_mj.model import tyre_plugin
 
-    if tyre_plugin.PLUGIN in read_input_text(path, "model",
-                                                 missing="not found" + missing_hint(path)):
+    hint = "" if os.path.lexists(path) else missing_hint(path)  # only a missing file's
+    if tyre_plugin.PLUGIN in read_input_text(path, "model", missing="not found" + hint):
         tyre_plugin.ensure_loaded()
 
 
@@ -154,22 +155,32 @@ def load_spec(model: Path | str | None = None, timestep: float | None = None) ->
     """The robot's MjSpec, adapted to the naming convention by its robot file, on a floor
     (the package's if it has none, :func:`floor_note`), on the explicit tyre if the robot
     file asks; with ``timestep``, at that physics step (s) instead of the MJCF's."""
+    return spec_maker(model, timestep)()
+
+
+def spec_maker(model: Path | str | None = None, timestep: float | None = None
+               ) -> Callable[[], mujoco.MjSpec]:
+    """A function returning a new :func:`load_spec` of ``model`` at each call, the file
+    checked, its plugins registered and its robot file read once, at this call."""
     path = model_path(model)
     _plugins_for(path)
-    spec = _raw_spec(path)[0]
     doc = robot_file(path)
-    if doc:
-        from ddmr_mj.model.adapt import adapt_spec
 
-        adapt_spec(spec, doc, robot_file_path(path))
-    add_floor(spec)
-    if doc.get("tyre"):
-        from ddmr_mj.model.tyre_spec import put_on_tyre
+    def make() -> mujoco.MjSpec:
+        spec = _raw_spec(path)[0]
+        if doc:
+            from ddmr_mj.model.adapt import adapt_spec
 
-        put_on_tyre(spec, doc["tyre"], robot_file_path(path))
-    if timestep is not None:
-        spec.option.timestep = timestep
-    return spec
+            adapt_spec(spec, doc, robot_file_path(path))
+        add_floor(spec)
+        if doc.get("tyre"):
+            from ddmr_mj.model.tyre_spec import put_on_tyre
+
+            put_on_tyre(spec, doc["tyre"], robot_file_path(path))
+        if timestep is not None:
+            spec.option.timestep = timestep
+        return spec
+    return make
 
 
 def load_model(model: Path | str | None = None, timestep: float | None = None

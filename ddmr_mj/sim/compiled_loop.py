@@ -69,6 +69,7 @@ from ddmr_mj.sim.loop_kernels import (
     batch_chunk,
     single_chunk,
 )
+from ddmr_mj.sim.raw_data import FIELDS, RawDatas
 
 __all__ = ["ANOMALY", "OK", "batch_chunk", "run", "single_chunk", "supports"]
 
@@ -152,10 +153,10 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
         sens, ctrl, qfrc = data.sensordata[None], data.ctrl[None], data.qfrc_applied[None]
         warn = data.warning.number[None]
     else:  # each robot on its own MjData; the stages see (n, ...) mirrors of its fields
-        datas = _datas(plant)
-        qpos, qvel, sens, ctrl, qfrc = (np.array([getattr(d, f) for d in datas]) for f in (
-            "qpos", "qvel", "sensordata", "ctrl", "qfrc_applied"))
-        warn = np.array([d.warning.number for d in datas], dtype=np.int64)
+        datas = RawDatas(plant.models, plant.qpos, plant.qvel)  # as each row holds
+        qpos, qvel, sens, ctrl, qfrc = (np.array([datas.field(i, f) for i in range(n)])
+                                        for f in FIELDS)
+        warn = np.array([datas.warnings(i) for i in range(n)], dtype=np.int64)
     unstable = np.array([int(w) for w in UNSTABLE], dtype=np.int64)
     a = idx.root_qposadr
     counts = np.floor(sens[:, ints[2]] * enc.inv_resolution)
@@ -201,6 +202,9 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM, between two chunks
         tr.stopped = f"{interrupt_word(exc)} at t = {tr.n_done * setup.ts:.3f} s"
         tr.interrupt = exc
+    finally:
+        if not single:  # the chunks are over: their MjData can go
+            datas.close()
     if not single:  # the batch's rows hold the final states, as after the Python loop
         plant.qpos[:] = qpos
         plant.qvel[:] = qvel
@@ -213,33 +217,17 @@ def _single(m_addr, d_addr, fixed):
     return chunk
 
 
-def _datas(plant) -> list:
-    """One MjData per robot of a BatchPlant, in the state its batch row holds (as
-    SinglePlant.set_qpos leaves one: that state, at rest, after mj_forward)."""
-    import mujoco
-
-    datas = []
-    for i, model in enumerate(plant.models):
-        d = mujoco.MjData(model)
-        d.qpos[:], d.qvel[:] = plant.qpos[i], plant.qvel[i]
-        mujoco.mj_forward(model, d)
-        datas.append(d)
-    return datas
-
-
 def _batch(plant, datas, per_hl, fixed):
     """A chunk of control steps of every robot, on ``min(robots, the batch's threads)`` of
     numba's threads; ANOMALY if any robot met one."""
     import numba
 
-    n = len(datas)
+    n = len(datas.models)
     m_addr = np.array([m._address for m in plant.models], dtype=np.int64)
-    d_addr = np.array([d._address for d in datas], dtype=np.int64)
+    d_addr = datas.addresses
     fields = np.zeros((n, NFIELD), dtype=np.int64)
-    for i, d in enumerate(datas):
-        for c, a in ((QPOS, d.qpos), (QVEL, d.qvel), (SENS, d.sensordata), (CTRL, d.ctrl),
-                     (QFRC, d.qfrc_applied), (WARN, d.warning.lastinfo)):
-            fields[i, c] = a.ctypes.data
+    for c, column in zip((QPOS, QVEL, SENS, CTRL, QFRC, WARN), datas.pointers.T, strict=True):
+        fields[:, c] = column
     status = np.zeros(n, dtype=np.int64)
     threads = min(n, plant.nthread or numba.config.NUMBA_NUM_THREADS)
 
@@ -254,5 +242,4 @@ def _batch(plant, datas, per_hl, fixed):
             numba.set_parallel_chunksize(size)
         n_hl = int(fixed[1][NHL])  # steps j0 .. j1 - 1 done, each but the last (n_hl)
         return int(status.max()), min(j1 - 1, n_hl), min(j1, n_hl) * per_hl  # per_hl ticks
-    chunk.datas = datas  # alive while the chunks run: the addresses are theirs
     return chunk
