@@ -10,7 +10,8 @@ in a fresh process), and warm (a second run on the reference, its schedule remem
 each against ``mj_step`` replaying its voltages and torques on a fresh ``MjData`` (the
 replay ends at the loop's final pose, bit for bit: checked). Batched Monte Carlo
 (``--runs`` robots, one lap, each size in turn): ``run_batch`` against ``Batch.step``
-replaying every robot's inputs, and with ``--ukf`` the UKF's batch against the EKF's.
+replaying every robot's inputs, every other pair's replay first, and with ``--ukf`` the
+UKF's batch against the EKF's.
 Prints medians of ``--reps`` pairs in one process (``--batch-reps`` for the batches),
 the ratios and the real-time factor, and exits 0.
 
@@ -181,11 +182,19 @@ def main() -> int:
                   nthread=args.threads)  # process loads the compiled loop (or compiles it)
     for runs in args.runs:
         seeds = list(range(runs))
-        batch, bare_b, ukf = [], [], []
-        for _ in range(args.batch_reps):  # interleaved, so a drift hits all alike
+        batch, bare_b, ukf, prev = [], [], [], None
+        for k in range(args.batch_reps):  # interleaved, so a drift hits all alike; every
+            # other pair replays first (the previous pair's inputs: the same bits), so that
+            # neither side always runs straight after the other
+            if k % 2:
+                bare_b.append(replay_batch(prev, bcfg, seeds, args.threads))
             bres, seconds = timed(run_batch, one, bcfg, seeds, args.threads)
             batch.append(seconds)
-            bare_b.append(replay_batch(bres, bcfg, seeds, args.threads))
+            if k % 2:
+                assert np.array_equal(bres.trace.voltage, prev.trace.voltage), "not the same"
+            else:
+                bare_b.append(replay_batch(bres, bcfg, seeds, args.threads))
+            prev = bres
             if args.ukf:
                 ukf.append(timed(run_batch, one, ucfg, seeds, args.threads)[1])
         pairs = [b / r for b, r in zip(batch, bare_b, strict=True)]
