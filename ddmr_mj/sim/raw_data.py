@@ -2,8 +2,8 @@
 compiled loop, which needs only their addresses.
 
 ``mujoco.MjData(model)`` costs about 0.4 ms here, nearly all of it the wrapper's NumPy views
-of every field; ``mj_makeData`` alone costs about 0.01 ms. A batch of 64 robots makes one
-per robot, so the wrapper was about 0.7% of the batch's time (docs/speed.md). The pointers
+of every field; ``mj_makeData`` alone costs about 0.01 ms. A batch makes one per robot:
+through the wrapper, about 0.7% of a batch of 64 robots' time (docs/speed.md). The pointers
 the loop needs are read from each ``mjData`` struct at the offsets they have in one wrapped
 ``MjData`` of the same library (:func:`_slots`), so no struct layout is written here.
 """
@@ -44,6 +44,8 @@ def _slots(model: mujoco.MjModel) -> tuple[list[int], int, int]:
     block of words is read."""
     probe = mujoco.MjData(model)
     base, warn = probe._address, probe.warning.lastinfo.ctypes.data
+    if probe.warning.number.ctypes.data != warn + 4 or probe.warning.number.strides != (8,):
+        raise RuntimeError("mjData's warning array is not {int lastinfo, number} pairs")
     wanted = {getattr(probe, f).ctypes.data: f for f in FIELDS}
     found: dict[str, int] = {}
     start = warn
