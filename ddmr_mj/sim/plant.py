@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import operator
 import threading
 from collections.abc import Callable, Iterator, Sequence
@@ -34,12 +35,22 @@ def libmujoco() -> str | None:
     return str(found[0]) if found else None
 
 
-def _time_callback() -> ctypes.c_void_p | None:
-    """MuJoCo's ``mjcb_time`` pointer, in the library the Python bindings loaded."""
+@functools.cache
+def mujoco_cdll() -> ctypes.CDLL | None:
+    """That library through ctypes, loaded once (None if it cannot be found or loaded)."""
     lib = libmujoco()
     try:
-        return None if lib is None else ctypes.c_void_p.in_dll(ctypes.CDLL(lib), "mjcb_time")
-    except (OSError, ValueError):
+        return None if lib is None else ctypes.CDLL(lib)
+    except OSError:
+        return None
+
+
+def _time_callback() -> ctypes.c_void_p | None:
+    """MuJoCo's ``mjcb_time`` pointer, in the library the Python bindings loaded."""
+    lib = mujoco_cdll()
+    try:
+        return None if lib is None else ctypes.c_void_p.in_dll(lib, "mjcb_time")
+    except ValueError:
         return None
 
 

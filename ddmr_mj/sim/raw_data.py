@@ -16,24 +16,21 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from ddmr_mj.sim.plant import libmujoco
+from ddmr_mj.sim.plant import mujoco_cdll
 
 #: The fields whose pointers :class:`RawDatas` reads, in this order.
 FIELDS = ("qpos", "qvel", "sensordata", "ctrl", "qfrc_applied")
 
-_C = None
-
 
 def _lib() -> ctypes.CDLL:
-    global _C
-    if _C is None:
-        lib = ctypes.CDLL(libmujoco())
-        lib.mj_makeData.restype = ctypes.c_void_p
-        lib.mj_makeData.argtypes = [ctypes.c_void_p]
-        lib.mj_deleteData.argtypes = [ctypes.c_void_p]
-        lib.mj_forward.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
-        _C = lib
-    return _C
+    """MuJoCo's library (:func:`~ddmr_mj.sim.plant.mujoco_cdll`) with the signatures of
+    the three functions used here."""
+    lib = mujoco_cdll()
+    lib.mj_makeData.restype = ctypes.c_void_p
+    lib.mj_makeData.argtypes = [ctypes.c_void_p]
+    lib.mj_deleteData.argtypes = [ctypes.c_void_p]
+    lib.mj_forward.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    return lib
 
 
 def _slots(model: mujoco.MjModel) -> tuple[list[int], int, int]:
