@@ -24,15 +24,15 @@ MARGIN = 1.5
 def test_steps_on_the_floor(nominal_step, params, calib, which):
     """Both sides 0 -> 0.14 m/s, then the turning step R -> 0.24, L -> 0.04 m/s.
 
-    Measured on the default robot, the explicit tyre (50 ms mean): overshoot 0.015%
-    (straight), 0.036% (R) and 0.030% (L) on the turning step (MuJoCo's contact: 0.94% and
-    1.12%, its hopping); settling 0.345 s and 0.515 s; steady-state error 0.00042%, then
-    0.0016% (R) and 0.00052% (L). Bounds: 1.5 x those; the settling time, read on a 5 ms
+    Measured on the default robot, the explicit tyre (50 ms mean): overshoot 0.012%
+    (straight), 0.040% (R) and 0.030% (L) on the turning step (MuJoCo's contact: 0.94% and
+    1.12%, its hopping); settling 0.345 s and 0.515 s; steady-state error 0.00025%, then
+    0.0010% (R) and 0.0010% (L). Bounds: 1.5 x those; the settling time, read on a 5 ms
     grid, measured + 0.05 s."""
     steps = nominal_step[:2] if which == "straight" else nominal_step[2:]
     assert len(steps) == 2
-    measured = {"straight": {"right": (0.0147, 0.00042), "left": (0.0147, 0.00042)},
-                "turning": {"right": (0.0360, 0.00157), "left": (0.0296, 0.00052)}}[which]
+    measured = {"straight": {"right": (0.0119, 0.00025), "left": (0.0119, 0.00025)},
+                "turning": {"right": (0.0395, 0.00101), "left": (0.0300, 0.00101)}}[which]
     settling = {"straight": 0.345, "turning": 0.515}[which]
     for m in steps:
         overshoot, sse = measured[m["side"]]

@@ -565,3 +565,44 @@ def test_the_recorded_truth_is_the_physics_state_it_was_read_from():
         want = step[:, list(side)].mean(axis=1)
         assert len(want) == tr.v_true.shape[1]
         np.testing.assert_allclose(tr.v_true[0, :, column], want, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("loop", ["python", "compiled", "compiled-batch"])
+def test_the_encoders_read_the_wheel_angles_at_their_sample_instant(loop):
+    """Bug: the encoders read from MuJoCo's ``sensordata``, which ``mj_step`` fills from the
+    state before its step, so every reading is a physics step old. Independent of the
+    loop's readers: each wheel's count at a sample instant is its angle in the qpos
+    recorded there over the encoder's resolution, floored; each side's speed over a
+    low-level period and displacement over a high-level step are the mean of its wheels'
+    count changes, in rim metres."""
+    from ddmr_mj.model.perturbation import perturb
+    from ddmr_mj.sim.simulation import run_batch
+
+    cfg = RunConfig(estimator="ekf", duration=3.0, perturb=True, seed=4)
+    if loop == "compiled-batch":
+        res = run_batch(eight(), cfg, [4, 9], nthread=1, record_qpos=True)
+        tr, setup = res.trace, res.setup
+    elif loop == "compiled":
+        res = run(eight(), cfg)
+        tr, setup = res.trace, res.setup
+    else:
+        setup = prepare(eight(), cfg)
+        plant = SinglePlant(perturb(cfg.robot_factors(), cfg.model, cfg.physics_dt).model)
+        tr = closed_loop(setup, cfg, plant, Streams.draw(setup, cfg, [cfg.seed]),
+                         compiled=False)
+    idx = setup.index
+    enc = Encoders(counts_per_wheel_rev(cfg.sensors, setup.params))
+    rim = enc.resolution * setup.calib.effective_wheel_radius
+
+    def sides(counts):  # each side's mean count change between rows, in rim metres
+        step = np.diff(counts, axis=0) * rim
+        return np.stack([step[:, list(s)].mean(axis=1) for s in (idx.right, idx.left)], 1)
+
+    n = tr.enc_disp.shape[1] - 1
+    for i in range(tr.qpos.shape[0]):
+        counts = np.floor(tr.qpos[i][:, idx.wheel_qposadr] * enc.inv_resolution)
+        np.testing.assert_allclose(tr.v_meas[i, 1:] * setup.t_ll, sides(counts)[:-1],
+                                   rtol=1e-12, atol=1e-15)
+        want = sides(counts[::setup.per_hl])[:n]
+        np.testing.assert_allclose(tr.enc_disp[i, 1:], want, rtol=1e-12, atol=1e-15)
+        assert np.abs(want).max() > 2e-3  # it moved (3 mm a step at the end)

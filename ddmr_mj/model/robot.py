@@ -232,7 +232,11 @@ class RobotIndex:
     actuator: np.ndarray  # actuator ids in wheel order
     gyro_adr: int
     accel_adr: int
-    encoder_adr: np.ndarray  # sensordata addresses of the jointpos encoders
+    #: qpos addresses of the joints the ``enc_<wheel>`` jointpos sensors read. The loop reads
+    #: these, not ``sensordata``: MuJoCo computes its sensors at the start of ``mj_step``,
+    #: from the state before the step, so after it they are a physics step old (at a 1 ms
+    #: step that lag moved the filters' per-step consistency by about 19% against 0.5 ms).
+    encoder_qposadr: np.ndarray
 
     @property
     def side_of_wheel(self) -> tuple[int, ...]:
@@ -248,6 +252,9 @@ class RobotIndex:
             joints = [model.joint(f"wheel_{w}_joint") for w in wheels]
             ys = [float(model.body(f"wheel_{w}").pos[1]) for w in wheels]
             root = model.joint(ROOT)
+            for w in wheels:
+                if model.sensor(f"enc_{w}").type[0] != mujoco.mjtSensor.mjSENS_JOINTPOS:
+                    raise UsageError(f"{where}: the sensor enc_{w} is not a jointpos sensor")
             idx = cls(
                 wheels=wheels,
                 right=tuple(i for i, y in enumerate(ys) if y < 0),
@@ -260,7 +267,8 @@ class RobotIndex:
                 actuator=np.array([model.actuator(f"motor_{w}").id for w in wheels]),
                 gyro_adr=int(model.sensor(GYRO).adr[0]),
                 accel_adr=int(model.sensor(ACCEL).adr[0]),
-                encoder_adr=np.array([int(model.sensor(f"enc_{w}").adr[0]) for w in wheels]),
+                encoder_qposadr=np.array([int(model.jnt_qposadr[model.sensor(
+                    f"enc_{w}").objid[0]]) for w in wheels]),
             )
             model.site(POINT_A)
             for w in wheels:

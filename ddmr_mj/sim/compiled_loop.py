@@ -56,7 +56,6 @@ from ddmr_mj.sim.loop_kernels import (
     RECORD_QPOS,
     ROOT_Q,
     ROOT_V,
-    SENS,
     SPEED_SCALE,
     T_LL,
     TRUE_SCALE,
@@ -140,7 +139,7 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
     flags[ROOT_Q], flags[ROOT_V] = idx.root_qposadr, idx.root_dofadr
     flags[WARN0] = plant.warnings()
     ints = [np.asarray(a, dtype=np.int64) for a in (
-        idx.right, idx.left, idx.encoder_adr, idx.actuator, idx.side_of_wheel,
+        idx.right, idx.left, idx.encoder_qposadr, idx.actuator, idx.side_of_wheel,
         idx.wheel_dofadr, idx.wheel_qposadr)]
     ekf = Kernel(estimator.model, n)  # its constants, consider states and turn terms
     unscented = type(estimator) is BatchUKF
@@ -150,16 +149,16 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
     if single:
         data = plant.data
         qpos, qvel = data.qpos[None], data.qvel[None]
-        sens, ctrl, qfrc = data.sensordata[None], data.ctrl[None], data.qfrc_applied[None]
+        ctrl, qfrc = data.ctrl[None], data.qfrc_applied[None]
         warn = data.warning.number[None]
     else:  # each robot on its own MjData; the stages see (n, ...) mirrors of its fields
         datas = RawDatas(plant.models, plant.qpos, plant.qvel)  # as each row holds
-        qpos, qvel, sens, ctrl, qfrc = (np.array([datas.field(i, f) for i in range(n)])
+        qpos, qvel, ctrl, qfrc = (np.array([datas.field(i, f) for i in range(n)])
                                         for f in FIELDS)
         warn = np.array([datas.warnings(i) for i in range(n)], dtype=np.int64)
     unstable = np.array([int(w) for w in UNSTABLE], dtype=np.int64)
     a = idx.root_qposadr
-    counts = np.floor(sens[:, ints[2]] * enc.inv_resolution)
+    counts = np.floor(qpos[:, ints[2]] * enc.inv_resolution)
     carry = Carry(counts=counts, last_ll=counts.copy(), last_hl=counts.copy(),
                   prev_wheel=qpos[:, ints[6]].copy(), wheel=np.empty((n, len(ints[6]))),
                   prev_true=np.stack([qpos[:, a], qpos[:, a + 1],
@@ -177,7 +176,7 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
              np.ascontiguousarray(streams.gyro_noise), np.ascontiguousarray(
                  streams.accel_noise), np.ascontiguousarray(setup.ref.pose),
              np.ascontiguousarray(setup.u_d), np.ascontiguousarray(high.gains), kl,
-             np.ascontiguousarray(streams.torque, dtype=float), qpos, qvel, sens, ctrl, qfrc,
+             np.ascontiguousarray(streams.torque, dtype=float), qpos, qvel, ctrl, qfrc,
              warn, unstable, carry, estimator.x, estimator.p, work, arrays)
     # Control steps a call: between calls a Ctrl-C is seen and progress reported; a
     # batch's threads wait for each other at the end of each call.
@@ -226,7 +225,7 @@ def _batch(plant, datas, per_hl, fixed):
     m_addr = np.array([m._address for m in plant.models], dtype=np.int64)
     d_addr = datas.addresses
     fields = np.zeros((n, NFIELD), dtype=np.int64)
-    for c, column in zip((QPOS, QVEL, SENS, CTRL, QFRC, WARN), datas.pointers.T, strict=True):
+    for c, column in zip((QPOS, QVEL, CTRL, QFRC, WARN), datas.pointers.T, strict=True):
         fields[:, c] = column
     status = np.zeros(n, dtype=np.int64)
     threads = min(n, plant.nthread or numba.config.NUMBA_NUM_THREADS)

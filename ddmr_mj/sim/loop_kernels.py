@@ -100,9 +100,9 @@ def _means(now, before, right, left, scale):
 
 
 @numba.njit(cache=True)
-def _counts(sens, enc_adr, inv_res, out):
+def _counts(qpos, enc_adr, inv_res, out):
     for w in range(enc_adr.shape[0]):
-        out[w] = float(math.floor(sens[enc_adr[w]] * inv_res))
+        out[w] = float(math.floor(qpos[enc_adr[w]] * inv_res))
 
 
 @numba.njit(cache=True)
@@ -112,7 +112,7 @@ def _clip(a, limit):
 
 @numba.njit(cache=True)
 def high_level(i, j, params, flags, idx, k_ekf, consider, turns, imu, g_fix, gyro_noise,
-               accel_noise, refs, u_d, gains, qpos, qvel, sens, warn, unstable, carry, x, p,
+               accel_noise, refs, u_d, gains, qpos, qvel, warn, unstable, carry, x, p,
                work, tr_true, tr_est, tr_p, tr_enc, tr_nis, tr_innov, tr_gated, tr_gyro,
                tr_accel, tr_command):
     """Robot ``i``'s sensing, estimate and high-level command at step ``j`` (the Python
@@ -125,7 +125,7 @@ def high_level(i, j, params, flags, idx, k_ekf, consider, turns, imu, g_fix, gyr
     th = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     counts, last_hl, prev_true = carry.counts[i], carry.last_hl[i], carry.prev_true[i]
     if j:
-        _counts(sens[i], enc_adr, params[INV_RES], counts)
+        _counts(qpos[i], enc_adr, params[INV_RES], counts)
     vx, vy = qvel[i, flags[ROOT_V]], qvel[i, flags[ROOT_V] + 1]
     tr_true[i, j, 0], tr_true[i, j, 1], tr_true[i, j, 2] = rx, ry, th
     total = 0
@@ -204,14 +204,14 @@ def high_level(i, j, params, flags, idx, k_ekf, consider, turns, imu, g_fix, gyr
 
 
 @numba.njit(cache=True)
-def low_level(i, ll_k, params, flags, idx, kl, torque, qpos, sens, ctrl, qfrc, carry,
+def low_level(i, ll_k, params, flags, idx, kl, torque, qpos, ctrl, qfrc, carry,
               tr_qpos):
     """Robot ``i``'s low-level step ``ll_k`` up to the physics: encoder speeds, the
     integral LQR, the wheels' voltages and torques. Returns OK or ANOMALY."""
     right, left, enc_adr, act, side, dof = idx[0], idx[1], idx[2], idx[3], idx[4], idx[5]
     counts, last_ll = carry.counts[i], carry.last_ll[i]
     if ll_k:
-        _counts(sens[i], enc_adr, params[INV_RES], counts)
+        _counts(qpos[i], enc_adr, params[INV_RES], counts)
     v_r, v_l = _means(counts, last_ll, right, left, params[SPEED_SCALE])
     last_ll[:] = counts
     c_r, c_l = carry.cmd[i, 0], carry.cmd[i, 1]
@@ -266,20 +266,20 @@ def after_physics(i, ll_k, params, idx, qpos, carry, tr_v_true, tr_v_meas, tr_v_
 @numba.njit(cache=True)
 def single_chunk(j0, j1, ll_k, m_addr, d_addr, params, flags, idx, k_ekf, consider, turns,
                  imu, g_fix, gyro_noise, accel_noise, refs, u_d, gains, kl, torque, qpos,
-                 qvel, sens, ctrl, qfrc, warn, unstable, carry, x, p, work, tr):
+                 qvel, ctrl, qfrc, warn, unstable, carry, x, p, work, tr):
     """Control steps ``j0 .. j1 - 1`` of one robot, ``mj_step`` included: ``(status, the
     last step done, ll_k)``."""
     model, data = _pointer(m_addr), _pointer(d_addr)
     for j in range(j0, j1):
         if high_level(0, j, params, flags, idx, k_ekf, consider, turns, imu, g_fix,
-                      gyro_noise, accel_noise, refs, u_d, gains, qpos, qvel, sens, warn,
+                      gyro_noise, accel_noise, refs, u_d, gains, qpos, qvel, warn,
                       unstable, carry, x, p, work, tr[0], tr[1], tr[2], tr[3], tr[4], tr[5],
                       tr[6], tr[7], tr[8], tr[9]) != OK:
             return ANOMALY, j, ll_k
         if j == flags[NHL]:
             return OK, j, ll_k
         for _ in range(flags[PER_HL]):
-            if low_level(0, ll_k, params, flags, idx, kl, torque, qpos, sens, ctrl, qfrc,
+            if low_level(0, ll_k, params, flags, idx, kl, torque, qpos, ctrl, qfrc,
                          carry, tr[10]) != OK:
                 return ANOMALY, j, ll_k
             for _ in range(flags[PER_LL]):
@@ -290,7 +290,7 @@ def single_chunk(j0, j1, ll_k, m_addr, d_addr, params, flags, idx, k_ekf, consid
 
 
 # The fields of a robot's MjData a batch's chunk mirrors, by column of its ``fields``.
-QPOS, QVEL, SENS, CTRL, QFRC, WARN, NFIELD = range(7)
+QPOS, QVEL, CTRL, QFRC, WARN, NFIELD = range(6)
 
 
 @numba.njit(cache=True)
@@ -302,27 +302,27 @@ def _copy(src, dst, n):
 @numba.njit(cache=True)
 def _robot_steps(i, j0, j1, ll_k, m_addr, d_addr, fields, params, flags, idx, k_ekf,
                  consider, turns, imu, g_fix, gyro_noise, accel_noise, refs, u_d, gains, kl,
-                 torque, qpos, qvel, sens, ctrl, qfrc, warn, unstable, carry, x, p, work, tr):
+                 torque, qpos, qvel, ctrl, qfrc, warn, unstable, carry, x, p, work, tr):
     """Control steps ``j0 .. j1 - 1`` of robot ``i`` of a batch, on its own ``MjData``
     (``d_addr``): the stages read and write the (n, ...) mirrors of its fields, which are
     copied in before and out after each ``mj_step``. Returns OK or ANOMALY."""
     model, data = _pointer(m_addr), _pointer(d_addr)
-    nq, nv, ns, nu = qpos.shape[1], qvel.shape[1], sens.shape[1], ctrl.shape[1]
+    nq, nv, nu = qpos.shape[1], qvel.shape[1], ctrl.shape[1]
     f = fields[i]
     d_qpos, d_qvel = numba.carray(_doubles(f[QPOS]), nq), numba.carray(_doubles(f[QVEL]), nv)
-    d_sens, d_ctrl = numba.carray(_doubles(f[SENS]), ns), numba.carray(_doubles(f[CTRL]), nu)
+    d_ctrl = numba.carray(_doubles(f[CTRL]), nu)
     d_qfrc = numba.carray(_doubles(f[QFRC]), nv)
     d_warn = numba.carray(_ints(f[WARN]), 2 * warn.shape[1])  # {lastinfo, number} each
     for j in range(j0, j1):
         if high_level(i, j, params, flags, idx, k_ekf, consider, turns, imu, g_fix,
-                      gyro_noise, accel_noise, refs, u_d, gains, qpos, qvel, sens, warn,
+                      gyro_noise, accel_noise, refs, u_d, gains, qpos, qvel, warn,
                       unstable, carry, x, p, work, tr[0], tr[1], tr[2], tr[3], tr[4], tr[5],
                       tr[6], tr[7], tr[8], tr[9]) != OK:
             return ANOMALY
         if j == flags[NHL]:
             return OK
         for _ in range(flags[PER_HL]):
-            if low_level(i, ll_k, params, flags, idx, kl, torque, qpos, sens, ctrl, qfrc,
+            if low_level(i, ll_k, params, flags, idx, kl, torque, qpos, ctrl, qfrc,
                          carry, tr[10]) != OK:
                 return ANOMALY
             _copy(ctrl[i], d_ctrl, nu)
@@ -331,7 +331,6 @@ def _robot_steps(i, j0, j1, ll_k, m_addr, d_addr, fields, params, flags, idx, k_
                 _mj_step(model, data)
             _copy(d_qpos, qpos[i], nq)
             _copy(d_qvel, qvel[i], nv)
-            _copy(d_sens, sens[i], ns)
             for w in range(warn.shape[1]):
                 warn[i, w] = d_warn[2 * w + 1]
             after_physics(i, ll_k, params, idx, qpos, carry, tr[11], tr[12], tr[13], tr[14])
@@ -342,11 +341,11 @@ def _robot_steps(i, j0, j1, ll_k, m_addr, d_addr, fields, params, flags, idx, k_
 @numba.njit(cache=True, parallel=True)
 def batch_chunk(j0, j1, ll_k, m_addr, d_addr, fields, status, params, flags, idx, k_ekf,
                 consider, turns, imu, g_fix, gyro_noise, accel_noise, refs, u_d, gains, kl,
-                torque, qpos, qvel, sens, ctrl, qfrc, warn, unstable, carry, x, p, work, tr):
+                torque, qpos, qvel, ctrl, qfrc, warn, unstable, carry, x, p, work, tr):
     """Control steps ``j0 .. j1 - 1`` of every robot of a batch, each on its own
     ``MjData``, the robots shared out over numba's threads; ``status[i]`` OK or ANOMALY."""
     for i in numba.prange(qpos.shape[0]):
         status[i] = _robot_steps(i, j0, j1, ll_k, m_addr[i], d_addr[i], fields, params,
                                  flags, idx, k_ekf, consider, turns, imu, g_fix, gyro_noise,
-                                 accel_noise, refs, u_d, gains, kl, torque, qpos, qvel, sens,
+                                 accel_noise, refs, u_d, gains, kl, torque, qpos, qvel,
                                  ctrl, qfrc, warn, unstable, carry, x, p, work, tr)

@@ -93,7 +93,7 @@ class Plant(Protocol):
     ops: type  # ScalarOps or VectorOps
 
     def reader(self, field: str, adr) -> Callable[[], Sequence]:
-        """A function reading ``field`` ("qpos", "qvel", "sensordata") at ``adr``: one
+        """A function reading ``field`` ("qpos" or "qvel") at ``adr``: one
         value per address, each a float or an (n,) array."""
 
     def set_qpos(self, qpos: np.ndarray) -> None:
@@ -169,10 +169,6 @@ class SinglePlant:
     def qvel(self):
         return self.data.qvel[None]
 
-    @property
-    def sensordata(self):
-        return self.data.sensordata[None]
-
     def set_qpos(self, qpos: np.ndarray) -> None:
         self.data.qpos[:] = qpos[0]
         self.data.qvel[:] = 0.0
@@ -212,7 +208,6 @@ class BatchPlant:
         b = self.batch
         self._qpos, self._qvel = b.bind("qpos"), b.bind("qvel")
         self._ctrl, self._qfrc = b.bind("ctrl"), b.bind("qfrc_applied")
-        self._sens = b.bind("sensordata")
         self._act = self.index.actuator.tolist()
         self.nthread = nthread
 
@@ -232,12 +227,8 @@ class BatchPlant:
     def qvel(self) -> np.ndarray:
         return self._qvel
 
-    @property
-    def sensordata(self) -> np.ndarray:
-        return self._sens
-
     def reader(self, field: str, adr) -> Callable[[], list[np.ndarray]]:
-        values = getattr(self, "_" + {"sensordata": "sens"}.get(field, field))
+        values = getattr(self, "_" + field)
         adr = np.asarray(adr)
         return lambda: list(values[:, adr].T)
 

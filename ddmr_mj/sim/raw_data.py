@@ -19,7 +19,7 @@ import numpy as np
 from ddmr_mj.sim.plant import mujoco_cdll
 
 #: The fields whose pointers :class:`RawDatas` reads, in this order.
-FIELDS = ("qpos", "qvel", "sensordata", "ctrl", "qfrc_applied")
+FIELDS = ("qpos", "qvel", "ctrl", "qfrc_applied")
 
 
 def _lib() -> ctypes.CDLL:
@@ -86,7 +86,7 @@ class RawDatas:
     def field(self, i: int, name: str) -> np.ndarray:
         """Robot ``i``'s field ``name`` (one of :data:`FIELDS`), a view of its mjData."""
         m = self.models[i]
-        size = {"qpos": m.nq, "qvel": m.nv, "sensordata": m.nsensordata, "ctrl": m.nu,
+        size = {"qpos": m.nq, "qvel": m.nv, "ctrl": m.nu,
                 "qfrc_applied": m.nv}[name]
         ptr = int(self.pointers[i, FIELDS.index(name)])
         return np.ctypeslib.as_array((ctypes.c_double * size).from_address(ptr))

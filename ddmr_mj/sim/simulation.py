@@ -131,7 +131,7 @@ def closed_loop(setup: Setup, config: RunConfig, plant, streams: Streams,
     to_wheels = operator.itemgetter(*idx.side_of_wheel)  # (u_R, u_L) -> each wheel's input
     disturbed = bool(np.any(streams.torque))  # else qfrc_applied stays at zero
 
-    read_encoders = plant.reader("sensordata", idx.encoder_adr)
+    read_encoders = plant.reader("qpos", idx.encoder_qposadr)
     read_root = plant.reader("qpos", root_q)
     read_vel = plant.reader("qvel", root_v)
     read_wheels = plant.reader("qpos", idx.wheel_qposadr)

@@ -69,11 +69,11 @@ def step_response(factors: PerturbationFactors = PerturbationFactors(),
     out = StepTrace(t, v_cmd, np.zeros((n, 2)), np.zeros((n, 2)),
                     np.zeros((n, len(wheels))), tuple(schedule),
                     np.zeros((n + 1, robot.model.nq)))
-    last = enc.counts(plant.sensordata[0, idx.encoder_adr])
+    last = enc.counts(plant.qpos[0, idx.encoder_qposadr])
     prev = plant.qpos[0, idx.wheel_qposadr].copy()
     scale = enc.resolution * r_enc / period
     for k in range(n):
-        counts = enc.counts(plant.sensordata[0, idx.encoder_adr])
+        counts = enc.counts(plant.qpos[0, idx.encoder_qposadr])
         v_meas = np.array([means(counts, last, scale)])
         last = counts
         volts = ctl.step(v_meas, v_cmd[k][None])[0, wheels]
