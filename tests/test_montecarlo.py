@@ -39,6 +39,29 @@ def test_batch_robot_i_is_the_single_run_with_seed_i(estimator):
             assert bm[k][i] == sm[k][0], k
 
 
+@pytest.mark.parametrize("compiled", ["1", "0"])
+def test_each_robot_of_a_batch_runs_on_its_own_drawn_ground(compiled, monkeypatch):
+    """Bug: a batch's robots all ran on the first robot's tyre config. The explicit tyre
+    reads its config (the drawn lateral friction and cornering slip) into plugin data
+    outside MuJoCo's state, which a mujoco.batch.Batch shares among the robots a thread
+    runs, so the Python loop's batch (DDMR_MJ_COMPILED=0, or a plugin's stages) drove every
+    robot on one robot's ground (seed 1's odometry RMS over 20 s 2.5 against 6.8 cm alone,
+    seen). Under the ground uncertainty each robot of the batch has its single run's bits."""
+    from ddmr_mj.model.perturbation import PerturbationRanges
+    monkeypatch.setenv("DDMR_MJ_COMPILED", compiled)
+    seeds = [0, 1]
+    cfg = RunConfig(estimator="odometry", perturb=True, duration=3.0,
+                    ranges=PerturbationRanges.ground())
+    batch = run_batch(BUILTIN["eight"](), cfg, seeds, nthread=1)
+    lateral = [f.lateral_friction for f in batch.factors]
+    assert lateral[0] != lateral[1], lateral  # the two robots' grounds differ
+    for i, seed in enumerate(seeds):
+        single = run(BUILTIN["eight"](), dataclasses.replace(cfg, seed=seed))
+        for f in ("true_pose", "enc_disp", "voltage"):
+            np.testing.assert_array_equal(getattr(batch.trace, f)[i],
+                                          getattr(single.trace, f)[0], err_msg=f)
+
+
 def _mc(*args, cwd):
     return subprocess.run([sys.executable, "-m", "ddmr_mj.study.montecarlo", *args], cwd=cwd,
                           capture_output=True, text=True, timeout=600)

@@ -57,6 +57,7 @@ typedef struct {
   int anisotropic;
   mjtNum lateral_friction, cornering_slip;
   mjtNum implicit;  // theta of the linearised theta-method; 0: explicit
+  const mjModel* model;  // the model the above were read from
 } Tyres;
 
 static const char* attributes[] = {"tyres", "stiffness", "damping", "slip_eps",
@@ -111,16 +112,19 @@ static int hinge_of(const mjModel* m, int body) {
   return -1;
 }
 
-static int tyre_init(const mjModel* m, mjData* d, int instance) {
-  Tyres* t = (Tyres*)calloc(1, sizeof(Tyres));
+// Reads the instance's config and tyre geoms from m into t (0), or warns (-1). A batch
+// (mujoco.batch) runs many models, each with its own config (a robot's drawn lateral
+// friction and cornering slip), on one mjData's plugin data, so tyre_compute calls this
+// again whenever it is handed another model than the one t was read from.
+static int read_config(const mjModel* m, int instance, Tyres* t) {
   const char* names = mj_getPluginConfig(m, instance, "tyres");
   int lateral, cornering, implicit;
   char name[256];
-  if (!t) return -1;
+  t->ntyre = 0;
+  t->model = 0;
   if (parse_positive(m, instance, "stiffness", &t->stiffness) ||
       parse_positive(m, instance, "damping", &t->damping) ||
       parse_positive(m, instance, "slip_eps", &t->eps)) {
-    free(t);
     return -1;
   }
   t->eps2 = t->eps * t->eps;
@@ -130,13 +134,9 @@ static int tyre_init(const mjModel* m, mjData* d, int instance) {
   cornering = parse_number(m, instance, "cornering_slip", 1, &t->cornering_slip);
   t->implicit = 0;
   implicit = parse_number(m, instance, "implicit", 1, &t->implicit);
-  if (lateral < 0 || cornering < 0 || implicit < 0) {
-    free(t);
-    return -1;
-  }
+  if (lateral < 0 || cornering < 0 || implicit < 0) return -1;
   if (t->implicit > 1) {
     mju_warning("ddmr_mj.tyre: config 'implicit' must be in (0, 1], not %g", t->implicit);
-    free(t);
     return -1;
   }
   t->anisotropic = lateral == 0 || cornering == 0;
@@ -148,7 +148,6 @@ static int tyre_init(const mjModel* m, mjData* d, int instance) {
     if (n == 0) break;
     if (n >= sizeof(name) || t->ntyre == TYRE_MAX) {
       mju_warning("ddmr_mj.tyre: too many tyres, or a name over 255 characters");
-      free(t);
       return -1;
     }
     memcpy(name, names, n);
@@ -159,7 +158,6 @@ static int tyre_init(const mjModel* m, mjData* d, int instance) {
     if (type != mjGEOM_SPHERE && type != mjGEOM_CYLINDER && type != mjGEOM_CAPSULE) {
       mju_warning("ddmr_mj.tyre: '%s' is not a sphere, cylinder or capsule geom of the model",
                   name);
-      free(t);
       return -1;
     }
     t->geom[t->ntyre] = g;
@@ -168,13 +166,22 @@ static int tyre_init(const mjModel* m, mjData* d, int instance) {
     if (t->anisotropic && t->joint[t->ntyre] < 0) {
       mju_warning("ddmr_mj.tyre: '%s' has no hinge joint, so no heading for the anisotropic "
                   "friction", name);
-      free(t);
       return -1;
     }
     t->ntyre++;
   }
   if (t->ntyre == 0) {
     mju_warning("ddmr_mj.tyre: config 'tyres' names no geom");
+    return -1;
+  }
+  t->model = m;
+  return 0;
+}
+
+static int tyre_init(const mjModel* m, mjData* d, int instance) {
+  Tyres* t = (Tyres*)calloc(1, sizeof(Tyres));
+  if (!t) return -1;
+  if (read_config(m, instance, t)) {
     free(t);
     return -1;
   }
@@ -428,11 +435,12 @@ static void implicit_forces(const mjModel* m, mjData* d, const Tyres* t, Contact
 }
 
 static void tyre_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
-  const Tyres* t = (const Tyres*)d->plugin_data[instance];
+  Tyres* t = (Tyres*)d->plugin_data[instance];
   Contact contacts[CONTACT_MAX];
   mjtNum torque[3] = {0, 0, 0};
   int i, nc = 0;
   if (!t || !(capability_bit & mjPLUGIN_PASSIVE)) return;
+  if (t->model != m && read_config(m, instance, t)) return;  // warned: no tyre forces
   for (i = 0; i < t->ntyre; i++) nc += contacts_of(m, d, t, i, contacts + nc);
   if (t->implicit > 0) {
     mjtNum* previous = d->plugin_state + m->plugin_stateadr[instance];
