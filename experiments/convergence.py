@@ -1,7 +1,8 @@
 """Timestep convergence of the ground truth (issue 11, item 1).
 
     python experiments/convergence.py [--steps 0.002,0.001,0.0005,0.00025] [--robots 32]
-        [--realisations 8] [--model NAME] [--filter ekf] [--out experiments/figures/convergence]
+        [--realisations 8] [--model NAME] [--filter ekf]
+        [--out experiments/figures/tyre/convergence]
 
 At each physics step, with the calibration made at that step (committed beside the MJCF,
 ``models/<robot>.dt<T>ms.calibration.json``; a missing one is one line naming the command
@@ -124,7 +125,7 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=_steps, default=[0.002, 0.001, 0.0005, 0.00025])
     parser.add_argument("--robots", type=int_at_least("--robots", 1), default=32)
     parser.add_argument("--realisations", type=int_at_least("--realisations", 1), default=8)
-    parser.add_argument("--out", type=Path, default=Path("experiments/figures/convergence"))
+    parser.add_argument("--out", type=Path, default=Path("experiments/figures/tyre/convergence"))
     parser.add_argument("--model", default=None,
                         help="the robot (default hbe_robocar_tyre, the explicit tyre; "
                              "hbe_robocar: MuJoCo's contact)")

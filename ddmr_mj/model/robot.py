@@ -234,8 +234,8 @@ class RobotIndex:
     accel_adr: int
     #: qpos addresses of the joints the ``enc_<wheel>`` jointpos sensors read. The loop reads
     #: these, not ``sensordata``: MuJoCo computes its sensors at the start of ``mj_step``,
-    #: from the state before the step, so after it they are a physics step old (at a 1 ms
-    #: step that lag moved the filters' per-step consistency by about 19% against 0.5 ms).
+    #: from the state before the step, so after it they are a physics step old, and an
+    #: encoder that lags the IMU by a physics step makes the filter's figures depend on it.
     encoder_qposadr: np.ndarray
 
     @property
