@@ -154,7 +154,7 @@ def run(tr, plant, setup, config, streams, estimator, high, low, progress,
     else:  # each robot on its own MjData; the stages see (n, ...) mirrors of its fields
         datas = RawDatas(plant.models, plant.qpos, plant.qvel)  # as each row holds
         qpos, qvel, ctrl, qfrc = (np.array([datas.field(i, f) for i in range(n)])
-                                        for f in FIELDS)
+                                  for f in FIELDS)
         warn = np.array([datas.warnings(i) for i in range(n)], dtype=np.int64)
     unstable = np.array([int(w) for w in UNSTABLE], dtype=np.int64)
     a = idx.root_qposadr
