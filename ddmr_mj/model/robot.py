@@ -230,8 +230,6 @@ class RobotIndex:
     wheel_qposadr: np.ndarray
     wheel_dofadr: np.ndarray
     actuator: np.ndarray  # actuator ids in wheel order
-    gyro_adr: int
-    accel_adr: int
     #: qpos addresses of the joints the ``enc_<wheel>`` jointpos sensors read. The loop reads
     #: these, not ``sensordata``: MuJoCo computes its sensors at the start of ``mj_step``,
     #: from the state before the step, so after it they are a physics step old, and an
@@ -265,12 +263,11 @@ class RobotIndex:
                 wheel_qposadr=np.array([int(j.qposadr[0]) for j in joints]),
                 wheel_dofadr=np.array([int(j.dofadr[0]) for j in joints]),
                 actuator=np.array([model.actuator(f"motor_{w}").id for w in wheels]),
-                gyro_adr=int(model.sensor(GYRO).adr[0]),
-                accel_adr=int(model.sensor(ACCEL).adr[0]),
                 encoder_qposadr=np.array([int(model.jnt_qposadr[model.sensor(
                     f"enc_{w}").objid[0]]) for w in wheels]),
             )
             model.site(POINT_A)
+            model.sensor(GYRO), model.sensor(ACCEL)  # required by the convention, never read
             for w in wheels:
                 model.geom(f"wheel_{w}_tyre")
         except KeyError as exc:

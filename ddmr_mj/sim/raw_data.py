@@ -86,8 +86,7 @@ class RawDatas:
     def field(self, i: int, name: str) -> np.ndarray:
         """Robot ``i``'s field ``name`` (one of :data:`FIELDS`), a view of its mjData."""
         m = self.models[i]
-        size = {"qpos": m.nq, "qvel": m.nv, "ctrl": m.nu,
-                "qfrc_applied": m.nv}[name]
+        size = {"qpos": m.nq, "qvel": m.nv, "ctrl": m.nu, "qfrc_applied": m.nv}[name]
         ptr = int(self.pointers[i, FIELDS.index(name)])
         return np.ctypeslib.as_array((ctypes.c_double * size).from_address(ptr))
 
