@@ -220,9 +220,12 @@ def test_progress_on_a_terminal_is_a_bar_and_elsewhere_lines(tmp_path):
 
 
 def test_short_runs_show_no_bar(tmp_path):
-    # With the default delay of 2 s, a 1 s run (some 30 ms of stepping) shows no bar.
-    shown = _on_a_terminal(["eight", "--duration", "1", "--no-rrd"], tmp_path,
-                           no_delay=False)
+    # With the default delay of 2 s, a 1 s run (some 30 ms of stepping) shows no bar. A
+    # first run, quiet, fills the compiled loop's cache: in a fresh clone the first run
+    # compiles it, which alone can last over 2 s (seen once under CI's parallel tests).
+    args = ["eight", "--duration", "1", "--no-rrd"]
+    _on_a_terminal([*args, "--quiet"], tmp_path, no_delay=False)
+    shown = _on_a_terminal(args, tmp_path, no_delay=False)
     assert "rms_position_error_m" in shown and "simulating" not in shown
 
 
