@@ -27,6 +27,10 @@ from llvmlite import ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic, overload
 
+from ddmr_mj.core import jitcache
+
+jitcache.refresh()  # before any function of the package compiles or loads from the cache
+
 
 @intrinsic
 def fma(typingctx, a, b, c):

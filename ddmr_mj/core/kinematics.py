@@ -115,5 +115,8 @@ def c_arctan2(y, x):
     if not _C_ATAN2:  # compiled on first use (cached)
         import numba
 
+        from ddmr_mj.core import jitcache
+
+        jitcache.refresh()
         _C_ATAN2.append(numba.vectorize(["float64(float64, float64)"], cache=True)(_atan2))
     return _C_ATAN2[0](y, x)

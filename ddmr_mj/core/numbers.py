@@ -223,6 +223,9 @@ def first_order(a: float, w: np.ndarray, start: np.ndarray | float = 0.0) -> np.
     if not _FIRST_ORDER:
         import numba
 
+        from ddmr_mj.core import jitcache
+
+        jitcache.refresh()
         _FIRST_ORDER.append(numba.njit(cache=True)(_first_order))
     w = np.asarray(w, dtype=float)
     cols = np.ascontiguousarray(w.reshape(len(w), -1))
