@@ -65,8 +65,9 @@ def _same_bits(a, b):
               low_level_period=0.005, high_level_period=0.03),
     RunConfig(estimator="ekf", perturb=True, seed=6, duration=3.0, gyro_calibration=True),
     RunConfig(estimator="ekf", perturb=True, seed=7, duration=3.0, model="ddmr_caster_tyre"),
+    RunConfig(estimator="ekf-yaw-lag", perturb=True, seed=8, duration=4.0),
 ], ids=["ekf", "odometry", "ideal-imu", "gated", "ablation", "periods", "gyro-calibrated",
-        "two-wheel"])
+        "two-wheel", "yaw-lag"])
 def test_the_compiled_loop_gives_the_python_loops_bits(cfg, taken):
     fast, slow = _both(cfg)
     assert len(taken) == 1 and taken[0] is not None  # the compiled loop ran it, whole
@@ -174,13 +175,16 @@ def stream():
     return setup.nav, tr.true_pose[0, 0], tr.enc_disp[0, 1:], tr.gyro[0, 1:], tr.accel_y[0, 1:]
 
 
-def test_the_compiled_step_is_the_numpy_step_on_a_stream(stream):
+@pytest.mark.parametrize("lagged", [False, True], ids=["ekf", "ekf-yaw-lag"])
+def test_the_compiled_step_is_the_numpy_step_on_a_stream(stream, lagged):
     # The EKF's compiled step against its NumPy step, both fed one stream, with the gates
-    # and a consider state; the NumPy path is the filter's own fallback, and filterpy's
-    # EKF is the reference both are checked against (tests/test_estimation.py).
+    # and a consider state (and the yaw lag); the NumPy path is the filter's own fallback,
+    # and filterpy's EKF is the reference both are checked against (test_estimation.py).
     from ddmr_mj.estimation.filters import EKF
 
     nav, pose0, enc, gyros, accs = stream
+    nav = nav.with_yaw_lag() if lagged else nav
+    assert nav.lagged == lagged
     model = dataclasses.replace(nav.considered(7), gates=(3.0, 3.0), accel_turn=0.05)
     a, b = EKF(model, pose0[None]), EKF(model, pose0[None])
     gated = 0
@@ -438,3 +442,44 @@ def test_a_batch_frees_each_robots_mjdata_when_its_chunks_are_over(poison, monke
     cfg = RunConfig(estimator="ekf", perturb=True, duration=1.0)
     _batch_both(cfg, [0, 1, 2], streams_of=poisoned if poison else None)
     assert len(made) == 3 and sorted(freed) == sorted(made)
+
+
+def test_an_edited_compiled_module_drops_every_cached_function(tmp_path):
+    """numba keys a cached function on its own file only: a cached caller of an edited
+    callee in another file would run the old callee. jitcache drops the package's whole
+    cache when any compiled module's source changes, and keeps it otherwise."""
+    from ddmr_mj.core import jitcache
+
+    mods = ("a/one.py", "b/two.py")
+    for m in mods:
+        (tmp_path / m).parent.mkdir()
+        (tmp_path / m).write_text("x = 1\n")
+
+    def cache_files():
+        files = [tmp_path / d / "__pycache__" / f"{n}.f-1.py311.{e}"
+                 for d, n in (("a", "one"), ("b", "two")) for e in ("nbi", "nbc")]
+        for f in files:
+            f.parent.mkdir(exist_ok=True)
+            f.write_bytes(b"cached")
+        return files
+
+    def refresh():
+        jitcache._done.discard(tmp_path)  # a new process
+        return jitcache.refresh(tmp_path, mods)
+
+    files = cache_files()
+    assert refresh() and not any(f.exists() for f in files)  # no stamp: dropped
+    files = cache_files()
+    assert not refresh() and all(f.exists() for f in files)  # the same sources: kept
+    (tmp_path / "b/two.py").write_text("x = 2\n")  # the callee's file edited
+    assert refresh() and not any(f.exists() for f in files)
+    files = cache_files()
+    assert not refresh() and all(f.exists() for f in files)
+
+
+def test_the_cache_guard_hashes_every_module_that_compiles_with_a_cache():
+    from ddmr_mj.core import jitcache
+
+    cached = {p.relative_to(jitcache.ROOT).as_posix()
+              for p in jitcache.ROOT.rglob("*.py") if "cache=True" in p.read_text()}
+    assert cached == set(jitcache.MODULES)

@@ -66,6 +66,16 @@ def test_every_noise_level_is_derived_as_the_model_documents(params, calib):
                                    PerturbationRanges(wheel_radius=half_range))
             assert nav_r.p0_diag[6] == pytest.approx(max(dev**2, half_range**2 / 3), **exact)
         assert 1e-4**2 / 3 < dev**2 < 0.05**2 / 3 or 0.05**2 / 3 < dev**2 < 0.2**2 / 3
+        # The yaw lag's (ekf-yaw-lag only): the calibration's tau0 and tau1, and its
+        # relative std from the weaves' largest deviation and the mass and inertia ranges
+        # (uniform: std range / sqrt 3), in quadrature; off in every other filter.
+        nav_m = NavModel.build(params, calib, sensors, ts,
+                               PerturbationRanges(mass=0.1, inertia=0.3))
+        assert nav_m.yaw_lag == (0.0, 0.0, 0.0)
+        t0, t1, lag_dev = nav_m.with_yaw_lag().yaw_lag
+        assert (t0, t1) == (calib.yaw_lag, calib.yaw_lag_per_rate) and t1 > 0
+        assert lag_dev == pytest.approx(np.sqrt(calib.yaw_lag_max_rel_dev**2 + 0.1**2 / 3
+                                                + 0.3**2 / 3), **exact)
         # The gyro scale error's: the sensors' tolerance (1% for the MPU-6050), and a
         # floor for the ideal IMU (a UKF needs a positive definite P).
         assert sensors.gyro_scale_std > 0
@@ -102,7 +112,10 @@ def stream():
     return tr.true_pose[0, 0], tr.enc_disp[0, 1:], tr.gyro[0, 1:], tr.accel_y[0, 1:]
 
 
-def test_filter_jacobians_match_finite_differences(nav):
+@pytest.mark.parametrize("lagged", [False, True], ids=["ekf", "ekf-yaw-lag"])
+def test_filter_jacobians_match_finite_differences(nav, lagged):
+    nav = nav.with_yaw_lag() if lagged else nav
+    assert nav.lagged == lagged  # with the lag, its entries too
     rng = np.random.default_rng(1)
     h = 1e-7
     for _ in range(50):
@@ -392,8 +405,10 @@ def test_the_initial_state_wraps_the_heading_and_starts_at_rest_with_unit_scales
 
 
 def test_the_process_noise_is_the_documented_sum(nav):
+    nav = nav.with_yaw_lag()  # every term, the yaw lag's too (0 without it)
     """Eq. (28)'s Q by hand: G diag(enc, enc, slip^2, lat^2 + q_lat, q_along) G' plus the
-    bias walk, with slip = max_rel_dev |dth| + floor and lat = beta_dev |dD dth| / Ts."""
+    bias walk, with slip = max_rel_dev |dth| + floor + lag_dev |c| and lat = beta_dev |dD
+    dth| / Ts, where dth is the wheels' increment u plus the yaw lag's c."""
     from ddmr_mj.core.numbers import ScalarOps
 
     x = np.array([0.1, -0.2, 0.7, 0.3, 1e-3, 1.02, 0.98, 0.01, 0.004, 0.01, -0.01])
@@ -401,8 +416,12 @@ def test_the_process_noise_is_the_documented_sum(nav):
     _, g = nav.jacobians(ScalarOps, x, dr, dl)
     q = nav.process_noise(ScalarOps, x, dr, dl, g)
     dd = x[5] * 0.5 * ((1 + x[8]) * dr + dl)
-    dth = x[6] * ((1 + x[8]) * dr - dl) / (2 * nav.half_track)
-    slip = nav.slip_rel * abs(dth) + nav.slip_floor
+    u = x[6] * ((1 + x[8]) * dr - dl) / (2 * nav.half_track)
+    tau0, tau1, lag_dev = nav.yaw_lag
+    c = (tau0 + tau1 * abs(x[3])) * (x[3] - u / nav.ts)
+    dth = u + c
+    slip = nav.slip_rel * abs(dth) + nav.slip_floor + lag_dev * abs(c)
+    assert abs(c) > 1e-5 and lag_dev > 0  # the lag's term is there to be checked
     lat = nav.sideslip_dev * abs(dd * dth) / nav.ts
     qu = np.diag([nav.enc_var, nav.enc_var, slip**2, lat**2 + nav.dist_lateral_var,
                   nav.dist_along_var])

@@ -208,11 +208,11 @@ def test_a_registry_derives_the_choices_and_rejects_unknown_names():
                "ekf-without-gyro-scale", "ekf-without-asymmetry", "ekf-without-accel-bias",
                "ekf-without-accel-scale", "ekf-without-all")
     base = ("ekf", "ekf-paper", "ukf", "odometry", "truth", "ekf-scale-state",
-            "ukf-scale-state")
+            "ukf-scale-state", "ekf-yaw-lag")
     assert ESTIMATORS.names() == (*base, *ablated)
     assert ESTIMATORS.batched() == (*base, *ablated)
     assert ESTIMATORS.having("nees") == ("ekf", "ekf-paper", "ukf", "ekf-scale-state",
-                                         "ukf-scale-state", *ablated)
+                                         "ukf-scale-state", "ekf-yaw-lag", *ablated)
     with pytest.raises(ValueError, match="unknown estimator 'kalman'; choose from ekf"):
         RunConfig(estimator="kalman")
     from ddmr_mj.estimation import FilterpyUKF

@@ -378,7 +378,7 @@ def test_every_ablation_is_of_the_consider_filter_and_the_scale_state_filters_ar
     pose0 = np.zeros((1, 3))
     ablations = [n for n in ESTIMATORS if n.startswith("ekf-without-")]
     assert len(ablations) == 11
-    for name in ("ekf", "ukf", *ablations):
+    for name in ("ekf", "ukf", "ekf-yaw-lag", *ablations):
         assert make_estimator(name, nav, pose0, VectorOps).model.consider == (GYRO_SCALE,), \
             name
     for name in ("ekf-scale-state", "ukf-scale-state"):

@@ -96,6 +96,9 @@ ESTIMATORS.register("ekf", _considering(EKF), batched=_considering(BatchEKF), ne
                     gates=True,
                     description="11-state EKF, odometry + gyro + accelerometer, the gyro "
                                 "scale a consider state")
+
+
+
 ESTIMATORS.register("ekf-paper", PaperEKF, batched=PaperEKF, nees=True,
                     description="the paper's 3-state EKF, eqs. 24-30, gyro heading update")
 ESTIMATORS.register("ukf", _considering(BatchUKF), batched=_considering(BatchUKF), nees=True,
@@ -110,6 +113,21 @@ ESTIMATORS.register("ekf-scale-state", EKF, batched=BatchEKF, nees=True, gates=T
                                 "the explicit tyre)")
 ESTIMATORS.register("ukf-scale-state", FilterpyUKF, batched=BatchUKF, nees=True,
                     description="the UKF updating the gyro scale (filterpy's, single)")
+
+
+def _lagged(cls):
+    """``cls`` considering the gyro scale, on the run's model with the calibration's yaw
+    lag in its prediction (:meth:`NavModel.with_yaw_lag`)."""
+    def build(nav: NavModel, pose0: np.ndarray, ops):
+        return cls(nav.with_yaw_lag().considered(GYRO_SCALE), pose0, ops)
+    return build
+
+
+ESTIMATORS.register("ekf-yaw-lag", _lagged(EKF), batched=_lagged(BatchEKF), nees=True,
+                    gates=True,
+                    description="the EKF with the chassis's calibrated yaw lag behind its "
+                                "wheels in its prediction (more consistent, less accurate: "
+                                "docs/ground_truth.md)")
 
 
 def _ablated(cls, names: tuple[str, ...]):

@@ -30,7 +30,8 @@ from ddmr_mj.core.blas import _transposed, fma, gemm, gemm11, work_view
 
 #: Indices into the constants vector :func:`constants` builds.
 (TS, HALF_TRACK, SIDESLIP, SIDESLIP_DEV, SLIP_REL, SLIP_FLOOR, ENC_VAR, DIST_LAT, DIST_ALONG,
- BIAS_WALK, GYRO_VAR, ACCEL_VAR, GATE_GYRO, GATE_ACCEL) = range(14)
+ BIAS_WALK, GYRO_VAR, ACCEL_VAR, GATE_GYRO, GATE_ACCEL, LAG0, LAG1, LAG_DEV) = range(17)
+NCONST = 17
 #: What :func:`ekf_step` returns: done, or the inverse needs scipy's other path.
 DONE, NEEDS_SCIPY = 0, 1
 #: Floats of work space :func:`ekf_step` takes.
@@ -83,12 +84,24 @@ def wrap(a):
 
 
 @numba.njit(cache=True)
+def lag(k, x, u):
+    """NavModel._lag: ``(c, b, d3)`` of the yaw lag on the wheels' heading increment u."""
+    w = x[3]
+    tau = k[LAG0] + k[LAG1] * abs(w)
+    rel = w - u / k[TS]
+    return tau * rel, 1.0 - tau / k[TS], tau + k[LAG1] * np.sign(w) * rel
+
+
+@numba.njit(cache=True)
 def parts(k, x, dr, dl):
     """NavModel._increments (no slip) and _parts of one state: ``(dD, dtheta, lateral,
     cos, sin)`` of the mid-period heading; ``k``: :func:`constants`."""
     drr = dr + x[8] * dr
     dd = x[5] * (0.5 * (drr + dl)) + 0.0
-    dth = x[6] * ((drr - dl) / (2.0 * k[HALF_TRACK])) + 0.0
+    dth = x[6] * ((drr - dl) / (2.0 * k[HALF_TRACK]))
+    if k[LAG0] != 0.0 or k[LAG1] != 0.0:
+        dth = dth + lag(k, x, dth)[0]
+    dth = dth + 0.0
     lat = -k[SIDESLIP] * (dd * dth) / k[TS]
     mid = x[2] + 0.5 * dth
     return dd, dth, lat, math.cos(mid), math.sin(mid)
@@ -123,7 +136,15 @@ def linearise(k, x, dr, dl, x_out, f, q, g, gq, t5):
     x_th, y_th = _column(0.0, 1.0, 0.0, dd, lat, c, sn)
     x_s, y_s = _column(d_enc, 0.0, -beta_t * d_enc * dth, dd, lat, c, sn)
     x_k, y_k = _column(0.0, 0.5 * th_enc, -beta_t * dd * th_enc, dd, lat, c, sn)
+    lagged = k[LAG0] != 0.0 or k[LAG1] != 0.0
+    b = d3 = c_lag = 0.0
+    if lagged:
+        c_lag, b, d3 = lag(k, x, kk * th_enc)
+        th_enc = b * th_enc
+        x_k, y_k = _column(0.0, 0.5 * th_enc, -beta_t * dd * th_enc, dd, lat, c, sn)
     dth_r, dth_l = kk / l2, -1.0 * kk / l2
+    if lagged:
+        dth_r, dth_l = b * dth_r, b * dth_l
     x_r, y_r = _column(0.5 * s, 0.5 * dth_r, -beta_t * (0.5 * s * dth + dd * dth_r), dd, lat,
                        c, sn)
     f[:, :] = 0.0
@@ -134,6 +155,9 @@ def linearise(k, x, dr, dl, x_out, f, q, g, gq, t5):
     f[1, 2], f[1, 5], f[1, 6] = y_th, y_s, y_k
     f[2, 6], f[3, 6] = th_enc, th_enc / ts
     f[0, 8], f[1, 8], f[2, 8], f[3, 8] = dr * x_r, dr * y_r, dr * dth_r, dr * dth_r / ts
+    if lagged:
+        x_3, y_3 = _column(0.0, 0.5 * d3, -beta_t * dd * d3, dd, lat, c, sn)
+        f[0, 3], f[1, 3], f[2, 3], f[3, 3] = x_3, y_3, d3, d3 / ts
     er = 1.0 + e
     x_l, y_l = _column(0.5 * s, 0.5 * dth_l, -beta_t * (0.5 * s * dth + dd * dth_l), dd, lat,
                        c, sn)
@@ -147,6 +171,8 @@ def linearise(k, x, dr, dl, x_out, f, q, g, gq, t5):
     # NavModel._process_noise: (G diag(qu)) G' + the bias walk
     adth = abs(dth)
     slip = k[SLIP_REL] * adth + k[SLIP_FLOOR]
+    if lagged:
+        slip = slip + k[LAG_DEV] * abs(c_lag)
     lat_n = k[SIDESLIP_DEV] * (abs(dd) * adth) / ts
     qu = (k[ENC_VAR], k[ENC_VAR], slip * slip, lat_n * lat_n + k[DIST_LAT], k[DIST_ALONG])
     for i in range(11):
@@ -254,7 +280,7 @@ def ekf_step(k, consider, accel_turn, x, p, dr, dl, gyro, accel_y, update, x_out
 def constants(model) -> np.ndarray:
     """A :class:`~ddmr_mj.estimation.navmodel.NavModel`'s constants, as :func:`ekf_step`
     reads them."""
-    out = np.empty(14)
+    out = np.empty(NCONST)
     out[TS], out[HALF_TRACK], out[SIDESLIP] = model.ts, model.half_track, model.sideslip
     out[SIDESLIP_DEV], out[SLIP_REL] = model.sideslip_dev, model.slip_rel
     out[SLIP_FLOOR], out[ENC_VAR] = model.slip_floor, model.enc_var
@@ -262,6 +288,7 @@ def constants(model) -> np.ndarray:
     out[BIAS_WALK], out[GYRO_VAR], out[ACCEL_VAR] = (model.bias_walk_var, model.gyro_var,
                                                      model.accel_var)
     out[GATE_GYRO], out[GATE_ACCEL] = model.gates
+    out[LAG0], out[LAG1], out[LAG_DEV] = model.yaw_lag
     return out
 
 

@@ -33,11 +33,13 @@ from ddmr_mj.estimation.compiled import (
     parts,
     wrap,
 )
+from ddmr_mj.estimation.compiled import NCONST as NCONST_EKF
 
 NX, NS = 11, 23
-#: After :func:`~ddmr_mj.estimation.compiled.constants`' 14: the sigma points' scale, then
+#: After :func:`~ddmr_mj.estimation.compiled.constants`' own: the sigma points' scale, then
 #: the mean's and the covariance's weights.
-SCALE, WM, WC, NCONST = 14, 15, 15 + NS, 15 + 2 * NS
+SCALE, WM, WC, NCONST = (NCONST_EKF, NCONST_EKF + 1, NCONST_EKF + 1 + NS,
+                         NCONST_EKF + 1 + 2 * NS)
 #: Floats of work space :func:`ukf_step` takes.
 WORKSPACE = 4 * 121 + 3 * 55 + 2 * NS * NX + NS * 2 + NX + 7 * 22 + 22 + NX
 

@@ -18,8 +18,12 @@ Motion model (prediction, paper eqs. 24 and 27): with the encoder rim displaceme
 ``dR, dL`` over the period Ts (nominal radius), the true displacements are ``s dR', s dL``
 with ``dR' = (1 + e) dR``, and :func:`ddmr_mj.core.kinematics.chord_step` moves the pose with
 the calibrated effective half track ``L_eff``: ``dD = s (dR' + dL)/2``, ``dtheta = k (dR'
-- dL)/(2 L_eff)``, ``omega = dtheta / Ts``, and the calibrated sideslip moves it ``-beta v
-omega Ts`` to its left; ``b_g`` is a random walk, the rest constants. Covariance (eq. 28):
+- dL)/(2 L_eff)``, in ``ekf-yaw-lag``'s model (:meth:`NavModel.with_yaw_lag`) plus ``tau
+(omega_prev - k (dR' - dL)/(2 L_eff Ts))``, the chassis's yaw lag behind its wheels where
+the yaw rate changes, with ``tau = tau0 + tau1 |omega_prev|`` at the prior's yaw rate
+(calibrated on weaves, :mod:`ddmr_mj.model.yawlag`); ``omega = dtheta / Ts``, and the
+calibrated sideslip moves it ``-beta v omega Ts`` to its left; ``b_g`` is a random walk,
+the rest constants. Covariance (eq. 28):
 ``P = J_x P J_x' + J_u Q_u J_u' + Q_w``, where the inputs are ``(dR, dL, w, w_lat,
 w_along)``: encoder quantisation noise on dR, dL, a yaw slip ``w``, and lateral and
 longitudinal slips, all of which skid-steering adds.
@@ -35,7 +39,11 @@ Every noise level is derived, not tuned per trajectory:
 * encoder displacement: each count difference has two uniform quantisation errors, so a
   side mean of two wheels has variance ``(r q)^2 / 12`` for resolution q rad;
 * yaw slip: standard deviation ``max_rel_dev |dtheta| + residual_rms Ts``, from the
-  calibration's largest relative deviation of chi and its fit residual;
+  calibration's largest relative deviation of chi and its fit residual, and with the yaw
+  lag ``+ lag_dev |c|``, its correction ``c`` times its relative uncertainty: the weaves'
+  largest deviation of the lag and the inertia and mass ranges' stds, in quadrature (the
+  lag grows with the yaw inertia and shrinks with the mass: 20% more of either moves it
+  by +14% and -12%);
 * lateral slip: standard deviation ``beta_max_dev |dD dtheta| / Ts``, the calibration's
   largest deviation of the sideslip coefficient;
 * disturbance slip: under the disturbance torque tau_d, longitudinal and lateral slip per
@@ -60,13 +68,13 @@ Every noise level is derived, not tuned per trajectory:
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 
 import numpy as np
 
 from ddmr_mj.core.kinematics import chord_step, wrap_angle
 from ddmr_mj.core.numbers import VectorOps
+from ddmr_mj.estimation import navjacobian
 from ddmr_mj.estimation.gates import GateConfig
 from ddmr_mj.model.calibration import Calibration
 from ddmr_mj.model.perturbation import PerturbationRanges
@@ -75,12 +83,6 @@ from ddmr_mj.sensing.sensors import SensorConfig, counts_per_wheel_rev
 
 NX = 11
 NZ = 2
-# The entries of F and G that depend on the state and the inputs, in the order
-# NavModel._jacobians gives them; the rest are the templates' constants.
-_F_ENTRIES = ((0, 2), (0, 5), (0, 6), (1, 2), (1, 5), (1, 6), (2, 6), (3, 6),
-              (0, 8), (1, 8), (2, 8), (3, 8))
-_G_ENTRIES = ((0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (1, 0), (1, 1), (1, 2), (1, 3), (1, 4),
-              (2, 0), (2, 1), (3, 0), (3, 1))
 #: The EKF's additions over the paper's 3-state filter, each of which
 #: :meth:`NavModel.ablated` can remove (experiments/ablation.py).
 ABLATIONS = {
@@ -98,21 +100,6 @@ ABLATIONS = {
 GYRO_SCALE = 7  # g's index in X; the ablations that freeze a state: its index in X
 _FROZEN = {"s": 5, "k": 6, "gyro-scale": GYRO_SCALE, "asymmetry": 8, "accel-bias": 9,
            "accel-scale": 10}
-_F_TEMPLATE = np.eye(NX)
-_F_TEMPLATE[3, 3] = 0.0
-_F_TEMPLATE.flags.writeable = False
-
-
-@functools.lru_cache(maxsize=16)
-def _g_template(ts: float) -> np.ndarray:
-    """G's constant entries at the period ``ts`` (read-only)."""
-    g = np.zeros((NX, 5))
-    g[2, 2] = 1.0
-    g[3, 2] = 1.0 / ts
-    g.flags.writeable = False
-    return g
-
-
 @dataclasses.dataclass(frozen=True)
 class NavModel:
     """The motion and measurement models with their noise, shared by every estimator."""
@@ -134,6 +121,11 @@ class NavModel:
     consider: tuple[int, ...] = ()  # Schmidt-Kalman consider states: their rows of K are 0
     gates: tuple[float, float] = (math.inf, math.inf)  # (gyro, accel) NIS gates; inf: none
     accel_turn: float = 0.0  # accelerometer std per rad/s of yaw rate (accel_var_at)
+    #: The chassis's yaw lag (tau0 s, tau1 s per rad/s, its relative std): (0, 0, 0) off,
+    #: as in every filter but ``ekf-yaw-lag``.
+    yaw_lag: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: The calibration's identified lag, which :meth:`with_yaw_lag` turns on.
+    yaw_lag_identified: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @classmethod
     def build(cls, params: NominalParameters, calib: Calibration, sensors: SensorConfig,
@@ -156,6 +148,9 @@ class NavModel:
             bias_walk_var=(sensors.gyro_bias_walk**2) * ts,
             gyro_var=max(sensors.gyro_std(ts) ** 2, 1e-12),
             accel_turn=calib.accel_turn_at(disturbance_std),
+            yaw_lag_identified=(calib.yaw_lag, calib.yaw_lag_per_rate,
+                     math.hypot(calib.yaw_lag_max_rel_dev, ranges.inertia / math.sqrt(3.0),
+                                ranges.mass / math.sqrt(3.0))),
             accel_var=max(sensors.accel_std(ts) ** 2
                           + calib.accel_vibration_std**2 * calib.accel_vibration_period / ts,
                           1e-10),
@@ -209,6 +204,11 @@ class NavModel:
             changes.update(dist_along_var=0.0, dist_lateral_var=0.0)
         return dataclasses.replace(self, p0_diag=tuple(p0), **changes)
 
+    def with_yaw_lag(self) -> NavModel:
+        """This model with the calibration's yaw lag in its prediction (unchanged for a
+        calibration without one)."""
+        return dataclasses.replace(self, yaw_lag=self.yaw_lag_identified)
+
     def considered(self, *states: int) -> NavModel:
         """``states`` (indices into X) as consider states: kept in P, never moved."""
         bad = [i for i in states if not 0 <= i < NX]
@@ -224,9 +224,25 @@ class NavModel:
         """(dD, dtheta, lateral) of one period from the state's components ``xs``."""
         drr = dr + xs[8] * dr  # the right rim's, at the asymmetry e
         dd = xs[5] * (0.5 * (drr + dl)) + along
-        dth = xs[6] * ((drr - dl) / (2.0 * self.half_track)) + slip
+        dth = xs[6] * ((drr - dl) / (2.0 * self.half_track))
+        if self.lagged:
+            dth = dth + self._lag(xs, dth)[0]
+        dth = dth + slip
         lat = -self.sideslip * (dd * dth) / self.ts
         return dd, dth, lat
+
+    def _lag(self, xs, u):
+        """``(c, b, d3)`` of the chassis's yaw lag on the wheels' heading increment ``u``:
+        the correction ``c = tau (omega - u / Ts)`` with ``tau = tau0 + tau1 |omega|`` at
+        the prior's yaw rate ``omega``, ``b = d(u + c)/du`` and ``d3 = dc/d omega``."""
+        w = xs[3]
+        tau = self.yaw_lag[0] + self.yaw_lag[1] * abs(w)
+        rel = w - u / self.ts
+        return tau * rel, 1.0 - tau / self.ts, tau + self.yaw_lag[1] * np.sign(w) * rel
+
+    @property
+    def lagged(self) -> bool:
+        return self.yaw_lag[0] != 0.0 or self.yaw_lag[1] != 0.0
 
     def motion(self, x, dr, dl, slip=0.0, lateral_slip=0.0, along_slip=0.0, ops=VectorOps):
         """Eq. (24)/(27) on a batch ``x (..., 11)``; dr, dl ``(...)`` (or, with ``ops`` =
@@ -263,7 +279,7 @@ class NavModel:
         out[..., 2] = xs[2] + dth
         out[..., 3] = dth / self.ts
         f, g = self._jacobians(ops, len(x), xs, dr, dl, parts)
-        return out, f, self._process_noise(ops, len(x), dd, dth, g)
+        return out, f, self._process_noise(ops, len(x), dd, dth, g, xs, dr, dl)
 
     def jacobians(self, ops, x, dr, dl):
         """``F = df/dX (..., 11, 11)`` and ``G = df/d(dR, dL, w, w_lat, w_along) (..., 11, 5)``.
@@ -284,64 +300,23 @@ class NavModel:
         return dd, dth, lat, ops.cos(mid), ops.sin(mid)
 
     def _jacobians(self, ops, n, xs, dr, dl, parts):
-        """F (11 x 11) and G (11 x 5), written out; entries are floats or (n,) rows.
+        return navjacobian.jacobians(self, ops, n, xs, dr, dl, parts)
 
-        The derivatives by dR are the asymmetry's ``1 + e`` times those by the corrected
-        ``dR' = (1 + e) dR``, and those by ``e`` are ``dR`` times them."""
-        dd, dth, lat, c, sn = parts
-        s, kk, e = xs[5], xs[6], xs[8]
-        l2 = 2.0 * self.half_track
-        ts = self.ts
-        beta_t = self.sideslip / ts
-        drr = dr + e * dr
-        d_enc = 0.5 * (drr + dl)
-        th_enc = (drr - dl) / l2
-
-        def column(d_dd, d_mid, d_lat):
-            """(d x, d y) of the chord step, from the derivatives of dD, the mid-period
-            heading and the lateral slip."""
-            return (d_dd * c - dd * sn * d_mid - d_lat * sn - lat * c * d_mid,
-                    d_dd * sn + dd * c * d_mid + d_lat * c - lat * sn * d_mid)
-
-        x_th, y_th = column(0.0, 1.0, 0.0)
-        x_s, y_s = column(d_enc, 0.0, -beta_t * d_enc * dth)
-        x_k, y_k = column(0.0, 0.5 * th_enc, -beta_t * dd * th_enc)
-        dth_r, dth_l = kk / l2, -1.0 * kk / l2  # d(dtheta)/d(dR'), d(dtheta)/d(dL)
-        x_r, y_r = column(0.5 * s, 0.5 * dth_r, -beta_t * (0.5 * s * dth + dd * dth_r))
-        #      x    y    theta  omega  b_g  s     k            g    e
-        # x  [1.0, 0.0, x_th,  0.0,   0.0, x_s,  x_k,         0.0, dR x_r]
-        # y  [0.0, 1.0, y_th,  0.0,   0.0, y_s,  y_k,         0.0, dR y_r]
-        # th [0.0, 0.0, 1.0,   0.0,   0.0, 0.0,  th_enc,      0.0, dR dth_r]
-        # w  [0.0, 0.0, 0.0,   0.0,   0.0, 0.0,  th_enc / ts, 0.0, dR dth_r / ts]
-        # b_g, s, k, g, e, b_a, a: identity rows
-        f = ops.fill(_F_TEMPLATE, _F_ENTRIES,
-                     (x_th, x_s, x_k, y_th, y_s, y_k, th_enc, th_enc / ts,
-                      dr * x_r, dr * y_r, dr * dth_r, dr * dth_r / ts), n)
-        er = 1.0 + e
-        x_l, y_l = column(0.5 * s, 0.5 * dth_l, -beta_t * (0.5 * s * dth + dd * dth_l))
-        x_w, y_w = column(0.0, 0.5, -beta_t * dd)
-        x_a, y_a = column(1.0, 0.0, -beta_t * dth)
-        #      dR               dL          w          w_lat  w_along
-        # x  [er x_r,           x_l,        x_w,       -sn,   x_a]
-        # y  [er y_r,           y_l,        y_w,       c,     y_a]
-        # th [er dth_r,         dth_l,      1.0,       0.0,   0.0]
-        # w  [er dth_r / ts,    dth_l / ts, 1.0 / ts,  0.0,   0.0]
-        # b_g, s, k, g, e, b_a, a: zero rows
-        g = ops.fill(_g_template(ts), _G_ENTRIES,
-                     (er * x_r, x_l, x_w, -sn, x_a, er * y_r, y_l, y_w, c, y_a,
-                      er * dth_r, dth_l, er * (dth_r / ts), dth_l / ts), n)
-        return f, g
 
     def process_noise(self, ops, x, dr, dl, g):
         """``G diag(enc, enc, slip^2, lat^2 + q_lat, q_along) G' + bias walk`` (eq. 28)."""
         x = np.asarray(x, dtype=float)
         xs, dr, dl = ops.columns(x, dr, dl)
         dd, dth, _ = self._increments(xs, dr, dl, 0.0)
-        return self._process_noise(ops, len(x), dd, dth, g)
+        return self._process_noise(ops, len(x), dd, dth, g, xs, dr, dl)
 
-    def _process_noise(self, ops, n, dd, dth, g):
+    def _process_noise(self, ops, n, dd, dth, g, xs=None, dr=None, dl=None):
         adth = abs(dth)
         slip = self.slip_rel * adth + self.slip_floor
+        if self.lagged:  # the lag's own uncertainty, relative
+            drr = dr + xs[8] * dr
+            slip = slip + self.yaw_lag[2] * abs(
+                self._lag(xs, xs[6] * ((drr - dl) / (2.0 * self.half_track)))[0])
         lat = self.sideslip_dev * (abs(dd) * adth) / self.ts
         # The diagonal of Q_u. slip * slip, not ** 2: numpy scalars square through pow().
         qu = ops.vector([self.enc_var, self.enc_var, slip * slip,

@@ -80,6 +80,9 @@ class Calibration:
         of yaw rate: the lateral reading less its model ``v_enc omega`` spreads in
         proportion to the turn (the wheels' slip times the yaw rate), measured on the same
         manoeuvres (0 in a file without it).
+    yaw_lag, yaw_lag_per_rate, yaw_lag_max_rel_dev : the chassis's yaw lag behind its wheels,
+        ``tau0 + tau1 |omega|`` (s, s per rad/s), identified on weaves, and its largest
+        relative deviation over them (:mod:`ddmr_mj.model.yawlag`; 0 in a file without it).
     """
 
     effective_track_ratio: float
@@ -98,6 +101,9 @@ class Calibration:
     disturbance_period: float
     model_sha256: str
     accel_turn: float = 0.0
+    yaw_lag: float = 0.0
+    yaw_lag_per_rate: float = 0.0
+    yaw_lag_max_rel_dev: float = 0.0
 
     @classmethod
     def from_identified(cls, ident: dict, sha256: str, residual_rms: float) -> Calibration:
@@ -108,6 +114,7 @@ class Calibration:
         """
         slip = ident.get("disturbance_slip", {"along_m": 0.0, "lateral_m": 0.0,
                                               "disturbance_std_nm": 1.0, "period_s": 0.02})
+        lag = ident.get("yaw_lag", {})
         return cls(
             effective_track_ratio=float(ident["effective_track_ratio"]),
             effective_half_track=float(ident["effective_half_track_m"]),
@@ -125,6 +132,9 @@ class Calibration:
             disturbance_period=float(slip["period_s"]),
             model_sha256=sha256,
             accel_turn=float(slip.get("accel_turn_mps2_per_radps", 0.0)),
+            yaw_lag=float(lag.get("tau_s", 0.0)),
+            yaw_lag_per_rate=float(lag.get("tau_per_radps_s", 0.0)),
+            yaw_lag_max_rel_dev=float(lag.get("max_rel_dev", 0.0)),
         )
 
     @classmethod

@@ -46,6 +46,7 @@ from ddmr_mj.core.options import (
 )
 from ddmr_mj.core.provenance import environment
 from ddmr_mj.core.resources import in_checkout, missing_hint
+from ddmr_mj.model import yawlag
 from ddmr_mj.model.calibration import Calibration, check_sane
 from ddmr_mj.model.manoeuvres import (
     CONTROL_PERIOD_S,
@@ -233,6 +234,12 @@ def identify(model_file: str | None = None, timestep: float | None = None) -> di
             "sideslip_coefficient_max_dev_s": round(beta_dev, 12),
     }
     check_sane(identified, f"model {model_path(model_file)}")  # before the slow part
+    weaves = [w for w in yawlag.WEAVES
+              if w[0] + w[1] * identified["effective_half_track_m"] <= limit]
+    if len(weaves) >= 2:
+        lag = yawlag.identify(model, identified["effective_half_track_m"], weaves)
+        identified["yaw_lag"] = {k: (round(v, 12) if isinstance(v, float) else v)
+                                 for k, v in lag.items()}
     partial = Calibration.from_identified(identified, sha, float(np.sqrt(np.mean(resid**2))))
     identified["disturbance_slip"] = disturbance_slip(partial, model_file, timestep)
     path = model_path(model_file)
@@ -269,8 +276,10 @@ def identify(model_file: str | None = None, timestep: float | None = None) -> di
 
 
 def flatten(d: dict, prefix: str = ""):
-    """(dotted key, value) pairs of a nested dict."""
+    """(dotted key, value) pairs of a nested dict (a list's items keyed by their index)."""
     for k, v in d.items():
+        if isinstance(v, list) and all(isinstance(item, dict) for item in v):
+            v = {str(i): item for i, item in enumerate(v)}
         if isinstance(v, dict):
             yield from flatten(v, f"{prefix}{k}.")
         else:
