@@ -18,6 +18,7 @@ the robots, one for a single run).
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import functools
 import warnings
 
@@ -122,7 +123,21 @@ def _trajectory(scenario, laps: int, speed: float | None = None) -> Trajectory:
     return scenario
 
 
+#: Command-line options a user may pass as keywords, with the RunConfig field to use.
+_OPTION_FIELDS = {
+    "imu": "sensors=SensorConfig.profile('ideal') (ddmr_mj.sensing.sensors)",
+    "uncertainty": "ranges=PerturbationRanges.ground() (ddmr_mj.model.perturbation)"}
+
+
 def _config(traj: Trajectory, config: RunConfig | None, settings: dict) -> RunConfig:
+    fields = {f.name for f in dataclasses.fields(RunConfig)}
+    for name in settings:
+        if name not in fields:
+            hint = _OPTION_FIELDS.get(name) or ", ".join(
+                difflib.get_close_matches(name, sorted(fields), n=2)) or None
+            raise TypeError(f"unknown setting {name!r}: the keywords are RunConfig's fields"
+                            + (f"; did you mean {hint}?" if hint else
+                               f" ({', '.join(sorted(fields))})"))
     cfg = dataclasses.replace(config or RunConfig(), **settings)
     line = past_the_end(traj, cfg)
     if line:

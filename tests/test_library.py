@@ -876,3 +876,21 @@ def test_a_results_plot_draws_the_robot_asked_for_from_its_own_arrays():
                                                            - tr.ref_pose[1, :, :2]).T))
     np.testing.assert_allclose(est[1], 100 * np.hypot(*(tr.est_pose[1, :, :2]
                                                          - tr.true_pose[1, :, :2]).T))
+
+
+def test_an_unknown_keyword_names_the_setting_and_the_field_to_use():
+    """``dm.run(..., imu="ideal")`` (a command-line option, not a RunConfig field) or a
+    misspelt field: a TypeError that names it and says what to pass instead, before any
+    simulation."""
+    import ddmr_mj as dm
+
+    for kw, hint in (({"imu": "ideal"}, "sensors=SensorConfig.profile('ideal')"),
+                     ({"uncertainty": "ground"}, "ranges=PerturbationRanges.ground()"),
+                     ({"estimater": "ukf"}, "did you mean estimator?"),
+                     ({"zzz": 1}, "(controller, disturbance,")):
+        with pytest.raises(TypeError) as info:
+            dm.run("eight", duration=0.1, **kw)
+        assert f"unknown setting {next(iter(kw))!r}" in str(info.value)
+        assert hint in str(info.value)
+    with pytest.raises(TypeError, match="unknown setting 'imu'"):
+        dm.run_batch("eight", seeds=range(2), duration=0.1, imu="ideal")
