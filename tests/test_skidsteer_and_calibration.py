@@ -64,7 +64,11 @@ def test_recalibration_reproduces_the_committed_file(identification):
 def test_calibrate_check_mode_passes(capsys, monkeypatch, identification):
     monkeypatch.setattr(calibrate, "identify", lambda model=None, timestep=None: identification)
     assert calibrate.main(["--check"]) == 0
-    assert "largest relative difference" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "largest relative difference" in out
+    lag = identification["identified"]["yaw_lag"]  # the lag it identified, as printed
+    assert (f"yaw lag behind the wheels {1e3 * lag['tau_s']:.2f} ms + "
+            f"{1e3 * lag['tau_per_radps_s']:.2f} ms per rad/s") in out
 
 
 def test_the_disturbance_slip_is_measured_on_calibration_manoeuvres_only(monkeypatch):

@@ -345,6 +345,10 @@ def _main(argv: list[str] | None) -> int:
           f"L_eff = {ident['effective_half_track_m']:.4f} m, "
           f"spread {100 * ident['track_ratio_rel_std']:.1f}% "
           f"(fit residual {doc['provenance']['fit']['residual_rms_rad_s']:.2e} rad/s)")
+    if lag := ident.get("yaw_lag"):
+        print(f"yaw lag behind the wheels {1e3 * lag['tau_s']:.2f} ms + "
+              f"{1e3 * lag['tau_per_radps_s']:.2f} ms per rad/s of yaw rate, each weave "
+              f"within {100 * lag['max_rel_dev']:.1f}% (the ekf-yaw-lag filter's)")
     if committed is not None:
         fresh = dict(flatten(ident))
         worst = max(abs(v - fresh[k]) / max(abs(v), 1e-300) for k, v in committed.items()
