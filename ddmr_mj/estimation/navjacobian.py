@@ -36,7 +36,7 @@ def jacobians(m, ops, n, xs, dr, dl, parts):
 
     The derivatives by dR are the asymmetry's ``1 + e`` times those by the corrected
     ``dR' = (1 + e) dR``, and those by ``e`` are ``dR`` times them."""
-    dd, dth, lat, c, sn = parts
+    dd, dth, lat, c, sn, _ = parts
     s, kk, e = xs[5], xs[6], xs[8]
     l2 = 2.0 * m.half_track
     ts = m.ts

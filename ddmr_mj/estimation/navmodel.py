@@ -221,15 +221,18 @@ class NavModel:
 
     # -- prediction --------------------------------------------------------------------
     def _increments(self, xs, dr, dl, slip, along=0.0):
-        """(dD, dtheta, lateral) of one period from the state's components ``xs``."""
+        """(dD, dtheta, lateral, the yaw lag's correction in dtheta) of one period from the
+        state's components ``xs`` (the correction 0.0 without the lag)."""
         drr = dr + xs[8] * dr  # the right rim's, at the asymmetry e
         dd = xs[5] * (0.5 * (drr + dl)) + along
         dth = xs[6] * ((drr - dl) / (2.0 * self.half_track))
+        lag = 0.0
         if self.lagged:
-            dth = dth + self._lag(xs, dth)[0]
+            lag = self._lag(xs, dth)[0]
+            dth = dth + lag
         dth = dth + slip
         lat = -self.sideslip * (dd * dth) / self.ts
-        return dd, dth, lat
+        return dd, dth, lat, lag
 
     def _lag(self, xs, u):
         """``(c, b, d3)`` of the chassis's yaw lag on the wheels' heading increment ``u``:
@@ -254,7 +257,7 @@ class NavModel:
         filters' prediction).
         """
         x = np.asarray(x, dtype=float)
-        dd, dth, lat = self._increments(ops.columns(x), dr, dl, slip, along_slip)
+        dd, dth, lat, _ = self._increments(ops.columns(x), dr, dl, slip, along_slip)
         out = x.copy()
         out[..., :3] = chord_step(x[..., :3], dd, dth, lat + lateral_slip)
         out[..., 3] = dth / self.ts
@@ -272,14 +275,14 @@ class NavModel:
         x = np.asarray(x, dtype=float)
         xs, dr, dl = ops.columns(x, dr, dl)
         parts = self._parts(ops, xs, dr, dl)
-        dd, dth, lat, c, sn = parts
+        dd, dth, lat, c, sn, lag = parts
         out = x.copy()
         out[..., 0] = xs[0] + (dd * c - lat * sn)  # kinematics.chord_step
         out[..., 1] = xs[1] + (dd * sn + lat * c)
         out[..., 2] = xs[2] + dth
         out[..., 3] = dth / self.ts
         f, g = self._jacobians(ops, len(x), xs, dr, dl, parts)
-        return out, f, self._process_noise(ops, len(x), dd, dth, g, xs, dr, dl)
+        return out, f, self._process_noise(ops, len(x), dd, dth, g, lag)
 
     def jacobians(self, ops, x, dr, dl):
         """``F = df/dX (..., 11, 11)`` and ``G = df/d(dR, dL, w, w_lat, w_along) (..., 11, 5)``.
@@ -295,9 +298,9 @@ class NavModel:
 
     def _parts(self, ops, xs, dr, dl):
         """The intermediates of one prediction, shared by the state, F, G and Q."""
-        dd, dth, lat = self._increments(xs, dr, dl, 0.0)
+        dd, dth, lat, lag = self._increments(xs, dr, dl, 0.0)
         mid = xs[2] + 0.5 * dth
-        return dd, dth, lat, ops.cos(mid), ops.sin(mid)
+        return dd, dth, lat, ops.cos(mid), ops.sin(mid), lag
 
     def _jacobians(self, ops, n, xs, dr, dl, parts):
         return navjacobian.jacobians(self, ops, n, xs, dr, dl, parts)
@@ -307,16 +310,14 @@ class NavModel:
         """``G diag(enc, enc, slip^2, lat^2 + q_lat, q_along) G' + bias walk`` (eq. 28)."""
         x = np.asarray(x, dtype=float)
         xs, dr, dl = ops.columns(x, dr, dl)
-        dd, dth, _ = self._increments(xs, dr, dl, 0.0)
-        return self._process_noise(ops, len(x), dd, dth, g, xs, dr, dl)
+        dd, dth, _, lag = self._increments(xs, dr, dl, 0.0)
+        return self._process_noise(ops, len(x), dd, dth, g, lag)
 
-    def _process_noise(self, ops, n, dd, dth, g, xs=None, dr=None, dl=None):
+    def _process_noise(self, ops, n, dd, dth, g, lag=0.0):
         adth = abs(dth)
         slip = self.slip_rel * adth + self.slip_floor
-        if self.lagged:  # the lag's own uncertainty, relative
-            drr = dr + xs[8] * dr
-            slip = slip + self.yaw_lag[2] * abs(
-                self._lag(xs, xs[6] * ((drr - dl) / (2.0 * self.half_track)))[0])
+        if self.lagged:  # the lag's own uncertainty: relative to its correction ``lag``
+            slip = slip + self.yaw_lag[2] * abs(lag)
         lat = self.sideslip_dev * (abs(dd) * adth) / self.ts
         # The diagonal of Q_u. slip * slip, not ** 2: numpy scalars square through pow().
         qu = ops.vector([self.enc_var, self.enc_var, slip * slip,

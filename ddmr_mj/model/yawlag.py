@@ -6,14 +6,16 @@ the wheels' kinematic one: over a period of ``Ts``, the heading change is the wh
 ``dtheta_w`` less ``tau (omega_w - omega_prev)`` for a lag ``tau`` (s) and the previous
 period's yaw rate ``omega_prev``. On a steady arc the term vanishes (where the effective
 track ratio chi is measured); on a path whose curvature changes (the flower's petal tips)
-it is the largest unmodelled heading error. On the explicit tyre about 3 ms.
+it is the largest unmodelled heading error. The lag grows with the yaw rate: on the
+explicit tyre ``tau = tau0 + tau1 |omega|``, about 0.7 ms + 4.1 ms per rad/s.
 
 :func:`identify` drives weaves on the nominal robot (a side-speed loop holding a forward
-speed and a sinusoidal differential speed), samples the true heading and the encoders
-every 20 ms, and fits each weave's per-period yaw slip ``dtheta_true - dtheta_enc``
-against ``[dtheta_enc, Ts (omega_enc - omega_enc_prev), 1]``: ``tau`` is minus the second
-coefficient (the first takes up any scale of chi). It reports the weaves' mean ``tau`` and
-its largest relative deviation over the weaves.
+speed and a sinusoidal differential speed), samples the true heading and the wheel
+joints' angles every 20 ms, and fits all the weaves' per-period yaw slip ``dtheta_true -
+dtheta_enc`` at once against ``[dtheta_enc, -d omega, -|omega| d omega, 1]`` (the first
+column takes up any scale of chi): ``tau0`` and ``tau1`` are the second and third
+coefficients. It reports them and the largest relative deviation, over the weaves, of the
+multiplier that fits each weave best with the lag so identified.
 """
 
 from __future__ import annotations
