@@ -10,7 +10,7 @@ checkout's ``models/``, an installed copy its own package data
 use (the command lines import the package before NumPy).
 """
 
-__version__ = "0.14.0"
+__version__ = "0.15.0"
 
 _API = ("run", "run_batch", "Result", "RunConfig", "example", "read_config")
 

@@ -56,8 +56,8 @@ def test_integral_action_on_a_perturbed_robot():
 
 
 #: RMS tracking error with true-pose feedback over one lap (m), measured on the default
-#: robot, the explicit tyre (MuJoCo's contact: 0.00195, 0.00386, 0.00242).
-TRUTH_RMS = {"eight": 0.00119, "flower": 0.00287, "square": 0.00209}
+#: robot, the explicit tyre, with the default controller (its 5 cm position weight).
+TRUTH_RMS = {"eight": 0.00227, "flower": 0.00436, "square": 0.00408}
 
 
 @pytest.mark.parametrize("name", ["eight", "flower", "square"])
@@ -69,7 +69,7 @@ def test_tracking_with_true_pose_feedback(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, measured", [("eight", 0.00120), ("square", 0.00209)])
+@pytest.mark.parametrize("name, measured", [("eight", 0.00227), ("square", 0.00417)])
 def test_the_papers_per_step_form_tracks_too(name, measured):
     """HighLevelConfig(method="frozen"): a DARE per step, regularised at standstill; it
     tracks as well as the default recursion (measured RMS above; bound 1.5 x)."""
@@ -79,8 +79,9 @@ def test_the_papers_per_step_form_tracks_too(name, measured):
 
 
 def test_recovery_from_an_initial_offset():
-    """10 cm and 10 degrees off the eight: within 1 cm after 2.52 s (measured on the explicit
-    tyre; bound 1.5 x)."""
+    """10 cm and 10 degrees off the eight: within 1 cm after 5.0 s (measured on the explicit
+    tyre with the default controller, whose 5 cm position weight corrects an offset half as
+    fast as a 2 cm one would; bound 1.5 x)."""
     cfg = RunConfig(estimator="truth", initial_offset=(0.1, 0.0, np.deg2rad(10.0)))
     res = run(BUILTIN["eight"](), cfg)
     tr = res.trace
@@ -88,7 +89,7 @@ def test_recovery_from_an_initial_offset():
     assert err[0] == pytest.approx(0.1, abs=1e-3)
     within = np.flatnonzero(err > 0.01)
     t_recover = tr.t_hl[within[-1] + 1]
-    assert t_recover <= MARGIN * 2.52, t_recover
+    assert t_recover <= MARGIN * 5.0, t_recover
 
 
 def test_same_seed_same_run():

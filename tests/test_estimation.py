@@ -348,8 +348,8 @@ def test_noise_free_straight_drive_stays_within_1_mm():
 def test_nominal_tracking_with_the_ekf():
     """The nominal robot with the ideal IMU (with the default MPU-6050, seed 0's own gyro
     scale error alone costs the eight 4 cm, docs/results.md): RMS position error measured
-    1.019, 2.203 and 0.231 cm (eight, flower, square); bound 1.25 x that."""
-    for name, measured in (("eight", 0.01019), ("flower", 0.02203), ("square", 0.00231)):
+    1.024, 1.044 and 0.413 cm (eight, flower, square); bound 1.25 x that."""
+    for name, measured in (("eight", 0.01024), ("flower", 0.01044), ("square", 0.00413)):
         m = tracking_metrics(run(BUILTIN[name](), RunConfig(
             estimator="ekf", sensors=SensorConfig.ideal())).trace)
         assert m["rms_position_error_m"][0] <= 1.25 * measured, name

@@ -100,15 +100,15 @@ def test_the_published_servo_model_is_adapted_through_mjspec_not_edited():
     assert NominalParameters.from_model(model).encoder_counts_per_wheel_rev == 650 * 30
 
 
-@pytest.mark.parametrize("name, measured", [("hbe_robocar_tyre", 1.19e-3),
-                                            ("hbe_robocar", 2.00e-3), ("husky", 3.38e-3),
-                                            ("ddmr_caster", 1.11e-3), ("husky_tyre", 3.18e-3),
-                                            ("ddmr_caster_tyre", 1.14e-3)])
+@pytest.mark.parametrize("name, measured", [("hbe_robocar_tyre", 2.27e-3),
+                                            ("hbe_robocar", 3.88e-3), ("husky", 6.59e-3),
+                                            ("ddmr_caster", 2.09e-3), ("husky_tyre", 6.00e-3),
+                                            ("ddmr_caster_tyre", 2.13e-3)])
 def test_each_shipped_robot_tracks_the_eight_with_truth_feedback(name, measured):
-    """The issue's bar: within 1 cm RMS. Measured (nominal robot, 1 lap): 1.19 mm on
-    the explicit tyre, 2.00 on MuJoCo's contact, 3.38 and 1.11 mm; the Husky and the
-    two-wheel robot on the explicit tyre 3.18 and 1.14 mm; the bound is the
-    measurement x 1.5, well inside 1 cm."""
+    """The issue's bar: within 1 cm RMS. Measured (nominal robot, 1 lap, the default
+    controller): 2.27 mm on the explicit tyre, 3.88 on MuJoCo's contact, 6.59 and 2.09 mm;
+    the Husky and the two-wheel robot on the explicit tyre 6.00 and 2.13 mm; the bound is
+    the measurement x 1.5 (the Husky's, 9.9 mm, just inside 1 cm)."""
     res = run(eight(), RunConfig(estimator="truth", model=name))
     rms = tracking_metrics(res.trace)["rms_position_error_m"][0]
     assert rms <= 1.5 * measured < 0.01

@@ -50,11 +50,18 @@ class HighLevelConfig:
     """Weights of the cost (20), by Bryson's rule, and the gain method.
 
     Q = diag(1/e_pos^2, 1/e_pos^2, 1/e_head^2), R = diag(1/dv^2, 1/dw^2) with the largest
-    acceptable errors e_pos = 2 cm and e_head = 0.2 rad, and the largest corrections
+    acceptable errors e_pos = 5 cm and e_head = 0.2 rad, and the largest corrections
     dv = 0.05 m/s and dw = 0.5 rad/s: corrections stay a fraction of the 0.14 m/s cruise.
+    e_pos is about the position error the EKF itself leaves (4.3 cm median on held-out
+    robots): a controller asked to hold the estimate closer chases the estimate's own
+    corrections. With e_pos = 2 cm (24 rad/s of yaw rate per metre of cross-track error on
+    the square's legs, against 9.7 at 5 cm) the accelerometer's updates of the wheel-radius
+    scale, which move the cross-track estimate after a long straight leg, and the turning
+    they command feed each other: the robot weaves, and on UMBmark's square and on the
+    Husky the EKF is lost (docs/gates.md, "Why the EKF weaves").
     """
 
-    pos_error: float = 0.02
+    pos_error: float = 0.05
     heading_error: float = 0.2
     speed_correction: float = 0.05
     rate_correction: float = 0.5

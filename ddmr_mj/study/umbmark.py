@@ -21,6 +21,7 @@ import dataclasses
 import numpy as np
 
 from ddmr_mj.control.trajectories import SquareTrajectory
+from ddmr_mj.core.kinematics import wrap_angle
 from ddmr_mj.sim.config import RunConfig
 from ddmr_mj.sim.simulation import run_batch
 
@@ -29,6 +30,8 @@ SIDE_M = 4.0
 RUNS = 5
 #: A run is lost when its estimate strays this far from the truth (m), at any time.
 LOST_M = 0.5
+#: Seconds after each turn left out of a leg's weave (the turn's own transient).
+SETTLE_S = 2.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -80,3 +83,25 @@ def bidirectional_square(config: RunConfig = RunConfig(estimator="odometry"),
 def e_max_syst(result: dict[str, Direction]) -> float:
     """Borenstein and Feng's measure of systematic odometry error (m)."""
     return max(d.r_cg for d in result.values())
+
+
+def leg_masks(traj: SquareTrajectory, t: np.ndarray) -> list[np.ndarray]:
+    """A boolean mask over the control steps ``t`` for each leg of the square's first lap:
+    the first from its start, the others from ``SETTLE_S`` after their start, each to its
+    end."""
+    period = traj.leg_time + traj.turn_time
+    n = np.minimum(t // period, 3).astype(int)
+    tau = t - n * period
+    on_leg = tau < traj.leg_time
+    return [on_leg & (n == leg) & (tau >= (SETTLE_S if leg else 0.0)) for leg in range(4)]
+
+
+def weave(traj: SquareTrajectory, trace) -> np.ndarray:
+    """``(robots, 4)``: each robot's weave on each leg of ``trace`` (deg), the std of its
+    true heading about the reference within the leg (a leg's constant offset, which a
+    turn's error leaves, is not a weave); NaN for a leg the trace does not reach."""
+    ref = trace.ref_pose if trace.ref_pose.ndim == 2 else trace.ref_pose[0]
+    dev = np.degrees(wrap_angle(trace.true_pose[:, :, 2] - ref[None, :, 2]))
+    legs = [dev[:, m].std(axis=1) if m.sum() > 1 else np.full(len(dev), np.nan)
+            for m in leg_masks(traj, trace.t_hl)]
+    return np.stack(legs, axis=1)
