@@ -24,7 +24,13 @@ if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 
 from ddmr_mj.model.perturbation import PerturbationFactors
 from ddmr_mj.outputs import plotting
 from ddmr_mj.sim.config import RunConfig
-from ddmr_mj.sim.options import add_gate_option, add_imu_options, gates_with, sensors_with
+from ddmr_mj.sim.options import (
+    add_gate_option,
+    add_imu_options,
+    estimator_list,
+    gates_with,
+    sensors_with,
+)
 from ddmr_mj.study.script import StudyScript, markdown_table
 from ddmr_mj.study.umbmark import LOST_M, RUNS, SIDE_M, bidirectional_square, e_max_syst
 
@@ -37,7 +43,7 @@ STUDY = StudyScript("umbmark", __doc__, runs=RUNS, runs_min=1, threads=False)
 
 def _main(argv: list[str] | None = None) -> None:
     parser = STUDY.parser()
-    parser.add_argument("--estimators", default="odometry,ekf,truth",
+    parser.add_argument("--estimators", type=estimator_list, default="odometry,ekf,truth",
                         help="comma-separated estimators (default odometry,ekf,truth)")
     add_imu_options(parser)
     add_gate_option(parser)
@@ -49,7 +55,7 @@ def _main(argv: list[str] | None = None) -> None:
     fig, axes = plotting.figure(1, len(ROBOTS), figsize=(11, 5))
     colors = {"odometry": "#cb4b16", "ekf": "#268bd2", "ukf": "#6c71c4", "truth": "#2aa198"}
     for ax, (robot, factors) in zip(axes, ROBOTS.items(), strict=True):
-        for est in args.estimators.split(","):
+        for est in args.estimators:
             cfg = RunConfig(estimator=est, factors=factors, perturb=not factors.is_nominal,
                             sensors=sensors, gates=gates_with(RunConfig().gates, args.gate),
                             gyro_calibration=bool(args.gyro_calibration))

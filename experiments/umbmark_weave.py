@@ -35,10 +35,10 @@ from ddmr_mj.core.kinematics import wrap_angle
 from ddmr_mj.core.options import positive_float
 from ddmr_mj.outputs import plotting
 from ddmr_mj.sim.config import RunConfig
-from ddmr_mj.sim.options import add_imu_options, sensors_with
+from ddmr_mj.sim.options import add_imu_options, estimator_list, sensors_with
 from ddmr_mj.sim.simulation import run_batch
 from ddmr_mj.study.script import StudyScript, markdown_table
-from ddmr_mj.study.umbmark import LOST_M, SETTLE_S, SIDE_M, weave
+from ddmr_mj.study.umbmark import LOST_M, SETTLE_S, SIDE_M, weave, worst_distance
 
 STUDY = StudyScript("umbmark_weave", __doc__, runs=10, runs_min=1)
 ESTIMATORS = "truth,odometry,ekf,ekf-without-s,ekf-without-accelerometer"
@@ -50,16 +50,14 @@ def figures(traj: SquareTrajectory, tr) -> dict[str, np.ndarray]:
     """Each robot's weave on the first leg and on the three after it (the root mean square
     of their three; deg), and the largest distance of its estimate from the truth (m)."""
     legs = weave(traj, tr)
-    worst = np.max(np.hypot(*(tr.est_pose[..., :2] - tr.true_pose[..., :2]).transpose(
-        2, 0, 1)), axis=1)
     return {"first_leg_deg": legs[:, 0],
             "later_legs_deg": np.sqrt(np.mean(np.square(legs[:, 1:]), axis=1)),
-            "worst_m": worst}
+            "worst_m": worst_distance(tr)}
 
 
 def _main(argv: list[str] | None = None) -> None:
     parser = STUDY.parser()
-    parser.add_argument("--estimators", default=ESTIMATORS,
+    parser.add_argument("--estimators", type=estimator_list, default=ESTIMATORS,
                         help=f"comma-separated estimators (default {ESTIMATORS})")
     add_imu_options(parser)
     parser.add_argument("--pos-error", metavar="M", type=positive_float("--pos-error"),
@@ -75,7 +73,7 @@ def _main(argv: list[str] | None = None) -> None:
            "pos_error_m": args.pos_error,
            "results": []}
     rows, shown = [], {}
-    for est in args.estimators.split(","):
+    for est in args.estimators:
         cfg = RunConfig(estimator=est, sensors=sensors, disturbance=True,
                         gyro_calibration=bool(args.gyro_calibration),
                         highlevel=HighLevelConfig(pos_error=args.pos_error))

@@ -585,7 +585,7 @@ def test_the_estimators_list_reads_names_with_spaces_around_them():
     name is skipped, an unknown or repeated one refused."""
     import argparse
 
-    from ddmr_mj.study.montecarlo import _estimators
+    from ddmr_mj.sim.options import estimator_list as _estimators
 
     assert _estimators(" ekf , odometry,") == ["ekf", "odometry"]
     for bad in ("ekf, ekf", "ekf, kalman", " , "):

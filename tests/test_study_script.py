@@ -3,6 +3,8 @@
 import importlib.util
 import json
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -88,3 +90,19 @@ def test_each_studys_help_has_the_shared_options(name, capsys):
     default = module.STUDY.out or f"experiments/figures/{module.STUDY.name}"
     assert f"--out OUT the output directory (default {default})" in text
     assert "--quiet no progress bars" in text
+
+
+@pytest.mark.parametrize("name", ["umbmark", "umbmark_weave"])
+@pytest.mark.parametrize("bad", ["nope", "ekf, nope", "ekf,ekf", ","])
+def test_a_bad_estimators_list_is_one_line_and_exit_2(name, bad, tmp_path):
+    """Every study that takes --estimators reads it with the Monte Carlo's own check: an
+    unknown, repeated or missing name is one line and exit 2 before any work (it was a
+    traceback and exit 3 from inside the first run), and nothing is written."""
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, str(REPO / "experiments" / f"{name}.py"),
+                           "--estimators", bad, "--runs", "1", "--out", str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == exits.USAGE, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+    assert "--estimators" in proc.stderr
+    assert not out.exists()

@@ -94,6 +94,23 @@ def sensors_with(sensors, imu: str | None, gyro_scale_error: float | None):
     return dataclasses.replace(sensors, **over) if over else sensors
 
 
+def estimator_list(text: str) -> list[str]:
+    """``--estimators``' argument type: registered names, comma-separated, each once."""
+    from ddmr_mj.estimation import ESTIMATORS
+
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError("--estimators needs at least one name")
+    bad = [n for n in names if n not in ESTIMATORS]
+    if bad:
+        raise argparse.ArgumentTypeError(
+            f"unknown estimator {bad[0]!r} in --estimators; `ddmr-mj estimators` lists "
+            f"the {len(ESTIMATORS.names())} there are")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError("--estimators lists a name twice")
+    return names
+
+
 def add_gate_option(parser) -> None:
     """``--gate P``: both innovation gates at the chi-square probability P."""
     parser.add_argument("--gate", metavar="P", type=fraction("--gate", 1.0), default=None,

@@ -60,6 +60,7 @@ from ddmr_mj.sim.options import (
     add_physics_dt_option,
     add_robot_options,
     add_uncertainty_option,
+    estimator_list,
     gates_with,
     ranges_with,
     sensors_with,
@@ -89,22 +90,6 @@ SCENARIOS = ("square", "eight", "flower")
 DEFAULT_CHUNK = 32
 
 
-def _estimators(text: str) -> list[str]:
-    from ddmr_mj.estimation import ESTIMATORS
-
-    names = [t.strip() for t in text.split(",") if t.strip()]
-    if not names:
-        raise argparse.ArgumentTypeError("--estimators needs at least one name")
-    bad = [n for n in names if n not in ESTIMATORS]
-    if bad:
-        raise argparse.ArgumentTypeError(
-            f"unknown estimator {bad[0]!r} in --estimators; `ddmr-mj estimators` lists "
-            f"the {len(ESTIMATORS.names())} there are")
-    if len(set(names)) != len(names):
-        raise argparse.ArgumentTypeError("--estimators lists a name twice")
-    return names
-
-
 def build_parser() -> argparse.ArgumentParser:
     from ddmr_mj import __version__
 
@@ -125,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_physics_dt_option(p)
     p.add_argument("--runs", metavar="N", type=int_at_least("--runs", 1, MAX_RUNS), required=True,
                    help="perturbed robots per estimator")
-    p.add_argument("--estimators", metavar="LIST", type=_estimators, default=["ekf", "odometry"],
+    p.add_argument("--estimators", metavar="LIST", type=estimator_list, default=["ekf", "odometry"],
                    help="comma-separated estimator names (default ekf,odometry; "
                         "`ddmr-mj estimators` lists them)")
     p.add_argument("--seed", metavar="S", type=int_at_least("--seed", 0), default=0,

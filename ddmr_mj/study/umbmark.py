@@ -73,16 +73,20 @@ def bidirectional_square(config: RunConfig = RunConfig(estimator="odometry"),
         if tr.stopped is not None:
             raise RuntimeError(f"UMBmark {name}: {tr.stopped}")
         true_end, est_end = tr.true_pose[:, -1, :2], tr.est_pose[:, -1, :2]
-        worst = np.max(np.hypot(*(tr.est_pose[..., :2] - tr.true_pose[..., :2]).transpose(
-            2, 0, 1)), axis=1)
         out[name] = Direction(name, true_end - est_end, true_end - tr.true_pose[:, 0, :2],
-                              worst)
+                              worst_distance(tr))
     return out
 
 
 def e_max_syst(result: dict[str, Direction]) -> float:
     """Borenstein and Feng's measure of systematic odometry error (m)."""
     return max(d.r_cg for d in result.values())
+
+
+def worst_distance(trace) -> np.ndarray:
+    """``(robots,)``: each robot's largest distance between its estimate and the truth (m)."""
+    return np.max(np.hypot(*(trace.est_pose[..., :2] - trace.true_pose[..., :2]).transpose(
+        2, 0, 1)), axis=1)
 
 
 def leg_masks(traj: SquareTrajectory, t: np.ndarray) -> list[np.ndarray]:
