@@ -96,6 +96,8 @@ def test_help_lists_options_and_examples():
     ["waypoints", "--waypoints", "missing.csv"],
     ["waypoints", "--waypoints", "bad.csv"],
     ["eight", "--summary-json", "no/such/dir/s.json"],
+    ["eight", "--serve", "--port", "0"],  # no such port (0 would be "any free one")
+    ["eight", "--serve", "--port", "65536"],
 ])
 def test_bad_input_gives_one_line_and_exit_2(tmp_path, args):
     (tmp_path / "bad.csv").write_text("x,y\n0,0\n1,oops\n2,0\n")

@@ -396,6 +396,32 @@ def test_the_2x2_solve_is_lapacks_bit_for_bit():
         assert out.tobytes() == np.linalg.solve(m, b).tobytes()
 
 
+def test_the_compiled_2x2_inverse_is_scipys_bit_for_bit():
+    """The compiled EKF's innovation covariance inverse (``inv2_into``) is
+    ``scipy.linalg.inv``'s bits on every path: a general matrix (LU, either pivot row and
+    a tie), a triangular or diagonal one, and a symmetric positive definite one (Cholesky);
+    a symmetric one that is not positive definite is handed back (False)."""
+    from ddmr_mj.estimation.compiled import inv2_into
+
+    rng = np.random.default_rng(11)
+    n = 3000
+    general = rng.standard_normal((n, 2, 2)) * 10.0 ** rng.uniform(-4, 4, (n, 1, 1))
+    general[::7, 1, 0] = general[::7, 0, 0]  # |c| == |a|: the first row kept
+    general[::11, 1, 0] = -general[::11, 0, 0]
+    upper, lower = general.copy(), general.copy()
+    upper[:, 1, 0], lower[:, 0, 1] = 0.0, 0.0
+    diagonal = upper.copy()
+    diagonal[:, 0, 1] = 0.0
+    a = rng.standard_normal((n, 2, 2))
+    spd = (a @ a.transpose(0, 2, 1) + 1e-3 * np.eye(2)) * 10.0 ** rng.uniform(-8, 2, (n, 1, 1))
+    out = np.empty((2, 2))
+    for kind in (general, upper, lower, diagonal, spd):
+        for m in kind:
+            assert inv2_into(m[0, 0], m[0, 1], m[1, 0], m[1, 1], out)
+            assert out.tobytes() == scipy.linalg.inv(m).tobytes(), m
+    assert not inv2_into(1.0, 2.0, 2.0, 1.0, out)  # symmetric, eigenvalues 3 and -1
+
+
 @pytest.mark.parametrize("path", ["eight", "flower", "square"])
 def test_the_compiled_gain_recursion_is_numpys_bit_for_bit(path):
     # The NumPy recursion gain_schedule ran before it was compiled, as the reference.

@@ -107,3 +107,26 @@ def test_a_diverged_robot_of_a_batch_disturbs_none_of_the_others_whatever_the_es
         assert np.all(fed[30:] == 0.0) and np.any(fed[:30] != 0.0), name
     if estimator == "truth":
         assert np.all(tr.est_pose[1, 30:] == 0.0)
+
+
+@pytest.mark.parametrize("n", [1, 3])
+@pytest.mark.parametrize("which", ["pose", "covariance"])
+def test_a_plugins_output_of_the_right_size_but_the_wrong_shape_is_refused(n, which):
+    """A pose (3, n) is the (n, 3) one transposed, and a covariance (3, 3, n) or (n, 9)
+    holds as many numbers as the (n, 3, 3) one: the loop would read them in the wrong
+    order, so each is refused by its shape, with the shape the loop needs."""
+    from ddmr_mj.core.divergence import check_shapes
+    from ddmr_mj.core.exits import PluginError
+
+    good_pose, good_p = np.zeros((n, 3)), np.zeros((n, 3, 3))
+    check_shapes("mine", object(), n, good_pose, good_p)  # the right shapes pass
+    bad = ([np.zeros((3, n)), np.zeros(3 * n)] if which == "pose" else
+           [np.zeros((3, 3, n)), np.zeros((n, 9))])
+    for value in bad:
+        args = (value, good_p) if which == "pose" else (good_pose, value)
+        if value.shape == args[0 if which == "pose" else 1].shape == (
+                good_pose if which == "pose" else good_p).shape:
+            continue  # for three robots (3, n) is (n, 3) itself, and (3, 3, n) (n, 3, 3)
+        with pytest.raises(PluginError, match=rf"returned a {which} of shape .*needs "
+                                              rf"\({n}, 3"):
+            check_shapes("mine", object(), n, *args)

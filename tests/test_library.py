@@ -728,7 +728,8 @@ def test_motors_from_a_datasheet_are_the_motors_it_describes(tmp_path, capsys):
     HBE-RoboCar's motor written as its datasheet would give it (output shaft at 12 V:
     no-load 12 / (0.0116 x 30) rad/s = 329.3 rpm, stall 30 x 0.0116 x 12 / 7.5 = 0.557 N m,
     gear 30, mechanical time constant R J / K^2 = 0.0557 s) derives the very motor of its
-    MJCF (1e-9), and a datasheet missing a value is one line naming it."""
+    MJCF (1e-9), and a datasheet missing a value is one line naming it; a table of the
+    motor's own constants missing one is not a datasheet, and its line names that one."""
     import math
 
     from ddmr_mj.model.adapt import derive
@@ -754,6 +755,15 @@ def test_motors_from_a_datasheet_are_the_motors_it_describes(tmp_path, capsys):
     with pytest.raises(exits.UsageError, match=r"needs gear, voltage, no_load_speed_rpm, "
                                                r"stall_torque_nm .*missing stall_torque_nm"):
         load_model(path)
+    for given in ("resistance", "motorconst"):  # the motor's own constants, one left out
+        own = {"gear": 30, "voltage": 12, "armature": 1e-6, given: 7.5}
+        assert derive(own) == (own, "")  # not a datasheet: passed on as they are
+        (tmp_path / "pub.robot.toml").write_text(toml + "[dcmotor]\n" + "".join(
+            f"{k} = {v!r}\n" for k, v in own.items()))
+        other = "motorconst" if given == "resistance" else "resistance"
+        with pytest.raises(exits.UsageError, match=rf"\[dcmotor\] needs exactly .*"
+                                                   rf"\(missing {other}\)"):
+            load_model(path)
 
 
 def test_a_robot_files_misspelt_section_is_refused_naming_the_known_ones(tmp_path):

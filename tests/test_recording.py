@@ -306,6 +306,15 @@ def test_the_map_camera_looks_down_with_y_up():
     assert pos[2] > 1.0 and target[2] == 0.0
 
 
+@pytest.mark.parametrize("eye", ["top_down_eye", "oblique_eye"])
+def test_each_camera_looks_at_the_centre_of_the_paths_bounds(eye):
+    """A path away from the origin (x in [2, 4], y in [-1, 3]) is framed on its own centre,
+    (3, 1) on the floor, by the map's camera and by the 3-D view's."""
+    got = getattr(recording, eye)(np.array([[2.0, -1.0], [4.0, 3.0]]))
+    target = np.ravel(got.look_target.as_arrow_array().to_pylist())
+    np.testing.assert_allclose(target, [3.0, 1.0, 0.0])
+
+
 def test_a_ctrl_c_as_the_address_is_printed_stops_the_viewer_and_exits_0(monkeypatch):
     """Bug (seen once in the suite under load): the address was printed before the block
     that catches Ctrl-C, so a SIGINT delivered as ``print`` returned (the moment a user,
@@ -515,3 +524,47 @@ def test_the_recorded_robot_is_the_runs_own_geometry(recorded, lap):
         np.testing.assert_allclose(pos[0][0], model.body(f"wheel_{w}").pos, rtol=1e-6,
                                    atol=1e-9)
     assert lap.factors.wheel_radius_scale != 1.0  # the perturbed radius, not the nominal
+
+
+def _recorded_views(path: Path) -> set[tuple[str, str]]:
+    """(name, origin) of every view in the blueprint a recording file carries."""
+    reader = rrc.RrdReader(str(path))
+    (store,) = reader.blueprints()
+    views = set()
+    for chunk in reader.stream(store=store):
+        row = chunk.to_record_batch().to_pylist()[0]
+        name = next((v for k, v in row.items() if k.endswith("display_name")), None)
+        origin = next((v for k, v in row.items() if k.endswith("space_origin")), None)
+        if name is not None and origin is not None:
+            views.add((name[0], origin[0]))
+    return views
+
+
+@pytest.mark.parametrize("layout", ["step", "default"])
+def test_a_recording_file_carries_the_layout_it_was_given(tmp_path, layout):
+    """The step experiment's file opens on its own four panels, a run's on the default
+    layout: the file's blueprint holds the given layout's views, by name and origin."""
+    from ddmr_mj.outputs.blueprint import blueprint, step_blueprint
+
+    given = step_blueprint() if layout == "step" else None
+    out = recording.Output(tmp_path / "r.rrd", layout=given)
+    out.close()
+    expected = {(v.name, v.origin) for v in _views((given or blueprint()).root_container)}
+    assert len(expected) == 4 if layout == "step" else len(expected) >= 10
+    assert _recorded_views(tmp_path / "r.rrd") == {(str(n), str(o)) for n, o in expected}
+
+
+def test_a_discarded_recording_writes_nothing_and_lets_its_live_viewer_go(tmp_path):
+    """A run refused or interrupted before its end discards its output: no file, and the
+    live viewer's connection is closed (not left to the garbage collector)."""
+    out = recording.Output(tmp_path / "r.rrd")
+    calls = []
+
+    class Live:  # the live stream's side of it
+        def disconnect(self):
+            calls.append("disconnect")
+
+    out.live = Live()
+    out.discard()
+    assert calls == ["disconnect"] and out.live is None and out.file is None
+    assert list(tmp_path.iterdir()) == []

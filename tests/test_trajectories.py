@@ -7,6 +7,7 @@ from ddmr_mj.control.trajectories import (
     BUILTIN,
     Trajectory,
     WaypointError,
+    builtin,
     sample_schedule,
     waypoints,
 )
@@ -201,3 +202,16 @@ def test_the_fastest_wheel_speed_a_reference_asks_is_either_sides():
     need, when = max_wheel_speed_needed(ref, half)
     assert need == pytest.approx(0.1 + half * 2.0, rel=1e-12) and when == 1.0
     assert abs(0.1 + half * -2.0) < need  # the right wheel's own is far less
+
+
+@pytest.mark.parametrize("name", sorted(BUILTIN))
+@pytest.mark.parametrize("speed", [0.07, 0.2])
+def test_every_built_in_scenario_cruises_at_the_speed_asked(name, speed):
+    """``--speed V`` (``builtin(name, speed=V)``) sets the top speed of the reference to V
+    on every built-in path, and a slower one takes longer than the faster one does."""
+    traj = builtin(name, speed=speed)
+    ref = traj.sample(np.linspace(0.0, traj.duration, 20001))
+    assert np.max(np.abs(ref.v)) == pytest.approx(speed, rel=1e-9)
+    own = builtin(name)
+    assert (traj.duration > own.duration) == (speed < np.max(np.abs(
+        own.sample(np.linspace(0.0, own.duration, 2001)).v)))

@@ -212,6 +212,24 @@ def test_xacro_is_expanded_with_find_and_refused_in_one_line_without_the_package
         load_model(path)
 
 
+def test_each_missing_ros_package_is_named_once_in_the_note(tmp_path):
+    """An accessory package included from two places (and a second one from one) reads as
+    empty, and the note names each package once, in the order they were first looked up."""
+    pytest.importorskip("xacro")
+    path = tmp_path / "robot.urdf.xacro"
+    text = ('<robot name="r" xmlns:xacro="http://ros.org/wiki/xacro">'
+            '<xacro:include filename="$(find extras_a)/urdf/one.xacro"/>'
+            '<xacro:include filename="$(find extras_b)/urdf/two.xacro"/>'
+            '<xacro:include filename="$(find extras_a)/urdf/three.xacro"/>'
+            '<link name="base"/></robot>')
+    path.write_text(text)
+    notes: list[str] = []
+    out = urdf.expand(path, text, notes=notes)
+    assert "<link" in out and 'name="base"' in out
+    assert notes == [f"note: {path.name}: ROS package(s) extras_a, extras_b not found "
+                     "(ROS_PACKAGE_PATH); their includes read as empty"]
+
+
 def test_a_urdf_that_is_not_one_is_one_line(tmp_path):
     path = tmp_path / "bad.urdf"
     path.write_text("<mujoco/>")
@@ -503,8 +521,8 @@ def test_a_robot_that_falls_over_in_a_manoeuvre_is_refused_by_calibrate(tmp_path
 def test_a_robot_in_a_scene_file_is_found_by_its_free_joint(tmp_path):
     """Collections keep the robot in its own file and the floor in a scene that includes
     it: ``--model scene.xml`` with a robot file beside it finds the robot's chassis as the
-    one body with a free joint (no ``[rename]`` of it needed); a scene with two free bodies
-    is one line naming them."""
+    one body with a free joint (no ``[rename]`` of it needed); a scene with two free bodies,
+    or none, is one line naming them."""
     robot = CAR.replace('    <geom type="plane" size="3 3 .01"/>\n', "")
     (tmp_path / "car.xml").write_text(robot)
     scene = tmp_path / "scene.xml"
@@ -520,6 +538,12 @@ def test_a_robot_in_a_scene_file_is_found_by_its_free_joint(tmp_path):
                      '</mujoco>')
     with pytest.raises(UsageError, match=r"no body 'chassis' and 2 free bodies \('car', "
                                          r"'crate'\); name the robot's in \[rename\]"):
+        load_model(scene)
+    (tmp_path / "car.xml").write_text(robot.replace("<freejoint/>", ""))  # bolted down
+    scene.write_text('<mujoco><include file="car.xml"/><worldbody>'
+                     '<geom type="plane" size="5 5 .1"/></worldbody></mujoco>')
+    with pytest.raises(UsageError, match=r"no body 'chassis' and 0 free bodies \(none\); "
+                                         r"name the robot's in \[rename\]"):
         load_model(scene)
 
 
