@@ -336,3 +336,31 @@ def test_a_manoeuvres_vibration_is_the_std_of_its_accelerometer_readings(monkeyp
     made = np.array([0.5 + (0.1 if k % 2 else -0.1) for k in range(1, 20)])
     assert state.accel_vibration == pytest.approx(float(np.std(made)), rel=1e-12)
     assert abs(np.sqrt(np.mean(made ** 2)) - np.std(made)) > 0.3
+
+
+def test_each_value_of_a_calibration_file_reaches_its_own_field_in_its_own_unit():
+    """The file's names carry their units (``_s``, ``_m``, ``_mps2``); each is read into
+    the field of that meaning unchanged (a period in seconds stays seconds), none into
+    another's. Every value is distinct, so that a swap or a rescaling shows."""
+    from ddmr_mj.model.calibration import Calibration
+
+    ident = {"effective_track_ratio": 1.61, "effective_half_track_m": 0.103,
+             "track_ratio_rel_std": 0.0107, "track_ratio_max_rel_dev": 0.0109,
+             "accel_vibration_std_mps2": 0.0113, "accel_vibration_period_s": 0.0127,
+             "effective_wheel_radius_m": 0.0331, "sideslip_coefficient_s": 0.0137,
+             "sideslip_coefficient_max_dev_s": 0.0139,
+             "disturbance_slip": {"along_m": 0.0149, "lateral_m": 0.0151,
+                                  "disturbance_std_nm": 0.0157, "period_s": 0.0163,
+                                  "accel_turn_mps2_per_radps": 0.0167},
+             "yaw_lag": {"tau_s": 0.0173, "tau_per_radps_s": 0.0179, "max_rel_dev": 0.0181}}
+    c = Calibration.from_identified(ident, "abc", 0.0191)
+    expected = {
+        "effective_track_ratio": 1.61, "effective_half_track": 0.103,
+        "track_ratio_rel_std": 0.0107, "track_ratio_max_rel_dev": 0.0109,
+        "accel_vibration_std": 0.0113, "accel_vibration_period": 0.0127,
+        "effective_wheel_radius": 0.0331, "sideslip": 0.0137, "sideslip_max_dev": 0.0139,
+        "disturbance_along": 0.0149, "disturbance_lateral": 0.0151,
+        "disturbance_std": 0.0157, "disturbance_period": 0.0163, "accel_turn": 0.0167,
+        "yaw_lag": 0.0173, "yaw_lag_per_rate": 0.0179, "yaw_lag_max_rel_dev": 0.0181,
+        "yaw_rate_residual_rms": 0.0191, "model_sha256": "abc"}
+    assert {f: getattr(c, f) for f in expected} == expected
