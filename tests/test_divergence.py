@@ -120,13 +120,13 @@ def test_a_plugins_output_of_the_right_size_but_the_wrong_shape_is_refused(n, wh
 
     good_pose, good_p = np.zeros((n, 3)), np.zeros((n, 3, 3))
     check_shapes("mine", object(), n, good_pose, good_p)  # the right shapes pass
+    good = good_pose if which == "pose" else good_p
     bad = ([np.zeros((3, n)), np.zeros(3 * n)] if which == "pose" else
            [np.zeros((3, 3, n)), np.zeros((n, 9))])
     for value in bad:
-        args = (value, good_p) if which == "pose" else (good_pose, value)
-        if value.shape == args[0 if which == "pose" else 1].shape == (
-                good_pose if which == "pose" else good_p).shape:
+        if value.shape == good.shape:
             continue  # for three robots (3, n) is (n, 3) itself, and (3, 3, n) (n, 3, 3)
+        args = (value, good_p) if which == "pose" else (good_pose, value)
         with pytest.raises(PluginError, match=rf"returned a {which} of shape .*needs "
                                               rf"\({n}, 3"):
             check_shapes("mine", object(), n, *args)

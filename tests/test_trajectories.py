@@ -213,5 +213,5 @@ def test_every_built_in_scenario_cruises_at_the_speed_asked(name, speed):
     ref = traj.sample(np.linspace(0.0, traj.duration, 20001))
     assert np.max(np.abs(ref.v)) == pytest.approx(speed, rel=1e-9)
     own = builtin(name)
-    assert (traj.duration > own.duration) == (speed < np.max(np.abs(
-        own.sample(np.linspace(0.0, own.duration, 2001)).v)))
+    own_top = np.max(np.abs(own.sample(np.linspace(0.0, own.duration, 2001)).v))
+    assert (traj.duration > own.duration) == (speed < own_top)
