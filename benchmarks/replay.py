@@ -186,8 +186,8 @@ def main() -> int:
     p.add_argument("--ukf", action="store_true", help="time the UKF batch too")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--model", default=None,
-                   help="the robot (default: the default robot, hbe_robocar_tyre, the explicit "
-                        "tyre; hbe_robocar: MuJoCo's contact)")
+                   help="the robot (default: the default robot, hbe_robocar, the explicit "
+                        "tyre; hbe_robocar_contact: MuJoCo's contact)")
     args = p.parse_args()
     cfg = RunConfig(estimator="ekf", perturb=True, seed=0, duration=args.duration,
                     model=args.model)

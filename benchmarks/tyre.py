@@ -3,7 +3,7 @@ own tyre contact, as a ratio measured in one run.
 
     python benchmarks/tyre.py [--reps 5] [--duration 45]
 
-For each plant (``hbe_robocar``, MuJoCo's contact; ``hbe_robocar_tyre``, the explicit
+For each plant (``hbe_robocar_contact``, MuJoCo's contact; ``hbe_robocar``, the explicit
 tyre) the closed loop drives the eight once (EKF, perturbed seed 0), and a bare
 ``mj_step`` replays the very voltages and disturbance torques it applied from the same
 start (benchmarks/replay.py; the replay ends at the loop's final pose, bit for bit:
@@ -36,7 +36,7 @@ def main() -> int:
                    help="simulated seconds (default: the whole eight)")
     args = p.parse_args()
     cost = {}
-    for model in ("hbe_robocar", "hbe_robocar_tyre"):
+    for model in ("hbe_robocar_contact", "hbe_robocar"):
         res = run(eight(), RunConfig(estimator="ekf", perturb=True, seed=0, model=model,
                                      duration=args.duration))
         steps = len(res.trace.voltage[0]) * res.setup.per_ll
@@ -50,7 +50,8 @@ def main() -> int:
           f"MuJoCo {mujoco.__version__}; medians of {args.reps}; the eight, EKF, seed 0")
     for model, c in cost.items():
         print(f"  {model:<17} replay {1e6 * c:.2f} us/step")
-    print(f"  explicit tyre / MuJoCo contact: {cost['hbe_robocar_tyre'] / cost['hbe_robocar']:.2f}")
+    ratio = cost['hbe_robocar'] / cost['hbe_robocar_contact']
+    print(f"  explicit tyre / MuJoCo contact: {ratio:.2f}")
     return 0
 
 

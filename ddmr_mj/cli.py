@@ -36,13 +36,13 @@ SUBCOMMANDS = {
 
 #: One line on each shipped robot (``ddmr-mj robots``).
 SHIPPED_NOTES = {
-    "hbe_robocar_tyre": "the HBE-RoboCar, a 1.4 kg four-wheel skid-steer, on the explicit tyre",
-    "hbe_robocar": "the same robot on MuJoCo's contact (the hand-written MJCF)",
-    "husky_tyre": "a Clearpath Husky A200-class four-wheel skid-steer, on the explicit tyre",
-    "ddmr_caster_tyre": "a two-wheel differential drive with a caster (TurtleBot3 "
-                        "Burger-shaped), on the explicit tyre",
-    "husky": "the Husky-class robot on MuJoCo's contact (the adapted source)",
-    "ddmr_caster": "the two-wheel robot on MuJoCo's contact (the adapted source)"}
+    "hbe_robocar": "the HBE-RoboCar, a 1.4 kg four-wheel skid-steer, on the explicit tyre",
+    "husky": "a Clearpath Husky A200-class four-wheel skid-steer, on the explicit tyre",
+    "ddmr_caster": "a two-wheel differential drive with a caster (TurtleBot3 "
+                   "Burger-shaped), on the explicit tyre",
+    "hbe_robocar_contact": "the HBE-RoboCar on MuJoCo's contact (the hand-written MJCF)",
+    "husky_contact": "the Husky-class robot on MuJoCo's contact (the adapted source)",
+    "ddmr_caster_contact": "the two-wheel robot on MuJoCo's contact (the adapted source)"}
 
 
 def usage() -> str:

@@ -36,12 +36,12 @@ from ddmr_mj.study.script import StudyScript
 RADII = (2.0, 4.0, 8.0, 16.0, 32.0)
 #: Forward speeds as shares of each robot's top rim speed at 12 V with no load.
 SPEEDS = (0.15, 0.3, 0.45)
-ROBOTS = {"hbe_robocar": "hbe_robocar_tyre", "husky": "husky_tyre"}
+ROBOTS = ("hbe_robocar", "husky")  # each on the explicit tyre
 
 
 def robot(name: str, surface: str):
     """The robot on the explicit tyre, on ``surface``."""
-    return perturb(ground.on(surface, PerturbationFactors()), ROBOTS[name]).model
+    return perturb(ground.on(surface, PerturbationFactors()), name).model
 
 
 def top_speed(model) -> float:

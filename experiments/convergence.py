@@ -18,10 +18,10 @@ single nominal run is one sample of that spread, so the nominal figures here are
 median over ``--realisations`` starts, offset along x by k nanometres (k = 0 .. R-1), with
 their range.
 
-``--model`` takes another robot (default the explicit tyre; ``hbe_robocar``: MuJoCo's
-contact) and ``--filter`` the filter run as "ekf" (``ekf-scale-state``: the EKF that updates
-its gyro scale). Writes convergence.json, convergence.md (the table) and convergence.png,
-and prints the table.
+``--model`` takes another robot (default the explicit tyre; ``hbe_robocar_contact``:
+MuJoCo's contact) and ``--filter`` the filter run as "ekf" (``ekf-scale-state``: the EKF
+that updates its gyro scale). Writes convergence.json, convergence.md (the table) and
+convergence.png, and prints the table.
 """
 
 from __future__ import annotations
@@ -127,8 +127,8 @@ def _main(argv: list[str] | None = None) -> None:
     parser.add_argument("--realisations", type=int_at_least("--realisations", 1), default=8)
     parser.add_argument("--out", type=Path, default=Path("experiments/figures/tyre/convergence"))
     parser.add_argument("--model", default=None,
-                        help="the robot (default hbe_robocar_tyre, the explicit tyre; "
-                             "hbe_robocar: MuJoCo's contact)")
+                        help="the robot (default hbe_robocar, the explicit tyre; "
+                             "hbe_robocar_contact: MuJoCo's contact)")
     parser.add_argument("--filter", default="ekf",
                         help="the estimator of the EKF rows (default ekf; e.g. ekf-scale-state)")
     parser.add_argument("--replot", action="store_true",

@@ -64,7 +64,7 @@ def _same_bits(a, b):
     RunConfig(estimator="ekf-scale-state", perturb=True, seed=5, duration=3.0,
               low_level_period=0.005, high_level_period=0.03),
     RunConfig(estimator="ekf", perturb=True, seed=6, duration=3.0, gyro_calibration=True),
-    RunConfig(estimator="ekf", perturb=True, seed=7, duration=3.0, model="ddmr_caster_tyre"),
+    RunConfig(estimator="ekf", perturb=True, seed=7, duration=3.0, model="ddmr_caster"),
     RunConfig(estimator="ekf-yaw-lag", perturb=True, seed=8, duration=4.0),
 ], ids=["ekf", "odometry", "ideal-imu", "gated", "ablation", "periods", "gyro-calibrated",
         "two-wheel", "yaw-lag"])

@@ -525,7 +525,7 @@ def test_the_accelerometer_bias_state_keeps_the_wheel_radius_scale_honest():
     # 2.5 mg) over 10 s: the EKF's estimation RMS is 0.62 cm; with the bias state
     # frozen the accelerometer's bias is read as a wheel-radius scale error and the
     # estimate is 11.4 cm off. Bounds: 1.5 x the first; the second at least 5 x that.
-    base = RunConfig(model="ddmr_caster", duration=10.0)
+    base = RunConfig(model="ddmr_caster_contact", duration=10.0)
     res = {e: run(BUILTIN["eight"](), dataclasses.replace(base, estimator=e))
            for e in ("ekf", "ekf-without-accel-bias")}
     assert res["ekf"].imu["accel_bias_mps2"] == pytest.approx(0.0247, abs=1e-4)

@@ -542,7 +542,7 @@ _DEEP = "[run]\nseed = " + "[" * 100000 + "]" * 100000 + "\n"
     # 9: nonsense accepted
     ("run", ["eight", "--config", "c.toml"], {"c.toml": "[sensors]\ngyro_quantum = 1e300\n"},
      "gyro_quantum = 1e+300 is beyond 0.1"),
-    ("tyre", ["--model", "hbe_robocar", "--deflection", "1e9", "--check"], {},
+    ("tyre", ["--model", "hbe_robocar_contact", "--deflection", "1e9", "--check"], {},
      "is more than 20% of wheel_fl_tyre's radius"),
     ("run", ["waypoints", "--waypoints", "w.csv"], {"w.csv": "x,y,x\n0,0,0\n1,0,0\n1,1,0\n"},
      "the header names column x 2 times"),

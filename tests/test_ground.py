@@ -147,22 +147,22 @@ def test_a_surface_sets_the_simulated_floor_only_and_bad_ground_is_refused():
         with pytest.raises(ValueError):
             PerturbationFactors(**bad)
     with pytest.raises(UsageError, match="needs the explicit tyre"):
-        perturb(PerturbationFactors(lateral_friction=0.8), "hbe_robocar")
+        perturb(PerturbationFactors(lateral_friction=0.8), "hbe_robocar_contact")
     import subprocess
     import sys
     done = subprocess.run([sys.executable, "-m", "ddmr_mj.run", "eight", "--model",
-                           "hbe_robocar", "--surface", "tile", "--duration", "1", "--no-rrd",
-                           "--quiet"], capture_output=True, text=True)
+                           "hbe_robocar_contact", "--surface", "tile", "--duration", "1",
+                           "--no-rrd", "--quiet"], capture_output=True, text=True)
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
     assert "needs the explicit tyre" in done.stderr
 
 
 def test_the_husky_class_robot_on_the_explicit_tyre_skids_as_clearpath_publishes():
     """Clearpath's husky_control ships wheel_separation_multiplier 1.875 (docs/robots.md).
-    The shipped Husky on MuJoCo's contact identifies 2.43 (+30%); husky_tyre, its
-    explicit-tyre copy, turns in place at chi = 1.810 (measured; the calibration's fit
+    The shipped Husky on MuJoCo's contact identifies 2.43 (+30%); husky, on
+    the explicit tyre, turns in place at chi = 1.810 (measured; the calibration's fit
     gives 1.808): within 10% of 1.875, the issue's bound."""
-    model = load_model("husky_tyre")
+    model = load_model("husky")
     half = NominalParameters.from_model(model).half_track
     chi = drive_steady(model, 0.3, -0.3, settle=2.0, measure=2.0).ratio(half)
     assert chi == pytest.approx(1.875, rel=0.10)
@@ -229,7 +229,7 @@ def test_a_studys_summary_names_its_calibration_set():
         assert slip["seed_stream"] == "calibration", path.name
     got = calibration_set(None, None)
     path = calibration_path(None)
-    assert got["file"] == path.name == SHIPPED["hbe_robocar_tyre"].replace(".xml",
+    assert got["file"] == path.name == SHIPPED["hbe_robocar"].replace(".xml",
                                                                            ".calibration.json")
     assert got["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
     assert got["seed_stream"] == "calibration" and got["disturbance_seeds"] == [0, 1, 2]

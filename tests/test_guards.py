@@ -1165,7 +1165,7 @@ def _flat(d: dict) -> dict:
 
 @pytest.mark.parametrize("argv, changed", [
     (["--estimator", "ukf"], {"estimator": "ukf"}),
-    (["--model", "hbe_robocar"], {"model": "hbe_robocar"}),
+    (["--model", "hbe_robocar_contact"], {"model": "hbe_robocar_contact"}),
     (["--duration", "7.5"], {"duration": 7.5}),
     (["--seed", "9"], {"seed": 9}),
     (["--surface", "tile"], {"surface": "tile"}),
@@ -1208,7 +1208,7 @@ def test_each_run_option_sets_its_own_setting_and_no_other(argv, changed):
 
 
 @pytest.mark.parametrize("argv, changed", [
-    (["--model", "hbe_robocar"], {"model": "hbe_robocar"}),
+    (["--model", "hbe_robocar_contact"], {"model": "hbe_robocar_contact"}),
     (["--surface", "carpet"], {"surface": "carpet"}),
     (["--gyro-calibration"], {"gyro_calibration": True}),
     (["--imu", "mpu6050", "--gyro-scale-error", "-0.02"], {"sensors.gyro_scale_error": -0.02}),

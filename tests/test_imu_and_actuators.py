@@ -412,8 +412,8 @@ def test_the_step_consistency_experiment_swaps_the_noise_terms_only(monkeypatch)
     monkeypatch.setattr(mod.montecarlo, "summarise", lambda rows, traces: {"ekf": {
         **figures, "figures": {"rms_position_error_m": {"median": 0.01}}}})
     # the study's robot: MuJoCo's contact (mod.MODEL)
-    one = Calibration.load(model="hbe_robocar")
-    half = Calibration.load(model="hbe_robocar", timestep=0.0005)
+    one = Calibration.load(model="hbe_robocar_contact")
+    half = Calibration.load(model="hbe_robocar_contact", timestep=0.0005)
     mod.column("flower", 2, 1, 0.0005, noise_from=one)
     got = seen["calib"]
     assert set(NOISE_TERMS) < {f.name for f in dataclasses.fields(Calibration)}
@@ -422,8 +422,8 @@ def test_the_step_consistency_experiment_swaps_the_noise_terms_only(monkeypatch)
         assert getattr(got, f.name) == want, f.name
     assert got.track_ratio_max_rel_dev != half.track_ratio_max_rel_dev  # the swap happened
     assert seen["base"].physics_dt == 0.0005 and seen["base"].sensors.imu_profile == "ideal"
-    assert seen["base"].model == "hbe_robocar"
-    assert Calibration.load(model="hbe_robocar", timestep=0.0005) == half  # loader restored
+    assert seen["base"].model == "hbe_robocar_contact"
+    assert Calibration.load(model="hbe_robocar_contact", timestep=0.0005) == half  # loader restored
 
 
 def test_the_step_bootstrap_pairs_robots_by_seed(tmp_path):
@@ -477,7 +477,7 @@ def test_the_contact_log_sees_a_turning_robot_lift_its_wheels():
     from ddmr_mj.model.robot import load_model
 
     mod = _experiment("contact_hop")
-    model = load_model("hbe_robocar")  # MuJoCo's contact (the explicit tyre does not hop)
+    model = load_model("hbe_robocar_contact")  # MuJoCo's contact (the explicit tyre does not hop)
     weight = mujoco.mj_getTotalmass(model) * -model.opt.gravity[2]
     straight, normal = mod.manoeuvre(model, 0.1, 0.1, measure=1.0)
     assert straight["wheel_steps_off_floor"] == 0.0

@@ -230,7 +230,7 @@ def test_the_shared_options_parse_their_values_and_document_themselves():
     text = " ".join(p.format_help().split())
     assert (
         "--model PATH the robot: an MJCF following docs/robots.md, or a shipped robot "
-        "(hbe_robocar, husky); default hbe_robocar_tyre --config FILE a TOML settings file "
+        "(hbe_robocar, husky); default hbe_robocar --config FILE a TOML settings file "
         "--plugin MODULE import a module or .py file that registers estimators or "
         "controllers (repeatable) --physics-dt S physics step in seconds instead of the "
         "MJCF's (e.g. 0.0005); a whole fraction of 10 ms, with its own calibration file "

@@ -23,6 +23,7 @@ from ddmr_mj.model.robot import (
     RobotIndex,
     calibration_path,
     load_model,
+    load_spec,
     model_path,
 )
 from ddmr_mj.sensing.sensors import SensorConfig
@@ -48,7 +49,7 @@ def _error_line(err: str) -> str:
 def test_actuators_are_matched_to_wheels_by_name_not_by_order(tmp_path):
     """A model that declares its motors in another order than its wheel joints still gets
     each wheel's voltage on that wheel's motor (the hand-written source, one line a motor)."""
-    text = model_path("hbe_robocar").read_text()
+    text = model_path("hbe_robocar_contact").read_text()
     block = text[text.index("  <actuator>"):text.index("  </actuator>")]
     lines = [ln for ln in block.splitlines() if "<dcmotor name=" in ln]
     shuffled = block.replace("\n".join(lines), "\n".join(lines[::-1]))
@@ -65,11 +66,12 @@ def test_actuators_are_matched_to_wheels_by_name_not_by_order(tmp_path):
         [1.0, 2.0, 3.0, 4.0]
 
 
-@pytest.mark.parametrize("name, wheels, per_side", [("hbe_robocar_tyre", 4, 2),
-                                                     ("hbe_robocar", 4, 2), ("husky", 4, 2),
-                                                     ("ddmr_caster", 2, 1),
-                                                     ("husky_tyre", 4, 2),
-                                                     ("ddmr_caster_tyre", 2, 1)])
+@pytest.mark.parametrize("name, wheels, per_side", [("hbe_robocar", 4, 2),
+                                                     ("hbe_robocar_contact", 4, 2),
+                                                     ("husky_contact", 4, 2),
+                                                     ("ddmr_caster_contact", 2, 1),
+                                                     ("husky", 4, 2),
+                                                     ("ddmr_caster", 2, 1)])
 def test_each_shipped_robot_compiles_and_follows_the_convention(name, wheels, per_side):
     model = load_model(name)
     idx = RobotIndex.from_model(model)
@@ -85,9 +87,9 @@ def test_each_shipped_robot_compiles_and_follows_the_convention(name, wheels, pe
 def test_the_published_servo_model_is_adapted_through_mjspec_not_edited():
     """ddmr_caster.xml drives its wheels with velocity servos under its own names; its robot
     file renames them and puts dcmotors of the stated parameters in their place."""
-    text = model_path("ddmr_caster").read_text()
+    text = model_path("ddmr_caster_contact").read_text()
     assert "<velocity" in text and "<dcmotor" not in text and 'name="chassis"' not in text
-    model = load_model("ddmr_caster")
+    model = load_model("ddmr_caster_contact")
     assert model.nu == 2
     for w in ("l", "r"):
         a = model.actuator(f"motor_{w}")
@@ -100,10 +102,11 @@ def test_the_published_servo_model_is_adapted_through_mjspec_not_edited():
     assert NominalParameters.from_model(model).encoder_counts_per_wheel_rev == 650 * 30
 
 
-@pytest.mark.parametrize("name, measured", [("hbe_robocar_tyre", 2.27e-3),
-                                            ("hbe_robocar", 3.88e-3), ("husky", 6.59e-3),
-                                            ("ddmr_caster", 2.09e-3), ("husky_tyre", 6.00e-3),
-                                            ("ddmr_caster_tyre", 2.13e-3)])
+@pytest.mark.parametrize("name, measured", [("hbe_robocar", 2.27e-3),
+                                            ("hbe_robocar_contact", 3.88e-3),
+                                            ("husky_contact", 6.59e-3),
+                                            ("ddmr_caster_contact", 2.09e-3), ("husky", 6.00e-3),
+                                            ("ddmr_caster", 2.13e-3)])
 def test_each_shipped_robot_tracks_the_eight_with_truth_feedback(name, measured):
     """The issue's bar: within 1 cm RMS. Measured (nominal robot, 1 lap, the default
     controller): 2.27 mm on the explicit tyre, 3.88 on MuJoCo's contact, 6.59 and 2.09 mm;
@@ -117,15 +120,15 @@ def test_each_shipped_robot_tracks_the_eight_with_truth_feedback(name, measured)
 def test_husky_chi_is_compared_with_its_ros_driver():
     """Identified chi of the Husky model against the wheel_separation_multiplier of 1.875
     in its ROS driver: the recorded number, and the sign of the difference, in the docs."""
-    chi = Calibration.load(model="husky").effective_track_ratio
+    chi = Calibration.load(model="husky_contact").effective_track_ratio
     assert 2.0 < chi < 2.8  # measured 2.43: the one-point tyres skid more than a Husky's
-    ddmr = Calibration.load(model="ddmr_caster").effective_track_ratio
+    ddmr = Calibration.load(model="ddmr_caster_contact").effective_track_ratio
     assert ddmr == pytest.approx(1.0, abs=0.01)  # a differential drive does not skid
     # On the explicit tyre (issue 32): measured 1.8079, 3.6% under the driver's 1.875;
     # the bound is the issue's 10%. The two-wheel robot measured 1.0080.
-    tyre = Calibration.load(model="husky_tyre").effective_track_ratio
+    tyre = Calibration.load(model="husky").effective_track_ratio
     assert tyre == pytest.approx(1.875, rel=0.10) and tyre == pytest.approx(1.8079, abs=1e-3)
-    assert Calibration.load(model="ddmr_caster_tyre").effective_track_ratio == \
+    assert Calibration.load(model="ddmr_caster").effective_track_ratio == \
         pytest.approx(1.0, abs=0.01)
 
 
@@ -398,15 +401,34 @@ def test_ddmr_mj_console_script_has_the_subcommands():
     assert p.returncode == 0 and p.stdout.startswith("ddmr_mj ")
 
 
-def test_shipped_robots_are_the_documented_three_and_the_tyre_variant():
-    assert set(SHIPPED) == {"hbe_robocar", "husky", "ddmr_caster", "hbe_robocar_tyre",
-                            "husky_tyre", "ddmr_caster_tyre"}
-    for name in SHIPPED:
-        assert model_path(name).is_file()
+def test_shipped_robots_are_the_documented_three_each_on_the_explicit_tyre_by_default(capsys):
+    """Each shipped robot's plain name is the robot on the explicit tyre (the plugin applies
+    its tyre forces, its tyres' MuJoCo contacts are off); NAME_contact is its source on
+    MuJoCo's contact; a generated file's stem is refused with one line naming the robot."""
+    from ddmr_mj.model.tyre_plugin import PLUGIN
+
+    assert set(SHIPPED) == {"hbe_robocar", "husky", "ddmr_caster", "hbe_robocar_contact",
+                            "husky_contact", "ddmr_caster_contact"}
+    assert model_path() == model_path("hbe_robocar")
+    for name in ("hbe_robocar", "husky", "ddmr_caster"):
+        tyre, contact = load_model(name), load_model(name + "_contact")
+        assert model_path(name).name == model_path(name + "_contact").stem + "_tyre.xml"
+        for m, on_tyre in ((tyre, True), (contact, False)):
+            assert (m.nplugin == 1) == on_tyre, name
+            tyres = [m.geom(f"wheel_{w}_tyre") for w in RobotIndex.from_model(m).wheels]
+            # the explicit tyre switches the tyre geoms' MuJoCo contacts off
+            assert all((g.contype[0] == 0 and g.conaffinity[0] == 0) == on_tyre
+                       for g in tyres), name
+        assert any(p.plugin_name == PLUGIN for p in load_spec(name).plugins), name
+    for old, new in (("hbe_robocar_tyre", "hbe_robocar"), ("husky_tyre", "husky"),
+                     ("ddmr_caster_tyre", "ddmr_caster")):
+        assert run_cli.main(["eight", "--model", old, "--no-rrd", "--quiet"]) == exits.USAGE
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and f"tyre is {new}," in err, err
 
 
-@pytest.mark.parametrize("name", ["hbe_robocar", "husky", "ddmr_caster", "hbe_robocar_tyre",
-                                  "husky_tyre", "ddmr_caster_tyre"])
+@pytest.mark.parametrize("name", ["hbe_robocar_contact", "husky_contact", "ddmr_caster_contact",
+                                  "hbe_robocar", "husky", "ddmr_caster"])
 def test_the_low_level_design_model_predicts_each_robots_voltage_step(name):
     """Physics, not the design's own inverse: from rest, a quarter of the voltage limit on
     every wheel; the design model's common mode (its mass share M / (4 w) with w wheels a
@@ -437,8 +459,8 @@ def test_the_low_level_design_model_predicts_each_robots_voltage_step(name):
     steady = np.linalg.solve(a_c, b_c @ [u, u])
     predicted = [((scipy.linalg.expm(a_c * tk) - np.eye(2)) @ steady)[0] for tk in t]
     err = np.max(np.abs(np.array(predicted) - measured)) / np.max(np.abs(measured))
-    assert err < {"hbe_robocar_tyre": 0.012, "husky_tyre": 0.015,
-                  "ddmr_caster_tyre": 0.017}.get(name, 0.006)
+    assert err < {"hbe_robocar": 0.012, "husky": 0.015,
+                  "ddmr_caster": 0.017}.get(name, 0.006)
 
 
 def test_an_installed_entry_point_plugin_is_loaded_at_startup(monkeypatch, tmp_path, capsys,
@@ -470,15 +492,15 @@ def test_the_two_wheel_robots_ekf_learns_a_perturbed_wheels_yaw_rate_scale():
     from ddmr_mj.estimation import make_estimator
     from ddmr_mj.model.perturbation import PerturbationFactors
 
-    res = run(eight(), RunConfig(model="ddmr_caster", perturb=True, disturbance=False,
+    res = run(eight(), RunConfig(model="ddmr_caster_contact", perturb=True, disturbance=False,
                                  sensors=SensorConfig.ideal(),
                                  factors=PerturbationFactors(wheel_radius_scale=1.04)))
     tr = res.trace
     est = make_estimator("ekf", res.setup.nav, res.setup.ref.pose[:1], ScalarOps)
     for j in range(1, len(tr.t_hl)):
         est.step(*tr.enc_disp[:, j].T, tr.gyro[:, j], tr.accel_y[:, j], tr.true_pose[:, j])
-    rolling = 1.04 * Calibration.load(model="ddmr_caster").effective_wheel_radius / \
-        NominalParameters.from_model(load_model("ddmr_caster")).wheel_radius
+    rolling = 1.04 * Calibration.load(model="ddmr_caster_contact").effective_wheel_radius / \
+        NominalParameters.from_model(load_model("ddmr_caster_contact")).wheel_radius
     assert abs(est.x[0, 6] - rolling) < 1.5 * 0.0032
 
 
@@ -489,8 +511,8 @@ _RECHECKED = ("spin 0.15", "arc v=0.2 R=0.5", "straight 0.1")
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["husky", "ddmr_caster", "hbe_robocar_tyre", "husky_tyre",
-                                  "ddmr_caster_tyre"])
+@pytest.mark.parametrize("name", ["husky_contact", "ddmr_caster_contact", "hbe_robocar", "husky",
+                                  "ddmr_caster"])
 def test_each_added_robot_reproduces_its_committed_calibration(name):
     """The committed file is this MJCF's (its hash) and this physics' output: three of its
     manoeuvres driven afresh give its rows to 1e-6 relative, and its chi and rolling radius
@@ -630,7 +652,7 @@ def test_a_floorless_robot_gets_a_floor_and_one_not_on_it_is_refused(
     monkeypatch.setattr(calibrate, "DISTURBANCE_SEEDS", (0,))
     monkeypatch.setattr(calibrate, "DISTURBANCE_MEASURE_S", 4.0)
     # On MuJoCo's contact: the explicit tyre's plugin is its own floor at z = 0.
-    text = model_path("hbe_robocar").read_text()
+    text = model_path("hbe_robocar_contact").read_text()
     floor = re.search(r'<geom name="floor"[^>]*/>', text).group(0)
     path = tmp_path / "floorless.xml"
     path.write_text(text.replace(floor, ""))
@@ -670,7 +692,7 @@ def _published_style(tmp_path: Path) -> Path:
     included file. Its robot file renames it back into the convention."""
     import re
 
-    text = model_path("hbe_robocar").read_text()
+    text = model_path("hbe_robocar_contact").read_text()
     floor = re.search(r'<geom name="floor"[^>]*/>', text).group(0)
     text = text.replace(floor, '<light name="spot" mode="targetbody" target="base_link" '
                                'pos="0 0 2"/><camera name="chase" mode="targetbody" '
@@ -703,7 +725,7 @@ def test_a_published_style_model_runs_with_only_its_robot_file(tmp_path):
     from ddmr_mj.model.robot import model_sha256
 
     path = _published_style(tmp_path)
-    model, nominal = load_model(path), load_model("hbe_robocar")
+    model, nominal = load_model(path), load_model("hbe_robocar_contact")
     assert model.joint("root").type == mujoco.mjtJoint.mjJNT_FREE
     assert model.light("spot").targetbodyid == model.body("chassis").id
     assert model.camera("chase").targetbodyid == model.body("chassis").id
@@ -747,7 +769,7 @@ def test_motors_from_a_datasheet_are_the_motors_it_describes(tmp_path, capsys):
     (tmp_path / "pub.robot.toml").write_text(toml + "[dcmotor]\n" + "".join(
         f"{k} = {v!r}\n" for k, v in sheet.items()))
     params = NominalParameters.from_model(load_model(path))
-    nominal = NominalParameters.from_model(load_model("hbe_robocar"))
+    nominal = NominalParameters.from_model(load_model("hbe_robocar_contact"))
     for name in ("resistance", "torque_constant", "rotor_inertia", "gear", "voltage_limit"):
         assert getattr(params, name) == pytest.approx(getattr(nominal, name), rel=1e-9), name
     (tmp_path / "pub.robot.toml").write_text(toml + "[dcmotor]\ngear = 30\nvoltage = 12\n"

@@ -44,7 +44,7 @@ def test_model_compiles_and_every_element_is_named(model):
 
 
 def _xml():
-    return ET.parse(model_path("hbe_robocar")).getroot()  # the hand-written source
+    return ET.parse(model_path("hbe_robocar_contact")).getroot()  # the hand-written source
 
 
 def test_parameters_equal_the_mjcf_text(params):
@@ -141,7 +141,7 @@ def test_perturbation_changes_exactly_the_intended_fields(model):
 @pytest.mark.parametrize("scale", [0.95, 1.0, 1.05])
 def test_wheels_touch_the_ground_after_a_radius_change(scale):
     """On MuJoCo's contact (the explicit tyre's: tests/test_tyre.py)."""
-    m = perturb(PerturbationFactors(wheel_radius_scale=scale), "hbe_robocar").model
+    m = perturb(PerturbationFactors(wheel_radius_scale=scale), "hbe_robocar_contact").model
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     z0 = d.qpos[2]

@@ -273,8 +273,8 @@ def test_run_batch_checks_its_seeds_and_passes_its_options_on(monkeypatch):
     assert res.trace.qpos.shape == (2, 41, res.setup.model.nq)  # 40 ticks and the end
     assert res.seeds == [2, 5] and res.config == cfg
     np.testing.assert_array_equal(res.trace.qpos[:, 0, :2], np.zeros((2, 2)))
-    two_wheels = run_batch(BUILTIN["eight"](), dataclasses.replace(cfg, model="ddmr_caster"),
-                           [2])
+    two_wheels = run_batch(BUILTIN["eight"](),
+                           dataclasses.replace(cfg, model="ddmr_caster_contact"), [2])
     assert made[-1] == (0, 2)  # the default: one thread per CPU; the robot of the config
     assert two_wheels.trace.qpos is None and two_wheels.trace.voltage.shape[-1] == 2
 

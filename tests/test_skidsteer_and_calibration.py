@@ -98,8 +98,8 @@ def test_the_disturbance_slip_is_measured_on_calibration_manoeuvres_only(monkeyp
 
 #: Measured ratios eight / calibration of the disturbance's slip, seeds 0, 1, 2:
 #: (along, lateral) ranges over the seeds.
-SLIP_RATIOS = {"hbe_robocar": ((0.709, 1.124), (0.820, 0.919)),
-               "hbe_robocar_tyre": ((0.331, 0.527), (0.247, 0.333))}
+SLIP_RATIOS = {"hbe_robocar_contact": ((0.709, 1.124), (0.820, 0.919)),
+               "hbe_robocar": ((0.331, 0.527), (0.247, 0.333))}
 
 
 @pytest.mark.parametrize("model", sorted(SLIP_RATIOS))

@@ -55,7 +55,7 @@ def test_the_plugin_applies_the_same_forces_as_the_python_reference_bit_for_bit(
                               rel=1e-12)
     reference = _drive(mujoco.MjModel.from_xml_path(str(mod.frictionless_copy(tmp_path))),
                        mod._Callback())
-    plugin = _drive(load_model("hbe_robocar_tyre"))
+    plugin = _drive(load_model("hbe_robocar"))
     assert np.array_equal(plugin, reference)
     assert np.hypot(*plugin[:2]) > 0.5 and abs(plugin[6] - 1.0) < 0.99  # it went somewhere
 
@@ -67,7 +67,7 @@ def test_the_plugin_holds_the_robot_at_its_static_deflection_and_carries_its_wei
     leaves the floor."""
     from ddmr_mj.model.manoeuvres import SidePI
 
-    model = load_model("hbe_robocar_tyre")
+    model = load_model("hbe_robocar")
     data = mujoco.MjData(model)
     mujoco.mj_step(model, data, 2000)
     assert data.ncon == 0
@@ -97,7 +97,7 @@ def test_a_perturbed_wheel_radius_is_the_radius_the_tyre_rests_on(scale):
     d = mujoco.MjData(m)
     mujoco.mj_step(m, d, 2000)
     assert d.ncon == 0
-    nominal = load_model("hbe_robocar_tyre").geom("wheel_fl_tyre").size[0]
+    nominal = load_model("hbe_robocar").geom("wheel_fl_tyre").size[0]
     assert m.geom("wheel_fl_tyre").size[0] == pytest.approx(scale * nominal, rel=1e-12)
     assert d.qpos[2] == pytest.approx(scale * nominal - tyre.STATIC_DEFLECTION_M, abs=1e-6)
 
@@ -106,9 +106,9 @@ def test_the_generated_model_is_its_source_with_the_tyre_and_goes_stale_with_it(
     """models/hbe_robocar_tyre.xml is what ``ddmr-mj tyre`` makes of hbe_robocar.xml now
     (exit 0), and compiles to the source's numbers but for the tyres' contacts and the
     plugin; a copy of the source with one mass changed makes it stale (exit 4)."""
-    source, generated = model_path("hbe_robocar"), model_path("hbe_robocar_tyre")
+    source, generated = model_path("hbe_robocar_contact"), model_path("hbe_robocar")
     assert generated.read_text() == tyre.generate(source)
-    a, b = load_model("hbe_robocar"), load_model("hbe_robocar_tyre")
+    a, b = load_model("hbe_robocar_contact"), load_model("hbe_robocar")
     for field in ("body_mass", "body_inertia", "geom_size", "geom_friction", "dof_armature",
                   "actuator_gear", "actuator_gainprm", "actuator_biasprm", "dof_damping"):
         assert np.array_equal(getattr(a, field), getattr(b, field)), field
@@ -133,7 +133,7 @@ def test_a_batch_runs_the_plugin_and_gives_each_robot_its_single_run():
     from ddmr_mj.sim.config import RunConfig
     from ddmr_mj.sim.simulation import run, run_batch
 
-    cfg = RunConfig(model="hbe_robocar_tyre", estimator="odometry", perturb=True,
+    cfg = RunConfig(model="hbe_robocar", estimator="odometry", perturb=True,
                     duration=2.0)
     batch = run_batch(eight(), cfg, [0, 1], nthread=2).trace
     for i, seed in enumerate((0, 1)):
@@ -149,7 +149,7 @@ def test_a_batch_runs_the_plugin_and_gives_each_robot_its_single_run():
     ("tyres", "no_such_geom", "'no_such_geom' is not a sphere, cylinder or capsule geom"),
 ])
 def test_a_bad_tyre_configuration_is_one_line_naming_it(tmp_path, key, value, says):
-    text = model_path("hbe_robocar_tyre").read_text()
+    text = model_path("hbe_robocar").read_text()
     start = text.index(f'<config key="{key}" value="')
     end = text.index('"/>', start)
     path = tmp_path / "bad.xml"
@@ -165,7 +165,7 @@ def test_the_tyre_command_refuses_bad_input_with_one_line(tmp_path):
     for args, says in ((["--deflection", "-1"], "--deflection must be a positive"),
                        (["--slip-eps", "nan"], "--slip-eps must be a positive"),
                        (["--implicit", "2"], "--implicit must be a theta in (0, 1]"),
-                       (["--model", "hbe_robocar_tyre"], "already a generated"),
+                       (["--model", str(model_path("hbe_robocar"))], "already a generated"),
                        (["--model", str(tmp_path / "none.xml")], "not found"),
                        # survivor Y28 (sixteenth set): --check compares with the file
                        # beside the MJCF, so a --out it would ignore is refused
@@ -389,8 +389,8 @@ def test_every_ablation_is_of_the_consider_filter_and_the_scale_state_filters_ar
         assert make_estimator(name, nav, pose0, VectorOps).model.consider == (), name
 
 
-@pytest.mark.parametrize("source, generated", [("husky", "husky_tyre"),
-                                               ("ddmr_caster", "ddmr_caster_tyre")])
+@pytest.mark.parametrize("source, generated", [("husky_contact", "husky"),
+                                               ("ddmr_caster_contact", "ddmr_caster")])
 def test_the_other_robots_generated_copies_are_what_their_sources_give_now(source,
                                                                             generated):
     """models/husky_tyre.xml and ddmr_caster_tyre.xml are ``ddmr-mj tyre --model NAME``'s

@@ -211,7 +211,7 @@ def test_the_implicit_tyre_keeps_the_explicit_tyres_equilibria():
     from ddmr_mj.model.robot import NominalParameters, load_spec, model_path
 
     def chi(implicit, dt=None):
-        spec = tyre.explicit(load_spec(model_path("hbe_robocar")), implicit=implicit)
+        spec = tyre.explicit(load_spec(model_path("hbe_robocar_contact")), implicit=implicit)
         if dt:
             spec.option.timestep = dt
         model = spec.compile()
@@ -231,10 +231,10 @@ def test_a_deflection_is_refused_past_a_fifth_of_the_tyres_radius():
     from ddmr_mj.model import tyre_spec
     from ddmr_mj.model.robot import model_path
 
-    radius = float(mujoco.MjModel.from_xml_path(str(model_path("hbe_robocar")))
+    radius = float(mujoco.MjModel.from_xml_path(str(model_path("hbe_robocar_contact")))
                    .geom("wheel_fl_tyre").size[0])
     assert tyre_spec.MAX_DEFLECTION_SHARE * radius == pytest.approx(0.0065)
-    tyre_spec.explicit(mujoco.MjSpec.from_file(str(model_path("hbe_robocar"))), 0.0064)
+    tyre_spec.explicit(mujoco.MjSpec.from_file(str(model_path("hbe_robocar_contact"))), 0.0064)
     with pytest.raises(UsageError, match=r"--deflection 0.0066 m is more than 20% of "
                                          r"wheel_fl_tyre's radius \(0.0325 m\)"):
-        tyre_spec.explicit(mujoco.MjSpec.from_file(str(model_path("hbe_robocar"))), 0.0066)
+        tyre_spec.explicit(mujoco.MjSpec.from_file(str(model_path("hbe_robocar_contact"))), 0.0066)

@@ -553,13 +553,13 @@ def test_the_calibrations_key_covers_the_explicit_tyres_source(monkeypatch):
     robot-file form of the tyre (``[tyre] explicit``) is keyed by it too."""
     from ddmr_mj.model import tyre_plugin
 
-    before = {m: model_sha256(m) for m in ("hbe_robocar_tyre", "hbe_robocar", BURGER)}
+    before = {m: model_sha256(m) for m in ("hbe_robocar", "hbe_robocar_contact", BURGER)}
     real = tyre_plugin.source()
     monkeypatch.setattr(tyre_plugin, "source", lambda: real + b"\n// an edit\n")
     after = {m: model_sha256(m) for m in before}
-    assert after["hbe_robocar_tyre"] != before["hbe_robocar_tyre"]
+    assert after["hbe_robocar"] != before["hbe_robocar"]
     assert after[BURGER] != before[BURGER]
-    assert after["hbe_robocar"] == before["hbe_robocar"]
+    assert after["hbe_robocar_contact"] == before["hbe_robocar_contact"]
 
 
 def _two_wheels(tyre: str, asset: str = "", caster: bool = True) -> str:

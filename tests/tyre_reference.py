@@ -26,7 +26,7 @@ cannot call Python). Prints and writes ``explicit_tyre_ESTIMATOR.json`` and ``.m
 wheels' share off the floor on the eight, and the median RMS and final errors with
 their change between the first two steps and each robot's change. A prototype: the
 callback is Python and the physics costs several times as much. The same force law in C,
-the ``ddmr_mj.tyre`` engine plugin, is the robot ``hbe_robocar_tyre`` (``ddmr-mj tyre``),
+the ``ddmr_mj.tyre`` engine plugin, is the robot ``hbe_robocar`` (``ddmr-mj tyre``),
 which ``mujoco.batch`` runs; this callback stays as the independent implementation that
 tests/test_tyre.py compares the plugin with, bit for bit.
 """

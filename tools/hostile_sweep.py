@@ -190,7 +190,7 @@ CASES = {
     # 9: nonsense accepted
     "9 gyro_quantum = 1e300": (run("eight", "--config", "c.toml", *SHORT),
                                {"c.toml": "[sensors]\ngyro_quantum = 1e300\n"}, {2}, None),
-    "9 tyre --deflection 1e9": (tyre("--model", "hbe_robocar", "--deflection", "1e9",
+    "9 tyre --deflection 1e9": (tyre("--model", "hbe_robocar_contact", "--deflection", "1e9",
                                      "--check"), {}, {2}, None),
     "9 waypoint header x,y,x": (run("waypoints", "--waypoints", "w.csv", *SHORT),
                                 {"w.csv": "x,y,x\n0,0,0\n1,0,0\n1,1,0\n"}, {2}, None),

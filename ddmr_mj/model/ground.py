@@ -86,8 +86,8 @@ def apply(spec: mujoco.MjSpec, nominal: mujoco.MjModel, idx, f) -> None:
         if not plugins:
             raise UsageError("an anisotropic floor (a --surface other than model, or "
                              "lateral_friction, cornering_slip) needs the explicit tyre; "
-                             "the robot is on MuJoCo's contact: choose its _tyre copy, or "
-                             "make one with ddmr-mj tyre")
+                             "the robot is on MuJoCo's contact: choose the shipped robot's "
+                             "name without _contact, or make one with ddmr-mj tyre")
         config = dict(plugins[0].config)
         if f.lateral_friction != 1.0:
             config["lateral_friction"] = repr(float(f.lateral_friction))

@@ -1,6 +1,6 @@
 """The explicit tyre (``ddmr_mj/model/tyre.c``, an engine plugin): robots on it, its command.
 
-    python -m ddmr_mj.tyre [--model hbe_robocar] [--out PATH] [--check]
+    python -m ddmr_mj.tyre [--model NAME|PATH] [--out PATH] [--check]
         [--deflection M] [--slip-eps V]
 
 MuJoCo's convex contact can only slide by moving apart along the normal, so a skid-steer,
@@ -12,9 +12,10 @@ Coulomb friction on the floor plane z = 0; its force law is in the C source's he
 :func:`explicit` turns any robot's ``MjSpec`` (tyres named by the convention,
 docs/robots.md) into one on the explicit tyre. The command writes that robot as an MJCF
 beside the original, ``<stem>_tyre.xml`` (for the HBE-RoboCar ``models/hbe_robocar_tyre.xml``,
-shipped as the robot ``hbe_robocar_tyre``), with a header naming its source and the
-source's SHA-256; ``--check`` exits 4 if the committed file is not what the source gives
-now. The generated file is never edited: the source stays the one place of every number.
+shipped as the robot ``hbe_robocar``, from ``hbe_robocar_contact``), with a header naming its
+source and the source's SHA-256; ``--check`` exits 4 if the committed file is not what the
+source gives now. The generated file is never edited: the source stays the one place of
+every number.
 
 The plugin is C, so that ``mujoco.batch.Batch`` runs it in its own threads; it is built
 and registered by :mod:`ddmr_mj.model.tyre_plugin`, which the robot loader calls for a model
@@ -51,12 +52,13 @@ def generate(source_path: Path, deflection_m: float = STATIC_DEFLECTION_M,
              slip_eps: float = SLIP_EPS, implicit: float | None = None) -> str:
     """The MJCF text of the robot at ``source_path`` on the explicit tyre, with a header
     naming the source and its SHA-256 (so that a stale file is seen)."""
-    from ddmr_mj.model.robot import CONTACT_MODEL, SHIPPED, load_spec, models_dir
+    from ddmr_mj.model.robot import DEFAULT_MODEL, SHIPPED, load_spec, models_dir
 
+    # a shipped source is named in the command by the robot it makes (husky for husky.xml)
     shipped = {models_dir() / f: name for name, f in SHIPPED.items()}
-    name = shipped.get(source_path.resolve())
+    name = shipped.get(generated_path(source_path.resolve()))
     command = " ".join(["ddmr-mj tyre"]
-                       + ([] if name == CONTACT_MODEL else ["--model", name or source_path.name])
+                       + ([] if name == DEFAULT_MODEL else ["--model", name or source_path.name])
                        + ([] if deflection_m == STATIC_DEFLECTION_M
                           else ["--deflection", f"{deflection_m:g}"])
                        + ([] if slip_eps == SLIP_EPS else ["--slip-eps", f"{slip_eps:g}"])
@@ -92,8 +94,9 @@ def _main(argv: list[str] | None) -> int:
     parser.add_argument("--version", action="version", version=f"ddmr_mj {__version__}")
     parser.add_argument("--model", default=None, metavar="PATH",
                         help="the robot: an MJCF following docs/robots.md, or a shipped "
-                             f"robot ({', '.join(SHIPPED)}); default hbe_robocar, the "
-                             "default robot's source")
+                             f"robot ({', '.join(SHIPPED)}: a shipped robot's name is its "
+                             "source on MuJoCo's contact, with or without _contact); "
+                             "default the default robot's source, hbe_robocar_contact")
     parser.add_argument("--out", type=Path, default=None, metavar="PATH",
                         help="where to write it (default: <stem>_tyre.xml beside the MJCF)")
     parser.add_argument("--deflection", type=float, default=STATIC_DEFLECTION_M,
@@ -108,7 +111,11 @@ def _main(argv: list[str] | None) -> int:
                         help="compare with the file already there instead of writing "
                              "(exit 4 if it is not what the source gives now)")
     args = parser.parse_args(argv)
-    source = model_path(args.model or CONTACT_MODEL)  # the default robot's source
+    # a shipped robot's plain name (its explicit tyre) stands for its source
+    name = args.model or CONTACT_MODEL
+    if name in SHIPPED and name + "_contact" in SHIPPED:
+        name += "_contact"
+    source = model_path(name)
     if not source.is_file():
         raise UsageError(f"model {source} not found{missing_hint(source)}")
     if source.stem.endswith(SUFFIX):

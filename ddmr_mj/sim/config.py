@@ -47,7 +47,7 @@ class RunConfig:
     their registries (:data:`ddmr_mj.estimation.ESTIMATORS`,
     :data:`ddmr_mj.control.controllers.HIGH_LEVEL`, :data:`~ddmr_mj.control.controllers.LOW_LEVEL`);
     ``model`` is the robot: None for the default, the HBE-RoboCar on the explicit tyre
-    (``hbe_robocar_tyre``), a shipped robot's name, or the path
+    (``hbe_robocar``), a shipped robot's name, or the path
     of an MJCF (its calibration is read from beside it).
     """
 

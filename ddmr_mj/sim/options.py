@@ -24,7 +24,7 @@ def add_robot_options(parser: argparse.ArgumentParser, shipped, config_help: str
     ``config_help`` is given) and plugins (``--plugin``), the same on every command."""
     parser.add_argument("--model", metavar="PATH", default=None,
                         help="the robot: an MJCF following docs/robots.md, or a shipped "
-                             "robot (" + ", ".join(shipped) + "); default hbe_robocar_tyre")
+                             "robot (" + ", ".join(shipped) + "); default hbe_robocar")
     if config_help is not None:
         parser.add_argument("--config", metavar="FILE", type=Path, default=None,
                             help=config_help)

@@ -193,7 +193,7 @@ def _main(argv: list[str] | None = None) -> None:
                    help="the Monte Carlo studies that --seed median reads, DIR/<scenario>/"
                         "runs.csv (default experiments/figures/montecarlo)")
     p.add_argument("--model", metavar="PATH", default=None,
-                   help="the robot (an MJCF path or a shipped robot; default hbe_robocar_tyre)")
+                   help="the robot (an MJCF path or a shipped robot; default hbe_robocar)")
     args = p.parse_args(argv)
     numbers = {"eight": (12, 13, 14, 15), "flower": (16, 17, 18, 19)}
     chosen = {sc: (median_robot(args.study / sc / "runs.csv") if args.seed == "median"
