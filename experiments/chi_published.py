@@ -39,7 +39,6 @@ from pathlib import Path
 import numpy as np
 
 from ddmr_mj.core.options import read_saved_json
-from ddmr_mj.outputs import plotting
 from ddmr_mj.study.script import StudyScript
 
 #: Wang et al. 2015, Table 3: the P3-AT's chi on eight test paths, tightest first.
@@ -167,9 +166,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     STUDY.check(args)
     rows = trends(read_sweep(args.sweep))
-    with exits.deferred():
-        STUDY.publish(args, rows, table(rows), lambda png: plotting.save(figure(rows), png),
-                      indent=1)
+    STUDY.publish_figure(args, rows, table(rows), lambda: figure(rows), indent=1)
     return exits.OK
 
 

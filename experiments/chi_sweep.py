@@ -1,6 +1,7 @@
 """The effective-track ratio chi against turning radius and speed, on each ground.
 
     python experiments/chi_sweep.py [--out experiments/figures/ground] [--quick]
+        [--longitudinal-slip K]
 
 Issue 32, item 4 (docs/ground_truth.md, "The ground"). For the HBE-RoboCar and the
 Husky-class robot, both on the explicit tyre, and for each floor of ``ddmr_mj.model.ground``
@@ -12,6 +13,10 @@ speed, and the turn in place. Each point's chi is (V_R - V_L) / (2 L omega) with
 rim speeds and yaw rate; its radius is the true forward speed over the yaw rate. Writes
 ``chi_sweep.json``, ``chi_sweep.md`` (the table) and ``chi_sweep.png``/``.svg`` (chi
 against radius, one line per speed, a panel per robot and floor). About 2 minutes.
+``--longitudinal-slip K`` gives every floor's tyres the longitudinal slip ratio K below
+which their longitudinal force is linear (the explicit tyre's ``longitudinal_slip``; default:
+each floor's own, ``ddmr_mj.model.ground``; 0: the longitudinal slip regularised by a fixed
+2 cm/s).
 """
 
 from __future__ import annotations
@@ -23,13 +28,15 @@ from ddmr_mj.core import exits
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
+import dataclasses
+
 import numpy as np
 
+from ddmr_mj.core.exits import UsageError
 from ddmr_mj.model import ground
 from ddmr_mj.model.manoeuvres import CHI_GUESS, drive_steady
 from ddmr_mj.model.perturbation import PerturbationFactors, perturb
 from ddmr_mj.model.robot import NominalParameters
-from ddmr_mj.outputs import plotting
 from ddmr_mj.study.script import StudyScript
 
 #: Commanded turn radii, in half tracks (the turn in place is added).
@@ -39,9 +46,13 @@ SPEEDS = (0.15, 0.3, 0.45)
 ROBOTS = ("hbe_robocar", "husky")  # each on the explicit tyre
 
 
-def robot(name: str, surface: str):
-    """The robot on the explicit tyre, on ``surface``."""
-    return perturb(ground.on(surface, PerturbationFactors()), name).model
+def robot(name: str, surface: str, longitudinal_slip: float | None = None):
+    """The robot on the explicit tyre, on ``surface`` (its longitudinal slip ratio
+    ``longitudinal_slip`` instead of the surface's, if given)."""
+    factors = ground.on(surface, PerturbationFactors())
+    if longitudinal_slip is not None:
+        factors = dataclasses.replace(factors, longitudinal_slip=longitudinal_slip)
+    return perturb(factors, name).model
 
 
 def top_speed(model) -> float:
@@ -49,8 +60,11 @@ def top_speed(model) -> float:
     return p.voltage_limit / (p.emf_constant * p.gear) * p.wheel_radius
 
 
-def sweep(name: str, surface: str, quick: bool = False) -> list[dict]:
-    model = robot(name, surface)
+def sweep(name: str, surface: str, quick: bool = False,
+          longitudinal_slip: float | None = None) -> list[dict]:
+    model = robot(name, surface, longitudinal_slip)
+    if longitudinal_slip is None:
+        longitudinal_slip = ground.on(surface, PerturbationFactors()).longitudinal_slip
     p = NominalParameters.from_model(model)
     half = p.half_track
     vmax = top_speed(model)
@@ -68,6 +82,7 @@ def sweep(name: str, surface: str, quick: bool = False) -> list[dict]:
         s = drive_steady(model, vr, vl)
         radius = abs(s.forward_speed / s.omega) if s.omega else float("inf")
         out.append({"robot": name, "surface": surface, "speed_share": share,
+                    "longitudinal_slip": longitudinal_slip,
                     "radius_cmd_half_tracks": k, "v_right": vr, "v_left": vl,
                     "chi": s.ratio(half), "radius_m": radius,
                     "forward_speed": s.forward_speed, "yaw_rate": s.omega,
@@ -107,7 +122,18 @@ def figure(rows: list[dict]):
         ax.set_ylabel("chi = (V_R - V_L) / (2 L omega)")
         ax.set_title(name)
         ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
     return fig
+
+
+def slip_ratio(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 <= value <= 1:
+        raise UsageError(f"--longitudinal-slip must be a slip ratio in [0, 1], not {text!r}")
+    return value
 
 
 STUDY = StudyScript("chi_sweep", __doc__, threads=False, out="experiments/figures/ground")
@@ -117,6 +143,9 @@ def main(argv=None) -> int:
     parser = STUDY.parser()
     parser.add_argument("--quick", action="store_true",
                         help="two speeds and three radii (a test's grid)")
+    parser.add_argument("--longitudinal-slip", type=slip_ratio, default=None, metavar="K",
+                        help="every floor's longitudinal slip ratio (default: each floor's "
+                             "own; 0: none)")
     args = parser.parse_args(argv)
     STUDY.check(args)
     rows = []
@@ -124,10 +153,8 @@ def main(argv=None) -> int:
         for surface in ground.SURFACES:
             if not args.quiet:
                 print(f"{name} on {surface} ...", file=sys.stderr, flush=True)
-            rows += sweep(name, surface, args.quick)
-    with exits.deferred():
-        STUDY.publish(args, rows, table(rows), lambda png: plotting.save(figure(rows), png),
-                      indent=1)
+            rows += sweep(name, surface, args.quick, args.longitudinal_slip)
+    STUDY.publish_figure(args, rows, table(rows), lambda: figure(rows), indent=1)
     return exits.OK
 
 

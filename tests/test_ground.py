@@ -94,6 +94,30 @@ def test_less_lateral_friction_lowers_chi_toward_a_differential_drive():
     assert _chi(PerturbationFactors(cornering_slip=0.1), v=0.2) < arc - 0.02
 
 
+def test_a_longitudinal_slip_ratio_takes_the_speed_out_of_chi_in_place_on_tile():
+    """Tile (friction 0.6, lateral ratio 0.85, cornering slip 0.1 rad) without its
+    longitudinal slip ratio: the turn in place's chi falls with speed, because the
+    longitudinal slip is regularised by a fixed 2 cm/s while the lateral is a slip angle,
+    so at a rim speed 3 times as high more of the friction ellipse goes along the heading
+    (measured: 1.5600 at 0.3 m/s rim speed, 1.1554 at 0.9 m/s). With it (the surface's
+    longitudinal_slip 0.1, a slip ratio) the two slips scale alike, and chi is the same at
+    both speeds (measured 1.5600 and 1.5600). Bounds: a fall of more than 10% without it,
+    within 0.5% with it."""
+    tile = ground.on("tile", PerturbationFactors())
+    assert tile.longitudinal_slip == tile.cornering_slip == 0.1  # a brush tyre's: equal
+    assert all(f.longitudinal_slip == f.cornering_slip
+               for f in (ground.on(n, PerturbationFactors()) for n in ground.SURFACES))
+
+    def spin(factors, rim):
+        model = perturb(factors).model
+        half = NominalParameters.from_model(model).half_track
+        return drive_steady(model, rim, -rim, settle=2.0, measure=2.0).ratio(half)
+
+    without = dataclasses.replace(tile, longitudinal_slip=0.0)
+    assert spin(without, 0.9) < 0.9 * spin(without, 0.3)
+    assert spin(tile, 0.9) == pytest.approx(spin(tile, 0.3), rel=0.005)
+
+
 def test_a_lower_friction_floor_keeps_chi_but_a_surface_with_cornering_slip_moves_it():
     """Coulomb friction scales every force alike, so halving mu leaves the quasi-static chi
     where it was (measured: 1.656099 -> 1.656106; bound 1%); the tile's anisotropy does
@@ -143,9 +167,12 @@ def test_a_surface_sets_the_simulated_floor_only_and_bad_ground_is_refused():
         RunConfig(surface="ice")
     for bad in ({"lateral_friction": 0.0}, {"cornering_slip": -0.1},
                 {"com_offset": (0.9, 0, 0)}, {"wheel_friction": (1.0, 3.0)},
-                {"tyre_friction": float("nan")}):
+                {"tyre_friction": float("nan")}, {"longitudinal_slip": -0.1},
+                {"longitudinal_slip": 1.5}, {"longitudinal_slip": float("inf")}):
         with pytest.raises(ValueError):
             PerturbationFactors(**bad)
+    assert PerturbationFactors(longitudinal_slip=1.0).longitudinal_slip == 1.0
+    assert not PerturbationFactors(longitudinal_slip=0.1).on_the_models_ground
     with pytest.raises(UsageError, match="needs the explicit tyre"):
         perturb(PerturbationFactors(lateral_friction=0.8), "hbe_robocar_contact")
     import subprocess
@@ -252,6 +279,10 @@ def test_each_ground_factor_reaches_its_own_key_of_the_tyre_plugin():
     assert config(lateral_friction=0.8) == {**base, "lateral_friction": "0.8"}
     assert config(lateral_friction=0.8, cornering_slip=0.2) == {
         **base, "lateral_friction": "0.8", "cornering_slip": "0.2"}
+    assert "longitudinal_slip" not in base
+    assert config(longitudinal_slip=0.1) == {**base, "longitudinal_slip": "0.1"}
+    assert config(cornering_slip=0.2, longitudinal_slip=0.05) == {
+        **base, "cornering_slip": "0.2", "longitudinal_slip": "0.05"}
 
 
 def test_a_runs_ground_is_drawn_from_its_stream_after_the_other_factors():

@@ -234,8 +234,11 @@ def _draws(seed: int) -> dict[str, float]:
     ranges = PerturbationRanges.ground()  # every factor, the ground's too, on tile
     f = ranges.draw_ground(streams.perturbation,
                            ground.on("tile", ranges.draw(streams.perturbation)))
+    # the longitudinal slip ratio is not a draw of its own: the cornering slip's factor
+    # scales it (a brush tyre's two stiffnesses alike), so it is left out here
+    assert f.longitudinal_slip == pytest.approx(f.cornering_slip, rel=1e-12)  # tile's: equal
     out = {k: v for k, v in f.as_dict().items()
-           if k not in ("tyre_friction", "wheel_friction", "com_offset")}
+           if k not in ("tyre_friction", "wheel_friction", "com_offset", "longitudinal_slip")}
     out.update({f"wheel_friction_{i}": w for i, w in enumerate(f.wheel_friction)})
     out.update({f"com_{a}": c for a, c in zip("xyz", f.com_offset, strict=True)})
     imu = ImuNoise.draw(SensorConfig(), streams.sensors, 3, 0.02, streams.imu)
@@ -936,7 +939,7 @@ def test_a_robots_factors_are_its_streams_draws_in_the_documented_order():
     u, v = again.uniform(-1.0, 1.0, size=3), again.uniform(-1.0, 1.0, size=5)
     model_ground = {"tyre_friction": None, "friction_scale": 1.0, "wheel_friction": (),
                     "lateral_friction": 1.0, "cornering_slip": 0.0,
-                    "com_offset": (0.0, 0.0, 0.0)}
+                    "com_offset": (0.0, 0.0, 0.0), "longitudinal_slip": 0.0}
     assert got.as_dict() == {
         "mass_scale": 1 + 0.2 * u[0], "inertia_scale": 1 + 0.15 * u[1],
         "wheel_radius_scale": 1 + 0.05 * u[2], "wheel_radius_asymmetry": 0.004 * v[0],
@@ -950,13 +953,16 @@ def test_a_robots_factors_are_its_streams_draws_in_the_documented_order():
     assert rng.uniform() == again.uniform()
     g = dataclasses.replace(ranges, friction=0.2, wheel_friction=0.05, lateral_friction=0.1,
                             cornering_slip=0.3, com_xy=0.1, com_z=0.2)
-    base = dataclasses.replace(got, lateral_friction=0.9, cornering_slip=0.1)
+    base = dataclasses.replace(got, lateral_friction=0.9, cornering_slip=0.1,
+                               longitudinal_slip=0.05)
     rng, again = np.random.default_rng(4), np.random.default_rng(4)
     drawn = g.draw_ground(rng, base)
     a, w = again.uniform(-1.0, 1.0, size=6), again.uniform(-1.0, 1.0, size=MAX_WHEELS)
     assert drawn.friction_scale == 1 + 0.2 * a[0]
     assert drawn.lateral_friction == 0.9 * (1 + 0.1 * a[1])
     assert drawn.cornering_slip == 0.1 * (1 + 0.3 * a[2])
+    # the longitudinal slip ratio by the cornering slip's factor (a brush tyre's, alike)
+    assert drawn.longitudinal_slip == 0.05 * (1 + 0.3 * a[2])
     assert drawn.com_offset == (0.1 * a[3], 0.1 * a[4], 0.2 * a[5])
     assert drawn.wheel_friction == tuple(1 + 0.05 * w)
 

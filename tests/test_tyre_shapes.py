@@ -142,6 +142,32 @@ def test_the_anisotropic_friction_is_the_hand_computation_in_the_wheels_frame():
     assert abs(got[1]) < 0.5 * abs(isotropic[1])  # less grip across than the isotropic tyre
 
 
+def test_a_longitudinal_slip_ratio_makes_the_longitudinal_force_linear_in_it():
+    """With longitudinal_slip 0.1 as well, the longitudinal regularisation is 0.1 x 0.4 =
+    0.04 m/s instead of eps (2 cm/s): the same hand computation with u_l = v_l / 0.04
+    (measured: equal to 1e-15; bound 1e-12), so the same slide pulls less along the
+    heading than without it; alone (isotropic friction, no cornering slip) it is still the
+    anisotropic law, with u_t = v_t / eps."""
+    depth, forward, slide = 1e-3, 0.4, (0.01, 0.03)
+    spin = (forward - slide[0]) / (R - depth)
+    normal = K * depth
+    for extra, ratio, alpha in (
+            ('\n      <config key="lateral_friction" value="0.5"/>'
+             '\n      <config key="cornering_slip" value="0.1"/>'
+             '\n      <config key="longitudinal_slip" value="0.1"/>', 0.5, 0.1),
+            ('\n      <config key="longitudinal_slip" value="0.1"/>', 1.0, 0.0)):
+        got = _forces(_wheel("sphere", extra), R - depth, lin=(forward, slide[1], 0),
+                      spin=spin)
+        ul = slide[0] / max(EPS, 0.1 * forward)
+        ut = slide[1] / max(EPS, alpha * forward)
+        root = math.sqrt(ul * ul + ut * ut + 1)
+        want = np.array([-MU * normal * ul / root, -ratio * MU * normal * ut / root])
+        np.testing.assert_allclose(got[:2], want, rtol=1e-12)
+        without = _forces(_wheel("sphere", extra.split("\n      <config key=\"long")[0]),
+                          R - depth, lin=(forward, slide[1], 0), spin=spin)
+        assert abs(got[0]) < 0.8 * abs(without[0])  # a softer pull along the heading
+
+
 def test_an_anisotropic_tyre_without_a_hinge_and_a_bad_ratio_are_refused():
     """MuJoCo refuses the plugin's init, with the plugin's reason in its message."""
     lateral = '\n      <config key="lateral_friction" value="0.5"/>'

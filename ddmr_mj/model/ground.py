@@ -15,7 +15,12 @@ assumption with its source in docs/ground_truth.md, "The ground":
   on carpet (DEWBOT VIII, 2011);
 - ``cornering_slip`` is the slip angle below which the lateral force is linear (the brush
   tyre's linear region): a passenger tyre's cornering coefficient of about 0.15 per
-  degree at a friction of 0.9 gives 0.1 rad; a carpet's pile is more compliant.
+  degree at a friction of 0.9 gives 0.1 rad; a carpet's pile is more compliant;
+- ``longitudinal_slip`` is the slip ratio below which the longitudinal force is linear:
+  the cornering slip's value, since a brush tyre's longitudinal stiffness (per unit slip
+  ratio) equals its cornering stiffness (per radian; Pacejka, *Tire and Vehicle
+  Dynamics*, the brush model), so that both slips scale with the wheel's speed and the
+  steady skid does not depend on it.
 """
 
 from __future__ import annotations
@@ -33,15 +38,17 @@ class Surface:
     friction: float | None  # None: the MJCF's own
     lateral_friction: float = 1.0
     cornering_slip: float = 0.0
+    longitudinal_slip: float = 0.0
     about: str = ""
 
 
 #: The floors, "model" (the MJCF's own ground, isotropic) first: the default.
 SURFACES = {
     "model": Surface(None, about="the robot's MJCF: its tyre friction, isotropic"),
-    "tile": Surface(0.6, 0.85, 0.10, "glazed tile: lower friction, a stiff tyre"),
-    "concrete": Surface(0.75, 0.9, 0.10, "sealed concrete"),
-    "carpet": Surface(1.0, 0.97, 0.25, "low-pile carpet: high friction, a compliant pile"),
+    "tile": Surface(0.6, 0.85, 0.10, 0.10, "glazed tile: lower friction, a stiff tyre"),
+    "concrete": Surface(0.75, 0.9, 0.10, 0.10, "sealed concrete"),
+    "carpet": Surface(1.0, 0.97, 0.25, 0.25,
+                      "low-pile carpet: high friction, a compliant pile"),
 }
 DEFAULT = "model"
 
@@ -55,13 +62,14 @@ def surface(name: str) -> Surface:
 
 def on(name: str, factors):
     """``factors`` (a PerturbationFactors) on the surface ``name``: its friction,
-    anisotropy and cornering slip replace the factors' base ones."""
+    anisotropy, cornering and longitudinal slip replace the factors' base ones."""
     s = surface(name)
     if name == DEFAULT:
         return factors
     return dataclasses.replace(factors, tyre_friction=s.friction,
                                lateral_friction=s.lateral_friction,
-                               cornering_slip=s.cornering_slip)
+                               cornering_slip=s.cornering_slip,
+                               longitudinal_slip=s.longitudinal_slip)
 
 
 def apply(spec: mujoco.MjSpec, nominal: mujoco.MjModel, idx, f) -> None:
@@ -81,11 +89,12 @@ def apply(spec: mujoco.MjSpec, nominal: mujoco.MjModel, idx, f) -> None:
         friction[0] = mu * f.friction_scale * (f.wheel_friction[i] if f.wheel_friction
                                                else 1.0)
         geom.friction = friction
-    if f.lateral_friction != 1.0 or f.cornering_slip != 0.0:
+    if f.lateral_friction != 1.0 or f.cornering_slip != 0.0 or f.longitudinal_slip != 0.0:
         plugins = [p for p in spec.plugins if p.plugin_name == PLUGIN]
         if not plugins:
             raise UsageError("an anisotropic floor (a --surface other than model, or "
-                             "lateral_friction, cornering_slip) needs the explicit tyre; "
+                             "lateral_friction, cornering_slip, longitudinal_slip) needs the "
+                             "explicit tyre; "
                              "the robot is on MuJoCo's contact: choose the shipped robot's "
                              "name without _contact, or make one with ddmr-mj tyre")
         config = dict(plugins[0].config)
@@ -93,6 +102,8 @@ def apply(spec: mujoco.MjSpec, nominal: mujoco.MjModel, idx, f) -> None:
             config["lateral_friction"] = repr(float(f.lateral_friction))
         if f.cornering_slip != 0.0:
             config["cornering_slip"] = repr(float(f.cornering_slip))
+        if f.longitudinal_slip != 0.0:
+            config["longitudinal_slip"] = repr(float(f.longitudinal_slip))
         plugins[0].config = config
     if any(f.com_offset):
         xy = np.abs(nominal.body_pos[[nominal.body(f"wheel_{w}").id for w in idx.wheels]])

@@ -47,12 +47,13 @@ class PerturbationFactors:
     The ground (docs/ground_truth.md, "The ground"): ``tyre_friction`` is the tyres'
     sliding friction (None: the MJCF's), scaled by ``friction_scale`` (the surface's
     variation) and per wheel by ``wheel_friction`` (one factor per wheel in the model's
-    wheel order; empty: none); ``lateral_friction`` and ``cornering_slip`` are the explicit
-    tyre's anisotropy (the ratio of its lateral to its longitudinal friction, and the slip
-    angle in rad below which its lateral force is linear; 1 and 0: isotropic, the plugin's
-    law as it always was); ``com_offset`` moves the chassis's centre of mass in its frame
-    by (x, y, z) shares of the half wheelbase, the half track and the wheel radius, so that
-    the tyres carry unequal loads.
+    wheel order; empty: none); ``lateral_friction``, ``cornering_slip`` and
+    ``longitudinal_slip`` are the explicit tyre's anisotropy (the ratio of its lateral to
+    its longitudinal friction, the slip angle in rad below which its lateral force is
+    linear, and the slip ratio below which its longitudinal force is; 1, 0 and 0:
+    isotropic, the plugin's law as it always was); ``com_offset`` moves the chassis's
+    centre of mass in its frame by (x, y, z) shares of the half wheelbase, the half track
+    and the wheel radius, so that the tyres carry unequal loads.
     """
 
     mass_scale: float = 1.0
@@ -69,6 +70,7 @@ class PerturbationFactors:
     lateral_friction: float = 1.0
     cornering_slip: float = 0.0
     com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    longitudinal_slip: float = 0.0
 
     def __post_init__(self) -> None:
         lo, hi = FACTOR_BOUNDS
@@ -98,7 +100,7 @@ class PerturbationFactors:
         return (self.tyre_friction is None and self.friction_scale == 1.0
                 and all(w == 1.0 for w in self.wheel_friction)
                 and self.lateral_friction == 1.0 and self.cornering_slip == 0.0
-                and all(v == 0.0 for v in self.com_offset))
+                and self.longitudinal_slip == 0.0 and all(v == 0.0 for v in self.com_offset))
 
     def as_dict(self) -> dict[str, float]:
         return dataclasses.asdict(self)
@@ -147,6 +149,9 @@ def _check_ground(f: PerturbationFactors) -> None:
     if not (_number(f.cornering_slip) and 0 <= f.cornering_slip <= 1):
         raise ValueError(f"cornering_slip must be a slip angle in [0, 1] rad, "
                          f"got {f.cornering_slip!r}")
+    if not (_number(f.longitudinal_slip) and 0 <= f.longitudinal_slip <= 1):
+        raise ValueError(f"longitudinal_slip must be a slip ratio in [0, 1], "
+                         f"got {f.longitudinal_slip!r}")
     if not (isinstance(f.com_offset, tuple) and len(f.com_offset) == 3 and all(
             _number(v) and abs(v) <= MAX_COM_OFFSET for v in f.com_offset)):
         raise ValueError(f"com_offset must be three shares (of the half wheelbase, half "
@@ -244,6 +249,8 @@ class PerturbationRanges:
             lateral_friction=float(min(1.5, base.lateral_friction
                                        * (1.0 + self.lateral_friction * u[1]))),
             cornering_slip=float(base.cornering_slip * (1.0 + self.cornering_slip * u[2])),
+            longitudinal_slip=float(base.longitudinal_slip  # a brush tyre's: as the above
+                                    * (1.0 + self.cornering_slip * u[2])),
             com_offset=(float(self.com_xy * u[3]), float(self.com_xy * u[4]),
                         float(self.com_z * u[5])))
 

@@ -19,17 +19,20 @@
 // Each of the two carries k/2 and c/2, so a level tyre gets the sphere's force, and a
 // tilted one a roll stiffness. The force acts at (x, y, 0) below the contact point.
 //
-// With the optional config "lateral_friction" (mu_t / mu) or "cornering_slip" (alpha*, rad)
-// the friction is anisotropic, in the wheel's own frame (l along its heading, the floor-
-// plane direction normal to its hinge's axis; t across it):
+// With the optional config "lateral_friction" (mu_t / mu), "cornering_slip" (alpha*, rad)
+// or "longitudinal_slip" (kappa*, a slip ratio) the friction is anisotropic, in the wheel's
+// own frame (l along its heading, the floor-plane direction normal to its hinge's axis; t
+// across it):
 //
-//   u_l = v_l / eps,  u_t = v_t / max(eps, alpha* |V_l|),  V_l the wheel centre's forward
+//   u_l = v_l / max(eps, kappa* |V_l|),  u_t = v_t / max(eps, alpha* |V_l|),
 //   F_l = -mu N u_l / sqrt(u_l^2 + u_t^2 + 1),   F_t = -mu_t N u_t / sqrt(u_l^2 + u_t^2 + 1)
 //
-// so that below a slip angle of about alpha* the lateral force is linear in the slip angle
-// (a cornering stiffness of mu_t / alpha* per unit load, as a brush tyre's linear region),
-// and above it saturates at mu_t N on an ellipse of friction. Without either attribute the
-// law is the isotropic one above, computed as it always was.
+// V_l the wheel centre's forward speed (kappa* and alpha* 0 when not given), so that below
+// a slip angle of about alpha* the lateral force is linear in the slip angle (a cornering
+// stiffness of mu_t / alpha* per unit load, as a brush tyre's linear region), below a slip
+// ratio of about kappa* the longitudinal force is linear in the slip ratio, and above them
+// both saturate on an ellipse of friction. Without any of the three the law is the
+// isotropic one above, computed as it always was.
 //
 // k, c and eps are the instance's config attributes "stiffness" (N/m), "damping" (N s/m)
 // and "slip_eps" (m/s); mu is the tyre geom's sliding friction (geom_friction[0], so a
@@ -55,13 +58,14 @@ typedef struct {
   int joint[TYRE_MAX];  // the tyre body's hinge (its spin axis), or -1
   mjtNum stiffness, damping, eps, eps2;
   int anisotropic;
-  mjtNum lateral_friction, cornering_slip;
+  mjtNum lateral_friction, cornering_slip, longitudinal_slip;
   mjtNum implicit;  // theta of the linearised theta-method; 0: explicit
   const mjModel* model;  // the model the above were read from
 } Tyres;
 
 static const char* attributes[] = {"tyres", "stiffness", "damping", "slip_eps",
-                                   "lateral_friction", "cornering_slip", "implicit"};
+                                   "lateral_friction", "cornering_slip", "implicit",
+                                   "longitudinal_slip"};
 
 static int parse_number(const mjModel* m, int instance, const char* key, int optional,
                         mjtNum* out) {
@@ -118,7 +122,7 @@ static int hinge_of(const mjModel* m, int body) {
 // again whenever it is handed another model than the one t was read from.
 static int read_config(const mjModel* m, int instance, Tyres* t) {
   const char* names = mj_getPluginConfig(m, instance, "tyres");
-  int lateral, cornering, implicit;
+  int lateral, cornering, implicit, longitudinal;
   char name[256];
   t->ntyre = 0;
   t->model = 0;
@@ -132,14 +136,16 @@ static int read_config(const mjModel* m, int instance, Tyres* t) {
   t->cornering_slip = 0;
   lateral = parse_number(m, instance, "lateral_friction", 1, &t->lateral_friction);
   cornering = parse_number(m, instance, "cornering_slip", 1, &t->cornering_slip);
+  t->longitudinal_slip = 0;
+  longitudinal = parse_number(m, instance, "longitudinal_slip", 1, &t->longitudinal_slip);
   t->implicit = 0;
   implicit = parse_number(m, instance, "implicit", 1, &t->implicit);
-  if (lateral < 0 || cornering < 0 || implicit < 0) return -1;
+  if (lateral < 0 || cornering < 0 || implicit < 0 || longitudinal < 0) return -1;
   if (t->implicit > 1) {
     mju_warning("ddmr_mj.tyre: config 'implicit' must be in (0, 1], not %g", t->implicit);
     return -1;
   }
-  t->anisotropic = lateral == 0 || cornering == 0;
+  t->anisotropic = lateral == 0 || cornering == 0 || longitudinal == 0;
   while (names && *names) {
     size_t n;
     int g, type;
@@ -224,7 +230,7 @@ static void friction(const mjModel* m, const mjData* d, const Tyres* t, int i, m
     return;
   }
   {
-    mjtNum vl, vt, forward, eps_t, ul, ut;
+    mjtNum vl, vt, forward, eps_t, eps_l, ul, ut;
     lx /= norm;
     ly /= norm;
     vl = sx * lx + sy * ly;
@@ -232,7 +238,9 @@ static void friction(const mjModel* m, const mjData* d, const Tyres* t, int i, m
     forward = fabs(centre_vel[0] * lx + centre_vel[1] * ly);
     eps_t = t->cornering_slip * forward;
     if (eps_t < t->eps) eps_t = t->eps;
-    ul = vl / t->eps;
+    eps_l = t->longitudinal_slip * forward;
+    if (eps_l < t->eps) eps_l = t->eps;
+    ul = vl / eps_l;
     ut = vt / eps_t;
     scale = -normal / sqrt(ul * ul + ut * ut + 1);
     ul *= scale * mu;

@@ -126,6 +126,16 @@ class StudyScript:
         atomic_write_text(self.path(args, "json"), json.dumps(doc, indent=indent) + "\n")
         self.republish(args, table, plot)
 
+    def publish_figure(self, args, doc, table: str, figure: Callable[[], object],
+                       indent: int = 2) -> None:
+        """:meth:`publish` with the figure ``figure()`` makes (a matplotlib Figure), the
+        whole set written before an interrupt is honoured."""
+        from ddmr_mj.core import exits
+        from ddmr_mj.outputs import plotting
+
+        with exits.deferred():
+            self.publish(args, doc, table, lambda png: plotting.save(figure(), png), indent)
+
     def republish(self, args, table: str, plot: Callable[[Path], None] | None = None) -> None:
         """The figure and the table (``--replot``: again, from what ``NAME.json`` holds)."""
         if plot is not None:
