@@ -1,7 +1,7 @@
 """The effective-track ratio chi against turning radius and speed, on each ground.
 
     python experiments/chi_sweep.py [--out experiments/figures/ground] [--quick]
-        [--longitudinal-slip K]
+        [--longitudinal-slip K] [--cornering-slip A]
 
 Issue 32, item 4 (docs/ground_truth.md, "The ground"). For the HBE-RoboCar and the
 Husky-class robot, both on the explicit tyre, and for each floor of ``ddmr_mj.model.ground``
@@ -16,7 +16,8 @@ against radius, one line per speed, a panel per robot and floor). About 2 minute
 ``--longitudinal-slip K`` gives every floor's tyres the longitudinal slip ratio K below
 which their longitudinal force is linear (the explicit tyre's ``longitudinal_slip``; default:
 each floor's own, ``ddmr_mj.model.ground``; 0: the longitudinal slip regularised by a fixed
-2 cm/s).
+2 cm/s), ``--cornering-slip A`` the slip angle A (rad) below which their lateral force is
+(``cornering_slip``; default each floor's own; 0: the lateral slip regularised by 2 cm/s).
 """
 
 from __future__ import annotations
@@ -46,13 +47,15 @@ SPEEDS = (0.15, 0.3, 0.45)
 ROBOTS = ("hbe_robocar", "husky")  # each on the explicit tyre
 
 
-def robot(name: str, surface: str, longitudinal_slip: float | None = None):
-    """The robot on the explicit tyre, on ``surface`` (its longitudinal slip ratio
-    ``longitudinal_slip`` instead of the surface's, if given)."""
-    factors = ground.on(surface, PerturbationFactors())
-    if longitudinal_slip is not None:
-        factors = dataclasses.replace(factors, longitudinal_slip=longitudinal_slip)
-    return perturb(factors, name).model
+def factors(surface: str, tyre: dict | None = None) -> PerturbationFactors:
+    """The factors of ``surface``, with the tyre's ``tyre`` fields (``longitudinal_slip``,
+    ``cornering_slip``) instead of the surface's where given."""
+    return dataclasses.replace(ground.on(surface, PerturbationFactors()), **(tyre or {}))
+
+
+def robot(name: str, surface: str, tyre: dict | None = None):
+    """The robot on the explicit tyre, on ``surface`` (``factors``)."""
+    return perturb(factors(surface, tyre), name).model
 
 
 def top_speed(model) -> float:
@@ -60,11 +63,10 @@ def top_speed(model) -> float:
     return p.voltage_limit / (p.emf_constant * p.gear) * p.wheel_radius
 
 
-def sweep(name: str, surface: str, quick: bool = False,
-          longitudinal_slip: float | None = None) -> list[dict]:
-    model = robot(name, surface, longitudinal_slip)
-    if longitudinal_slip is None:
-        longitudinal_slip = ground.on(surface, PerturbationFactors()).longitudinal_slip
+def sweep(name: str, surface: str, quick: bool = False, tyre: dict | None = None
+          ) -> list[dict]:
+    model = robot(name, surface, tyre)
+    f = factors(surface, tyre)
     p = NominalParameters.from_model(model)
     half = p.half_track
     vmax = top_speed(model)
@@ -82,7 +84,8 @@ def sweep(name: str, surface: str, quick: bool = False,
         s = drive_steady(model, vr, vl)
         radius = abs(s.forward_speed / s.omega) if s.omega else float("inf")
         out.append({"robot": name, "surface": surface, "speed_share": share,
-                    "longitudinal_slip": longitudinal_slip,
+                    "longitudinal_slip": f.longitudinal_slip,
+                    "cornering_slip": f.cornering_slip,
                     "radius_cmd_half_tracks": k, "v_right": vr, "v_left": vl,
                     "chi": s.ratio(half), "radius_m": radius,
                     "forward_speed": s.forward_speed, "yaw_rate": s.omega,
@@ -126,14 +129,16 @@ def figure(rows: list[dict]):
     return fig
 
 
-def slip_ratio(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not 0 <= value <= 1:
-        raise UsageError(f"--longitudinal-slip must be a slip ratio in [0, 1], not {text!r}")
-    return value
+def _share(option: str, what: str):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        if not 0 <= value <= 1:
+            raise UsageError(f"{option} must be {what} in [0, 1], not {text!r}")
+        return value
+    return parse
 
 
 STUDY = StudyScript("chi_sweep", __doc__, threads=False, out="experiments/figures/ground")
@@ -143,17 +148,24 @@ def main(argv=None) -> int:
     parser = STUDY.parser()
     parser.add_argument("--quick", action="store_true",
                         help="two speeds and three radii (a test's grid)")
-    parser.add_argument("--longitudinal-slip", type=slip_ratio, default=None, metavar="K",
+    parser.add_argument("--longitudinal-slip", type=_share("--longitudinal-slip", "a slip ratio"),
+                        default=None, metavar="K",
                         help="every floor's longitudinal slip ratio (default: each floor's "
+                             "own; 0: none)")
+    parser.add_argument("--cornering-slip", type=_share("--cornering-slip", "a slip angle (rad)"),
+                        default=None, metavar="A",
+                        help="every floor's cornering slip angle, rad (default: each floor's "
                              "own; 0: none)")
     args = parser.parse_args(argv)
     STUDY.check(args)
+    tyre = {k: v for k, v in (("longitudinal_slip", args.longitudinal_slip),
+                              ("cornering_slip", args.cornering_slip)) if v is not None}
     rows = []
     for name in ROBOTS:
         for surface in ground.SURFACES:
             if not args.quiet:
                 print(f"{name} on {surface} ...", file=sys.stderr, flush=True)
-            rows += sweep(name, surface, args.quick, args.longitudinal_slip)
+            rows += sweep(name, surface, args.quick, tyre)
     STUDY.publish_figure(args, rows, table(rows), lambda: figure(rows), indent=1)
     return exits.OK
 
