@@ -72,3 +72,22 @@ def test_the_committed_comparison_is_the_committed_sweeps():
                             "chi_published.json").read_text())
     sweep = json.loads((REPO / "experiments/figures/ground/chi_sweep.json").read_text())
     assert committed == pub.trends(sweep)
+
+
+def test_a_cylinder_tyres_width_lifts_chi_in_place_above_the_widest_arc():
+    """experiments/chi_tyre_width.py: a cylinder tyre's two rims resist the wheel's spin
+    about the vertical, so chi in place is above chi on the widest arc (the P3-AT's
+    direction: measured +0.34% on tile at 15% of top speed), where a sphere's single point
+    is not (−0.01%). Bounds: above +0.15% for the cylinder, within 0.05% for the sphere."""
+    spec = importlib.util.spec_from_file_location(
+        "chi_tyre_width", REPO / "experiments" / "chi_tyre_width.py")
+    width = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(width)
+
+    def ratio(shape):
+        chi = {r["radius_cmd_half_tracks"]: r["chi"] for r in width.sweep(shape, "tile")
+               if r["speed_share"] == 0.15}
+        return chi[0.0] / chi[32.0] - 1
+
+    assert ratio("cylinder") > 0.0015
+    assert abs(ratio("sphere")) < 0.0005
