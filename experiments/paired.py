@@ -1,11 +1,12 @@
 """Two studies of the same robots compared: medians with bootstrap intervals, and the
 paired difference.
 
-    python experiments/paired.py A/runs.csv B/runs.csv [--estimator ekf]
+    python experiments/paired.py A/runs.csv B/runs.csv [--estimator ekf] [--estimator-b E]
         [--figure rms_position_error_m] [--resamples 10000] [--seed 0]
 
 The two studies must hold the same seeds (a study and its variant: another option, the
-same robots). Prints each study's median over its robots that did not diverge in either,
+same robots; ``--estimator-b`` compares another estimator of B's, default the same). Prints
+each study's median over its robots that did not diverge in either,
 with its 95% percentile-bootstrap interval, and the median of the paired differences B - A
 and of the ratios B / A, each with its interval (the robots resampled together, so the
 interval is the paired one). Resampling draws from ``numpy.random.default_rng(seed)``.
@@ -43,13 +44,15 @@ def main(argv=None) -> int:
     ap.add_argument("a", type=Path)
     ap.add_argument("b", type=Path)
     ap.add_argument("--estimator", default="ekf")
+    ap.add_argument("--estimator-b", default=None, help="B's estimator (default --estimator)")
     ap.add_argument("--figure", default="rms_position_error_m")
     ap.add_argument("--resamples", type=int, default=10000)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     if args.resamples < 100:
         raise exits.UsageError("--resamples must be at least 100")
-    a, b = (_rows(p, args.estimator, args.figure) for p in (args.a, args.b))
+    a = _rows(args.a, args.estimator, args.figure)
+    b = _rows(args.b, args.estimator_b or args.estimator, args.figure)
     seeds = sorted(set(a) & set(b))
     if len(seeds) < 2:
         raise exits.UsageError("the two studies share fewer than 2 robots")

@@ -73,3 +73,26 @@ def test_a_paired_ratio_is_the_median_of_each_robots_ratio_not_a_ratio_of_median
                                      np.random.default_rng(0),
                                      stat=lambda p: np.median(p[:, 1] / p[:, 0]))
     assert (lo, hi) == (lo2, hi2)
+
+
+def test_the_script_compares_b_s_own_estimator_when_asked(tmp_path):
+    """experiments/paired.py --estimator-b: B's rows of another estimator (a variant filter
+    on the same robots) are paired with A's by seed; without it B is read with A's
+    estimator and a study without it is one line and exit 2."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "experiments" / "paired.py"
+    head = "seed,estimator,status,rms_position_error_m\n"
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    a.write_text(head + "".join(f"{s},ekf,ok,{0.01 * (s + 1)}\n" for s in range(8)))
+    b.write_text(head + "".join(f"{s},ekf-yaw-lag,ok,{0.005 * (s + 1)}\n" for s in range(8)))
+    done = subprocess.run([sys.executable, str(script), str(a), str(b), "--estimator-b",
+                           "ekf-yaw-lag", "--resamples", "200"], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert "paired B / A: median 0.5000 [0.5000, 0.5000]" in done.stdout
+    done = subprocess.run([sys.executable, str(script), str(a), str(b), "--resamples", "200"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "has no rows of estimator 'ekf'" in done.stderr
