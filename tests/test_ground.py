@@ -94,6 +94,21 @@ def test_less_lateral_friction_lowers_chi_toward_a_differential_drive():
     assert _chi(PerturbationFactors(cornering_slip=0.1), v=0.2) < arc - 0.02
 
 
+def test_a_fore_and_aft_load_transfer_lowers_chi_in_place_whichever_way_it_goes():
+    """Load transfer, issue 32: with the centre of mass moved forward (or back) by a share d
+    of the half wheelbase the front (rear) tyres carry more of the weight, and the turn in
+    place pivots nearer them, so the loaded tyres' lateral forces act on shorter lever arms:
+    the yaw resists less and chi falls, the same for +d and -d (the robot's mirror image),
+    and more for a larger d (measured: 1.6561 at 0, 1.6291 at d = +-0.1, 1.5875 at 0.2).
+    Bounds: +-d equal to 1e-6, a fall of at least 0.01 at 0.1 and more at 0.2."""
+    nominal = _chi_in_place(PerturbationFactors())
+    ahead = _chi_in_place(PerturbationFactors(com_offset=(0.1, 0.0, 0.0)))
+    behind = _chi_in_place(PerturbationFactors(com_offset=(-0.1, 0.0, 0.0)))
+    further = _chi_in_place(PerturbationFactors(com_offset=(0.2, 0.0, 0.0)))
+    assert ahead == pytest.approx(behind, abs=1e-6)
+    assert further < ahead < nominal - 0.01
+
+
 def test_a_longitudinal_slip_ratio_takes_the_speed_out_of_chi_in_place_on_tile():
     """Tile (friction 0.6, lateral ratio 0.85, cornering slip 0.1 rad) without its
     longitudinal slip ratio: the turn in place's chi falls with speed, because the
