@@ -33,7 +33,6 @@ import dataclasses
 
 import numpy as np
 
-from ddmr_mj.core.exits import UsageError
 from ddmr_mj.model import ground
 from ddmr_mj.model.manoeuvres import CHI_GUESS, drive_steady
 from ddmr_mj.model.perturbation import PerturbationFactors, perturb
@@ -63,9 +62,11 @@ def top_speed(model) -> float:
     return p.voltage_limit / (p.emf_constant * p.gear) * p.wheel_radius
 
 
-def sweep(name: str, surface: str, quick: bool = False, tyre: dict | None = None
-          ) -> list[dict]:
-    model = robot(name, surface, tyre)
+def sweep(name: str, surface: str, quick: bool = False, tyre: dict | None = None,
+          model=None) -> list[dict]:
+    """The grid on ``name`` on ``surface`` (``model``: that robot already built, as
+    ``chi_tyre_width.py`` builds its own)."""
+    model = robot(name, surface, tyre) if model is None else model
     f = factors(surface, tyre)
     p = NominalParameters.from_model(model)
     half = p.half_track
@@ -136,7 +137,7 @@ def _share(option: str, what: str):
         except ValueError:
             value = float("nan")
         if not 0 <= value <= 1:
-            raise UsageError(f"{option} must be {what} in [0, 1], not {text!r}")
+            raise exits.UsageError(f"{option} must be {what} in [0, 1], not {text!r}")
         return value
     return parse
 

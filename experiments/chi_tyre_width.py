@@ -9,8 +9,8 @@ touches at its two rims, whose different slips resist the wheel's spin about the
 (a turning-slip moment), which a point contact has no way to make. Each robot is the
 hand-written source (``hbe_robocar_contact``) with its tyre geoms made spheres or
 cylinders, put on the explicit tyre (``ddmr_mj.model.tyre_spec.explicit``), on the MJCF's
-floor and on tile (``ddmr_mj.model.ground``); the same steady manoeuvres as
-``chi_sweep.py`` (the turn in place, arcs of 2, 8 and 32 half tracks, at 15% and 30% of
+floor and on tile (``ddmr_mj.model.ground``); ``chi_sweep.py``'s own manoeuvres on its
+``--quick`` grid (the turn in place, arcs of 2, 8 and 32 half tracks, at 15% and 30% of
 top speed). Writes ``chi_tyre_width.json`` and ``chi_tyre_width.md``. About 20 s.
 """
 
@@ -23,59 +23,48 @@ from ddmr_mj.core import exits
 if __name__ == "__main__":  # a Ctrl-C during the imports below: one line, exit 130
     exits.quit_on_signal_while_starting()
 
+import importlib.util
+from pathlib import Path
+
 import mujoco
 import numpy as np
 
 from ddmr_mj.model import ground, tyre_spec
-from ddmr_mj.model.manoeuvres import CHI_GUESS, drive_steady
 from ddmr_mj.model.perturbation import PerturbationFactors
-from ddmr_mj.model.robot import NominalParameters, RobotIndex, load_spec
-from ddmr_mj.model.tyre_plugin import PLUGIN
+from ddmr_mj.model.robot import RobotIndex, load_spec
 from ddmr_mj.study.script import StudyScript
 
-RADII = (0.0, 2.0, 8.0, 32.0)  # half tracks; 0: the turn in place
-SPEEDS = (0.15, 0.3)
+# the sweep's grid and manoeuvres (experiments/chi_sweep.py), loaded beside this file
+_spec = importlib.util.spec_from_file_location("chi_sweep", Path(__file__).with_name(
+    "chi_sweep.py"))
+CHI_SWEEP = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(CHI_SWEEP)
+SPEEDS = CHI_SWEEP.SPEEDS[:2]
+
 SHAPES = ("sphere", "cylinder")
 FLOORS = ("model", "tile")
 
 
 def robot(shape: str, floor: str) -> mujoco.MjModel:
     spec = load_spec("hbe_robocar_contact")
-    f = ground.on(floor, PerturbationFactors())
-    for w in RobotIndex.from_model(spec.compile()).wheels:
-        tyre, visual = spec.geom(f"wheel_{w}_tyre"), spec.geom(f"wheel_{w}_visual")
-        if shape == "cylinder":  # the visual disc's size and orientation
+    nominal = spec.compile()
+    idx = RobotIndex.from_model(nominal)
+    if shape == "cylinder":
+        for w in idx.wheels:  # the visual disc's size and orientation
+            tyre, visual = spec.geom(f"wheel_{w}_tyre"), spec.geom(f"wheel_{w}_visual")
             tyre.type = mujoco.mjtGeom.mjGEOM_CYLINDER
             tyre.size = np.array(visual.size)
             tyre.quat, tyre.alt = visual.quat, visual.alt
-        if f.tyre_friction is not None:
-            friction = np.array(tyre.friction)
-            friction[0] = f.tyre_friction
-            tyre.friction = friction
     tyre_spec.explicit(spec)
-    plugin = next(p for p in spec.plugins if p.plugin_name == PLUGIN)
-    config = dict(plugin.config)
-    for key in ("lateral_friction", "cornering_slip", "longitudinal_slip"):
-        if getattr(f, key) != getattr(PerturbationFactors(), key):
-            config[key] = repr(float(getattr(f, key)))
-    plugin.config = config
+    ground.apply(spec, nominal, idx, ground.on(floor, PerturbationFactors()))  # the floor
     return spec.compile()
 
 
 def sweep(shape: str, floor: str) -> list[dict]:
-    model = robot(shape, floor)
-    p = NominalParameters.from_model(model)
-    vmax = p.voltage_limit / (p.emf_constant * p.gear) * p.wheel_radius
-    rows = []
-    for share in SPEEDS:
-        v = share * vmax
-        for k in RADII:
-            dv = v * CHI_GUESS / k if k else 0.0
-            right, left = (v, -v) if k == 0 else (v + dv, v - dv)
-            rows.append({"shape": shape, "surface": floor, "speed_share": share,
-                         "radius_cmd_half_tracks": k,
-                         "chi": drive_steady(model, right, left).ratio(p.half_track)})
-    return rows
+    """``chi_sweep.py``'s grid of two speeds and three radii (its ``--quick`` one) on the
+    HBE-RoboCar with ``shape`` tyres on ``floor``."""
+    rows = CHI_SWEEP.sweep("hbe_robocar", floor, quick=True, model=robot(shape, floor))
+    return [{**r, "shape": shape} for r in rows]
 
 
 def table(rows: list[dict]) -> str:
